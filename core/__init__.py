@@ -1,0 +1,29 @@
+"""Symplectic ray tracing core: numpy only.
+
+Light rays follow Hamilton's equations for a Hamiltonian H(q, p) written in dual
+arithmetic (:mod:`core.dual`); :mod:`core.integrators` advances batches of rays with
+symplectic methods; :func:`trace` hands each chord between steps to an intersector
+passed in by the caller (Embree inside Blender, exact shapes in tests).
+
+    import numpy as np, core
+    field = core.fields.schwarzschild(r_g=1.0, form="isotropic")
+    res = core.trace(field, origins=[[0, -8, 0]], directions=[[0.3, 1, 0]])
+    res.status, res.direction        # escaped rays: direction at infinity
+"""
+from . import dual, fields, integrators, intersect, profiles, regions  # noqa: F401
+from .intersect import Hits  # noqa: F401
+from .tracer import Status, TraceResult, trace, trace_canonical  # noqa: F401
+
+__all__ = ["dual", "fields", "profiles", "integrators", "intersect", "regions", "Hits",
+           "Status", "TraceResult", "trace", "trace_canonical", "ExpressionError"]
+
+
+def __getattr__(name):
+    # lazily re-export the parser's error type (core.expression is optional at import)
+    if name == "ExpressionError":
+        from .expression import ExpressionError
+        return ExpressionError
+    if name in ("camera", "shading", "expression"):
+        import importlib
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(name)

@@ -1,0 +1,257 @@
+"""Forward-mode dual numbers over numpy arrays, vectorised across rays.
+
+A :class:`Dual` carries a value array ``val`` (one entry per ray) and a block of
+``k`` partial derivatives ``der`` with shape ``val.shape + (k,)``. Arithmetic and the
+numpy ufuncs listed in :data:`RULES` apply the chain rule, so a Hamiltonian written as
+plain Python/numpy code yields exact derivatives (no finite-difference error).
+
+Derivative rules live in one table, :data:`RULES`: each ufunc maps to the partial
+derivatives of its inputs, written with numpy ufuncs themselves. Because those
+partials are computed with the same overloaded operations, they work when the
+values are duals too, which is how second derivatives come out: a dual whose value
+and partials are duals of an *inner* tag (nested duals).
+
+Perturbation confusion (ForwardDiff's name for mixing up the epsilon of an outer
+and an inner derivative) is prevented by tags: every call to :func:`variables`
+gets a fresh, larger tag; a dual never contains a dual of an equal or larger tag;
+combining two duals of different tags treats the smaller-tag one as a constant of
+the larger.
+"""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+__all__ = ["Dual", "variables", "value", "where", "RULES", "partials", "new_tag"]
+
+_tags = itertools.count(1)
+
+
+def new_tag() -> int:
+    """A tag larger than every tag handed out before."""
+    return next(_tags)
+
+
+def _insert(a, trailing: int):
+    """Insert a length-1 axis before the last ``trailing`` axes (recursing into duals).
+
+    A dual's ``der`` has one more trailing (partial) axis than its ``val``, so the
+    recursion increments ``trailing`` on the way into ``der``.
+    """
+    if isinstance(a, Dual):
+        return Dual(_insert(a.val, trailing), _insert(a.der, trailing + 1), a.tag)
+    if isinstance(a, np.ndarray):
+        return np.expand_dims(a, axis=a.ndim - trailing)
+    return a
+
+
+def _expand(x):
+    """Append a length-1 axis to the value shape (to broadcast against ``der``)."""
+    return _insert(x, 0)
+
+
+def _index(a, index: tuple, trailing: int):
+    """Index the leading (ray) axes, leaving ``trailing`` partial axes alone."""
+    if isinstance(a, Dual):
+        return Dual(_index(a.val, index, trailing), _index(a.der, index, trailing + 1), a.tag)
+    return a[index + (slice(None),) * trailing]
+
+
+ONE = object()       # sentinel partial: d(out)/d(in) == 1, skip the multiply
+MINUS_ONE = object()  # sentinel partial: -1
+
+
+def _recip(x):
+    return 1.0 / x
+
+
+# The table: ufunc -> function(inputs..., output) returning one partial per input.
+# Partials are expressions in numpy ufuncs, so they are themselves differentiable.
+RULES = {
+    np.add: lambda a, b, out: (ONE, ONE),
+    np.subtract: lambda a, b, out: (ONE, MINUS_ONE),
+    np.multiply: lambda a, b, out: (b, a),
+    np.true_divide: lambda a, b, out: (_recip(b), -out / b),
+    np.negative: lambda a, out: (MINUS_ONE,),
+    np.positive: lambda a, out: (ONE,),
+    np.power: lambda a, b, out: (b * a ** (b - 1), out * np.log(a)),
+    np.square: lambda a, out: (2.0 * a,),
+    np.sqrt: lambda a, out: (0.5 / out,),
+    np.cbrt: lambda a, out: (out / (3.0 * a),),
+    np.exp: lambda a, out: (out,),
+    np.expm1: lambda a, out: (out + 1.0,),
+    np.log: lambda a, out: (_recip(a),),
+    np.log1p: lambda a, out: (_recip(1.0 + a),),
+    np.sin: lambda a, out: (np.cos(a),),
+    np.cos: lambda a, out: (-np.sin(a),),
+    np.tan: lambda a, out: (1.0 + out * out,),
+    np.tanh: lambda a, out: (1.0 - out * out,),
+    np.sinh: lambda a, out: (np.cosh(a),),
+    np.cosh: lambda a, out: (np.sinh(a),),
+    np.arctan: lambda a, out: (_recip(1.0 + a * a),),
+    np.arcsin: lambda a, out: (_recip(np.sqrt(1.0 - a * a)),),
+    np.arctan2: lambda y, x, out: (x / (x * x + y * y), -y / (x * x + y * y)),
+    np.absolute: lambda a, out: (np.sign(value(a)),),
+    np.hypot: lambda a, b, out: (a / out, b / out),
+    # min/max select one input; the partial of the other is zero (ties: first input)
+    np.maximum: lambda a, b, out: (_select(value(a) >= value(b)), _select(value(a) < value(b))),
+    np.minimum: lambda a, b, out: (_select(value(a) <= value(b)), _select(value(a) > value(b))),
+}
+
+
+def _select(mask):
+    return np.asarray(mask, dtype=float)
+
+
+def value(x):
+    """The plain value of a dual (all levels stripped), or ``x`` itself."""
+    while isinstance(x, Dual):
+        x = x.val
+    return x
+
+
+def partials(x):
+    """``der`` of a dual, or None for a constant."""
+    return x.der if isinstance(x, Dual) else None
+
+
+class Dual:
+    """Value plus partial derivatives; see the module docstring."""
+
+    __slots__ = ("val", "der", "tag")
+    __array_priority__ = 1000
+
+    def __init__(self, val, der, tag: int):
+        self.val = val
+        self.der = der
+        self.tag = tag
+
+    # --- numpy protocol: every ufunc goes through the rule table -------------
+    def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
+        if method != "__call__" or kwargs:
+            return NotImplemented
+        rule = RULES.get(ufunc)
+        if rule is None:
+            raise TypeError(f"no derivative rule for numpy.{ufunc.__name__}; "
+                            f"supported: {sorted(u.__name__ for u in RULES)}")
+        return _apply(ufunc, rule, inputs)
+
+    # --- operators ------------------------------------------------------------
+    def __add__(self, o): return _apply(np.add, RULES[np.add], (self, o))
+    def __radd__(self, o): return _apply(np.add, RULES[np.add], (o, self))
+    def __sub__(self, o): return _apply(np.subtract, RULES[np.subtract], (self, o))
+    def __rsub__(self, o): return _apply(np.subtract, RULES[np.subtract], (o, self))
+    def __mul__(self, o): return _apply(np.multiply, RULES[np.multiply], (self, o))
+    def __rmul__(self, o): return _apply(np.multiply, RULES[np.multiply], (o, self))
+    def __truediv__(self, o): return _apply(np.true_divide, RULES[np.true_divide], (self, o))
+    def __rtruediv__(self, o): return _apply(np.true_divide, RULES[np.true_divide], (o, self))
+    def __neg__(self): return _apply(np.negative, RULES[np.negative], (self,))
+    def __pos__(self): return self
+    def __abs__(self): return _apply(np.absolute, RULES[np.absolute], (self,))
+
+    def __pow__(self, o):
+        if not isinstance(o, Dual) and np.ndim(o) == 0:
+            return _power_const(self, float(o))
+        return _apply(np.power, RULES[np.power], (self, o))
+
+    def __rpow__(self, o):
+        if np.ndim(o) == 0 and not isinstance(o, Dual):  # c**x = exp(x log c)
+            return np.exp(self * float(np.log(o)))
+        return _apply(np.power, RULES[np.power], (o, self))
+
+    # comparisons act on values (the result is a plain boolean array)
+    def __lt__(self, o): return value(self) < value(o)
+    def __le__(self, o): return value(self) <= value(o)
+    def __gt__(self, o): return value(self) > value(o)
+    def __ge__(self, o): return value(self) >= value(o)
+
+    def __getitem__(self, index):
+        """Index the ray axes (not the partial axis)."""
+        if not isinstance(index, tuple):
+            index = (index,)
+        return _index(self, index, 0)
+
+    @property
+    def shape(self):
+        return np.shape(value(self))
+
+    def __repr__(self):
+        return f"Dual(tag={self.tag}, val={self.val!r}, der={self.der!r})"
+
+
+def _power_const(x: Dual, n: float) -> Dual:
+    """x**n for a constant exponent, with cheap special cases."""
+    if n == 2.0:
+        return x * x
+    if n == 1.0:
+        return x
+    if n == 0.5:
+        return np.sqrt(x)
+    if n == -1.0:
+        return 1.0 / x
+    out = x.val ** n
+    d = n * x.val ** (n - 1.0)
+    return Dual(out, _expand(d) * x.der, x.tag)
+
+
+def _scale(partial, der):
+    """partial (value-shaped) times der (value-shape + partial axis)."""
+    if partial is ONE:
+        return der
+    if partial is MINUS_ONE:
+        return -der
+    return _expand(partial) * der
+
+
+def _apply(ufunc, rule, inputs):
+    """Apply ``ufunc`` to inputs, some of them duals, by the chain rule.
+
+    Only inputs carrying the largest tag present are differentiated at this level;
+    smaller-tag duals ride along inside ``val`` (they are constants of this tag).
+    """
+    tag = max(x.tag for x in inputs if isinstance(x, Dual))
+    vals = [x.val if isinstance(x, Dual) and x.tag == tag else x for x in inputs]
+    out = ufunc(*vals)
+    parts = rule(*vals, out)
+    der = None
+    for x, part in zip(inputs, parts):
+        if isinstance(x, Dual) and x.tag == tag:
+            term = _scale(part, x.der)
+            der = term if der is None else der + term
+    return Dual(out, der, tag)
+
+
+def variables(*arrays, tag: int | None = None):
+    """Seed independent variables: one dual per array, partials w.r.t. all of them.
+
+    ``variables(x, y, z)`` returns three duals with ``k = 3`` partials (unit seeds).
+    Arrays may themselves be duals of a smaller tag (nesting for second derivatives).
+    Seeds are broadcast views (no per-ray allocation).
+    """
+    k = len(arrays)
+    tag = new_tag() if tag is None else tag
+    eye = np.eye(k)
+    out = []
+    for i, a in enumerate(arrays):
+        if isinstance(a, Dual):
+            if a.tag >= tag:
+                raise ValueError("an inner dual must carry a smaller tag than the outer one")
+            shape = np.shape(value(a))
+            seed = np.broadcast_to(eye[i], shape + (k,))
+            out.append(Dual(a, seed, tag))
+        else:
+            a = np.asarray(a, dtype=float)
+            out.append(Dual(a, np.broadcast_to(eye[i], a.shape + (k,)), tag))
+    return tuple(out)
+
+
+def where(cond, a, b):
+    """Elementwise selection of duals or arrays (differentiable in the chosen branch)."""
+    if not isinstance(a, Dual) and not isinstance(b, Dual):
+        return np.where(cond, a, b)
+    tag = max(x.tag for x in (a, b) if isinstance(x, Dual))
+    av, ad = (a.val, a.der) if isinstance(a, Dual) and a.tag == tag else (a, 0.0)
+    bv, bd = (b.val, b.der) if isinstance(b, Dual) and b.tag == tag else (b, 0.0)
+    c = np.asarray(cond)
+    return Dual(where(c, av, bv), where(c[..., None], ad, bd), tag)

@@ -1,0 +1,546 @@
+"""Hamiltonians that bend light, written as plain functions of q and p.
+
+A field is what the integrators need to know about a phenomenon:
+
+* ``hamiltonian(q, p)`` with ``q``, ``p`` tuples of three components (arrays or
+  duals); derivatives come from :mod:`core.dual`;
+* ``separable``: ``H = T(p) + V(q)``, then ``kinetic(p)``/``potential(q)`` and
+  explicit splitting methods apply; otherwise implicit (Newton) steps are used;
+* ``region``: where it bends light (:mod:`core.regions`); outside, rays are straight;
+* ``momentum(origins, directions)``: canonical momenta of light seen by a camera at
+  rest (a static observer) looking along unit scene directions;
+* ``captured(q, p)`` and ``asymptotic_direction(q, p)`` where they make sense.
+
+Spacetime coordinates and scene space (the conventions the docs repeat):
+
+* Kerr-Schild form: scene x, y, z are Kerr-Schild Cartesian coordinates centred on
+  the hole; ``|x - c|`` is the areal radius r; the horizon is the sphere r = r_g.
+* Isotropic form: scene x, y, z are isotropic coordinates; the horizon is the sphere
+  rho = r_g/4, the photon sphere rho = (2 + sqrt 3) r_g / 4; angles at the camera are
+  exactly the scene's angles (the space is conformally flat).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import regions
+from .dual import Dual, variables, value
+
+# Gauss-Legendre nodes on [0, 1] for the exact Schwarzschild tails (smooth integrands).
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(48)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+
+def _check_finite(name, value_, low=None, high=None, low_open=False):
+    try:
+        v = float(value_)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value_!r}") from None
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v}")
+    if low is not None and (v < low or (low_open and v == low)):
+        bound = ">" if low_open else ">="
+        raise ValueError(f"{name} must be {bound} {low}, got {v}")
+    if high is not None and v > high:
+        raise ValueError(f"{name} must be <= {high}, got {v}")
+    return v
+
+
+def _check_vector(name, v):
+    a = np.asarray(v, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be three finite numbers, got {v!r}")
+    return a
+
+
+def _norm(a):
+    return np.sqrt(np.einsum("ij,ij->i", a, a))
+
+
+def _unit(a):
+    n = _norm(a)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return a / n[:, None]
+
+
+def gradient(fn, xs):
+    """Value and gradient of ``fn(components)`` w.r.t. the (N,3) array ``xs``."""
+    d = variables(xs[:, 0], xs[:, 1], xs[:, 2])
+    out = fn(d)
+    if not isinstance(out, Dual):
+        v = np.broadcast_to(np.asarray(out, float), (len(xs),))
+        return v, np.zeros_like(xs)
+    return np.broadcast_to(out.val, (len(xs),)), np.broadcast_to(out.der, xs.shape)
+
+
+class Field:
+    """Base class: a Hamiltonian for light and what the tracer needs around it."""
+
+    name = "field"
+    separable = False
+    kinetic_form = None  # "quadratic" (T = |p|^2/2) or "log" (T = ln|p|) for fast drifts
+    H0 = 0.0
+    default_step = 0.05
+    default_max_steps = 4000
+
+    def __init__(self):
+        self.region = regions.Everywhere()
+
+    # -- physics ---------------------------------------------------------------
+    def hamiltonian(self, q, p):
+        if self.separable:
+            return self.kinetic(p) + self.potential(q)
+        raise NotImplementedError
+
+    def kinetic(self, p):
+        raise NotImplementedError
+
+    def potential(self, q):
+        raise NotImplementedError
+
+    # -- evaluation helpers used by integrators and the tracer -------------------
+    def value(self, q, p):
+        """H at (N,3) arrays, plain floats (no derivatives)."""
+        out = self.hamiltonian(tuple(q.T), tuple(p.T))
+        return np.broadcast_to(np.asarray(value(out), float), (len(q),))
+
+    def physical(self, q, p):
+        """The Hamiltonian the tracer reports errors of (H before any re-timing)."""
+        return self.value(q, p)
+
+    def grad_p(self, q, p):
+        """dH/dp only (a drift needs no more)."""
+        if self.kinetic_form == "quadratic":
+            return p
+        if self.kinetic_form == "log":
+            return p / np.einsum("ij,ij->i", p, p)[:, None]
+        if self.separable:
+            return gradient(self.kinetic, p)[1]
+        qc = tuple(q.T)
+        return gradient(lambda pd: self.hamiltonian(qc, pd), p)[1]
+
+    def grad_q(self, q, p):
+        """dH/dq only (a kick needs no more)."""
+        if self.separable:
+            return gradient(self.potential, q)[1]
+        pc = tuple(p.T)
+        return gradient(lambda qd: self.hamiltonian(qd, pc), q)[1]
+
+    def velocity(self, q, p):
+        """dq/dlambda = dH/dp."""
+        return self.grad_p(q, p)
+
+    # -- camera and termination ------------------------------------------------
+    def momentum(self, origins, directions):
+        raise NotImplementedError
+
+    def captured(self, q, p):
+        return np.zeros(len(q), bool)
+
+    def asymptotic_direction(self, q, p):
+        """Direction at infinity of a ray that has left the region (straight there)."""
+        return _unit(self.velocity(q, p))
+
+    def check_observer(self, origins):
+        """Raise if a camera position is not allowed (inside a horizon)."""
+
+
+class Flat(Field):
+    """Empty flat space, H = |p|^2/2: straight rays, the classical ray tracer."""
+
+    name = "flat"
+    separable = True
+    kinetic_form = "quadratic"
+
+    def __init__(self):
+        self.region = regions.Nowhere()
+
+    def kinetic(self, p):
+        return 0.5 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+
+    def potential(self, q):
+        return 0.0 * q[0]
+
+    def hamiltonian(self, q, p):
+        return self.kinetic(p) - 0.5
+
+    def momentum(self, origins, directions):
+        return np.array(directions, float)
+
+
+def flat() -> Flat:
+    return Flat()
+
+
+# ----------------------------------------------------------------------------
+# Schwarzschild
+# ----------------------------------------------------------------------------
+
+class _Schwarzschild(Field):
+    """Shared parts of both coordinate forms (exact asymptotics, capture)."""
+
+    def __init__(self, r_g, center, influence_radius, capture):
+        self.r_g = _check_finite("r_g", r_g, low=0.0)
+        self.center = _check_vector("center", center)
+        if influence_radius is None:
+            influence_radius = 40.0 * self.r_g
+        self.influence_radius = _check_finite("influence_radius", influence_radius, low=0.0)
+        if self.r_g > 0 and self.influence_radius < 3.0 * self.r_g:
+            raise ValueError(f"influence_radius must be >= 3 r_g = {3 * self.r_g}, "
+                             f"got {self.influence_radius}")
+        if capture not in ("photon_sphere", "horizon"):
+            raise ValueError(f"capture must be 'photon_sphere' or 'horizon', got {capture!r}")
+        self.capture = capture
+        self.region = (regions.Ball(self.center, self.influence_radius) if self.r_g > 0
+                       else regions.Nowhere())
+        self.b_c = 1.5 * math.sqrt(3.0) * self.r_g
+
+    # areal radius of scene points (overridden by the isotropic form)
+    def areal_radius(self, rel):
+        return _norm(rel)
+
+    def impact_parameter(self, q, p):
+        """b = L/E for light (E = 1 in both forms' normalisation)."""
+        rel = q - self.center
+        return _norm(np.cross(rel, p))
+
+    def captured(self, q, p):
+        if self.r_g == 0:
+            return np.zeros(len(q), bool)
+        rel = q - self.center
+        r = self.areal_radius(rel)
+        if self.capture == "horizon":
+            return r < self.r_g * (1.0 + self._horizon_margin)
+        inward = np.einsum("ij,ij->i", rel, self.velocity(q, p)) < 0
+        # a photon inside the photon sphere moving inward must reach the horizon
+        return ((r < 1.5 * self.r_g) & inward) | (r < self.r_g * (1.0 + self._horizon_margin))
+
+    _horizon_margin = 0.0
+
+    def asymptotic_direction(self, q, p):
+        """Exact direction at infinity for rays outside the region (no periapsis
+        inside the region ahead of them), from the orbit integral of Schwarzschild."""
+        rel = q - self.center
+        v = self.velocity(q, p)
+        if self.r_g == 0:
+            return _unit(v)
+        r = self.areal_radius(rel)
+        b = self.impact_parameter(q, p)
+        return asymptote(rel, v, r, b, self.r_g)
+
+    def check_observer(self, origins):
+        if self.r_g == 0:
+            return
+        r = self.areal_radius(np.atleast_2d(origins) - self.center)
+        if np.any(r <= self.r_g):
+            raise ValueError("camera position is inside the black hole's horizon "
+                             f"(areal radius {float(r.min()):.4g} <= r_g = {self.r_g:g}); "
+                             "a static observer must be outside it")
+
+
+def swept_angle(u, b, r_g, outgoing):
+    """Polar angle a Schwarzschild light ray sweeps from u = 1/r to infinity.
+
+    ``outgoing`` rays go straight out; ingoing ones pass their periapsis first
+    (they must have b > b_c). Integrals of dphi/du = 1/sqrt(1/b^2 - u^2 + r_g u^3)
+    by Gauss-Legendre after substitutions that make the integrands smooth.
+    """
+    u = np.asarray(u, float)
+    b = np.asarray(b, float)
+    beta = b * u
+    out = np.zeros_like(u)
+    direct = outgoing & (beta < 0.9)
+    if np.any(direct):
+        bd, gd = beta[direct], r_g * u[direct] * beta[direct] ** 2
+        s = _GL_X[:, None]
+        f = 1.0 / np.sqrt(1.0 - bd ** 2 * s ** 2 + gd * s ** 3)
+        out[direct] = bd * (_GL_W @ f)
+    rest = ~direct
+    if np.any(rest):
+        br, ur = b[rest], u[rest]
+        # turning point u0 = 1/r0, r0 the largest root of r^3 - b^2 r + r_g b^2 = 0
+        arg = np.clip(-1.5 * math.sqrt(3.0) * r_g / br, -1.0, 1.0)
+        r0 = 2.0 * br / math.sqrt(3.0) * np.cos(np.arccos(arg) / 3.0)
+        u0 = 1.0 / r0
+        t1 = np.sqrt(np.clip(1.0 - ur / u0, 0.0, 1.0))
+
+        def integral(lo, hi):
+            # int_lo^hi 2 sqrt(u0/G) dt with u = u0 (1 - t^2), W = u0 t^2 G (exact factor)
+            t = lo + (hi - lo) * _GL_X[:, None]
+            uu = u0 * (1.0 - t * t)
+            g = (uu + u0) - r_g * (uu * uu + uu * u0 + u0 * u0)
+            return (hi - lo) * (_GL_W @ (2.0 * np.sqrt(u0 / g)))
+
+        og = outgoing[rest]
+        res = np.where(og, integral(t1, 1.0), integral(0.0, 1.0) + integral(0.0, t1))
+        out[rest] = res
+    return out
+
+
+def asymptote(rel, v, r, b, r_g):
+    """Unit direction at infinity of rays at ``rel`` (from the hole) moving along ``v``."""
+    rhat = _unit(rel)
+    vr = np.einsum("ij,ij->i", v, rhat)
+    tang = v - vr[:, None] * rhat
+    tn = _norm(tang)
+    phat = np.where(tn[:, None] > 0, tang / np.where(tn > 0, tn, 1.0)[:, None], 0.0)
+    outgoing = vr >= 0
+    phi = swept_angle(1.0 / r, b, r_g, outgoing)
+    return np.cos(phi)[:, None] * rhat + np.sin(phi)[:, None] * phat
+
+
+class KerrSchild(_Schwarzschild):
+    """Schwarzschild in ingoing Kerr-Schild Cartesian coordinates (the paper's eq. 16
+    with the sign of the cross term that goes with future-directed photons, p_t = -1).
+
+    H = -1/2 (1 + r_g/r) p_t^2 + 1/2 sum (delta_ij - r_g x_i x_j / r^3) p_i p_j
+        + (r_g / r^2) p_t (x.p)
+    Non-separable: implicit symplectic steps. Regular at the horizon: rays cross it.
+    The spatial path of the photon emitted from the camera along a direction is the
+    path of the photon that arrives from that direction (the metric is static), so
+    rays are traced forward from the camera.
+    """
+
+    name = "schwarzschild_kerr_schild"
+    separable = False
+    _horizon_margin = -0.05  # with capture="horizon", stop a little inside r_g
+
+    def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
+        super().__init__(r_g, center, influence_radius, capture)
+        self.p_t = -1.0
+        self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
+        self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
+            if self.r_g > 0 else 10
+
+    def hamiltonian(self, q, p):
+        """Poincare-transformed K = g(r) H with g = (r / (r + r_g))^2: fixed steps in
+        the new time are steps shrinking near the hole (to 0.36 at the photon
+        sphere), and the flow stays symplectic (GNI VIII.2). K = 0 where H = 0."""
+        h, r = self._h_and_r(q, p)
+        g = r / (r + self.r_g)
+        return g * g * h
+
+    def physical(self, q, p):
+        return self._h_and_r(tuple(q.T), tuple(p.T))[0]
+
+    def _h_and_r(self, q, p):
+        x = q[0] - self.center[0]
+        y = q[1] - self.center[1]
+        z = q[2] - self.center[2]
+        r2 = x * x + y * y + z * z
+        r = np.sqrt(r2)
+        eps = self.r_g / r
+        xp = x * p[0] + y * p[1] + z * p[2]
+        pp = p[0] * p[0] + p[1] * p[1] + p[2] * p[2]
+        pt = self.p_t
+        h = (-0.5 * (1.0 + eps) * pt * pt
+             + 0.5 * (pp - eps * xp * xp / r2)
+             + eps * pt * xp / r)
+        return h, r
+
+    def momentum(self, origins, directions):
+        """p_i of a photon a static observer at ``origins`` sees moving along
+        ``directions`` (unit), normalised to E = -p_t = 1.
+
+        Frame: tangential unit vectors are Euclidean ones; the radial unit vector is
+        e_r = (eps/sqrt(1-eps), sqrt(1-eps) rhat) (orthogonal to the observer's
+        4-velocity). k = E_loc (u + n), E_loc = 1/sqrt(1-eps); p = g k.
+        """
+        origins = np.asarray(origins, float)
+        d = np.asarray(directions, float)
+        if self.r_g == 0:
+            return d.copy()
+        rel = origins - self.center
+        r = _norm(rel)
+        rhat = rel / r[:, None]
+        eps = self.r_g / r
+        dr = np.einsum("ij,ij->i", d, rhat)
+        dt = d - dr[:, None] * rhat
+        s = np.sqrt(1.0 - eps)
+        e_loc = 1.0 / s
+        # contravariant k: time part and spatial part
+        kt = e_loc * (1.0 / s + dr * eps / s)
+        kx = (e_loc * dr * s)[:, None] * rhat + e_loc[:, None] * dt
+        # lower with g_mn = eta_mn + eps l_m l_n, l = (1, rhat)
+        lk = kt + np.einsum("ij,ij->i", rhat, kx)
+        return kx + (eps * lk)[:, None] * rhat
+
+    def velocity(self, q, p):
+        """dx/dlambda = dH/dp in the untransformed affine parameter (a direction)."""
+        rel = q - self.center
+        r = _norm(rel)
+        rhat = rel / r[:, None]
+        eps = self.r_g / r
+        rp = np.einsum("ij,ij->i", rhat, p)
+        return p - (eps * rp)[:, None] * rhat + (eps * self.p_t)[:, None] * rhat
+
+
+class Isotropic(_Schwarzschild):
+    """Schwarzschild in isotropic coordinates: light moves as in a medium with
+    n(rho) = (1 + M/2rho)^3 / (1 - M/2rho), M = r_g/2.
+
+    Integrated in the logarithmic form K = ln|p| - ln n (zero on the light shell
+    |p| = n, the same rays as H = (|p|^2 - n^2)/2, re-timed so that steps shrink
+    by 1/n near the hole; Mikkola & Tanikawa 1999, Preto & Tremaine 1999). K is
+    separable, so splitting methods stay explicit and symplectic.
+    """
+
+    name = "schwarzschild_isotropic"
+    separable = True
+    kinetic_form = "log"
+
+    def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
+        super().__init__(r_g, center, influence_radius, capture)
+        self.M = 0.5 * self.r_g
+        self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
+        self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
+            if self.r_g > 0 else 10
+        self._horizon_margin = 0.05
+
+    def index(self, x, y, z):
+        rho = np.sqrt(x * x + y * y + z * z)
+        a = self.M / (2.0 * rho)
+        return (1.0 + a) ** 3 / (1.0 - a)
+
+    def kinetic(self, p):
+        return 0.5 * np.log(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+
+    def potential(self, q):
+        return -np.log(self.index(q[0] - self.center[0], q[1] - self.center[1],
+                                  q[2] - self.center[2]))
+
+    def physical(self, q, p):
+        """H = (|p|^2 - n^2) / 2, the optical Hamiltonian before re-timing."""
+        rel = q - self.center
+        n = self.index(rel[:, 0], rel[:, 1], rel[:, 2])
+        return 0.5 * (np.einsum("ij,ij->i", p, p) - n * n)
+
+    def areal_radius(self, rel):
+        rho = _norm(rel)
+        return rho * (1.0 + self.M / (2.0 * rho)) ** 2
+
+    def momentum(self, origins, directions):
+        o = np.asarray(origins, float) - self.center
+        n = self.index(o[:, 0], o[:, 1], o[:, 2]) if self.r_g > 0 else 1.0
+        return np.asarray(directions, float) * np.reshape(n, (-1, 1))
+
+    def impact_parameter(self, q, p):
+        # L = |rho x p| is conserved and |p| -> 1 at infinity on the shell.
+        return _norm(np.cross(q - self.center, p))
+
+
+def schwarzschild(r_g, form="kerr_schild", center=(0.0, 0.0, 0.0), influence_radius=None,
+                  capture="photon_sphere"):
+    """A non-rotating black hole of Schwarzschild radius ``r_g`` (scene units).
+
+    ``form``: "kerr_schild" (non-separable, implicit steps; scene radius = areal
+    radius) or "isotropic" (separable, explicit; scene = isotropic coordinates).
+    ``influence_radius`` (default 40 r_g): outside it rays are straight for the scene,
+    while escaping rays still get the exact asymptotic direction.
+    ``capture``: "photon_sphere" stops rays inside r = 1.5 r_g moving inward (they
+    must fall in), "horizon" follows them to the horizon.
+    """
+    if form == "kerr_schild":
+        return KerrSchild(r_g, center, influence_radius, capture)
+    if form == "isotropic":
+        return Isotropic(r_g, center, influence_radius, capture)
+    raise ValueError(f"form must be 'kerr_schild' or 'isotropic', got {form!r}")
+
+
+# ----------------------------------------------------------------------------
+# Refractive media
+# ----------------------------------------------------------------------------
+
+class Medium(Field):
+    """A refractive medium n(x, y, z, t): H = (|p|^2 - n^2)/2, separable.
+
+    On H = 0, |p| = n and dx/dtau = p, so a step of tau is about n times its length
+    in scene units. ``time`` is the scene time (s) at which the profile is frozen
+    (light crosses a scene in nanoseconds).
+    """
+
+    name = "medium"
+    separable = True
+    kinetic_form = "quadratic"
+
+    def __init__(self, profile, time=0.0, top=None):
+        self.profile = profile
+        self.time = _check_finite("time", time)
+        top = getattr(profile, "top", None) if top is None else _check_finite("top", top)
+        self.region = regions.Everywhere() if top is None else regions.BelowPlane(top)
+        self.default_step = getattr(profile, "default_step", 0.05)
+        self.default_max_steps = getattr(profile, "default_max_steps", 4000)
+
+    def index(self, x, y, z):
+        return self.profile(x, y, z, self.time)
+
+    def kinetic(self, p):
+        return 0.5 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+
+    def potential(self, q):
+        n = self.index(q[0], q[1], q[2])
+        return -0.5 * n * n
+
+    def momentum(self, origins, directions):
+        o = np.asarray(origins, float)
+        n = np.asarray(value(self.index(o[:, 0], o[:, 1], o[:, 2])), float)
+        n = np.broadcast_to(n, (len(o),))
+        if not np.all(np.isfinite(n)) or np.any(n <= 0):
+            raise ValueError("refractive index must be finite and > 0 at the camera; "
+                             f"got n = {float(np.min(n)):g}")
+        return np.asarray(directions, float) * n[:, None]
+
+
+def medium(profile, time=0.0, top=None) -> Medium:
+    """A refractive medium from a profile (see :mod:`core.profiles`)."""
+    if not callable(profile):
+        raise ValueError(f"profile must be callable n(x, y, z, t), got {type(profile).__name__}")
+    return Medium(profile, time=time, top=top)
+
+
+@dataclass
+class Custom(Field):
+    """Any Hamiltonian written with dual arithmetic (for scripts and tests)."""
+
+    fn: object = None
+    separable_parts: tuple | None = None  # (T(p), V(q)) when separable
+    momentum_fn: object = None
+    H0_value: float = 0.0
+
+    def __post_init__(self):
+        self.region = regions.Everywhere()
+        self.separable = self.separable_parts is not None
+        self.H0 = self.H0_value
+        self.default_step = 0.05
+        self.default_max_steps = 4000
+
+    def hamiltonian(self, q, p):
+        if self.separable:
+            return self.separable_parts[0](p) + self.separable_parts[1](q)
+        return self.fn(q, p)
+
+    def kinetic(self, p):
+        return self.separable_parts[0](p)
+
+    def potential(self, q):
+        return self.separable_parts[1](q)
+
+    def momentum(self, origins, directions):
+        if self.momentum_fn is None:
+            return np.array(directions, float)
+        return self.momentum_fn(origins, directions)
+
+
+def custom(hamiltonian=None, kinetic=None, potential=None, momentum=None, H0=0.0) -> Custom:
+    """A field from Python callables: either ``hamiltonian(q, p)`` (non-separable)
+    or ``kinetic(p)`` and ``potential(q)`` (separable)."""
+    if (kinetic is None) != (potential is None):
+        raise ValueError("give both kinetic and potential, or neither")
+    if hamiltonian is None and kinetic is None:
+        raise ValueError("give hamiltonian, or kinetic and potential")
+    parts = (kinetic, potential) if kinetic is not None else None
+    return Custom(fn=hamiltonian, separable_parts=parts, momentum_fn=momentum, H0_value=H0)

@@ -1,0 +1,238 @@
+"""Integrators for Hamilton's equations dq/dl = dH/dp, dp/dl = -dH/dq over batches.
+
+Every symplectic method here is a composition of one base step:
+
+* separable H = T(p) + V(q): kicks p -= c h dV/dq and drifts q += c h dT/dp, both
+  exact flows; symplectic Euler (the paper's eq. 9) is kick-then-drift and the
+  symmetric Strang step is kick(h/2) drift(h) kick(h/2) (eq. 11);
+* non-separable H: symplectic Euler is implicit in p (eq. 9), solved per ray by
+  Newton's method with the mixed second derivatives from nested duals; its adjoint
+  is implicit in q. Euler(h/2) then adjoint(h/2) is the generalised Stormer-Verlet
+  (leapfrog) step, symmetric and of order 2 (Hairer, Lubich, Wanner, GNI, VI.3).
+
+Fourth order comes from composing the symmetric step with weights (eq. 12-15):
+Yoshida's triple jump and the paper's nine-stage method. A base step that is not
+symmetric (plain Euler) would not reach order 4, so compositions always use Strang.
+RK4 is the non-symplectic baseline of the paper's Fig. 4.
+
+Each ``step`` returns (q, p, ok); ``ok`` is False for rays whose Newton iteration
+did not converge or whose state stopped being finite: failures are values.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field as dc_field
+
+import numpy as np
+
+from .dual import Dual, variables
+
+# --- composition weights, from closed forms ---------------------------------
+_CBRT2 = 2.0 ** (1.0 / 3.0)
+#: Yoshida (1990) / the paper's eq. 13: d1 = 1/(2 - 2^(1/3)), d2 = -2^(1/3)/(2 - 2^(1/3))
+YOSHIDA4 = (1.0 / (2.0 - _CBRT2), -_CBRT2 / (2.0 - _CBRT2), 1.0 / (2.0 - _CBRT2))
+#: the paper's eq. 14-15: S2(h/6)^4 S2(-h/3) S2(h/6)^4 (sum 1, sum of cubes 0)
+NINESTAGE4 = (1.0 / 6.0,) * 4 + (-1.0 / 3.0,) + (1.0 / 6.0,) * 4
+
+NEWTON_MAX_ITER = 12
+NEWTON_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Integrator:
+    name: str
+    order: int
+    symplectic: bool
+    description: str
+    source: str
+    weights: tuple | None = None        # S2 composition weights (None: not a composition)
+    kind: str = "composition"           # "euler" | "composition" | "rk4"
+    _program: tuple = dc_field(default=(), repr=False)
+
+    @property
+    def stages(self) -> int:
+        return len(self.weights) if self.weights else 1
+
+    def step(self, field, q, p, h):
+        if self.kind == "rk4":
+            return _rk4(field, q, p, h)
+        if field.separable:
+            return _run_split(field, q, p, h, self._program)
+        if self.kind == "euler":
+            return _euler_implicit_p(field, q, p, h)
+        ok = np.ones(len(q), bool)
+        for w in self.weights:
+            q, p, ok1 = _euler_implicit_p(field, q, p, 0.5 * w * h)
+            q, p, ok2 = _euler_implicit_q(field, q, p, 0.5 * w * h)
+            ok &= ok1 & ok2
+        return q, p, ok
+
+
+def _split_program(kind, weights):
+    """Kick/drift coefficients of a separable method, adjacent kicks merged."""
+    if kind == "euler":
+        return (("kick", 1.0), ("drift", 1.0))
+    seq = []
+    for w in weights:
+        for op in (("kick", 0.5 * w), ("drift", w), ("kick", 0.5 * w)):
+            if seq and seq[-1][0] == op[0]:
+                seq[-1] = (op[0], seq[-1][1] + op[1])
+            else:
+                seq.append(op)
+    return tuple(seq)
+
+
+def _make(name, order, symplectic, description, source, weights=None, kind="composition"):
+    prog = _split_program(kind, weights) if kind != "rk4" else ()
+    return Integrator(name, order, symplectic, description, source, weights, kind, prog)
+
+
+METHODS = {
+    "euler": _make("euler", 1, True, "symplectic (semi-implicit) Euler",
+                   "paper eq. 9", kind="euler"),
+    "strang": _make("strang", 2, True, "Strang splitting / generalised leapfrog",
+                    "paper eq. 11; Hairer-Lubich-Wanner VI.3", weights=(1.0,)),
+    "yoshida4": _make("yoshida4", 4, True, "triple jump of the Strang step",
+                      "paper eq. 12-13; Yoshida 1990", weights=YOSHIDA4),
+    "ninestage4": _make("ninestage4", 4, True, "nine Strang stages (1/6 x4, -1/3, 1/6 x4)",
+                        "paper eq. 14-15", weights=NINESTAGE4),
+    "rk4": _make("rk4", 4, False, "classical Runge-Kutta (non-symplectic baseline)",
+                 "paper Fig. 4", kind="rk4"),
+}
+
+
+def get(method) -> Integrator:
+    if isinstance(method, Integrator):
+        return method
+    try:
+        return METHODS[method]
+    except (KeyError, TypeError):
+        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}") from None
+
+
+def _finite(*arrays):
+    ok = np.ones(len(arrays[0]), bool)
+    for a in arrays:
+        ok &= np.all(np.isfinite(a), axis=1)
+    return ok
+
+
+# --- separable: explicit kick/drift ---------------------------------------------
+def _run_split(field, q, p, h, program):
+    for op, c in program:
+        if op == "kick":
+            p = p - (c * h) * field.grad_q(q, p)
+        else:
+            q = q + (c * h) * field.grad_p(q, p)
+    return q, p, _finite(q, p)
+
+
+# --- non-separable: implicit Euler and its adjoint (Newton, nested duals) ---------
+def _mixed(field, outer_first, outer, inner):
+    """H with nested duals: outer variables (tag larger) and inner variables.
+
+    Returns (dH/d inner, dH/d outer, d2H/d outer d inner [..., a, b]).
+    ``outer_first`` says whether the outer variables are q (True) or p.
+    """
+    n = len(outer)
+    xi = variables(inner[:, 0], inner[:, 1], inner[:, 2])
+    xo = variables(outer[:, 0], outer[:, 1], outer[:, 2])  # newer tag: outer
+    h = field.hamiltonian(xo, xi) if outer_first else field.hamiltonian(xi, xo)
+    g_inner = np.zeros((n, 3))
+    g_outer = np.zeros((n, 3))
+    cross = np.zeros((n, 3, 3))
+    if isinstance(h, Dual) and h.tag == xo[0].tag:
+        if isinstance(h.val, Dual):
+            g_inner = np.broadcast_to(h.val.der, (n, 3))
+        if isinstance(h.der, Dual):
+            g_outer = np.broadcast_to(h.der.val, (n, 3))
+            cross = np.broadcast_to(h.der.der, (n, 3, 3))
+        else:
+            g_outer = np.broadcast_to(h.der, (n, 3))
+    elif isinstance(h, Dual):  # depends on inner variables only
+        g_inner = np.broadcast_to(h.der, (n, 3))
+    return g_inner, g_outer, cross
+
+
+def _newton(residual_and_jacobian, x0):
+    """Solve R(x) = 0 per ray; returns (x, extra from the last evaluation, ok)."""
+    n = len(x0)
+    x = x0.copy()
+    ok = np.zeros(n, bool)
+    extra = np.zeros((n, 3))
+    live = np.arange(n)
+    for _ in range(NEWTON_MAX_ITER):
+        r, jac, ex = residual_and_jacobian(x[live], live)
+        extra[live] = ex
+        done = np.all(np.abs(r) <= NEWTON_TOL * (1.0 + np.abs(x[live])), axis=1)
+        ok[live[done]] = True
+        keep = ~done & np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(jac), axis=(1, 2))
+        if not np.any(keep):
+            break
+        live, r, jac = live[keep], r[keep], jac[keep]
+        singular = ~(np.abs(np.linalg.det(jac)) > 1e-300)
+        if np.any(singular):  # such rays stop iterating and are reported as failed
+            jac = np.where(singular[:, None, None], np.eye(3), jac)
+            r = np.where(singular[:, None], np.nan, r)
+        x[live] -= np.linalg.solve(jac, r[..., None])[..., 0]
+    return x, extra, ok
+
+
+def _euler_implicit_p(field, q, p, h):
+    """p' = p - h dH/dq(q, p'),  q' = q + h dH/dp(q, p')   (paper eq. 9)."""
+    eye = np.eye(3)
+
+    def rj(P, idx):
+        gq, gp, cross = _mixed(field, False, P, q[idx])   # outer = p, inner = q
+        r = P - p[idx] + h * gq
+        jac = eye + h * np.swapaxes(cross, 1, 2)          # d(gq_i)/dP_j = cross[j, i]
+        return r, jac, gp
+
+    P, gp, ok = _newton(rj, p)
+    qn = q + h * gp
+    return qn, P, ok & _finite(qn, P)
+
+
+def _euler_implicit_q(field, q, p, h):
+    """The adjoint: q' = q + h dH/dp(q', p),  p' = p - h dH/dq(q', p)."""
+    eye = np.eye(3)
+
+    def rj(Q, idx):
+        gp, gq, cross = _mixed(field, True, Q, p[idx])    # outer = q, inner = p
+        r = Q - q[idx] - h * gp
+        jac = eye - h * np.swapaxes(cross, 1, 2)
+        return r, jac, gq
+
+    Q, gq, ok = _newton(rj, q)
+    pn = p - h * gq
+    return Q, pn, ok & _finite(Q, pn)
+
+
+# --- RK4 ----------------------------------------------------------------------
+def _rhs(field, q, p):
+    if field.separable:
+        return field.grad_p(q, p), -field.grad_q(q, p)
+    d = variables(*q.T, *p.T)
+    out = field.hamiltonian(d[:3], d[3:])
+    g = np.broadcast_to(out.der, (len(q), 6)) if isinstance(out, Dual) else np.zeros((len(q), 6))
+    return g[:, 3:], -g[:, :3]
+
+
+def _rk4(field, q, p, h):
+    k1q, k1p = _rhs(field, q, p)
+    k2q, k2p = _rhs(field, q + 0.5 * h * k1q, p + 0.5 * h * k1p)
+    k3q, k3p = _rhs(field, q + 0.5 * h * k2q, p + 0.5 * h * k2p)
+    k4q, k4p = _rhs(field, q + h * k3q, p + h * k3p)
+    qn = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
+    pn = p + (h / 6.0) * (k1p + 2 * k2p + 2 * k3p + k4p)
+    return qn, pn, _finite(qn, pn)
+
+
+def gradient_evaluations(method, field) -> int:
+    """Gradient evaluations per step (half-gradients for separable kicks/drifts),
+    not counting Newton iterations, for cost charts."""
+    m = get(method)
+    if m.kind == "rk4":
+        return 4
+    if field.separable:
+        return sum(1 for op, _ in m._program if op == "kick" or field.kinetic_form is None)
+    return 2 * m.stages if m.kind != "euler" else 1

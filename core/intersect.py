@@ -1,0 +1,152 @@
+"""Chord/scene intersection contract and pure-numpy intersectors.
+
+The tracer never knows what the scene is: it hands segments ``origins + t*vectors``
+(``0 <= t <= tmax``) to a callable and gets a :class:`Hits` back. The Blender side
+passes an Embree intersector (``bridge/embree.py``); tests and validation scripts use
+the exact analytic ones below.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Hits:
+    """Nearest hit per segment; miss entries have t = inf and geometry = -1."""
+
+    t: np.ndarray          # (M,) float64 segment parameter, inf on miss
+    geometry: np.ndarray   # (M,) int32 mesh-instance index, -1 on miss
+    primitive: np.ndarray  # (M,) int32 scene-wide triangle index, -1 on miss
+    u: np.ndarray          # (M,) barycentric u
+    v: np.ndarray          # (M,) barycentric v
+    normal: np.ndarray     # (M,3) geometric normal (any length)
+
+    @classmethod
+    def misses(cls, m: int) -> "Hits":
+        return cls(
+            t=np.full(m, np.inf),
+            geometry=np.full(m, -1, np.int32),
+            primitive=np.full(m, -1, np.int32),
+            u=np.zeros(m),
+            v=np.zeros(m),
+            normal=np.zeros((m, 3)),
+        )
+
+    @property
+    def hit(self) -> np.ndarray:
+        return self.geometry >= 0
+
+    def take(self, index) -> "Hits":
+        return Hits(self.t[index], self.geometry[index], self.primitive[index],
+                    self.u[index], self.v[index], self.normal[index])
+
+    def put(self, index, other: "Hits") -> None:
+        """Write ``other`` into the entries ``index`` of this record."""
+        self.t[index] = other.t
+        self.geometry[index] = other.geometry
+        self.primitive[index] = other.primitive
+        self.u[index] = other.u
+        self.v[index] = other.v
+        self.normal[index] = other.normal
+
+    def nearest(self, other: "Hits") -> "Hits":
+        """Entry-wise nearer of two hit records over the same segments."""
+        closer = other.t < self.t
+        out = self.take(slice(None))
+        out.put(closer, other.take(closer))
+        return out
+
+
+def no_intersector(origins, vectors, tmax) -> Hits:
+    """An empty scene: every segment misses."""
+    return Hits.misses(len(origins))
+
+
+class PlaneIntersector:
+    """Exact intersection with an infinite plane n·x = offset (geometry id ``geometry``)."""
+
+    def __init__(self, normal, offset: float, geometry: int = 0):
+        self.normal = np.asarray(normal, float) / np.linalg.norm(normal)
+        self.offset = float(offset)
+        self.geometry = int(geometry)
+
+    def __call__(self, origins, vectors, tmax) -> Hits:
+        m = len(origins)
+        hits = Hits.misses(m)
+        denom = vectors @ self.normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (self.offset - origins @ self.normal) / denom
+        ok = np.isfinite(t) & (t >= 0) & (t <= tmax) & (denom != 0)
+        hits.t[ok] = t[ok]
+        hits.geometry[ok] = self.geometry
+        hits.primitive[ok] = 0
+        hits.normal[ok] = self.normal
+        return hits
+
+
+class SphereIntersector:
+    """Exact intersection with a sphere (outer surface, first crossing)."""
+
+    def __init__(self, center, radius: float, geometry: int = 0):
+        self.center = np.asarray(center, float)
+        self.radius = float(radius)
+        self.geometry = int(geometry)
+
+    def __call__(self, origins, vectors, tmax) -> Hits:
+        m = len(origins)
+        hits = Hits.misses(m)
+        oc = origins - self.center
+        a = np.einsum("ij,ij->i", vectors, vectors)
+        b = np.einsum("ij,ij->i", oc, vectors)
+        c = np.einsum("ij,ij->i", oc, oc) - self.radius ** 2
+        disc = b * b - a * c
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+            t0 = (-b - sq) / a
+            t1 = (-b + sq) / a
+        t = np.where(t0 >= 0, t0, t1)
+        ok = np.isfinite(t) & (t >= 0) & (t <= tmax)
+        hits.t[ok] = t[ok]
+        hits.geometry[ok] = self.geometry
+        hits.primitive[ok] = 0
+        hits.normal[ok] = oc[ok] + t[ok, None] * vectors[ok]
+        return hits
+
+
+class TriangleIntersector:
+    """Brute-force Möller-Trumbore over a small triangle soup (tests only).
+
+    Barycentrics follow Embree: P = (1-u-v) A + u B + v C. Geometry id per triangle.
+    """
+
+    def __init__(self, triangles, geometry=None):
+        self.tri = np.asarray(triangles, float).reshape(-1, 3, 3)
+        n = len(self.tri)
+        self.geometry_of = (np.zeros(n, np.int32) if geometry is None
+                            else np.asarray(geometry, np.int32))
+
+    def __call__(self, origins, vectors, tmax) -> Hits:
+        m = len(origins)
+        best = Hits.misses(m)
+        for k, (a, b, c) in enumerate(self.tri):
+            e1, e2 = b - a, c - a
+            pvec = np.cross(vectors, e2)
+            det = pvec @ e1
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = 1.0 / det
+                s = origins - a
+                u = np.einsum("ij,ij->i", s, pvec) * inv
+                qvec = np.cross(s, e1)
+                v = np.einsum("ij,ij->i", vectors, qvec) * inv
+                t = (qvec @ e2) * inv
+            ok = (np.abs(det) > 1e-300) & (u >= 0) & (v >= 0) & (u + v <= 1) \
+                & (t >= 0) & (t <= tmax) & (t < best.t)
+            best.t[ok] = t[ok]
+            best.geometry[ok] = self.geometry_of[k]
+            best.primitive[ok] = k
+            best.u[ok] = u[ok]
+            best.v[ok] = v[ok]
+            best.normal[ok] = np.cross(e1, e2)
+        return best

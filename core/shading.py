@@ -1,0 +1,405 @@
+"""Materials, lights and world -> linear RGBA for the end points of traced rays.
+
+The tracer decides *where* every ray ends (a surface, the sky, the black hole);
+this module decides *what colour* that end point has. It is deliberately a simple
+direct-lighting model, close to what Cycles gives for a diffuse scene so that a
+render of a Blender scene looks familiar:
+
+* HIT: albedo (Image Texture at the hit UV, else the base colour) times the direct
+  light of every lamp (Lambert, with a straight shadow ray per lamp), plus an
+  unoccluded world ambient term (albedo times the world's mean radiance), plus the
+  material's emission.
+* ESCAPED: the world along ``result.direction``, which for an escaped ray is the
+  asymptotic direction at infinity (a black hole bends the whole sky).
+* CAPTURED: black, opaque.
+* MAX_STEPS, FAILED (and a stray RUNNING): the world along the last direction the
+  ray had. This keeps the image readable instead of punching holes in it; these rays
+  are *not* correct, and the diagnostics pass flags them separately.
+
+Radiometry (Cycles conventions, Blender's light units):
+
+* POINT of power P [W]: radiant intensity I = P / (4 pi) [W/sr], irradiance
+  E = I cos(theta) / d^2. A Lambert surface of albedo a reflects radiance
+  a E / pi, so a white surface facing the lamp at distance d shows
+  P / (4 pi^2 d^2). ``radius`` only stops the 1/d^2 blow-up (d >= radius).
+* SPOT: a point light of the same power (Blender specifies spot power as if the lamp
+  shone in every direction) masked by the cone, with Cycles' smooth edge:
+  ``smoothstep((cos a - cos(size/2)) / ((1 - cos(size/2)) * blend))``.
+* SUN of strength S [W/m^2]: irradiance E = S cos(theta); a white surface facing the
+  sun shows S / pi (so strength pi gives exactly 1).
+* AREA of power P: Cycles gives it radiance P / (4 A) from its front side; seen from
+  afar that is a point emitter with intensity I = (P / 4) cos(theta_light) on the
+  side it points to. Its size is ignored (hard shadows from the centre).
+
+Shadow rays are straight segments from the hit point to the lamp. In curved space
+this is an approximation (light really arrives along a curved path); it is documented
+in the user manual and is exact for the flat parts of a scene.
+
+Everything is vectorised over rays; the only Python loops run over lamps and
+materials.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Callable, List, Optional
+
+import numpy as np
+
+# Status values (core.Status); repeated here so this module has no import cycle
+# with the tracer. They are the contract of design.md.
+HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = 1, 2, 3, 4, 5
+
+LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
+INTERPOLATIONS = ("Linear", "Closest")
+
+# Shadow-ray start offset, relative to the scale of the hit point, so that the ray
+# does not hit its own triangle in float32 (Embree) arithmetic.
+SHADOW_EPSILON = 1e-4
+
+
+def _vec3(value, name: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64).reshape(-1)
+    if arr.shape != (3,):
+        raise ValueError(f"{name} must have 3 components, got shape {np.shape(value)}")
+    return arr
+
+
+def _texture(value, name: str) -> Optional[np.ndarray]:
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=np.float32)
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] < 1 or arr.shape[1] < 1:
+        raise ValueError(f"{name} must be an (h, w, 4) array, got shape {arr.shape}")
+    return arr
+
+
+@dataclass
+class Material:
+    """Diffuse material: base colour or texture, plus emission (colour * strength)."""
+
+    name: str = "Material"
+    base_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))
+    texture: Optional[np.ndarray] = None          # (h, w, 4) float32 linear, row 0 = bottom
+    emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    texture_interpolation: str = "Linear"          # "Linear" | "Closest"
+
+    def __post_init__(self):
+        self.base_color = _vec3(self.base_color, "Material.base_color")
+        self.emission = _vec3(self.emission, "Material.emission")
+        self.texture = _texture(self.texture, "Material.texture")
+        if self.texture_interpolation not in INTERPOLATIONS:
+            raise ValueError(f"Material.texture_interpolation must be one of "
+                             f"{INTERPOLATIONS}, got {self.texture_interpolation!r}")
+
+
+@dataclass
+class Light:
+    """A Blender lamp in world space; ``direction`` is where SUN/SPOT/AREA point."""
+
+    kind: str = "POINT"
+    position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    direction: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
+    color: np.ndarray = field(default_factory=lambda: np.ones(3))
+    power: float = 1000.0          # W (POINT/SPOT/AREA) or W/m^2 (SUN strength)
+    radius: float = 0.0
+    spot_size: float = np.pi / 4   # full cone angle, radians
+    spot_blend: float = 0.15
+
+    def __post_init__(self):
+        if self.kind not in LIGHT_KINDS:
+            raise ValueError(f"Light.kind must be one of {LIGHT_KINDS}, got {self.kind!r}")
+        self.position = _vec3(self.position, "Light.position")
+        self.direction = _vec3(self.direction, "Light.direction")
+        norm = np.linalg.norm(self.direction)
+        if self.kind != "POINT" and not norm > 0:
+            raise ValueError("Light.direction must be a non-zero vector")
+        self.direction = self.direction / norm if norm > 0 else self.direction
+        self.color = _vec3(self.color, "Light.color")
+        self.power = float(self.power)
+        self.radius = float(self.radius)
+        self.spot_size = float(self.spot_size)
+        self.spot_blend = float(self.spot_blend)
+
+
+@dataclass
+class World:
+    """Background: uniform colour * strength, or an equirectangular texture * strength."""
+
+    color: np.ndarray = field(default_factory=lambda: np.full(3, 0.05))
+    strength: float = 1.0
+    texture: Optional[np.ndarray] = None           # (h, w, 4) float32 linear, row 0 = bottom
+    texture_rotation_matrix: Optional[np.ndarray] = None   # applied to directions first
+
+    def __post_init__(self):
+        self.color = _vec3(self.color, "World.color")
+        self.strength = float(self.strength)
+        self.texture = _texture(self.texture, "World.texture")
+        if self.texture_rotation_matrix is not None:
+            mat = np.asarray(self.texture_rotation_matrix, dtype=np.float64)
+            if mat.shape != (3, 3):
+                raise ValueError("World.texture_rotation_matrix must be 3x3, "
+                                 f"got shape {mat.shape}")
+            self.texture_rotation_matrix = mat
+
+    def radiance(self, directions: np.ndarray) -> np.ndarray:
+        """(N,3) radiance seen along ``directions`` (zero or non-finite -> mean colour)."""
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        out = np.empty((len(d), 3))
+        norm = np.linalg.norm(d, axis=1)
+        finite = np.isfinite(norm) & (norm > 0)
+        out[~finite] = self.mean_radiance()
+        d = d / np.where(finite, norm, 1.0)[:, None]
+        if self.texture is None:
+            out[finite] = self.color * self.strength
+            return out
+        df = d[finite]
+        if self.texture_rotation_matrix is not None:
+            df = df @ self.texture_rotation_matrix.T
+        u, v = equirectangular_uv(df)
+        out[finite] = sample_texture(self.texture, u, v, "Linear", wrap_v=False)[:, :3] \
+            * self.strength
+        return out
+
+    def mean_radiance(self) -> np.ndarray:
+        """Solid-angle mean of the sky: the ambient light a surface receives."""
+        if self.texture is None:
+            return self.color * self.strength
+        return self._texture_mean * self.strength
+
+    @cached_property
+    def _texture_mean(self) -> np.ndarray:
+        # Cached: shade() runs once per chunk of rays and a sky can be 8k wide.
+        # (Replace the World rather than editing its texture in place.)
+        h = self.texture.shape[0]
+        latitude = ((np.arange(h) + 0.5) / h - 0.5) * np.pi
+        weight = np.cos(latitude)
+        rows = self.texture[:, :, :3].mean(axis=1, dtype=np.float64)
+        return (weight @ rows) / weight.sum()
+
+
+@dataclass
+class ShadingScene:
+    """Everything shading needs, indexed by the scene-wide triangle index."""
+
+    materials: List[Material]
+    triangle_material: np.ndarray                  # (T,) int32 into materials
+    triangle_uv: Optional[np.ndarray] = None       # (T,3,2) float32 corner UVs
+    lights: List[Light] = field(default_factory=list)
+    world: World = field(default_factory=World)
+    triangle_normals: Optional[np.ndarray] = None  # (T,3) face or (T,3,3) corner normals
+
+    def __post_init__(self):
+        if not self.materials:
+            self.materials = [Material(name="Default")]
+        self.triangle_material = np.asarray(self.triangle_material, np.int32).reshape(-1)
+        if self.triangle_uv is not None:
+            self.triangle_uv = np.asarray(self.triangle_uv, np.float32).reshape(-1, 3, 2)
+        if self.triangle_normals is not None:
+            tn = np.asarray(self.triangle_normals, np.float32)   # float32: (T,3,3) can be big
+            if tn.ndim != 3:
+                tn = tn.reshape(-1, 3)
+            self.triangle_normals = tn
+
+
+def equirectangular_uv(directions: np.ndarray):
+    """Cycles' equirectangular mapping of unit directions to texture (u, v).
+
+    ``u = 0.5 - atan2(y, x) / 2pi`` (so +X is the image centre, +Y a quarter to the
+    left) and ``v = 0.5 + asin(z) / pi`` (v = 1 straight up; row 0 is the bottom).
+    """
+    d = np.asarray(directions, dtype=np.float64)
+    u = 0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2 * np.pi)
+    v = 0.5 + np.arctan2(d[:, 2], np.hypot(d[:, 0], d[:, 1])) / np.pi
+    return u, v
+
+
+def sample_texture(texture: np.ndarray, u, v, interpolation: str = "Linear",
+                   wrap_v: bool = True) -> np.ndarray:
+    """Look up (N,4) texels at (u, v); repeat wrap in u (and v unless ``wrap_v`` is False).
+
+    Texel (row j, column i) covers u in [i/w, (i+1)/w], v in [j/h, (j+1)/h], row 0 at
+    the bottom as in Blender's image buffers. ``"Linear"`` is bilinear between texel
+    centres, ``"Closest"`` takes the texel the point falls in.
+    """
+    tex = np.asarray(texture, dtype=np.float32)
+    if tex.shape[2] == 3:
+        tex = np.concatenate([tex, np.ones(tex.shape[:2] + (1,), np.float32)], axis=2)
+    h, w = tex.shape[:2]
+    u = np.nan_to_num(np.asarray(u, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+    v = np.nan_to_num(np.asarray(v, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
+
+    def rows(j):
+        return np.mod(j, h) if wrap_v else np.clip(j, 0, h - 1)
+
+    if interpolation == "Closest":
+        i = np.mod(np.floor(u * w).astype(np.int64), w)
+        j = rows(np.floor(v * h).astype(np.int64))
+        return tex[j, i].astype(np.float64)
+    x = u * w - 0.5
+    y = v * h - 0.5
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx = (x - x0)[:, None]
+    fy = (y - y0)[:, None]
+    i0 = np.mod(x0.astype(np.int64), w)
+    i1 = np.mod(i0 + 1, w)
+    j0 = rows(y0.astype(np.int64))
+    j1 = rows(y0.astype(np.int64) + 1)
+    t00, t10 = tex[j0, i0].astype(np.float64), tex[j0, i1].astype(np.float64)
+    t01, t11 = tex[j1, i0].astype(np.float64), tex[j1, i1].astype(np.float64)
+    return (t00 * (1 - fx) + t10 * fx) * (1 - fy) + (t01 * (1 - fx) + t11 * fx) * fy
+
+
+def _normalise(vectors: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(vectors, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(norm > 0, vectors / norm, 0.0)
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _albedo(scene: ShadingScene, primitive, u, v) -> tuple:
+    """Per-hit albedo (N,3) and emission (N,3), one pass per material."""
+    n = len(primitive)
+    albedo = np.zeros((n, 3))
+    emission = np.zeros((n, 3))
+    mat_index = np.clip(scene.triangle_material[primitive], 0, len(scene.materials) - 1)
+    for k, mat in enumerate(scene.materials):
+        sel = np.nonzero(mat_index == k)[0]
+        if len(sel) == 0:
+            continue
+        emission[sel] = mat.emission
+        if mat.texture is None:
+            albedo[sel] = mat.base_color
+            continue
+        if scene.triangle_uv is None:
+            tu = np.zeros(len(sel))
+            tv = np.zeros(len(sel))
+        else:
+            corners = scene.triangle_uv[primitive[sel]].astype(np.float64)   # (n,3,2)
+            bu, bv = u[sel, None], v[sel, None]
+            uv = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
+            tu, tv = uv[:, 0], uv[:, 1]
+        albedo[sel] = sample_texture(mat.texture, tu, tv, mat.texture_interpolation)[:, :3]
+    return albedo, emission
+
+
+def _normals(scene: ShadingScene, hit, primitive, directions) -> tuple:
+    """Unit (geometric, shading) normals on the side the ray arrives from.
+
+    Surfaces are two-sided. The geometric normal places shadow-ray origins (a smooth
+    normal can point into the surface near a silhouette); the shading normal, from
+    interpolated corner normals when the scene has them, gives the cosine.
+    """
+    geometric = np.asarray(hit.normal, dtype=np.float64)
+    if scene.triangle_normals is not None and scene.triangle_normals.ndim == 2:
+        geometric = scene.triangle_normals[primitive].astype(np.float64)
+    geometric = _normalise(geometric)
+    missing = ~np.any(geometric != 0, axis=1)
+    geometric[missing] = -directions[missing]
+    side = np.where(np.einsum("ij,ij->i", geometric, directions) > 0, -1.0, 1.0)
+    geometric *= side[:, None]
+    if scene.triangle_normals is None or scene.triangle_normals.ndim != 3:
+        return geometric, geometric
+    # Smooth shading: interpolate corner normals, put them on the geometric side.
+    corners = scene.triangle_normals[primitive].astype(np.float64)
+    bu, bv = hit.u[:, None], hit.v[:, None]
+    smooth = _normalise((1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2])
+    flip = np.einsum("ij,ij->i", smooth, geometric) < 0
+    smooth[flip] *= -1
+    bad = ~np.any(smooth != 0, axis=1)
+    smooth[bad] = geometric[bad]
+    return geometric, smooth
+
+
+def _light_irradiance(light: Light, points, normals):
+    """Unoccluded irradiance (N,3) from one lamp, plus the shadow segment to test.
+
+    Returns ``(irradiance, vectors, tmax)`` where the shadow segment is
+    ``origin + t * vectors``, ``0 <= t <= tmax``.
+    """
+    n = len(points)
+    if light.kind == "SUN":
+        to_light = np.broadcast_to(-light.direction, (n, 3))
+        cos = np.einsum("ij,ij->i", normals, to_light)
+        scale = np.maximum(cos, 0.0) * light.power
+        return scale[:, None] * light.color, np.array(to_light), np.full(n, np.inf)
+    vectors = light.position - points
+    dist2 = np.einsum("ij,ij->i", vectors, vectors)
+    dist2 = np.maximum(dist2, max(light.radius, 1e-6) ** 2)
+    w = vectors / np.sqrt(dist2)[:, None]
+    cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
+    if light.kind == "AREA":
+        facing = np.maximum(-(w @ light.direction), 0.0)
+        intensity = light.power / 4.0 * facing
+    else:
+        intensity = np.full(n, light.power / (4 * np.pi))
+        if light.kind == "SPOT":
+            cos_half = np.cos(light.spot_size / 2)
+            cos_a = -(w @ light.direction)
+            smooth = (1.0 - cos_half) * light.spot_blend
+            if smooth > 0:
+                intensity = intensity * _smoothstep((cos_a - cos_half) / smooth)
+            else:
+                intensity = intensity * (cos_a > cos_half)
+    scale = intensity * cos / dist2
+    return scale[:, None] * light.color, vectors, np.full(n, 1.0 - 1e-4)
+
+
+def shade_hits(points, directions, hit, scene: ShadingScene,
+               intersect: Optional[Callable] = None, shadows: bool = True) -> np.ndarray:
+    """(N,3) outgoing radiance of hit points: direct light + ambient + emission."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    directions = _normalise(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
+    primitive = np.asarray(hit.primitive, dtype=np.int64)
+    u = np.asarray(hit.u, dtype=np.float64)
+    v = np.asarray(hit.v, dtype=np.float64)
+    albedo, emission = _albedo(scene, primitive, u, v)
+    geometric, normals = _normals(scene, hit, primitive, directions)
+    eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
+    origins = points + eps[:, None] * geometric
+    irradiance = np.zeros((len(points), 3))
+    for light in scene.lights:
+        e, vectors, tmax = _light_irradiance(light, points, normals)
+        lit = np.any(e > 0, axis=1)
+        if shadows and intersect is not None and np.any(lit):
+            idx = np.nonzero(lit)[0]
+            vec = light.position - origins[idx] if light.kind != "SUN" else vectors[idx]
+            blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
+            e[idx[blocked]] = 0.0
+        irradiance += e
+    direct = albedo / np.pi * irradiance
+    ambient = albedo * scene.world.mean_radiance()
+    return direct + ambient + emission
+
+
+def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
+          shadows: bool = True) -> np.ndarray:
+    """Linear RGBA (N,4) float32 for a TraceResult; alpha is always 1.
+
+    ``intersect`` (the scene's intersector, see core.intersect) is used for the
+    shadow rays; pass None or ``shadows=False`` to skip them.
+    """
+    status = np.asarray(result.status).reshape(-1)
+    n = len(status)
+    rgb = np.zeros((n, 3))
+    direction = np.asarray(result.direction, dtype=np.float64).reshape(-1, 3)
+
+    hit_rows = np.nonzero(status == HIT)[0]
+    if len(hit_rows):
+        hits = result.hit.take(hit_rows)
+        position = np.asarray(result.position, dtype=np.float64).reshape(-1, 3)[hit_rows]
+        rgb[hit_rows] = shade_hits(position, direction[hit_rows], hits, scene,
+                                   intersect, shadows)
+
+    sky_rows = np.nonzero((status != HIT) & (status != CAPTURED))[0]
+    if len(sky_rows):
+        rgb[sky_rows] = scene.world.radiance(direction[sky_rows])
+
+    out = np.ones((n, 4), dtype=np.float32)
+    out[:, :3] = rgb
+    return out

@@ -1,0 +1,268 @@
+"""Trace batches of light rays through a field and a scene.
+
+Rays are integrated together (vectorised across rays, the paper's Fig. 8b) in chunks
+of ``chunk_size`` rays (8k fit this machine's caches best). Inside the field's
+region of influence a ray advances by integrator steps; after every step the chord
+q_k -> q_{k+1} of each live ray goes to ``intersect``. Outside the region a ray is
+straight: one segment to the region (if it enters) or to infinity. Rays that leave
+for good report their asymptotic direction, which is what a sky is looked up with.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import integrators
+from .intersect import Hits, no_intersector
+
+
+class Status(enum.IntEnum):
+    RUNNING = 0
+    HIT = 1
+    ESCAPED = 2
+    CAPTURED = 3
+    MAX_STEPS = 4
+    FAILED = 5
+
+
+@dataclass
+class TraceResult:
+    """Per-ray outcome; see docs/design.md for the meaning of every field."""
+
+    position: np.ndarray
+    direction: np.ndarray
+    momentum: np.ndarray
+    status: np.ndarray
+    steps: np.ndarray
+    hit: Hits
+    hamiltonian_error: np.ndarray
+    path_length: np.ndarray
+
+    def __len__(self):
+        return len(self.status)
+
+    def counts(self) -> dict:
+        """How many rays ended in each way, by status name."""
+        return {s.name: int(np.count_nonzero(self.status == s)) for s in Status
+                if s != Status.RUNNING}
+
+    @classmethod
+    def empty(cls, n: int) -> "TraceResult":
+        return cls(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
+                   np.zeros(n, np.uint8), np.zeros(n, np.int32), Hits.misses(n),
+                   np.zeros(n), np.zeros(n))
+
+    def put(self, index, other: "TraceResult") -> None:
+        for name in ("position", "direction", "momentum", "status", "steps",
+                     "hamiltonian_error", "path_length"):
+            getattr(self, name)[index] = getattr(other, name)
+        self.hit.put(index, other.hit)
+
+
+def _rays(name, a):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1 and a.shape == (3,):
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (found NaN or inf)")
+    return a
+
+
+def _check_common(field, method, step, max_steps, intersect, chunk_size):
+    integ = integrators.get(method)
+    if step is None:
+        step = field.default_step
+    try:
+        step = float(step)
+    except (TypeError, ValueError):
+        raise ValueError(f"step must be a number > 0, got {step!r}") from None
+    if not np.isfinite(step) or step <= 0:
+        raise ValueError(f"step must be finite and > 0 (scene units of path), got {step}")
+    if max_steps is None:
+        max_steps = field.default_max_steps
+    if isinstance(max_steps, bool) or not float(max_steps).is_integer() or max_steps < 1 \
+            or max_steps > 10_000_000:
+        raise ValueError(f"max_steps must be an integer in [1, 10000000], got {max_steps!r}")
+    if intersect is None:
+        intersect = no_intersector
+    elif not callable(intersect):
+        raise ValueError("intersect must be a callable (origins, vectors, tmax) -> Hits")
+    if isinstance(chunk_size, bool) or int(chunk_size) != chunk_size or chunk_size < 1:
+        raise ValueError(f"chunk_size must be an integer >= 1, got {chunk_size!r}")
+    return integ, step, int(max_steps), intersect, int(chunk_size)
+
+
+def trace(field, origins, directions, method="yoshida4", step=None, max_steps=None,
+          intersect=None, chunk_size=8192, progress=None) -> TraceResult:
+    """Trace rays leaving ``origins`` along unit ``directions`` seen by a static observer.
+
+    ``step``: integration step (affine parameter; for media and far from a black hole
+    about the path length per step, in scene units); default ``field.default_step``.
+    ``intersect``: the scene, see :mod:`core.intersect`; None is an empty scene.
+    ``progress(done, total)`` is called after each chunk.
+    """
+    origins = _rays("origins", origins)
+    directions = _rays("directions", directions)
+    if len(origins) != len(directions):
+        if len(origins) == 1:
+            origins = np.broadcast_to(origins, directions.shape)
+        else:
+            raise ValueError(f"origins and directions must have the same length, got "
+                             f"{len(origins)} and {len(directions)}")
+    norm = np.linalg.norm(directions, axis=1)
+    if np.any(norm == 0):
+        raise ValueError("directions must be non-zero vectors")
+    directions = directions / norm[:, None]
+    field.check_observer(origins)
+    return _trace(field, origins, directions, None, method, step, max_steps, intersect,
+                  chunk_size, progress)
+
+
+def trace_canonical(field, q0, p0, method="yoshida4", step=None, max_steps=None,
+                    intersect=None, chunk_size=8192, progress=None) -> TraceResult:
+    """Trace from canonical positions and momenta (exact impact parameters etc.)."""
+    q0 = _rays("q0", q0)
+    p0 = _rays("p0", p0)
+    if q0.shape != p0.shape:
+        raise ValueError(f"q0 and p0 must have the same shape, got {q0.shape} and {p0.shape}")
+    v = field.velocity(q0, p0)
+    d0 = v / np.linalg.norm(v, axis=1)[:, None]
+    return _trace(field, q0, d0, p0, method, step, max_steps, intersect, chunk_size, progress)
+
+
+def _trace(field, origins, directions, p0, method, step, max_steps, intersect, chunk_size,
+           progress):
+    integ, h, max_steps, intersect, chunk_size = _check_common(
+        field, method, step, max_steps, intersect, chunk_size)
+    n = len(origins)
+    out = TraceResult.empty(n)
+    for start in range(0, n, chunk_size):
+        sl = slice(start, min(n, start + chunk_size))
+        chunk = _trace_chunk(field, integ, h, max_steps, intersect, origins[sl],
+                             directions[sl], None if p0 is None else p0[sl])
+        out.put(sl, chunk)
+        if progress is not None:
+            progress(sl.stop, n)
+    return out
+
+
+def _unit(a):
+    n = np.linalg.norm(a, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return a / n[:, None]
+
+
+def _trace_chunk(field, integ, h, max_steps, intersect, origins, directions, p0):
+    n = len(origins)
+    res = TraceResult.empty(n)
+    q = origins.copy()
+    p = field.momentum(origins, directions) if p0 is None else p0.copy()
+
+    def finish(idx, status, pos, direc, mom, hits=None):
+        res.status[idx] = status
+        res.position[idx] = pos
+        res.direction[idx] = direc
+        res.momentum[idx] = mom
+        if hits is not None:
+            res.hit.put(idx, hits)
+
+    def leave_straight(idx, qs, ps):
+        """Straight segment to infinity from outside the region: a hit or the sky."""
+        if len(idx) == 0:
+            return
+        d = _unit(field.velocity(qs, ps))
+        hits = intersect(qs, d, np.full(len(idx), np.inf))
+        hit = hits.hit
+        if np.any(hit):
+            t = hits.t[hit]
+            finish(idx[hit], Status.HIT, qs[hit] + t[:, None] * d[hit], d[hit], ps[hit],
+                   hits.take(hit))
+            res.path_length[idx[hit]] += t
+        esc = ~hit
+        if np.any(esc):
+            finish(idx[esc], Status.ESCAPED, qs[esc],
+                   field.asymptotic_direction(qs[esc], ps[esc]), ps[esc])
+
+    # 1. outside the region: straight to where the ray enters it, or to infinity
+    t_in = field.region.entry(q, directions)
+    never = ~np.isfinite(t_in)
+    leave_straight(np.flatnonzero(never), q[never], p[never])
+    approach = np.isfinite(t_in) & (t_in > 0)
+    live = np.flatnonzero(np.isfinite(t_in))
+    if np.any(approach):
+        ia = np.flatnonzero(approach)
+        hits = intersect(q[ia], directions[ia], t_in[ia])
+        hit = hits.hit
+        if np.any(hit):
+            t = hits.t[hit]
+            finish(ia[hit], Status.HIT, q[ia[hit]] + t[:, None] * directions[ia[hit]],
+                   directions[ia[hit]], p[ia[hit]], hits.take(hit))
+            res.path_length[ia[hit]] = t
+        enter = ia[~hit]
+        q[enter] = q[enter] + t_in[enter, None] * directions[enter]
+        p[enter] = field.momentum(q[enter], directions[enter])
+        res.path_length[enter] = t_in[enter]
+        live = np.setdiff1d(live, ia[hit], assume_unique=True)
+
+    # 2. integrate inside the region, chord by chord
+    q, p = q[live], p[live]
+    herr = np.zeros(len(live))
+    h0 = field.H0
+    ones = np.ones(len(live))
+    for _ in range(max_steps):
+        if len(live) == 0:
+            break
+        qn, pn, ok = integ.step(field, q, p, h)
+        res.steps[live] += 1
+        with np.errstate(invalid="ignore", over="ignore"):
+            hn = np.abs(field.physical(qn, pn) - h0) if np.any(ok) else np.zeros(len(live))
+        ok &= np.isfinite(hn)
+        done = ~ok
+        if np.any(done):
+            finish(live[done], Status.FAILED, q[done], _unit(field.velocity(q[done], p[done])),
+                   p[done])
+            res.hamiltonian_error[live[done]] = herr[done]
+        go = ok
+        chord = qn - q
+        hits = intersect(q[go], chord[go], ones[: np.count_nonzero(go)])
+        ig = np.flatnonzero(go)
+        hit = np.zeros(len(live), bool)
+        hit[ig[hits.hit]] = True
+        length = np.linalg.norm(chord, axis=1)
+        herr = np.where(ok, np.maximum(herr, np.where(ok, hn, 0.0)), herr)
+        if np.any(hit):
+            sel = hits.hit
+            t = hits.t[sel]
+            c = chord[hit]
+            finish(live[hit], Status.HIT, q[hit] + t[:, None] * c, _unit(c), pn[hit],
+                   hits.take(sel))
+            res.path_length[live[hit]] += t * length[hit]
+        moving = go & ~hit
+        res.path_length[live[moving]] += length[moving]
+        q, p = qn, pn
+        cap = moving & field.captured(q, p)
+        if np.any(cap):
+            finish(live[cap], Status.CAPTURED, q[cap], _unit(field.velocity(q[cap], p[cap])),
+                   p[cap])
+        rest = moving & ~cap
+        out = np.zeros(len(live), bool)
+        if np.any(rest):
+            ir = np.flatnonzero(rest)
+            lv = field.region.leaving(q[ir], field.velocity(q[ir], p[ir]))
+            out[ir[lv]] = True
+            if np.any(out):
+                leave_straight(live[out], q[out], p[out])
+        ended = ~(rest & ~out)
+        res.hamiltonian_error[live[ended]] = herr[ended]
+        keep = ~ended
+        live, q, p, herr = live[keep], q[keep], p[keep], herr[keep]
+        ones = ones[: len(live)]
+
+    if len(live):
+        finish(live, Status.MAX_STEPS, q, _unit(field.velocity(q, p)), p)
+        res.hamiltonian_error[live] = herr
+    return res

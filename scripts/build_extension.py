@@ -1,0 +1,156 @@
+"""Build the extension zip: fetch the embreex wheels, list them in the manifest, pack, validate.
+
+Usage (from anywhere; paths are relative to the repository root)::
+
+    .venv/bin/python scripts/build_extension.py                 # dist/symplectic_raytracing-0.1.0.zip
+    .venv/bin/python scripts/build_extension.py --split-platforms   # one zip per platform
+    .venv/bin/python scripts/build_extension.py --offline       # use wheels/ as it is
+
+The wheels are downloaded with ``pip download`` into ``wheels/`` (git-ignored, reused on the
+next run). numpy ships with Blender and is never bundled. The packer is Blender's own
+``blender_ext.py`` (stdlib only), taken from the ``bpy`` wheel or from ``$BLENDER_EXT``.
+The last lines printed are the paths of the zips, one a line.
+"""
+from __future__ import annotations
+
+import argparse
+import glob
+import importlib.util
+import os
+import re
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MANIFEST = os.path.join(ROOT, "blender_manifest.toml")
+WHEEL_DIR = os.path.join(ROOT, "wheels")
+
+# What is bundled: one package, for these CPython versions (Blender 4.2-5.0 use 3.11,
+# 5.1+ uses 3.13; Blender skips wheels for another Python) ...
+PACKAGES = ("embreex==4.4.0.post1",)
+PYTHONS = ("3.11", "3.13")
+# ... and these platforms: Blender's platform name -> the wheel platform tag to request.
+# embreex has no wheels for linux-arm64 or windows-arm64, so those are not offered.
+PLATFORMS = {
+    "linux-x64": "manylinux_2_28_x86_64",
+    "windows-x64": "win_amd64",
+    "macos-arm64": "macosx_13_0_arm64",
+    "macos-x64": "macosx_13_0_x86_64",
+}
+
+
+def blender_ext_path() -> str:
+    """Blender's extension packer: ``$BLENDER_EXT`` or the copy inside the bpy wheel."""
+    env = os.environ.get("BLENDER_EXT")
+    if env:
+        return env
+    spec = importlib.util.find_spec("bpy")  # locates the wheel without importing Blender
+    if spec is None or not spec.submodule_search_locations:
+        sys.exit("bpy is not installed in this Python; set BLENDER_EXT to blender_ext.py")
+    base = spec.submodule_search_locations[0]
+    found = sorted(glob.glob(os.path.join(base, "*", "scripts", "addons_core", "bl_pkg", "cli",
+                                          "blender_ext.py")))
+    if not found:
+        sys.exit("blender_ext.py not found under " + base)
+    return found[-1]
+
+
+def _wheel_glob(requirement: str, python: str, platform_tag: str) -> str:
+    name, version = requirement.split("==")
+    cp = "cp" + python.replace(".", "")
+    # pip may save a wheel under a compound tag such as manylinux_2_27_x86_64.manylinux_2_28_x86_64.
+    return os.path.join(WHEEL_DIR, "{}-{}-{}-{}-*{}*.whl".format(name, version, cp, cp, platform_tag))
+
+
+def fetch_wheels(platforms: list[str], offline: bool) -> list[str]:
+    """Download (unless cached) every package for every Python and platform; return their paths."""
+    os.makedirs(WHEEL_DIR, exist_ok=True)
+    wheels = []
+    for requirement in PACKAGES:
+        for python in PYTHONS:
+            for platform in platforms:
+                tag = PLATFORMS[platform]
+                pattern = _wheel_glob(requirement, python, tag)
+                if not glob.glob(pattern):
+                    if offline:
+                        sys.exit("missing wheel (offline): " + pattern)
+                    cp = "cp" + python.replace(".", "")
+                    cmd = [sys.executable, "-m", "pip", "download", requirement,
+                           "--only-binary=:all:", "--no-deps", "--quiet",
+                           "--python-version", python, "--implementation", "cp", "--abi", cp,
+                           "--platform", tag, "--dest", WHEEL_DIR]
+                    print("downloading", requirement, cp, tag, flush=True)
+                    subprocess.run(cmd, check=True)
+                found = sorted(glob.glob(pattern))
+                if not found:
+                    sys.exit("pip saved no wheel matching " + pattern)
+                wheels.append(found[-1])
+    return wheels
+
+
+def _toml_list(key: str, values: list[str]) -> str:
+    lines = "".join('  "{}",\n'.format(v) for v in values)
+    return "{} = [\n{}]".format(key, lines)
+
+
+def rewrite_manifest(wheels: list[str], platforms: list[str]) -> None:
+    """Replace the ``wheels = [...]`` and ``platforms = [...]`` lists (written only if changed)."""
+    with open(MANIFEST, encoding="utf-8") as fh:
+        text = fh.read()
+    rel = sorted("./wheels/" + os.path.basename(w) for w in wheels)
+    new = text
+    for key, values in (("wheels", rel), ("platforms", [p for p in PLATFORMS if p in platforms])):
+        block = _toml_list(key, values)
+        pattern = re.compile(r"^{} = \[.*?\]".format(key), re.S | re.M)
+        if pattern.search(new):
+            new = pattern.sub(lambda _m: block, new, count=1)
+        else:
+            # Top-level keys must come before the first [table].
+            head, sep, tail = new.partition("\n[")
+            new = head.rstrip("\n") + "\n\n" + block + "\n" + sep + tail
+    if new != text:
+        with open(MANIFEST, "w", encoding="utf-8") as fh:
+            fh.write(new)
+        print("updated", os.path.relpath(MANIFEST, ROOT))
+
+
+def build(output_dir: str, split_platforms: bool) -> list[str]:
+    ext = blender_ext_path()
+    os.makedirs(output_dir, exist_ok=True)
+    cmd = [sys.executable, ext, "build", "--source-dir", ROOT, "--output-dir", output_dir,
+           "--output-type", "JSON"]
+    if split_platforms:
+        cmd.append("--split-platforms")
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    zips = re.findall(r'created: \\"(.*?)\\"', proc.stdout)
+    if proc.returncode != 0 or not zips:
+        sys.stderr.write(proc.stdout + proc.stderr)
+        sys.exit("blender_ext build failed")
+    for path in zips:
+        check = subprocess.run([sys.executable, ext, "validate", path], capture_output=True, text=True)
+        if check.returncode != 0:
+            sys.stderr.write(check.stdout + check.stderr)
+            sys.exit("blender_ext validate failed for " + path)
+    return [os.path.abspath(p) for p in zips]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--output-dir", default=os.path.join(ROOT, "dist"),
+                        help="where the zip(s) go (default: dist/)")
+    parser.add_argument("--split-platforms", action="store_true",
+                        help="one zip per platform, each with only its own wheels")
+    parser.add_argument("--offline", action="store_true",
+                        help="do not download; fail if a wheel is missing from wheels/")
+    args = parser.parse_args(argv)
+
+    platforms = list(PLATFORMS)
+    wheels = fetch_wheels(platforms, args.offline)
+    rewrite_manifest(wheels, platforms)
+    for path in build(os.path.abspath(args.output_dir), args.split_platforms):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

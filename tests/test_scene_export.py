@@ -1,0 +1,336 @@
+"""bridge.scene_export and bridge.demo_scenes inside bpy (Blender as a Python module)."""
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from bridge import demo_scenes, scene_export  # noqa: E402
+
+pytestmark = pytest.mark.bpy
+
+
+@pytest.fixture(autouse=True)
+def empty_file():
+    bpy.ops.wm.read_homefile(use_empty=True)
+    yield
+
+
+class _CaptureEngine(bpy.types.RenderEngine):
+    """Runs ``callback(depsgraph)`` with the RENDER depsgraph Blender hands an engine."""
+
+    bl_idname = "SYMPLECTIC_TEST_CAPTURE"
+    bl_label = "Capture (tests)"
+    callback = None
+    error = None
+
+    def render(self, depsgraph):
+        try:
+            type(self).result = type(self).callback(depsgraph)
+        except Exception as exc:   # render() swallows exceptions: hand it to the test
+            type(self).error = exc
+        r = depsgraph.scene.render
+        scale = r.resolution_percentage / 100
+        result = self.begin_result(0, 0, int(r.resolution_x * scale), int(r.resolution_y * scale))
+        self.end_result(result)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def capture_engine():
+    bpy.utils.register_class(_CaptureEngine)
+    yield
+    bpy.utils.unregister_class(_CaptureEngine)
+
+
+def render_export(scene, **kwargs):
+    """export_scene on the RENDER depsgraph of ``scene`` (via a tiny RenderEngine)."""
+    if scene.camera is None:
+        cam = bpy.data.objects.new("Test Camera", bpy.data.cameras.new("Test Camera"))
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+    scene.render.engine = _CaptureEngine.bl_idname
+    scene.render.resolution_x = scene.render.resolution_y = 4
+    _CaptureEngine.callback = staticmethod(lambda dg: scene_export.export_scene(dg, **kwargs))
+    _CaptureEngine.error = _CaptureEngine.result = None
+    bpy.ops.render.render(scene=scene.name)
+    if _CaptureEngine.error is not None:
+        raise _CaptureEngine.error
+    return _CaptureEngine.result
+
+
+def viewport_export(**kwargs):
+    return scene_export.export_scene(bpy.context.evaluated_depsgraph_get(), **kwargs)
+
+
+def add_cube(name, location=(0, 0, 0), size=2.0):
+    bpy.ops.mesh.primitive_cube_add(size=size, location=location)
+    ob = bpy.context.active_object
+    ob.name = name
+    return ob
+
+
+def test_subdivision_modifier_gives_evaluated_triangles():
+    cube = add_cube("Cube")
+    mod = cube.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels, mod.render_levels = 2, 3
+    viewport = viewport_export()
+    assert viewport.triangle_count == 6 * 4 ** 2 * 2
+    assert viewport.triangles.dtype == np.float32 and viewport.triangles.shape[1:] == (3, 3)
+    render = render_export(bpy.context.scene)
+    assert render.triangle_count == 6 * 4 ** 3 * 2
+    assert render.object_names == ["Cube"]
+    assert np.all(render.triangle_geometry == 0)
+
+
+def test_collection_instance_appears_with_each_instance_matrix():
+    scene = bpy.context.scene
+    coll = bpy.data.collections.new("Props")
+    scene.collection.children.link(coll)
+    cube = add_cube("Crate", size=1.0)
+    scene.collection.objects.unlink(cube)
+    coll.objects.link(cube)
+    scene.view_layers[0].layer_collection.children["Props"].exclude = True  # only instances
+    for k, loc in enumerate(((10, 0, 0), (0, 20, 0))):
+        inst = bpy.data.objects.new(f"Instance {k}", None)
+        inst.instance_type = "COLLECTION"
+        inst.instance_collection = coll
+        inst.location = loc
+        inst.rotation_euler = (0, 0, 0.5 * k)
+        inst.scale = (1, 1, 2 + k)
+        scene.collection.objects.link(inst)
+    bpy.context.view_layer.update()
+    export = viewport_export()
+    assert export.triangle_count == 24
+    assert sorted(export.object_names) == ["Instance 0/Crate", "Instance 1/Crate"]
+    local = np.array([v.co for v in cube.data.vertices])
+    for g, name in enumerate(export.object_names):
+        inst = bpy.data.objects[name.split("/")[0]]
+        m = np.array(inst.matrix_world)
+        expect = local @ m[:3, :3].T + m[:3, 3]
+        corners = export.triangles[export.triangle_geometry == g].reshape(-1, 3)
+        # every exported corner is a transformed vertex, and all 8 vertices are used
+        dist = np.linalg.norm(corners[:, None] - expect[None], axis=2).min(axis=1)
+        assert dist.max() < 1e-5
+        assert len(np.unique(np.round(corners, 4), axis=0)) == 8
+
+
+def test_hidden_objects_are_left_out():
+    scene = bpy.context.scene
+    add_cube("Visible")
+    add_cube("No Render", (5, 0, 0)).hide_render = True
+    add_cube("Eye Hidden", (10, 0, 0)).hide_set(True)
+    bpy.context.view_layer.update()
+    assert sorted(render_export(scene).object_names) == ["Eye Hidden", "Visible"]
+    assert sorted(viewport_export().object_names) == ["No Render", "Visible"]
+    assert viewport_export(for_render=True).object_names == ["Visible"]
+
+
+def _byte_texture():
+    img = bpy.data.images.new("Tex", 2, 2, alpha=True, float_buffer=False)
+    img.colorspace_settings.name = "sRGB"
+    srgb = np.array([[[0.5, 0.0, 0.0, 1], [0.0, 1.0, 0.0, 1]],
+                     [[0.0, 0.0, 0.25, 1], [1.0, 1.0, 1.0, 1]]], np.float32)
+    img.pixels.foreach_set(srgb.ravel())
+    return img, srgb
+
+
+def test_materials_uvs_textures_lights_and_world():
+    scene = bpy.context.scene
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    img, srgb = _byte_texture()
+    textured = bpy.data.materials.new("Textured")
+    tree = textured.node_tree
+    bsdf = tree.nodes["Principled BSDF"]
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    tex.interpolation = "Closest"
+    tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    glowing = bpy.data.materials.new("Glowing")
+    g = glowing.node_tree.nodes["Principled BSDF"]
+    g.inputs["Base Color"].default_value = (0.1, 0.2, 0.3, 1)
+    g.inputs["Emission Color"].default_value = (1.0, 0.5, 0.0, 1)
+    g.inputs["Emission Strength"].default_value = 4.0
+    plane.data.materials.append(textured)
+    plane.data.materials.append(glowing)
+    plane.data.polygons[0].material_index = 1
+    add_cube("Bare", (5, 0, 0))
+
+    lamp = bpy.data.objects.new("Lamp", bpy.data.lights.new("Lamp", "SPOT"))
+    lamp.data.energy, lamp.data.color = 250.0, (1.0, 0.5, 0.25)
+    lamp.data.spot_size = 0.7
+    lamp.location = (1, 2, 3)
+    lamp.rotation_euler = (np.pi / 2, 0, 0)    # -Z turned to +Y
+    scene.collection.objects.link(lamp)
+    sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
+    sun.data.energy = 3.0
+    scene.collection.objects.link(sun)
+
+    world = bpy.data.worlds.new("Sky")
+    scene.world = world
+    background = world.node_tree.nodes["Background"]
+    background.inputs["Strength"].default_value = 2.0
+    env = world.node_tree.nodes.new("ShaderNodeTexEnvironment")
+    env.image = img
+    mapping = world.node_tree.nodes.new("ShaderNodeMapping")
+    mapping.inputs["Rotation"].default_value = (0, 0, np.pi / 2)
+    world.node_tree.links.new(env.outputs["Color"], background.inputs["Color"])
+    world.node_tree.links.new(mapping.outputs["Vector"], env.inputs["Vector"])
+    bpy.context.view_layer.update()
+
+    def plane_materials(export):
+        rows = np.array(export.object_names)[export.triangle_geometry] == "Plane"
+        return [export.shading.materials[k].name for k in export.triangle_material[rows]]
+
+    assert plane_materials(viewport_export()) == ["Glowing", "Glowing"]   # slot 1
+    plane.data.polygons[0].material_index = 0
+    bpy.context.view_layer.update()
+    export = viewport_export()
+    shading = export.shading
+    by_name = {m.name: m for m in shading.materials}
+    tex_mat = by_name["Textured"]
+    assert tex_mat.texture_interpolation == "Closest"
+    linear = scene_export._srgb_to_linear(srgb[:, :, :3])
+    np.testing.assert_allclose(tex_mat.texture[:, :, :3], linear, atol=2e-3)
+    assert by_name[scene_export.DEFAULT_MATERIAL_NAME].base_color == pytest.approx([0.8] * 3)
+    plane_rows = np.array(export.object_names)[export.triangle_geometry] == "Plane"
+    assert plane_materials(export) == ["Textured", "Textured"]
+    bare_rows = np.array(export.object_names)[export.triangle_geometry] == "Bare"
+    assert {shading.materials[k].name for k in export.triangle_material[bare_rows]} == {
+        scene_export.DEFAULT_MATERIAL_NAME}
+    uv = export.triangle_uv[plane_rows]
+    assert uv.min() == pytest.approx(0) and uv.max() == pytest.approx(1)
+    # UV follows position on the default plane: u = (x + 1)/2, v = (y + 1)/2
+    xy = export.triangles[plane_rows][:, :, :2]
+    np.testing.assert_allclose(uv, (xy + 1) / 2, atol=1e-6)
+    assert shading.triangle_normals.shape == (export.triangle_count, 3, 3)
+
+    glow = scene_export._Converter([])._convert(glowing)
+    np.testing.assert_allclose(glow.emission, [4.0, 2.0, 0.0])
+    np.testing.assert_allclose(glow.base_color, [0.1, 0.2, 0.3], rtol=1e-6)
+
+    kinds = {light.kind: light for light in shading.lights}
+    assert set(kinds) == {"SPOT", "SUN"}
+    spot = kinds["SPOT"]
+    np.testing.assert_allclose(spot.position, [1, 2, 3], atol=1e-6)
+    np.testing.assert_allclose(spot.direction, [0, 1, 0], atol=1e-6)
+    np.testing.assert_allclose(spot.color, [1, 0.5, 0.25])
+    assert spot.power == pytest.approx(250.0) and spot.spot_size == pytest.approx(0.7)
+    np.testing.assert_allclose(kinds["SUN"].direction, [0, 0, -1], atol=1e-6)
+
+    assert shading.world.strength == pytest.approx(2.0)
+    assert shading.world.texture.shape == (2, 2, 4)
+    rot = shading.world.texture_rotation_matrix
+    np.testing.assert_allclose(rot @ [1, 0, 0], [0, 1, 0], atol=1e-6)
+
+
+def test_float_image_pixels_stay_linear():
+    img = bpy.data.images.new("Float", 3, 1, alpha=True, float_buffer=True)
+    values = np.array([0.1, 0.5, 2.0, 1.0] * 3, np.float32)
+    img.pixels.foreach_set(values)
+    np.testing.assert_allclose(scene_export.image_pixels(img).ravel(), values)
+
+
+def test_curve_and_text_objects_are_triangulated():
+    bpy.ops.curve.primitive_bezier_circle_add()
+    bpy.context.active_object.data.extrude = 0.2
+    bpy.ops.object.text_add(location=(5, 0, 0))
+    circle, text = bpy.data.objects[0], bpy.data.objects[1]
+    export = viewport_export()
+    assert sorted(export.object_names) == sorted([circle.name, text.name])   # once each
+    counts = np.bincount(export.triangle_geometry)
+    me = circle.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
+    assert counts[export.object_names.index(circle.name)] == len(me.loop_triangles) > 20
+
+
+def test_to_mesh_fallback_triangulates_a_curve():
+    """Used only when Blender gives no mesh instance for a curve (older versions)."""
+    bpy.ops.curve.primitive_bezier_circle_add()
+    bpy.context.active_object.data.extrude = 0.2
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    arrays = scene_export._converted_mesh(bpy.context.active_object.evaluated_get(depsgraph))
+    assert len(arrays.positions) > 20 and arrays.positions.dtype == np.float32
+
+
+def test_empty_scene_exports_nothing():
+    export = viewport_export()
+    assert export.triangle_count == 0 and export.triangles.shape == (0, 3, 3)
+    assert export.shading.world.strength == 0 and export.shading.lights == []
+
+
+def test_camera_model_needs_a_camera():
+    with pytest.raises(ValueError, match="no camera"):
+        scene_export.camera_model(bpy.context.scene)
+
+
+@pytest.mark.parametrize("name", demo_scenes.DEMO_NAMES)
+def test_demo_scenes_build_and_export(name):
+    user_scene = bpy.context.scene
+    add_cube("User Cube")
+    built = demo_scenes.build_demo_scene(name)
+    scene = built["scene"]
+    assert scene != user_scene and scene.name.startswith("Symplectic Demo")
+    assert [o.name for o in user_scene.objects] == ["User Cube"]
+    assert scene.camera is built["camera"] and scene.camera.type == "CAMERA"
+    # usable at once, although the new scene has never been evaluated
+    cam = built["camera"]
+    assert np.linalg.norm(cam.location) > 0
+    np.testing.assert_allclose(np.array(cam.matrix_world)[:3, 3], cam.location, atol=1e-6)
+    export = render_export(scene)
+    assert 0 < export.triangle_count < 50_000
+    assert not export.warnings, export.warnings
+    assert export.shading.lights
+    model = scene_export.camera_model(scene)
+    assert (model.width, model.height) == (scene.render.resolution_x,
+                                           scene.render.resolution_y)
+    if name == "schwarzschild":
+        hole = built["black_hole"]
+        assert hole.name == "Black Hole" and tuple(hole.location) == (0, 0, 0)
+        assert all(m.texture is not None for m in export.shading.materials)
+    else:
+        assert built["black_hole"] is None
+        assert export.shading.world.texture is not None
+
+
+def test_demo_into_a_given_scene_and_bad_name():
+    scene = bpy.data.scenes.new("Given")
+    built = demo_scenes.build_demo_scene("paper_mirage", scene=scene)
+    assert built["scene"] is scene and scene.camera is not None
+    with pytest.raises(ValueError, match="demo name"):
+        demo_scenes.build_demo_scene("wormhole")
+
+
+def _straight_render(scene, export, width=48, height=36):
+    """Flat-space render of a demo: camera rays -> Embree -> shade (no tracer)."""
+    from types import SimpleNamespace
+
+    from core.shading import ESCAPED, HIT, shade
+    pytest.importorskip("embreex")
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    origins, directions = scene_export.camera_model(scene).rays(1, 0)
+    intersect = export.intersector()
+    hits = intersect(origins, directions, np.full(len(origins), np.inf))
+    t = np.where(hits.hit, hits.t, 0.0)
+    result = SimpleNamespace(position=origins + t[:, None] * directions, direction=directions,
+                             status=np.where(hits.hit, HIT, ESCAPED).astype(np.uint8),
+                             hit=hits)
+    return shade(result, export.shading, intersect).reshape(height, width, 4), hits
+
+
+def test_room_demo_renders_closed_walls():
+    built = demo_scenes.build_demo_scene("schwarzschild")
+    export = render_export(built["scene"])
+    rgba, hits = _straight_render(built["scene"], export)
+    assert np.all(hits.hit)                      # a closed room: every ray hits a wall
+    assert np.all(np.isfinite(rgba)) and rgba[..., :3].max() > 0.1
+    # the middle of the frame looks at the +Y (blue) wall
+    centre = rgba[12:24, 16:32, :3].mean(axis=(0, 1))
+    assert centre[2] > 1.5 * centre[0] and centre[2] > 1.5 * centre[1]
+
+
+def test_heat_shimmer_demo_shows_sky_above_road():
+    built = demo_scenes.build_demo_scene("heat_shimmer")
+    export = render_export(built["scene"])
+    rgba, hits = _straight_render(built["scene"], export)
+    hit = hits.hit.reshape(36, 48)
+    assert hit[0].all() and not hit[-1].all()    # row 0 = bottom: ground, top: sky
+    assert rgba[-1, :, 2].mean() > rgba[0, :, 2].mean()

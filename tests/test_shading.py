@@ -1,0 +1,234 @@
+"""core.shading: lighting laws, shadows, textures, sky mapping and status colours."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from core.intersect import (Hits, PlaneIntersector, SphereIntersector,
+                            TriangleIntersector, no_intersector)
+from core.shading import (CAPTURED, ESCAPED, FAILED, HIT, MAX_STEPS, Light, Material,
+                          ShadingScene, World, equirectangular_uv, sample_texture, shade)
+
+BLACK_WORLD = World(color=(0, 0, 0), strength=0.0)
+
+
+def straight_trace(intersect, origins, directions):
+    """A fake TraceResult for straight rays: what core.trace gives in flat space."""
+    origins = np.asarray(origins, float).reshape(-1, 3)
+    directions = np.asarray(directions, float).reshape(-1, 3)
+    directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    hits = intersect(origins, directions, np.full(len(origins), np.inf))
+    hit = hits.hit
+    t = np.where(hit, hits.t, 0.0)
+    status = np.where(hit, HIT, ESCAPED).astype(np.uint8)
+    return SimpleNamespace(position=origins + t[:, None] * directions, direction=directions,
+                           status=status, hit=hits)
+
+
+def plane_scene(lights, material=None, world=BLACK_WORLD):
+    return ShadingScene(materials=[material or Material(base_color=(1, 1, 1))],
+                        triangle_material=np.zeros(1, np.int32), lights=lights, world=world)
+
+
+def test_lambert_cosine_law_for_a_sun():
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    result = straight_trace(ground, [(0, 0, 1)], [(0, 0, -1)])
+    for theta in (0.0, 0.3, 1.0, 1.4):
+        sun = Light(kind="SUN", direction=(-np.sin(theta), 0, -np.cos(theta)), power=2.0)
+        rgba = shade(result, plane_scene([sun]), ground)
+        np.testing.assert_allclose(rgba[0, :3], 2.0 * np.cos(theta) / np.pi, rtol=1e-6)
+    behind = Light(kind="SUN", direction=(0, 0, 1), power=2.0)
+    assert np.all(shade(result, plane_scene([behind]), ground)[0, :3] == 0)
+
+
+def test_point_light_inverse_square_and_absolute_scale():
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    result = straight_trace(ground, [(0, 0, 1)], [(0, 0, -1)])
+    values = []
+    for d in (1.0, 2.0, 4.0):
+        lamp = Light(kind="POINT", position=(0, 0, d), power=100.0, color=(1, 0.5, 0.25))
+        values.append(shade(result, plane_scene([lamp]), ground)[0, :3])
+    values = np.array(values)
+    np.testing.assert_allclose(values[0], 100.0 / (4 * np.pi ** 2) * np.array([1, .5, .25]),
+                               rtol=1e-6)
+    np.testing.assert_allclose(values[1] / values[0], 0.25, rtol=1e-6)
+    np.testing.assert_allclose(values[2] / values[0], 1 / 16, rtol=1e-6)
+
+
+def test_spot_cone_and_blend():
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    xs = np.array([0.0, 0.5, 3.0])            # centre, inside, outside a 60 degree cone
+    result = straight_trace(ground, np.c_[xs, np.zeros(3), np.ones(3)],
+                            np.tile((0, 0, -1.0), (3, 1)))
+    spot = Light(kind="SPOT", position=(0, 0, 2), direction=(0, 0, -1), power=100.0,
+                 spot_size=np.radians(60), spot_blend=0.0)
+    point = Light(kind="POINT", position=(0, 0, 2), power=100.0)
+    s = shade(result, plane_scene([spot]), ground)[:, 0]
+    p = shade(result, plane_scene([point]), ground)[:, 0]
+    np.testing.assert_allclose(s[:2], p[:2], rtol=1e-6)
+    assert s[2] == 0 and p[2] > 0
+    blended = Light(kind="SPOT", position=(0, 0, 2), direction=(0, 0, -1), power=100.0,
+                    spot_size=np.radians(60), spot_blend=1.0)
+    b = shade(result, plane_scene([blended]), ground)[:, 0]
+    assert b[0] == pytest.approx(p[0]) and 0 < b[1] < p[1]
+
+
+def test_area_light_faces_its_direction():
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    result = straight_trace(ground, [(0, 0, 1)], [(0, 0, -1)])
+    down = Light(kind="AREA", position=(0, 0, 2), direction=(0, 0, -1), power=40.0)
+    up = Light(kind="AREA", position=(0, 0, 2), direction=(0, 0, 1), power=40.0)
+    np.testing.assert_allclose(shade(result, plane_scene([down]), ground)[0, 0],
+                               40.0 / 4 / 4 / np.pi, rtol=1e-6)
+    assert shade(result, plane_scene([up]), ground)[0, 0] == 0
+
+
+def test_blocker_casts_a_shadow():
+    ground = PlaneIntersector((0, 0, 1), 0.0, geometry=0)
+    blocker = SphereIntersector((0, 0, 2), 0.5, geometry=1)
+
+    def both(o, v, tmax):
+        return ground(o, v, tmax).nearest(blocker(o, v, tmax))
+
+    origins = [(0, 0, 0.1), (3, 0, 0.1)]       # under the blocker, and well aside
+    result = straight_trace(ground, origins, [(0, 0, -1), (0, 0, -1)])
+    scene = plane_scene([Light(kind="POINT", position=(0, 0, 4), power=1000.0)])
+    lit = shade(result, scene, both, shadows=False)
+    shadowed = shade(result, scene, both)
+    assert lit[0, 0] > 0 and shadowed[0, 0] == 0
+    assert shadowed[1, 0] == pytest.approx(lit[1, 0]) and lit[1, 0] > 0
+    sun_scene = plane_scene([Light(kind="SUN", direction=(0, 0, -1), power=3.0)])
+    sun = shade(result, sun_scene, both)
+    assert sun[0, 0] == 0 and sun[1, 0] == pytest.approx(3.0 / np.pi)
+
+
+def test_surface_lit_from_behind_is_two_sided():
+    """A ray arriving from below sees the underside, lit by a lamp below."""
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    result = straight_trace(ground, [(0, 0, -1)], [(0, 0, 1)])
+    below = Light(kind="POINT", position=(0, 0, -1), power=100.0)
+    above = Light(kind="POINT", position=(0, 0, 1), power=100.0)
+    assert shade(result, plane_scene([below]), ground)[0, 0] > 0
+    assert shade(result, plane_scene([above]), ground)[0, 0] == 0
+
+
+def test_texture_lookup_picks_the_texel_at_the_hit_uv():
+    # One triangle covering the unit square's lower-left half, UV = (x, y).
+    tri = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], float)
+    tris = TriangleIntersector(tri)
+    texture = np.zeros((2, 2, 4), np.float32)
+    texture[0, 0] = (1, 0, 0, 1)   # bottom-left
+    texture[0, 1] = (0, 1, 0, 1)   # bottom-right
+    texture[1, 0] = (0, 0, 1, 1)   # top-left
+    texture[1, 1] = (1, 1, 1, 1)   # top-right
+    uv = tri[:, :, :2].astype(np.float32)
+    points = np.array([(0.2, 0.2), (0.7, 0.2), (0.2, 0.7), (0.45, 0.45)])
+    result = straight_trace(tris, np.c_[points, np.ones(4)], np.tile((0, 0, -1.0), (4, 1)))
+    assert np.all(result.status == HIT)
+    white = World(color=(1, 1, 1), strength=1.0)   # ambient = albedo exactly
+    for interp in ("Closest", "Linear"):
+        mat = Material(texture=texture, texture_interpolation=interp)
+        scene = ShadingScene([mat], np.zeros(1, np.int32), uv, [], white)
+        rgba = shade(result, scene, tris)
+        if interp == "Closest":
+            np.testing.assert_allclose(rgba[:, :3], texture[[0, 0, 1, 0], [0, 1, 0, 0], :3])
+        else:  # at (0.2, 0.2) bilinear with repeat wrap mixes all four texels
+            expect = sample_texture(texture, points[:, 0], points[:, 1], "Linear")[:, :3]
+            np.testing.assert_allclose(rgba[:, :3], expect, rtol=1e-6)
+    np.testing.assert_allclose(sample_texture(texture, [0.25], [0.25])[0], texture[0, 0])
+    np.testing.assert_allclose(sample_texture(texture, [1.25], [-0.75])[0], texture[0, 0])
+
+
+def test_per_triangle_materials_and_emission():
+    tri = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]],
+                    [[2, 0, 0], [3, 0, 0], [2, 1, 0]]], float)
+    tris = TriangleIntersector(tri, geometry=[0, 1])
+    result = straight_trace(tris, [(0.2, 0.2, 1), (2.2, 0.2, 1)], [(0, 0, -1)] * 2)
+    mats = [Material(base_color=(1, 0, 0)), Material(base_color=(0, 0, 0), emission=(0, 5, 0))]
+    scene = ShadingScene(mats, np.array([0, 1]), None, [], World(color=(0.5, 0.5, 0.5)))
+    rgba = shade(result, scene, tris)
+    np.testing.assert_allclose(rgba[:, :3], [[0.5, 0, 0], [0, 5, 0]])
+
+
+def test_equirectangular_mapping_matches_cycles():
+    dirs = np.array([(1, 0, 0), (0, 1, 0), (-1, 0, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)], float)
+    u, v = equirectangular_uv(dirs)
+    np.testing.assert_allclose(u[:2], [0.5, 0.25])
+    assert u[2] % 1.0 in (0.0, pytest.approx(1.0))
+    np.testing.assert_allclose(u[3], 0.75)
+    np.testing.assert_allclose(v, [0.5, 0.5, 0.5, 0.5, 1.0, 0.0])
+
+
+def _quadrant_sky():
+    """4 columns (u quarters) x 2 rows: colour encodes which part of the sky."""
+    tex = np.zeros((2, 4, 4), np.float32)
+    tex[..., 3] = 1
+    for i in range(4):
+        tex[0, i, :3] = (i / 4, 0, 0)      # below horizon
+        tex[1, i, :3] = (i / 4, 1, 0)      # above horizon
+    return tex
+
+
+def test_escaped_rays_sample_the_environment_along_their_direction():
+    world = World(texture=_quadrant_sky(), strength=2.0)
+    scene = ShadingScene([Material()], np.zeros(0, np.int32), None, [], world)
+    # Directions at the centres of the four columns, 1 rad above the horizon: there
+    # v = 0.5 + 1/pi lies above the upper row's centre, where rows clamp (no wrap in v).
+    az = -(np.array([0.125, 0.375, 0.625, 0.875]) - 0.5) * 2 * np.pi
+    dirs = np.c_[np.cos(az) * np.cos(1.0), np.sin(az) * np.cos(1.0), np.full(4, np.sin(1.0))]
+    res = SimpleNamespace(position=np.zeros((4, 3)), direction=dirs,
+                          status=np.full(4, ESCAPED, np.uint8), hit=Hits.misses(4))
+    rgba = shade(res, scene, no_intersector)
+    np.testing.assert_allclose(rgba[:, 0], 2.0 * np.arange(4) / 4, atol=1e-6)
+    np.testing.assert_allclose(rgba[:, 1], 2.0, atol=1e-6)
+    down = res.direction * np.array([1, 1, -1])
+    res.direction = down
+    np.testing.assert_allclose(shade(res, scene, no_intersector)[:, 1], 0.0, atol=1e-6)
+    # ambient: solid-angle mean (both rows carry equal weight by symmetry)
+    assert world.mean_radiance()[1] == pytest.approx(1.0)
+
+
+def test_environment_rotation_is_applied_to_directions():
+    rot = np.array([[0, 1, 0], [-1, 0, 0], [0, 0, 1]], float)   # maps +Y onto +X
+    world = World(texture=_quadrant_sky(), texture_rotation_matrix=rot)
+    plain = World(texture=_quadrant_sky())
+    d = np.array([[0.0, 1.0, 0.3]])
+    np.testing.assert_allclose(world.radiance(d), plain.radiance(np.array([[1.0, 0, 0.3]])))
+
+
+def test_status_colours():
+    world = World(color=(0.2, 0.4, 0.6), strength=0.5)
+    scene = ShadingScene([Material()], np.zeros(0, np.int32), None, [], world)
+    status = np.array([CAPTURED, ESCAPED, MAX_STEPS, FAILED, FAILED], np.uint8)
+    dirs = np.array([(0, 0, 1)] * 4 + [(np.nan, 0, 0)], float)
+    res = SimpleNamespace(position=np.zeros((5, 3)), direction=dirs, status=status,
+                          hit=Hits.misses(5))
+    rgba = shade(res, scene, no_intersector)
+    assert rgba.dtype == np.float32 and rgba.shape == (5, 4)
+    np.testing.assert_array_equal(rgba[0], [0, 0, 0, 1])
+    np.testing.assert_allclose(rgba[1:, :3], np.tile([0.1, 0.2, 0.3], (4, 1)), rtol=1e-6)
+    assert np.all(rgba[:, 3] == 1) and np.all(np.isfinite(rgba))
+
+
+def test_smooth_corner_normals_are_interpolated():
+    tri = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], float)
+    tris = TriangleIntersector(tri)
+    result = straight_trace(tris, [(0.5, 0.0001, 1)], [(0, 0, -1)])
+    tilt = np.array([0.6, 0, 0.8])
+    corners = np.array([[[0, 0, 1], tilt, [0, 0, 1]]], float)   # u ~ 0.5 -> halfway
+    sun = Light(kind="SUN", direction=(0, 0, -1), power=np.pi)
+    flat = ShadingScene([Material(base_color=(1, 1, 1))], [0], None, [sun], BLACK_WORLD)
+    smooth = ShadingScene([Material(base_color=(1, 1, 1))], [0], None, [sun], BLACK_WORLD,
+                          triangle_normals=corners)
+    n = (np.array([0, 0, 1]) + tilt) / np.linalg.norm(np.array([0, 0, 1]) + tilt)
+    assert shade(result, flat, tris)[0, 0] == pytest.approx(1.0)
+    assert shade(result, smooth, tris)[0, 0] == pytest.approx(n[2], rel=1e-3)
+
+
+def test_invalid_arguments_raise():
+    with pytest.raises(ValueError, match="kind"):
+        Light(kind="LASER")
+    with pytest.raises(ValueError, match="texture"):
+        Material(texture=np.zeros((4, 4)))
+    with pytest.raises(ValueError, match="interpolation"):
+        Material(texture_interpolation="Cubic")
