@@ -1,7 +1,11 @@
 """Forward-mode dual numbers over numpy arrays, vectorised across rays.
 
-A :class:`Dual` carries a value array ``val`` (one entry per ray) and a block of
-``k`` partial derivatives ``der`` with shape ``val.shape + (k,)``. Arithmetic and the
+A :class:`Dual` carries a value array ``val`` (one entry per ray) and ``k`` partial
+derivatives ``parts``: a tuple with one entry per variable, each an array shaped like
+``val``, a scalar, a dual of an inner tag, or None for a structural zero (seeds and
+early operations are sparse, and skipping zeros is where much of the speed is). One
+contiguous array per partial keeps numpy's inner loops long (a trailing axis of
+length 3 made them slow). ``der`` stacks the partials, ``val.shape + (k,)``. Arithmetic and the
 numpy ufuncs listed in :data:`RULES` apply the chain rule, so a Hamiltonian written as
 plain Python/numpy code yields exact derivatives (no finite-difference error).
 
@@ -23,7 +27,7 @@ import itertools
 
 import numpy as np
 
-__all__ = ["Dual", "variables", "value", "where", "RULES", "partials", "new_tag"]
+__all__ = ["Dual", "variables", "value", "where", "gradient", "RULES", "new_tag"]
 
 _tags = itertools.count(1)
 
@@ -31,31 +35,6 @@ _tags = itertools.count(1)
 def new_tag() -> int:
     """A tag larger than every tag handed out before."""
     return next(_tags)
-
-
-def _insert(a, trailing: int):
-    """Insert a length-1 axis before the last ``trailing`` axes (recursing into duals).
-
-    A dual's ``der`` has one more trailing (partial) axis than its ``val``, so the
-    recursion increments ``trailing`` on the way into ``der``.
-    """
-    if isinstance(a, Dual):
-        return Dual(_insert(a.val, trailing), _insert(a.der, trailing + 1), a.tag)
-    if isinstance(a, np.ndarray):
-        return np.expand_dims(a, axis=a.ndim - trailing)
-    return a
-
-
-def _expand(x):
-    """Append a length-1 axis to the value shape (to broadcast against ``der``)."""
-    return _insert(x, 0)
-
-
-def _index(a, index: tuple, trailing: int):
-    """Index the leading (ray) axes, leaving ``trailing`` partial axes alone."""
-    if isinstance(a, Dual):
-        return Dual(_index(a.val, index, trailing), _index(a.der, index, trailing + 1), a.tag)
-    return a[index + (slice(None),) * trailing]
 
 
 ONE = object()       # sentinel partial: d(out)/d(in) == 1, skip the multiply
@@ -111,21 +90,26 @@ def value(x):
     return x
 
 
-def partials(x):
-    """``der`` of a dual, or None for a constant."""
-    return x.der if isinstance(x, Dual) else None
-
-
 class Dual:
     """Value plus partial derivatives; see the module docstring."""
 
-    __slots__ = ("val", "der", "tag")
+    __slots__ = ("val", "parts", "tag")
     __array_priority__ = 1000
 
-    def __init__(self, val, der, tag: int):
+    def __init__(self, val, parts, tag: int):
         self.val = val
-        self.der = der
+        self.parts = tuple(parts)
         self.tag = tag
+
+    @property
+    def der(self):
+        """Partials stacked on a trailing axis (zeros filled in); for nested duals an
+        indexable whose ``[..., k]`` is the k-th partial (an inner-tag dual)."""
+        if any(isinstance(c, Dual) for c in self.parts):
+            return _NestedPartials(self)
+        shape = np.shape(self.val)
+        return np.stack([np.broadcast_to(0.0 if c is None else c, shape)
+                         for c in self.parts], axis=-1).astype(float)
 
     # --- numpy protocol: every ufunc goes through the rule table -------------
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
@@ -135,6 +119,8 @@ class Dual:
         if rule is None:
             raise TypeError(f"no derivative rule for numpy.{ufunc.__name__}; "
                             f"supported: {sorted(u.__name__ for u in RULES)}")
+        if ufunc is np.power and not (isinstance(inputs[1], Dual)) and np.ndim(inputs[1]) == 0:
+            return _power_const(inputs[0], float(inputs[1]))
         return _apply(ufunc, rule, inputs)
 
     # --- operators ------------------------------------------------------------
@@ -167,17 +153,35 @@ class Dual:
     def __ge__(self, o): return value(self) >= value(o)
 
     def __getitem__(self, index):
-        """Index the ray axes (not the partial axis)."""
-        if not isinstance(index, tuple):
-            index = (index,)
-        return _index(self, index, 0)
+        """Index the ray axes of the value and of every partial."""
+        return Dual(_take(self.val, index), tuple(_take(c, index) for c in self.parts),
+                    self.tag)
 
     @property
     def shape(self):
         return np.shape(value(self))
 
     def __repr__(self):
-        return f"Dual(tag={self.tag}, val={self.val!r}, der={self.der!r})"
+        return f"Dual(tag={self.tag}, val={self.val!r}, parts={self.parts!r})"
+
+
+class _NestedPartials:
+    """``d.der[..., k]`` for a dual whose partials are duals (nested derivatives)."""
+
+    def __init__(self, d):
+        self.d = d
+
+    def __getitem__(self, index):
+        if not (isinstance(index, tuple) and len(index) == 2 and index[0] is Ellipsis):
+            raise IndexError("nested partials are indexed as der[..., k]")
+        c = self.d.parts[index[1]]
+        return 0.0 if c is None else c
+
+
+def _take(a, index):
+    if a is None or np.ndim(value(a)) == 0:
+        return a
+    return a[index]
 
 
 def _power_const(x: Dual, n: float) -> Dual:
@@ -192,16 +196,18 @@ def _power_const(x: Dual, n: float) -> Dual:
         return 1.0 / x
     out = x.val ** n
     d = n * x.val ** (n - 1.0)
-    return Dual(out, _expand(d) * x.der, x.tag)
+    return Dual(out, tuple(None if c is None else d * c for c in x.parts), x.tag)
 
 
-def _scale(partial, der):
-    """partial (value-shaped) times der (value-shape + partial axis)."""
+def _scale(partial, comp):
+    """partial * comp, skipping structural zeros and unit factors."""
+    if comp is None:
+        return None
     if partial is ONE:
-        return der
+        return comp
     if partial is MINUS_ONE:
-        return -der
-    return _expand(partial) * der
+        return -comp
+    return partial * comp
 
 
 def _apply(ufunc, rule, inputs):
@@ -214,35 +220,35 @@ def _apply(ufunc, rule, inputs):
     vals = [x.val if isinstance(x, Dual) and x.tag == tag else x for x in inputs]
     out = ufunc(*vals)
     parts = rule(*vals, out)
-    der = None
+    acc = None
     for x, part in zip(inputs, parts):
         if isinstance(x, Dual) and x.tag == tag:
-            term = _scale(part, x.der)
-            der = term if der is None else der + term
-    return Dual(out, der, tag)
+            comps = tuple(_scale(part, c) for c in x.parts)
+            if acc is None:
+                acc = comps
+            else:
+                acc = tuple(b if a is None else (a if b is None else a + b)
+                            for a, b in zip(acc, comps))
+    return Dual(out, acc, tag)
 
 
 def variables(*arrays, tag: int | None = None):
     """Seed independent variables: one dual per array, partials w.r.t. all of them.
 
-    ``variables(x, y, z)`` returns three duals with ``k = 3`` partials (unit seeds).
-    Arrays may themselves be duals of a smaller tag (nesting for second derivatives).
-    Seeds are broadcast views (no per-ray allocation).
+    ``variables(x, y, z)`` returns three duals with ``k = 3`` partials (unit seeds,
+    stored as the scalar 1.0 and structural zeros). Arrays may themselves be duals of
+    a smaller tag (nesting, for second derivatives).
     """
     k = len(arrays)
     tag = new_tag() if tag is None else tag
-    eye = np.eye(k)
     out = []
     for i, a in enumerate(arrays):
         if isinstance(a, Dual):
             if a.tag >= tag:
                 raise ValueError("an inner dual must carry a smaller tag than the outer one")
-            shape = np.shape(value(a))
-            seed = np.broadcast_to(eye[i], shape + (k,))
-            out.append(Dual(a, seed, tag))
         else:
             a = np.asarray(a, dtype=float)
-            out.append(Dual(a, np.broadcast_to(eye[i], a.shape + (k,)), tag))
+        out.append(Dual(a, tuple(1.0 if j == i else None for j in range(k)), tag))
     return tuple(out)
 
 
@@ -251,7 +257,20 @@ def where(cond, a, b):
     if not isinstance(a, Dual) and not isinstance(b, Dual):
         return np.where(cond, a, b)
     tag = max(x.tag for x in (a, b) if isinstance(x, Dual))
-    av, ad = (a.val, a.der) if isinstance(a, Dual) and a.tag == tag else (a, 0.0)
-    bv, bd = (b.val, b.der) if isinstance(b, Dual) and b.tag == tag else (b, 0.0)
-    c = np.asarray(cond)
-    return Dual(where(c, av, bv), where(c[..., None], ad, bd), tag)
+    k = len((a if isinstance(a, Dual) and a.tag == tag else b).parts)
+    av, ap = (a.val, a.parts) if isinstance(a, Dual) and a.tag == tag else (a, (None,) * k)
+    bv, bp = (b.val, b.parts) if isinstance(b, Dual) and b.tag == tag else (b, (None,) * k)
+    parts = tuple(None if (x is None and y is None) else
+                  where(cond, 0.0 if x is None else x, 0.0 if y is None else y)
+                  for x, y in zip(ap, bp))
+    return Dual(where(cond, av, bv), parts, tag)
+
+
+def gradient(out, n: int, k: int) -> np.ndarray:
+    """(n, k) array of the partials of ``out`` (zeros where it does not depend)."""
+    g = np.zeros((n, k))
+    if isinstance(out, Dual):
+        for i, c in enumerate(out.parts):
+            if c is not None:
+                g[:, i] = value(c)
+    return g

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import regions
-from .dual import Dual, variables, value
+from .dual import Dual, value, variables
+from .dual import gradient as dual_gradient
 
 # Gauss-Legendre nodes on [0, 1] for the exact Schwarzschild tails (smooth integrands).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(48)
@@ -71,10 +72,8 @@ def gradient(fn, xs):
     """Value and gradient of ``fn(components)`` w.r.t. the (N,3) array ``xs``."""
     d = variables(xs[:, 0], xs[:, 1], xs[:, 2])
     out = fn(d)
-    if not isinstance(out, Dual):
-        v = np.broadcast_to(np.asarray(out, float), (len(xs),))
-        return v, np.zeros_like(xs)
-    return np.broadcast_to(out.val, (len(xs),)), np.broadcast_to(out.der, xs.shape)
+    v = np.broadcast_to(np.asarray(value(out), float), (len(xs),))
+    return v, dual_gradient(out, len(xs), 3)
 
 
 class Field:

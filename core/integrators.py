@@ -24,7 +24,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from .dual import Dual, variables
+from .dual import Dual, gradient, variables
 
 # --- composition weights, from closed forms ---------------------------------
 _CBRT2 = 2.0 ** (1.0 / 3.0)
@@ -141,39 +141,72 @@ def _mixed(field, outer_first, outer, inner):
     g_outer = np.zeros((n, 3))
     cross = np.zeros((n, 3, 3))
     if isinstance(h, Dual) and h.tag == xo[0].tag:
-        if isinstance(h.val, Dual):
-            g_inner = np.broadcast_to(h.val.der, (n, 3))
-        if isinstance(h.der, Dual):
-            g_outer = np.broadcast_to(h.der.val, (n, 3))
-            cross = np.broadcast_to(h.der.der, (n, 3, 3))
-        else:
-            g_outer = np.broadcast_to(h.der, (n, 3))
-    elif isinstance(h, Dual):  # depends on inner variables only
-        g_inner = np.broadcast_to(h.der, (n, 3))
+        g_inner = gradient(h.val, n, 3)
+        g_outer = gradient(h, n, 3)
+        for a, c in enumerate(h.parts):
+            cross[:, a, :] = gradient(c, n, 3)
+    elif isinstance(h, Dual):  # depends on the inner variables only
+        g_inner = gradient(h, n, 3)
     return g_inner, g_outer, cross
 
 
-def _newton(residual_and_jacobian, x0):
-    """Solve R(x) = 0 per ray; returns (x, extra from the last evaluation, ok)."""
+def _grad_both(field, q, p):
+    """(dH/dq, dH/dp) from one dual evaluation with six partials."""
+    d = variables(*q.T, *p.T)
+    g = gradient(field.hamiltonian(d[:3], d[3:]), len(q), 6)
+    return g[:, :3], g[:, 3:]
+
+
+def _inverse3(m):
+    """Batched 3x3 inverse by the adjugate (LAPACK's per-matrix overhead dominates
+    for 8k tiny matrices). Returns (inverse, determinant)."""
+    a, b, c = m[:, 0, 0], m[:, 0, 1], m[:, 0, 2]
+    d, e, f = m[:, 1, 0], m[:, 1, 1], m[:, 1, 2]
+    g, h, i = m[:, 2, 0], m[:, 2, 1], m[:, 2, 2]
+    co = np.empty_like(m)
+    co[:, 0, 0] = e * i - f * h
+    co[:, 0, 1] = c * h - b * i
+    co[:, 0, 2] = b * f - c * e
+    co[:, 1, 0] = f * g - d * i
+    co[:, 1, 1] = a * i - c * g
+    co[:, 1, 2] = c * d - a * f
+    co[:, 2, 0] = d * h - e * g
+    co[:, 2, 1] = b * g - a * h
+    co[:, 2, 2] = a * e - b * d
+    det = a * co[:, 0, 0] + b * co[:, 1, 0] + c * co[:, 2, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return co / det[:, None, None], det
+
+
+def _newton(first, later, x0):
+    """Solve R(x) = 0 per ray by Newton's method with the Jacobian of the first
+    iterate (simplified Newton: the nested-dual Hessian once, then cheap gradients).
+
+    ``first(x, idx) -> (R, J, extra)``, ``later(x, idx) -> (R, extra)``. Returns
+    (x, extra at the accepted iterate, converged mask); a ray that does not reach
+    the tolerance in NEWTON_MAX_ITER iterations, or goes non-finite, is not converged.
+    """
     n = len(x0)
     x = x0.copy()
     ok = np.zeros(n, bool)
     extra = np.zeros((n, 3))
     live = np.arange(n)
-    for _ in range(NEWTON_MAX_ITER):
-        r, jac, ex = residual_and_jacobian(x[live], live)
+    r, jac, ex = first(x, live)
+    inv, det = _inverse3(jac)
+    singular = ~(np.abs(det) > 1e-300) | ~np.all(np.isfinite(inv), axis=(1, 2))
+    if np.any(singular):  # such rays stop iterating and are reported as failed
+        r = np.where(singular[:, None], np.nan, r)
+    for it in range(NEWTON_MAX_ITER):
+        if it:
+            r, ex = later(x[live], live)
         extra[live] = ex
         done = np.all(np.abs(r) <= NEWTON_TOL * (1.0 + np.abs(x[live])), axis=1)
         ok[live[done]] = True
-        keep = ~done & np.all(np.isfinite(r), axis=1) & np.all(np.isfinite(jac), axis=(1, 2))
+        keep = ~done & np.all(np.isfinite(r), axis=1)
         if not np.any(keep):
             break
-        live, r, jac = live[keep], r[keep], jac[keep]
-        singular = ~(np.abs(np.linalg.det(jac)) > 1e-300)
-        if np.any(singular):  # such rays stop iterating and are reported as failed
-            jac = np.where(singular[:, None, None], np.eye(3), jac)
-            r = np.where(singular[:, None], np.nan, r)
-        x[live] -= np.linalg.solve(jac, r[..., None])[..., 0]
+        live, r, inv = live[keep], r[keep], inv[keep]
+        x[live] -= np.einsum("nij,nj->ni", inv, r)
     return x, extra, ok
 
 
@@ -181,13 +214,16 @@ def _euler_implicit_p(field, q, p, h):
     """p' = p - h dH/dq(q, p'),  q' = q + h dH/dp(q, p')   (paper eq. 9)."""
     eye = np.eye(3)
 
-    def rj(P, idx):
+    def first(P, idx):
         gq, gp, cross = _mixed(field, False, P, q[idx])   # outer = p, inner = q
-        r = P - p[idx] + h * gq
         jac = eye + h * np.swapaxes(cross, 1, 2)          # d(gq_i)/dP_j = cross[j, i]
-        return r, jac, gp
+        return P - p[idx] + h * gq, jac, gp
 
-    P, gp, ok = _newton(rj, p)
+    def later(P, idx):
+        gq, gp = _grad_both(field, q[idx], P)
+        return P - p[idx] + h * gq, gp
+
+    P, gp, ok = _newton(first, later, p)
     qn = q + h * gp
     return qn, P, ok & _finite(qn, P)
 
@@ -196,13 +232,16 @@ def _euler_implicit_q(field, q, p, h):
     """The adjoint: q' = q + h dH/dp(q', p),  p' = p - h dH/dq(q', p)."""
     eye = np.eye(3)
 
-    def rj(Q, idx):
+    def first(Q, idx):
         gp, gq, cross = _mixed(field, True, Q, p[idx])    # outer = q, inner = p
-        r = Q - q[idx] - h * gp
         jac = eye - h * np.swapaxes(cross, 1, 2)
-        return r, jac, gq
+        return Q - q[idx] - h * gp, jac, gq
 
-    Q, gq, ok = _newton(rj, q)
+    def later(Q, idx):
+        gq, gp = _grad_both(field, Q, p[idx])
+        return Q - q[idx] - h * gp, gq
+
+    Q, gq, ok = _newton(first, later, q)
     pn = p - h * gq
     return Q, pn, ok & _finite(Q, pn)
 
@@ -211,10 +250,8 @@ def _euler_implicit_q(field, q, p, h):
 def _rhs(field, q, p):
     if field.separable:
         return field.grad_p(q, p), -field.grad_q(q, p)
-    d = variables(*q.T, *p.T)
-    out = field.hamiltonian(d[:3], d[3:])
-    g = np.broadcast_to(out.der, (len(q), 6)) if isinstance(out, Dual) else np.zeros((len(q), 6))
-    return g[:, 3:], -g[:, :3]
+    gq, gp = _grad_both(field, q, p)
+    return gp, -gq
 
 
 def _rk4(field, q, p, h):

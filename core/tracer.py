@@ -216,7 +216,8 @@ def _trace_chunk(field, integ, h, max_steps, intersect, origins, directions, p0)
     for _ in range(max_steps):
         if len(live) == 0:
             break
-        qn, pn, ok = integ.step(field, q, p, h)
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+            qn, pn, ok = integ.step(field, q, p, h)  # failures are values, not warnings
         res.steps[live] += 1
         with np.errstate(invalid="ignore", over="ignore"):
             hn = np.abs(field.physical(qn, pn) - h0) if np.any(ok) else np.zeros(len(live))

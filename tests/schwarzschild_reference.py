@@ -21,7 +21,7 @@ def deflection(b, r_g=1.0):
         w = 1.0 / b ** 2 - u * u + r_g * u ** 3
         return 2.0 * u0 * t / math.sqrt(max(w, 1e-300))
 
-    val, err = integrate.quad(f, 0.0, 1.0, epsabs=1e-14, epsrel=1e-14, limit=500)
+    val, err = integrate.quad(f, 0.0, 1.0, epsabs=1e-13, epsrel=1e-13, limit=500)
     return 2.0 * val - math.pi
 
 

@@ -1,0 +1,128 @@
+"""Dual numbers: every rule of the table against finite differences and known
+derivatives; nested derivatives do not confuse their perturbations."""
+import numpy as np
+import pytest
+
+from core import dual
+from core.dual import RULES, Dual, variables, value
+
+X = np.linspace(0.3, 0.9, 7)
+Y = np.linspace(1.1, 1.7, 7)
+
+UNARY = [u for u in RULES if u.nin == 1]
+BINARY = [u for u in RULES if u.nin == 2]
+
+
+def fd(f, x, h=1e-6):
+    return (f(x + h) - f(x - h)) / (2 * h)
+
+
+@pytest.mark.parametrize("ufunc", UNARY, ids=lambda u: u.__name__)
+def test_unary_rule_matches_finite_differences(ufunc):
+    (x,) = variables(X)
+    out = ufunc(x)
+    assert isinstance(out, Dual)
+    np.testing.assert_allclose(out.val, ufunc(X), rtol=1e-15)
+    np.testing.assert_allclose(out.der[:, 0], fd(ufunc, X), rtol=1e-7, atol=1e-9)
+
+
+@pytest.mark.parametrize("ufunc", BINARY, ids=lambda u: u.__name__)
+def test_binary_rule_matches_finite_differences(ufunc):
+    x, y = variables(X, Y)
+    out = ufunc(x, y)
+    np.testing.assert_allclose(out.val, ufunc(X, Y), rtol=1e-15)
+    np.testing.assert_allclose(out.der[:, 0], fd(lambda a: ufunc(a, Y), X), rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(out.der[:, 1], fd(lambda b: ufunc(X, b), Y), rtol=1e-7, atol=1e-9)
+
+
+def test_known_derivatives_of_a_composite():
+    x, y = variables(X, Y)
+    f = np.sin(x * y) + x ** 3 / y - np.sqrt(x) + np.arctan2(y, x) + abs(-x) + 2.0 ** x
+    dfdx = np.cos(X * Y) * Y + 3 * X ** 2 / Y - 0.5 / np.sqrt(X) - Y / (X * X + Y * Y) + 1 \
+        + np.log(2.0) * 2.0 ** X
+    dfdy = np.cos(X * Y) * X - X ** 3 / Y ** 2 + X / (X * X + Y * Y)
+    np.testing.assert_allclose(f.der[:, 0], dfdx, rtol=1e-13)
+    np.testing.assert_allclose(f.der[:, 1], dfdy, rtol=1e-13)
+
+
+def test_powers_special_cases_and_general():
+    (x,) = variables(X)
+    for n in (2, 0.5, -1, 3.7, -2.5, 1):
+        out = x ** n
+        np.testing.assert_allclose(out.val, X ** n)
+        np.testing.assert_allclose(out.der[:, 0], n * X ** (n - 1), rtol=1e-13)
+    b, e = variables(X, Y)
+    np.testing.assert_allclose((b ** e).der[:, 0], Y * X ** (Y - 1), rtol=1e-13)
+    np.testing.assert_allclose((b ** e).der[:, 1], np.log(X) * X ** Y, rtol=1e-13)
+
+
+def test_min_max_abs_select_the_right_branch():
+    x, y = variables(np.array([1.0, 3.0]), np.array([2.0, 2.0]))
+    mx = np.maximum(x, y)
+    mn = np.minimum(x, y)
+    np.testing.assert_array_equal(mx.der, [[0, 1], [1, 0]])
+    np.testing.assert_array_equal(mn.der, [[1, 0], [0, 1]])
+    (z,) = variables(np.array([-2.0, 3.0]))
+    np.testing.assert_array_equal(abs(z).der[:, 0], [-1, 1])
+
+
+def test_comparisons_act_on_values():
+    x, y = variables(np.array([1.0, 3.0]), np.array([2.0, 2.0]))
+    np.testing.assert_array_equal(x < y, [True, False])
+    np.testing.assert_array_equal(x >= 2.0, [False, True])
+
+
+def test_where_keeps_the_chosen_branch_derivative():
+    (x,) = variables(np.array([-1.0, 2.0]))
+    w = dual.where(x > 0, x * x, -x)
+    np.testing.assert_array_equal(w.val, [1.0, 4.0])
+    np.testing.assert_array_equal(w.der[:, 0], [-1.0, 4.0])
+
+
+def test_unsupported_ufunc_is_a_clear_error():
+    (x,) = variables(X)
+    with pytest.raises(TypeError, match="no derivative rule for numpy.floor"):
+        np.floor(x)
+
+
+def D(f, x):
+    """Derivative of scalar f at x (x may itself be a dual): a fresh tag each call."""
+    (d,) = variables(x) if not isinstance(x, Dual) else (Dual(x, (1.0,), dual.new_tag()),)
+    out = f(d)
+    return out.parts[0] if isinstance(out, Dual) and out.tag == d.tag else 0.0
+
+
+def test_nested_perturbations_are_not_confused():
+    # ForwardDiff's confusion test: d/dx [x * d/dy (x + y)] at x = 1 is 1, not 2.
+    one = np.array([1.0])
+    got = D(lambda x: x * D(lambda y: x + y, one), one)
+    np.testing.assert_allclose(value(got), 1.0)
+    # and d/dx [x * d/dy (x * y)] = d/dx x^2 = 2x
+    got2 = D(lambda x: x * D(lambda y: x * y, one), np.array([3.0]))
+    np.testing.assert_allclose(value(got2), 6.0)
+
+
+def test_second_derivatives_with_nested_duals():
+    inner = variables(X, Y)
+    outer = variables(*inner)
+    f = outer[0] ** 2 * outer[1] ** 3 + np.exp(outer[0] * outer[1])
+    e = np.exp(X * Y)
+    # outer partial a, then inner partial b: the Hessian
+    h = np.array([[value(f.parts[a].parts[b]) for b in range(2)] for a in range(2)])
+    np.testing.assert_allclose(h[0, 0], 2 * Y ** 3 + Y * Y * e, rtol=1e-13)
+    np.testing.assert_allclose(h[0, 1], 6 * X * Y ** 2 + e + X * Y * e, rtol=1e-13)
+    np.testing.assert_allclose(h[1, 0], h[0, 1], rtol=1e-13)
+    np.testing.assert_allclose(h[1, 1], 6 * X ** 2 * Y + X * X * e, rtol=1e-13)
+
+
+def test_inner_tag_must_be_smaller():
+    outer = variables(X)[0]
+    with pytest.raises(ValueError, match="smaller tag"):
+        variables(outer, tag=outer.tag)
+
+
+def test_unused_variables_are_structural_zeros():
+    x, y, z = variables(X, Y, X)
+    f = x * 2.0 + 1.0
+    assert f.parts[1] is None and f.parts[2] is None
+    np.testing.assert_array_equal(dual.gradient(f, len(X), 3)[:, 1:], 0.0)

@@ -1,0 +1,100 @@
+"""Refractive media: physical heat shimmer, the paper's mirage, user profiles."""
+import math
+
+import numpy as np
+import pytest
+
+import core
+from core import Status
+from core.intersect import PlaneIntersector
+
+
+def test_heat_shimmer_index_follows_gladstone_dale():
+    prof = core.profiles.heat_shimmer(ground_celsius=50.0, air_celsius=20.0, layer_height=0.1)
+    n_ground = prof(0.0, 0.0, np.array([0.0]), 0.0)
+    n_air = prof(0.0, 0.0, np.array([5.0]), 0.0)
+    np.testing.assert_allclose(n_ground - 1, 2.93e-4 * 273.15 / 323.15, rtol=1e-12)
+    np.testing.assert_allclose(n_air - 1, 2.93e-4 * 273.15 / 293.15, rtol=1e-6)
+    # critical angle a fraction of a degree (references.md: 0.2-0.4 deg for 10-30 K)
+    assert 0.2 < math.degrees(prof.critical_angle) < 0.45
+
+
+def test_mirage_turns_rays_below_the_critical_angle_back_up():
+    prof = core.profiles.heat_shimmer(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15)
+    field = core.fields.medium(prof)
+    ground = PlaneIntersector([0, 0, 1], 0.0)
+    crit = prof.critical_angle
+    # rays launched horizontally at 5 cm along x, tilted down by fractions of the
+    # critical angle (relative to the air far above): shallow ones turn back up
+    angles = np.array([0.3, 0.6, 1.3, 2.0]) * crit
+    d = np.stack([np.cos(angles), 0 * angles, -np.sin(angles)], axis=1)
+    o = np.tile([[0.0, 0.0, 1.5]], (len(angles), 1))
+    # start high above the layer so the ray crosses the whole gradient
+    o[:, 0] = -1.5 / np.tan(angles)
+    res = core.trace(field, o, d, intersect=ground)
+    assert res.status[0] == Status.ESCAPED and res.status[1] == Status.ESCAPED
+    assert res.status[2] == Status.HIT and res.status[3] == Status.HIT
+    # escaped rays leave upward, mirrored: a mirage of the sky
+    assert np.all(res.direction[:2, 2] > 0)
+
+
+def test_turbulence_drifts_with_time_and_stays_differentiable():
+    prof = core.profiles.heat_shimmer(turbulence_kelvin=2.0, turbulence_scale=0.3, wind=(2.0, 0.0))
+    z = np.array([0.05])
+    a = prof(np.array([0.0]), 0.0, z, 0.0)
+    b = prof(np.array([0.0]), 0.0, z, 0.5)
+    c = prof(np.array([1.0]), 0.0, z, 0.5 + 0.5)   # moved with the wind by 1 m in 0.5 s
+    assert abs(a - b) > 1e-8
+    np.testing.assert_allclose(prof(np.array([-1.0]), 0.0, z, 0.0), c, rtol=0, atol=1e-15)
+    field = core.fields.medium(prof, time=0.3)
+    g = field.grad_q(np.array([[0.1, 0.2, 0.05]]), np.array([[1.0, 0, 0]]))
+    eps = 1e-6
+    num = [(field.potential(tuple(np.array([0.1, 0.2, 0.05]) + eps * e)) -
+            field.potential(tuple(np.array([0.1, 0.2, 0.05]) - eps * e))) / (2 * eps)
+           for e in np.eye(3)]
+    np.testing.assert_allclose(g[0], num, rtol=1e-5, atol=1e-12)
+
+
+def test_paper_mirage_is_eq_18_as_an_index():
+    prof = core.profiles.paper_mirage(camera_height=1.0)
+    x, z = np.array([0.2]), np.array([0.4])   # z' = z - 1 = -0.6
+    m = 0.85 - 0.3 * (-0.6) ** 3 + 0.03 * np.cos(3 * np.pi * 0.2)
+    np.testing.assert_allclose(prof(x, 0.0, z, 0.0), m ** -0.5, rtol=1e-14)
+
+
+def test_expression_profile_traces_like_the_same_callable():
+    text = "1 + a*exp(-z/h)"
+    e = core.fields.medium(core.profiles.expression(text, a=0.0003, h=0.2), top=3.0)
+    c = core.fields.medium(core.profiles.from_callable(
+        lambda x, y, z, t: 1 + 0.0003 * np.exp(-z / 0.2), top=3.0))
+    o = np.array([[0.0, 0.0, 1.0]])
+    d = np.array([[1.0, 0.0, -0.01]])
+    ground = PlaneIntersector([0, 0, 1], 0.0)
+    ra = core.trace(e, o, d, intersect=ground, step=0.5)
+    rb = core.trace(c, o, d, intersect=ground, step=0.5)
+    np.testing.assert_allclose(ra.position, rb.position, rtol=0, atol=1e-12)
+    assert ra.status[0] == rb.status[0]
+
+
+def test_broken_expression_is_reported_with_position():
+    with pytest.raises(ValueError, match="column"):
+        core.profiles.expression("1 + 0.0003*exp(-z/0.2")
+    with pytest.raises(ValueError):
+        core.profiles.expression("__import__('os').system('true')")
+
+
+@pytest.mark.parametrize("kwargs, word", [
+    (dict(layer_height=0.0), "layer_height must be >"),
+    (dict(ground_celsius=1e4), "ground_celsius must be <="),
+    (dict(pressure_hpa=-3), "pressure_hpa must be >="),
+    (dict(wind=(1.0,)), "wind must be two"),
+])
+def test_bad_heat_shimmer_arguments(kwargs, word):
+    with pytest.raises(ValueError, match=word):
+        core.profiles.heat_shimmer(**kwargs)
+
+
+def test_camera_in_a_nonsense_medium_is_refused():
+    field = core.fields.medium(core.profiles.expression("-1 + 0*z"))
+    with pytest.raises(ValueError, match="refractive index must be finite and > 0"):
+        core.trace(field, [[0.0, 0, 0]], [[1.0, 0, 0]])
