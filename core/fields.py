@@ -395,15 +395,29 @@ class Isotropic(_Schwarzschild):
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
         super().__init__(r_g, center, influence_radius, capture)
         self.M = 0.5 * self.r_g
-        self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
+        # log-timed steps shrink by 1/n near the hole; 0.05 r_g keeps the deflection
+        # error <= 1e-6 rad down to b = 1.005 b_c with yoshida4 (tests, docs/accuracy.md)
+        self.default_step = 0.05 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
             if self.r_g > 0 else 10
         self._horizon_margin = 0.05
 
     def index(self, x, y, z):
-        rho = np.sqrt(x * x + y * y + z * z)
+        return self.index_of_rho(np.sqrt(x * x + y * y + z * z))
+
+    def index_of_rho(self, rho):
         a = self.M / (2.0 * rho)
-        return (1.0 + a) ** 3 / (1.0 - a)
+        b = 1.0 + a
+        return b * b * b / (1.0 - a)
+
+    def grad_q(self, q, p):
+        """The potential is radial: differentiate V(rho) with one partial and apply
+        dV/dq = V'(rho) q/rho (a third of the dual work of three partials)."""
+        rel = q - self.center
+        rho = _norm(rel)
+        (r,) = variables(rho)
+        v = -np.log(self.index_of_rho(r))
+        return (dual_gradient(v, len(q), 1)[:, 0] / rho)[:, None] * rel
 
     def kinetic(self, p):
         return 0.5 * np.log(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
