@@ -81,7 +81,7 @@ class Field:
 
     name = "field"
     separable = False
-    kinetic_form = None  # "quadratic" (T = |p|^2/2) or "log" (T = ln|p|) for fast drifts
+    kinetic_form = None  # "quadratic": T = |p|^2/2, drift gradient is p itself
     H0 = 0.0
     default_step = 0.05
     default_max_steps = 4000
@@ -115,8 +115,6 @@ class Field:
         """dH/dp only (a drift needs no more)."""
         if self.kinetic_form == "quadratic":
             return p
-        if self.kinetic_form == "log":
-            return p / np.einsum("ij,ij->i", p, p)[:, None]
         if self.separable:
             return gradient(self.kinetic, p)[1]
         qc = tuple(q.T)
@@ -316,12 +314,15 @@ class KerrSchild(_Schwarzschild):
             if self.r_g > 0 else 10
 
     def hamiltonian(self, q, p):
-        """Poincare-transformed K = g(r) H with g = (r / (r + r_g))^2: fixed steps in
-        the new time are steps shrinking near the hole (to 0.36 at the photon
-        sphere), and the flow stays symplectic (GNI VIII.2). K = 0 where H = 0."""
+        """Poincare-transformed K = g(r) H with g = r^3 / (r_g (r + r_g)^2): fixed
+        steps in the new time are steps of 0.54 at the photon sphere, 0.25 at the
+        horizon and growing like r/r_g far out, and the flow stays symplectic
+        (Hairer-Lubich-Wanner VIII.2). K = 0 where H = 0."""
         h, r = self._h_and_r(q, p)
-        g = r / (r + self.r_g)
-        return g * g * h
+        if self.r_g == 0:
+            return h
+        s = r + self.r_g
+        return (r * r * r / (self.r_g * s * s)) * h
 
     def physical(self, q, p):
         return self._h_and_r(tuple(q.T), tuple(p.T))[0]
@@ -382,22 +383,23 @@ class Isotropic(_Schwarzschild):
     """Schwarzschild in isotropic coordinates: light moves as in a medium with
     n(rho) = (1 + M/2rho)^3 / (1 - M/2rho), M = r_g/2.
 
-    Integrated in the logarithmic form K = ln|p| - ln n (zero on the light shell
-    |p| = n, the same rays as H = (|p|^2 - n^2)/2, re-timed so that steps shrink
-    by 1/n near the hole; Mikkola & Tanikawa 1999, Preto & Tremaine 1999). K is
-    separable, so splitting methods stay explicit and symplectic.
+    Integrated in a re-timed separable form K = f(|p|) - f(n), f(x) = ln(1 - 1/x):
+    K = 0 exactly on the light shell |p| = n, so the rays are those of
+    H = (|p|^2 - n^2)/2, but the path advances f'(n) = 1/(n^2 - n) per unit of the new
+    time: 0.2 at the photon sphere, growing like rho/r_g far out (a Sundman-type
+    transformation that keeps the splitting explicit and symplectic; compare the
+    logarithmic Hamiltonian of Mikkola & Tanikawa 1999 and Preto & Tremaine 1999).
     """
 
     name = "schwarzschild_isotropic"
     separable = True
-    kinetic_form = "log"
 
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
         super().__init__(r_g, center, influence_radius, capture)
         self.M = 0.5 * self.r_g
-        # log-timed steps shrink by 1/n near the hole; 0.05 r_g keeps the deflection
+        # re-timed steps are 0.2 of this at the photon sphere; this keeps the deflection
         # error <= 1e-6 rad down to b = 1.005 b_c with yoshida4 (tests, docs/accuracy.md)
-        self.default_step = 0.05 * self.r_g if self.r_g > 0 else 0.05
+        self.default_step = 0.018 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
             if self.r_g > 0 else 10
         self._horizon_margin = 0.05
@@ -416,15 +418,26 @@ class Isotropic(_Schwarzschild):
         rel = q - self.center
         rho = _norm(rel)
         (r,) = variables(rho)
-        v = -np.log(self.index_of_rho(r))
+        v = -self._timing(self.index_of_rho(r))
         return (dual_gradient(v, len(q), 1)[:, 0] / rho)[:, None] * rel
 
+    @staticmethod
+    def _timing(x):
+        return np.log(1.0 - 1.0 / x)
+
     def kinetic(self, p):
-        return 0.5 * np.log(p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
+        return self._timing(np.sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]))
 
     def potential(self, q):
-        return -np.log(self.index(q[0] - self.center[0], q[1] - self.center[1],
-                                  q[2] - self.center[2]))
+        return -self._timing(self.index(q[0] - self.center[0], q[1] - self.center[1],
+                                        q[2] - self.center[2]))
+
+    def grad_p(self, q, p):
+        """dK/dp = p / (|p|^2 (|p| - 1)), written out (the kinetic part is fixed)."""
+        if self.r_g == 0:  # flat: nothing is integrated, rays move along p
+            return p
+        a = np.sqrt(np.einsum("ij,ij->i", p, p))
+        return p / (a * a * (a - 1.0))[:, None]
 
     def physical(self, q, p):
         """H = (|p|^2 - n^2) / 2, the optical Hamiltonian before re-timing."""

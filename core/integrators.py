@@ -271,5 +271,5 @@ def gradient_evaluations(method, field) -> int:
     if m.kind == "rk4":
         return 4
     if field.separable:
-        return sum(1 for op, _ in m._program if op == "kick" or field.kinetic_form is None)
+        return sum(1 for op, _ in m._program if op == "kick")
     return 2 * m.stages if m.kind != "euler" else 1
