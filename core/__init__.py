@@ -10,20 +10,13 @@ passed in by the caller (Embree inside Blender, exact shapes in tests).
     res = core.trace(field, origins=[[0, -8, 0]], directions=[[0.3, 1, 0]])
     res.status, res.direction        # escaped rays: direction at infinity
 """
-from . import dual, fields, integrators, intersect, profiles, regions  # noqa: F401
+from . import (camera, dual, expression, fields, integrators, intersect,  # noqa: F401
+               profiles, regions, shading)
+from .expression import ExpressionError  # noqa: F401
 from .intersect import Hits  # noqa: F401
 from .tracer import Status, TraceResult, trace, trace_canonical  # noqa: F401
 
-__all__ = ["dual", "fields", "profiles", "integrators", "intersect", "regions", "Hits",
-           "Status", "TraceResult", "trace", "trace_canonical", "ExpressionError"]
+__all__ = ["camera", "dual", "expression", "fields", "profiles", "integrators", "intersect",
+           "regions", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical",
+           "ExpressionError"]
 
-
-def __getattr__(name):
-    # lazily re-export the parser's error type (core.expression is optional at import)
-    if name == "ExpressionError":
-        from .expression import ExpressionError
-        return ExpressionError
-    if name in ("camera", "shading", "expression"):
-        import importlib
-        return importlib.import_module(f".{name}", __name__)
-    raise AttributeError(name)

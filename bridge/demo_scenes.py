@@ -1,0 +1,445 @@
+"""The three demo scenes, built with bpy into a new scene (never the user's).
+
+* ``"schwarzschild"``: the paper's Fig. 7, a closed 10 m cube room with a black hole
+  (r_g = 1 m) at its centre; each wall is a differently coloured checkerboard (1 m
+  squares) so the lensing is easy to read. The camera is inside, looking at the hole.
+* ``"heat_shimmer"``: a long straight road over flat dry ground under a blue sky,
+  seen with a low telephoto camera: over hot asphalt the road shows the sky (the
+  "wet road" inferior mirage) and distant posts and cars shimmer.
+* ``"paper_mirage"``: the paper's Fig. 6, a paved park square with trees and benches
+  seen from 1 m height, for the paper's exaggerated index profile (eq. 18).
+
+Every datablock is new (Blender appends .001 to a clashing name), textures are
+generated with numpy and packed into the .blend, and geometry stays small (a few
+thousand triangles). ``build_demo_scene`` returns the created objects; the
+extension's operator sets the render settings (``result["settings"]`` holds the
+suggested ones, keyed like ``scene.symplectic``).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+DEMO_NAMES = ("schwarzschild", "heat_shimmer", "paper_mirage")
+TITLES = {"schwarzschild": "Schwarzschild", "heat_shimmer": "Heat Shimmer",
+          "paper_mirage": "Paper Mirage"}
+PREFIX = "Symplectic Demo"
+
+ROOM_SIZE = 10.0          # m, the black-hole room (r_g = 0.1 room size)
+BLACK_HOLE_RADIUS = 1.0   # r_g in metres
+
+
+# ------------------------------------------------------------------- small helpers
+
+def _linear_to_srgb(c):
+    c = np.clip(c, 0.0, 1.0)
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * c ** (1 / 2.4) - 0.055)
+
+
+def _image(name: str, linear_rgb: np.ndarray):
+    """A packed 8-bit sRGB Image from (h, w, 3) linear colours (row 0 = bottom).
+
+    8-bit sRGB is what a user's painted texture is, packs as PNG and survives a
+    save/reload; the exporter converts it back to linear.
+    """
+    import bpy
+    h, w = linear_rgb.shape[:2]
+    rgba = np.ones((h, w, 4), np.float32)
+    rgba[:, :, :3] = _linear_to_srgb(linear_rgb)
+    image = bpy.data.images.new(name, w, h, alpha=False, float_buffer=False)
+    image.colorspace_settings.name = "sRGB"
+    image.pixels.foreach_set(rgba.ravel())
+    image.pack()
+    return image
+
+
+def _material(name: str, color=(0.8, 0.8, 0.8), image=None, interpolation="Linear",
+              roughness=0.8):
+    """Principled material with a Base Color, or an Image Texture linked into it."""
+    import bpy
+    mat = bpy.data.materials.new(name)
+    mat.diffuse_color = (*color, 1.0)
+    tree = mat.node_tree
+    bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.inputs["Base Color"].default_value = (*color, 1.0)
+    bsdf.inputs["Roughness"].default_value = roughness
+    if image is not None:
+        tex = tree.nodes.new("ShaderNodeTexImage")
+        tex.image = image
+        tex.interpolation = interpolation
+        tex.location = (bsdf.location.x - 300, bsdf.location.y)
+        tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+    return mat
+
+
+def _mesh(name: str, verts, faces, uvs=None, material_index=None, materials=(),
+          smooth=False):
+    """A mesh from numpy arrays; ``uvs`` are per face corner, in face order."""
+    import bpy
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(np.asarray(verts, float).tolist(), [], [list(f) for f in faces])
+    for mat in materials:
+        me.materials.append(mat)
+    if uvs is not None:
+        layer = me.uv_layers.new(name="UVMap")
+        layer.uv.foreach_set("vector", np.asarray(uvs, np.float32).ravel())
+    if material_index is not None:
+        me.polygons.foreach_set("material_index", np.asarray(material_index, np.int32))
+    if smooth:
+        me.shade_smooth()
+    me.validate()
+    me.update()
+    return me
+
+
+def _bmesh_mesh(name: str, build, smooth=False, materials=()):
+    """A mesh made by a bmesh.ops primitive, ``build(bm)``."""
+    import bmesh
+    import bpy
+    bm = bmesh.new()
+    build(bm)
+    me = bpy.data.meshes.new(name)
+    bm.to_mesh(me)
+    bm.free()
+    for mat in materials:
+        me.materials.append(mat)
+    if smooth:
+        me.shade_smooth()
+    return me
+
+
+def _box_mesh(name: str, size, materials=()):
+    """Axis-aligned box with its base centred on the origin (sizes in metres)."""
+    import bmesh
+
+    def build(bm):
+        bmesh.ops.create_cube(bm, size=1.0)
+        bmesh.ops.scale(bm, vec=size, verts=bm.verts)
+        bmesh.ops.translate(bm, vec=(0, 0, size[2] / 2), verts=bm.verts)
+    return _bmesh_mesh(name, build, materials=materials)
+
+
+def _sync_matrix(ob) -> None:
+    """Write the transform into ``matrix_world`` now.
+
+    Objects of a scene that is not the active one are not evaluated, so their
+    ``matrix_world`` would stay the identity until the scene is shown; the camera
+    model reads it (a demo must render correctly straight after it is built).
+    """
+    ob.matrix_world = ob.matrix_basis.copy()
+
+
+def _object(scene, objects: list, name: str, data, location=(0, 0, 0)):
+    import bpy
+    ob = bpy.data.objects.new(name, data)
+    ob.location = location
+    _sync_matrix(ob)
+    scene.collection.objects.link(ob)
+    objects.append(ob)
+    return ob
+
+
+def _aim(ob, direction) -> None:
+    """Point an object's local -Z (cameras, lights) along ``direction``, +Y up."""
+    from mathutils import Vector
+    ob.rotation_euler = Vector(direction).to_track_quat("-Z", "Y").to_euler()
+    _sync_matrix(ob)
+
+
+def _camera(scene, name: str, location, target, lens: float, clip_end: float):
+    import bpy
+    data = bpy.data.cameras.new(name)
+    data.lens = lens
+    data.sensor_width = 36.0
+    data.clip_start = 0.05
+    data.clip_end = clip_end
+    cam = bpy.data.objects.new(name, data)
+    cam.location = location
+    _aim(cam, np.subtract(target, location))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    return cam
+
+
+def _light(scene, lights: list, name: str, kind: str, location, direction=None,
+           energy=1000.0, radius=0.1, angle=None):
+    import bpy
+    data = bpy.data.lights.new(name, kind)
+    data.energy = energy
+    if kind != "SUN":
+        data.shadow_soft_size = radius
+    elif angle is not None:
+        data.angle = angle
+    ob = bpy.data.objects.new(name, data)
+    ob.location = location
+    _sync_matrix(ob)
+    if direction is not None:
+        _aim(ob, direction)
+    scene.collection.objects.link(ob)
+    lights.append(ob)
+    return ob
+
+
+def _world(name: str, color=(0.05, 0.05, 0.05), strength=1.0, sky_image=None):
+    """A World with a Background node, optionally fed by an Environment Texture."""
+    import bpy
+    world = bpy.data.worlds.new(name)
+    world.color = color
+    tree = world.node_tree
+    background = next(n for n in tree.nodes if n.type == "BACKGROUND")
+    background.inputs["Color"].default_value = (*color, 1.0)
+    background.inputs["Strength"].default_value = strength
+    if sky_image is not None:
+        env = tree.nodes.new("ShaderNodeTexEnvironment")
+        env.image = sky_image
+        env.location = (background.location.x - 300, background.location.y)
+        tree.links.new(env.outputs["Color"], background.inputs["Color"])
+    return world
+
+
+def _render_settings(scene, width: int, height: int) -> None:
+    """Small default resolution: curved rays cost far more than straight ones."""
+    scene.render.resolution_x = width
+    scene.render.resolution_y = height
+    scene.render.resolution_percentage = 100
+
+
+# --------------------------------------------------------------------- textures
+
+def checker_pixels(color, squares: int = 10, pixels_per_square: int = 16) -> np.ndarray:
+    """(h, w, 3) linear checkerboard of ``color`` and a darker tone, with thin lines."""
+    color = np.asarray(color, float)
+    n = squares * pixels_per_square
+    idx = np.arange(n) // pixels_per_square
+    parity = (idx[:, None] + idx[None, :]) % 2
+    img = np.where(parity[..., None] == 0, color, color * 0.3)
+    line = (np.arange(n) % pixels_per_square) == 0
+    img[line, :] = 0.9
+    img[:, line] = 0.9
+    return img
+
+
+def sky_pixels(width: int = 512, height: int = 256) -> np.ndarray:
+    """(h, w, 3) linear equirectangular sky: bright horizon, deep blue zenith, darker ground.
+
+    Row j is elevation ``((j + 0.5)/h - 0.5) * pi`` (row 0 = straight down), the
+    Cycles equirectangular convention; the sky does not depend on azimuth.
+    """
+    elevation = ((np.arange(height) + 0.5) / height - 0.5) * np.pi
+    horizon = np.array([0.80, 0.88, 1.00])
+    zenith = np.array([0.10, 0.25, 0.70])
+    ground = np.array([0.22, 0.20, 0.17])
+    t = np.sqrt(np.clip(elevation / (np.pi / 2), 0, 1))[:, None]
+    above = horizon * (1 - t) + zenith * t
+    haze = np.exp(-np.clip(-elevation, 0, None) / 0.03)[:, None]   # soft horizon below
+    below = ground * (1 - haze) + horizon * haze
+    rows = np.where(elevation[:, None] >= 0, above, below)
+    return np.repeat(rows[:, None, :], width, axis=1)
+
+
+def paving_pixels(tiles: int = 2, pixels_per_tile: int = 32, seed: int = 1) -> np.ndarray:
+    """(h, w, 3) linear paving stones with grout, slightly varied per stone."""
+    rng = np.random.default_rng(seed)
+    n = tiles * pixels_per_tile
+    tile = np.arange(n) // pixels_per_tile
+    base = np.array([0.42, 0.38, 0.33])
+    shade = rng.uniform(0.8, 1.2, (tiles, tiles))[tile[:, None], tile[None, :]]
+    img = base * shade[..., None]
+    grout = (np.arange(n) % pixels_per_tile) < 2
+    img[grout, :] = 0.12
+    img[:, grout] = 0.12
+    return img
+
+
+# ------------------------------------------------------------------- the scenes
+
+_WALLS = (  # (axis, side, colour): each wall of the room a different colour
+    (0, +1, (0.80, 0.10, 0.08)),   # +X red
+    (0, -1, (0.10, 0.60, 0.12)),   # -X green
+    (1, +1, (0.10, 0.25, 0.85)),   # +Y blue (ahead of the camera)
+    (1, -1, (0.85, 0.75, 0.10)),   # -Y yellow (behind the camera)
+    (2, +1, (0.75, 0.75, 0.75)),   # +Z ceiling grey
+    (2, -1, (0.80, 0.35, 0.05)),   # -Z floor orange
+)
+
+
+def _room_mesh(name: str, size: float, materials):
+    """Closed cube of side ``size`` centred on the origin, faces pointing inwards."""
+    half = size / 2
+    verts, faces, uvs = [], [], []
+    for k, (axis, side, _colour) in enumerate(_WALLS):
+        normal = np.zeros(3)
+        normal[axis] = -side                      # inward
+        u = np.zeros(3)
+        u[(axis + 1) % 3] = 1
+        v = np.cross(normal, u)                   # cross(u, v) = normal: CCW seen inside
+        centre = np.zeros(3)
+        centre[axis] = side * half
+        corners = [centre + half * (a * u + b * v) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+        verts.extend(corners)
+        faces.append(range(4 * k, 4 * k + 4))
+        uvs.extend([(0, 0), (1, 0), (1, 1), (0, 1)])
+    return _mesh(name, verts, faces, uvs=uvs, material_index=np.arange(6),
+                 materials=materials)
+
+
+def _build_schwarzschild(scene, objects, lights):
+    import bpy
+    materials = []
+    for axis, side, colour in _WALLS:
+        label = "+-"[side < 0] + "XYZ"[axis]
+        image = _image(f"{PREFIX} Wall {label}", checker_pixels(colour))
+        materials.append(_material(f"{PREFIX} Wall {label}", colour, image, "Closest"))
+    _object(scene, objects, "Room", _room_mesh("Room", ROOM_SIZE, materials))
+    hole = bpy.data.objects.new("Black Hole", None)
+    hole.empty_display_type = "SPHERE"
+    hole.empty_display_size = BLACK_HOLE_RADIUS
+    scene.collection.objects.link(hole)
+    objects.append(hole)
+    _light(scene, lights, "Room Light", "POINT", (1.0, -2.0, 2.5), energy=800.0, radius=0.1)
+    camera = _camera(scene, "Camera", (0.0, -4.5, 0.0), (0.0, 0.0, 0.0), lens=16.0,
+                     clip_end=100.0)
+    scene.world = _world(f"{PREFIX} Room World", color=(0.05, 0.05, 0.05))
+    _render_settings(scene, 480, 360)
+    settings = {"phenomenon": "BLACK_HOLE", "bh_radius": BLACK_HOLE_RADIUS,
+                "bh_form": "KERR_SCHILD"}
+    return camera, hole, settings
+
+
+def _quad(x0, x1, y0, y1, z):
+    return [(x0, y0, z), (x1, y0, z), (x1, y1, z), (x0, y1, z)]
+
+
+def _strips(rects, z):
+    """One mesh's vertices/faces for axis-aligned rectangles at height ``z``."""
+    verts, faces = [], []
+    for k, (x0, x1, y0, y1) in enumerate(rects):
+        verts.extend(_quad(x0, x1, y0, y1, z))
+        faces.append(range(4 * k, 4 * k + 4))
+    return verts, faces
+
+
+def _sky_world(name):
+    return _world(name, color=(0.6, 0.7, 0.9), strength=1.0,
+                  sky_image=_image(f"{name} Sky", sky_pixels()))
+
+
+def _build_heat_shimmer(scene, objects, lights):
+    length, half_width = 2000.0, 3.5
+    grass = _material(f"{PREFIX} Dry Grass", (0.40, 0.33, 0.18))
+    asphalt = _material(f"{PREFIX} Asphalt", (0.05, 0.05, 0.05))
+    paint = _material(f"{PREFIX} Road Paint", (0.85, 0.85, 0.85))
+    _object(scene, objects, "Ground",
+            _mesh("Ground", _quad(-length, length, -length, length, 0.0), [range(4)],
+                  materials=[grass]))
+    _object(scene, objects, "Road",
+            _mesh("Road", _quad(-half_width, half_width, -20.0, length, 0.02), [range(4)],
+                  materials=[asphalt]))
+    lines = [(-3.35, -3.2, -20.0, length), (3.2, 3.35, -20.0, length)]
+    lines += [(-0.075, 0.075, y, y + 3.0) for y in np.arange(-20.0, length, 12.0)]
+    verts, faces = _strips(lines, 0.03)
+    _object(scene, objects, "Road Lines", _mesh("Road Lines", verts, faces, materials=[paint]))
+    post = _box_mesh("Post", (0.12, 0.12, 1.0),
+                     materials=[_material(f"{PREFIX} Post", (0.8, 0.8, 0.75))])
+    for y in np.arange(50.0, 1001.0, 50.0):
+        for x in (-4.5, 4.5):
+            _object(scene, objects, f"Post {x:+.0f} {y:.0f}", post, (x, y, 0.0))
+    cars = ((1.75, 120.0, (0.70, 0.05, 0.04)), (-1.75, 260.0, (0.05, 0.15, 0.6)),
+            (1.75, 600.0, (0.85, 0.85, 0.85)))
+    for k, (x, y, colour) in enumerate(cars):
+        paint_k = _material(f"{PREFIX} Car {k + 1}", colour, roughness=0.4)
+        body = _box_mesh(f"Car {k + 1} Body", (1.8, 4.5, 0.9), materials=[paint_k])
+        cabin = _box_mesh(f"Car {k + 1} Cabin", (1.6, 2.4, 0.6), materials=[paint_k])
+        _object(scene, objects, f"Car {k + 1}", body, (x, y, 0.25))
+        _object(scene, objects, f"Car {k + 1} Cabin", cabin, (x, y - 0.3, 1.15))
+    sun_dir = np.array([0.35, 0.55, -np.sin(np.radians(35))])
+    _light(scene, lights, "Sun", "SUN", (0.0, 0.0, 50.0), direction=sun_dir, energy=4.0,
+           angle=np.radians(0.53))
+    eye = (1.5, 0.0, 1.2)
+    pitch = np.radians(-0.6)   # horizon just above the middle of the frame
+    target = (1.5, 1000.0 * np.cos(pitch), 1.2 + 1000.0 * np.sin(pitch))
+    camera = _camera(scene, "Camera", eye, target, lens=250.0, clip_end=5000.0)
+    scene.world = _sky_world(f"{PREFIX} Heat Shimmer World")
+    _render_settings(scene, 480, 270)
+    settings = {"phenomenon": "MEDIUM", "profile": "HEAT_SHIMMER", "ground_celsius": 55.0,
+                "air_celsius": 25.0, "layer_height": 0.15, "ground_z": 0.0}
+    return camera, None, settings
+
+
+def _tree_meshes(trunk_mat, leaf_mat):
+    import bmesh
+    trunk = _bmesh_mesh("Tree Trunk", lambda bm: bmesh.ops.create_cone(
+        bm, cap_ends=True, segments=10, radius1=0.2, radius2=0.15, depth=2.6,
+        matrix=_translation((0, 0, 1.3))), smooth=True, materials=[trunk_mat])
+    crown = _bmesh_mesh("Tree Crown", lambda bm: bmesh.ops.create_uvsphere(
+        bm, u_segments=16, v_segments=10, radius=1.5,
+        matrix=_translation((0, 0, 3.6))), smooth=True, materials=[leaf_mat])
+    cone = _bmesh_mesh("Tree Cone", lambda bm: bmesh.ops.create_cone(
+        bm, cap_ends=True, segments=14, radius1=1.4, radius2=0.0, depth=3.5,
+        matrix=_translation((0, 0, 3.8))), smooth=True, materials=[leaf_mat])
+    return trunk, crown, cone
+
+
+def _translation(offset):
+    from mathutils import Matrix
+    return Matrix.Translation(offset)
+
+
+def _build_paper_mirage(scene, objects, lights):
+    size = 60.0
+    paving_image = _image(f"{PREFIX} Paving", paving_pixels())
+    paving = _material(f"{PREFIX} Paving", (0.4, 0.36, 0.3), paving_image, "Linear")
+    repeat = size  # texture holds 2x2 one-metre stones: UV = metres / 2
+    _object(scene, objects, "Square",
+            _mesh("Square", _quad(-size, size, -size, size, 0.0), [range(4)],
+                  uvs=[(-repeat / 2, -repeat / 2), (repeat / 2, -repeat / 2),
+                       (repeat / 2, repeat / 2), (-repeat / 2, repeat / 2)],
+                  materials=[paving]))
+    trunk, crown, cone = _tree_meshes(_material(f"{PREFIX} Bark", (0.25, 0.14, 0.07)),
+                                      _material(f"{PREFIX} Leaves", (0.12, 0.35, 0.08)))
+    trees = ((-6, 12), (6, 14), (-9, 25), (8, 28), (-4, 40), (5, 45), (-14, 18), (13, 36))
+    for k, (x, y) in enumerate(trees):
+        _object(scene, objects, f"Tree {k + 1} Trunk", trunk, (x, y, 0.0))
+        _object(scene, objects, f"Tree {k + 1} Crown", crown if k % 2 == 0 else cone,
+                (x, y, 0.0))
+    wood = _material(f"{PREFIX} Bench Wood", (0.45, 0.25, 0.1))
+    seat = _box_mesh("Bench Seat", (1.8, 0.5, 0.08), materials=[wood])
+    back = _box_mesh("Bench Back", (1.8, 0.08, 0.45), materials=[wood])
+    leg = _box_mesh("Bench Leg", (0.08, 0.45, 0.42), materials=[wood])
+    for k, (x, y) in enumerate(((-3.0, 8.0), (3.5, 10.0), (-2.5, 20.0), (2.5, 22.0))):
+        _object(scene, objects, f"Bench {k + 1} Seat", seat, (x, y, 0.42))
+        _object(scene, objects, f"Bench {k + 1} Back", back, (x, y + 0.25, 0.5))
+        for dx in (-0.8, 0.8):
+            _object(scene, objects, f"Bench {k + 1} Leg {dx:+.1f}", leg, (x + dx, y, 0.0))
+    sun_dir = np.array([-0.4, 0.5, -np.sin(np.radians(45))])
+    _light(scene, lights, "Sun", "SUN", (0.0, 0.0, 30.0), direction=sun_dir, energy=4.0,
+           angle=np.radians(0.53))
+    eye = (0.0, 0.0, 1.0)
+    camera = _camera(scene, "Camera", eye, (0.0, 30.0, 0.4), lens=35.0, clip_end=500.0)
+    scene.world = _sky_world(f"{PREFIX} Paper Mirage World")
+    _render_settings(scene, 480, 270)
+    settings = {"phenomenon": "MEDIUM", "profile": "PAPER_MIRAGE",
+                "mirage_camera_height": 1.0, "ground_z": 0.0}
+    return camera, None, settings
+
+
+_BUILDERS = {"schwarzschild": _build_schwarzschild, "heat_shimmer": _build_heat_shimmer,
+             "paper_mirage": _build_paper_mirage}
+
+
+def build_demo_scene(name: str, scene=None) -> dict:
+    """Build demo ``name`` (one of DEMO_NAMES) and return what was created.
+
+    Into a new scene "Symplectic Demo – <Title>" unless ``scene`` is given (its
+    existing content is left alone). Returns ``{"scene", "camera", "black_hole"
+    (the centre Empty, or None), "objects", "lights", "settings"}``; the scene is
+    not made active (the caller decides, e.g. ``context.window.scene = scene``).
+    """
+    import bpy
+    if name not in _BUILDERS:
+        raise ValueError(f"demo name must be one of {DEMO_NAMES}, got {name!r}")
+    if scene is None:
+        scene = bpy.data.scenes.new(f"{PREFIX} \u2013 {TITLES[name]}")
+    objects, lights = [], []
+    camera, black_hole, settings = _BUILDERS[name](scene, objects, lights)
+    return {"scene": scene, "camera": camera, "black_hole": black_hole,
+            "objects": objects, "lights": lights, "settings": settings}

@@ -1,0 +1,463 @@
+"""Blender depsgraph -> world-space triangle soup, shading scene and camera.
+
+The tracer needs three things from Blender: the triangles to intersect chords with
+(``triangles``, fed to ``bridge.embree.EmbreeIntersector``), what those triangles
+look like (``shading``, a ``core.shading.ShadingScene``) and the camera
+(``camera_model``). Everything is read from an *evaluated* depsgraph so modifiers,
+collection instances and geometry nodes are what the user sees, and read with
+``foreach_get`` into numpy (see the "fast" recipe), never vertex by vertex.
+
+bpy is imported inside the functions: ``import bridge.scene_export`` works without it.
+
+What is read, and what is not (each gap is reported in ``SceneExport.warnings``):
+
+* Materials: a Principled BSDF's Base Color (its default value, or an Image Texture
+  node linked into it, directly or through reroutes), Emission Color * Emission
+  Strength; a Diffuse BSDF's Color; an Emission shader. Any other surface shader uses
+  the material's viewport display colour. Objects without material are grey 0.8
+  (what Cycles shows).
+* Lights: point, sun, spot, area, with their world matrices (instanced lights too),
+  power * 2^exposure. Light temperature and light node trees are not read.
+* World: the Background node's Color (or an Environment Texture feeding it, with an
+  optional Mapping node's rotation and scale) and Strength.
+* Visibility: a RENDER depsgraph (the one ``RenderEngine.render`` gets) already leaves
+  out ``hide_render`` objects. For a VIEWPORT depsgraph, objects hidden in the
+  viewport are also skipped here; ``for_render=True`` additionally skips objects (or
+  instancers) with ``hide_render`` set, which is what a "render" from an operator wants.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from . import core_module
+
+_shading = core_module("shading")
+Light, Material, ShadingScene, World = (_shading.Light, _shading.Material,
+                                         _shading.ShadingScene, _shading.World)
+
+DEFAULT_GREY = (0.8, 0.8, 0.8)
+DEFAULT_MATERIAL_NAME = "Default (no material)"
+# Evaluated objects of these types have no mesh of their own; ob.to_mesh() gives one.
+CONVERTIBLE_TYPES = {"CURVE", "FONT", "SURFACE", "META"}
+# Geometry we cannot triangulate: reported, not silently dropped.
+UNSUPPORTED_TYPES = {"CURVES", "POINTCLOUD", "VOLUME", "GREASEPENCIL", "GPENCIL"}
+LIGHT_KINDS = {"POINT", "SUN", "SPOT", "AREA"}
+
+
+@dataclass
+class SceneExport:
+    """The scene as the tracer and the shader see it (all world space)."""
+
+    triangles: np.ndarray            # (T,3,3) float32
+    triangle_geometry: np.ndarray    # (T,) int32 into object_names
+    triangle_material: np.ndarray    # (T,) int32 into shading.materials
+    triangle_uv: np.ndarray          # (T,3,2) float32 (zeros without a UV map)
+    object_names: List[str]
+    shading: ShadingScene
+    warnings: List[str] = field(default_factory=list)
+
+    @property
+    def triangle_count(self) -> int:
+        return len(self.triangles)
+
+    def intersector(self):
+        """An Embree intersector over these triangles (imports embreex)."""
+        from .embree import EmbreeIntersector
+        return EmbreeIntersector(self.triangles, self.triangle_geometry)
+
+
+# --------------------------------------------------------------------------- meshes
+
+@dataclass
+class _MeshArrays:
+    """One evaluated mesh in object space, cached when it is instanced many times."""
+
+    positions: np.ndarray      # (T,3,3) float32 object space
+    slot: np.ndarray           # (T,) int32 material slot index
+    uv: np.ndarray             # (T,3,2) float32
+    normals: np.ndarray        # (T,3,3) float32 corner normals, object space
+
+
+def _mesh_arrays(me) -> _MeshArrays:
+    """Triangulated arrays of an evaluated mesh via foreach_get (no Python loops)."""
+    n_vert = len(me.vertices)
+    n_loop = len(me.loops)
+    n_tri = len(me.loop_triangles)
+    if n_tri == 0:
+        return _MeshArrays(np.zeros((0, 3, 3), np.float32), np.zeros(0, np.int32),
+                           np.zeros((0, 3, 2), np.float32), np.zeros((0, 3, 3), np.float32))
+    co = np.empty(n_vert * 3, np.float32)
+    me.attributes["position"].data.foreach_get("vector", co)
+    loops = np.empty(n_tri * 3, np.int32)
+    me.loop_triangles.foreach_get("loops", loops)
+    corner_vert = np.empty(n_loop, np.int32)
+    me.attributes[".corner_vert"].data.foreach_get("value", corner_vert)
+    positions = co.reshape(-1, 3)[corner_vert[loops]].reshape(-1, 3, 3)
+
+    slot = np.zeros(n_tri, np.int32)
+    material_index = me.attributes.get("material_index")   # absent when all zero
+    if material_index is not None and len(me.polygons):
+        per_face = np.empty(len(me.polygons), np.int32)
+        material_index.data.foreach_get("value", per_face)
+        tri_poly = np.empty(n_tri, np.int32)
+        me.loop_triangle_polygons.foreach_get("value", tri_poly)
+        slot = per_face[tri_poly]
+
+    uv = np.zeros((n_tri, 3, 2), np.float32)
+    layer = next((lay for lay in me.uv_layers if lay.active_render), me.uv_layers.active)
+    if layer is not None:
+        corner_uv = np.empty(n_loop * 2, np.float32)
+        me.attributes[layer.name].data.foreach_get("vector", corner_uv)
+        uv = corner_uv.reshape(-1, 2)[loops].reshape(-1, 3, 2)
+
+    corner_normals = np.empty(n_loop * 3, np.float32)
+    me.corner_normals.foreach_get("vector", corner_normals)
+    normals = corner_normals.reshape(-1, 3)[loops].reshape(-1, 3, 3)
+    return _MeshArrays(positions, slot, uv, normals)
+
+
+def _to_world(arrays: _MeshArrays, matrix) -> tuple:
+    """World-space corners and unit corner normals for one instance matrix."""
+    m = np.array(matrix, dtype=np.float64)
+    linear, offset = m[:3, :3], m[:3, 3]
+    corners = (arrays.positions.reshape(-1, 3) @ linear.T + offset).reshape(-1, 3, 3)
+    # Normals transform with the inverse transpose (non-uniform scale, mirroring).
+    det = np.linalg.det(linear)
+    normal_matrix = np.linalg.inv(linear).T if abs(det) > 1e-30 else linear
+    normals = arrays.normals.reshape(-1, 3) @ normal_matrix.T
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 0, normals / np.where(length > 0, length, 1), 0)
+    return corners.astype(np.float32), normals.reshape(-1, 3, 3).astype(np.float32)
+
+
+# ------------------------------------------------------------------------ visibility
+
+def _hidden(inst, depsgraph, for_render: bool) -> bool:
+    """Whether an instance the depsgraph lists should still be left out.
+
+    A VIEWPORT depsgraph may list objects the user hid with the eye icon; the test
+    is on the *original* object (``visible_get`` of evaluated objects is always
+    False) and, for an instance, on the instancer that made it.
+    """
+    owner = inst.parent if inst.is_instance and inst.parent is not None else inst.object
+    original = owner.original
+    if for_render and (original.hide_render or inst.object.original.hide_render):
+        return True
+    if depsgraph.mode != "VIEWPORT":
+        return False
+    view_layer = depsgraph.view_layer
+    if view_layer.objects.get(original.name) is None:
+        return False          # not a base of this view layer: the depsgraph decided
+    return original.hide_get(view_layer=view_layer)
+
+
+# ------------------------------------------------------------------ materials/images
+
+def _follow(socket):
+    """The node feeding ``socket`` (through reroutes), or None when unlinked."""
+    if not socket.is_linked:
+        return None
+    node = socket.links[0].from_node
+    while node.type == "REROUTE":
+        if not node.inputs[0].is_linked:
+            return None
+        node = node.inputs[0].links[0].from_node
+    return node
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def image_pixels(image) -> Optional[np.ndarray]:
+    """(h, w, 4) float32 scene-linear pixels of an Image, row 0 = bottom.
+
+    Float images are stored linear. Byte images hand out their stored (display)
+    values as floats; those in the sRGB colour space are converted to linear, data
+    images ("Non-Color") are left as they are. None when the image has no pixels
+    (e.g. a missing file).
+    """
+    w, h = image.size
+    channels = image.channels
+    if w == 0 or h == 0 or channels == 0:
+        return None
+    flat = np.empty(w * h * channels, np.float32)
+    image.pixels.foreach_get(flat)
+    px = flat.reshape(h, w, channels)
+    if channels == 1:
+        px = np.repeat(px, 3, axis=2)
+    if px.shape[2] == 3:
+        px = np.concatenate([px, np.ones((h, w, 1), np.float32)], axis=2)
+    px = np.ascontiguousarray(px[:, :, :4])
+    if not image.is_float and image.colorspace_settings.name == "sRGB":
+        px[:, :, :3] = _srgb_to_linear(px[:, :, :3])
+    return px
+
+
+class _Converter:
+    """Converts Blender materials and images once each, collecting warnings."""
+
+    def __init__(self, warnings: List[str]):
+        self.warnings = warnings
+        self.materials: List[Material] = []
+        self._index: Dict[object, int] = {}
+        self._images: Dict[str, Optional[np.ndarray]] = {}
+
+    def warn(self, text: str) -> None:
+        if text not in self.warnings:
+            self.warnings.append(text)
+
+    def image(self, image) -> Optional[np.ndarray]:
+        key = image.name_full
+        if key not in self._images:
+            pixels = image_pixels(image)
+            if pixels is None:
+                self.warn(f"image '{image.name}' has no pixels (missing file?)")
+            self._images[key] = pixels
+        return self._images[key]
+
+    def index(self, material) -> int:
+        """Global index of a Blender material (None -> the grey default)."""
+        key = None if material is None else material.original.as_pointer()
+        if key not in self._index:
+            self._index[key] = len(self.materials)
+            self.materials.append(Material(name=DEFAULT_MATERIAL_NAME, base_color=DEFAULT_GREY)
+                                  if material is None else self._convert(material))
+        return self._index[key]
+
+    def _convert(self, material) -> Material:
+        name = material.original.name
+        fallback = Material(name=name, base_color=tuple(material.diffuse_color)[:3])
+        tree = material.node_tree
+        if tree is None:
+            return fallback
+        output = next((n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"
+                       and n.is_active_output), None)
+        surface = _follow(output.inputs["Surface"]) if output is not None else None
+        if surface is None:
+            return fallback
+        if surface.type == "BSDF_PRINCIPLED":
+            emission = (np.array(surface.inputs["Emission Color"].default_value[:3])
+                        * surface.inputs["Emission Strength"].default_value)
+            return self._colour(name, surface.inputs["Base Color"], emission)
+        if surface.type == "BSDF_DIFFUSE":
+            return self._colour(name, surface.inputs["Color"], np.zeros(3))
+        if surface.type == "EMISSION":
+            emission = (np.array(surface.inputs["Color"].default_value[:3])
+                        * surface.inputs["Strength"].default_value)
+            return Material(name=name, base_color=(0, 0, 0), emission=emission)
+        self.warn(f"material '{name}': {surface.bl_label} is shaded as a diffuse surface "
+                  "in its viewport display colour")
+        return fallback
+
+    def _colour(self, name, socket, emission) -> Material:
+        """Material whose albedo comes from ``socket`` (a colour or an Image Texture)."""
+        base = socket.default_value[:3]
+        source = _follow(socket)
+        if source is None:
+            return Material(name=name, base_color=base, emission=emission)
+        if source.type == "TEX_IMAGE" and source.image is not None:
+            pixels = self.image(source.image)
+            if pixels is not None:
+                interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
+                return Material(name=name, base_color=base, texture=pixels,
+                                emission=emission, texture_interpolation=interpolation)
+        self.warn(f"material '{name}': '{source.bl_label}' feeding the colour is not "
+                  "evaluated; its default colour is used")
+        return Material(name=name, base_color=base, emission=emission)
+
+
+# -------------------------------------------------------------------- lights, world
+
+def _light(ob, matrix) -> Optional[Light]:
+    """A core Light from an evaluated light object and its instance matrix."""
+    data = ob.data
+    if data.type not in LIGHT_KINDS:
+        return None
+    m = np.array(matrix, dtype=np.float64)
+    direction = -m[:3, 2]                       # lights point along their local -Z
+    norm = np.linalg.norm(direction)
+    direction = direction / norm if norm > 0 else np.array([0.0, 0.0, -1.0])
+    power = data.energy * 2.0 ** getattr(data, "exposure", 0.0)
+    if data.type == "AREA" and not getattr(data, "normalize", True):
+        size_y = data.size_y if data.shape in ("RECTANGLE", "ELLIPSE") else data.size
+        area = data.size * size_y * (np.pi / 4 if data.shape in ("DISK", "ELLIPSE") else 1)
+        power *= area
+    return Light(kind=data.type, position=m[:3, 3], direction=direction,
+                 color=tuple(data.color), power=power,
+                 radius=getattr(data, "shadow_soft_size", 0.0),
+                 spot_size=getattr(data, "spot_size", np.pi / 4),
+                 spot_blend=getattr(data, "spot_blend", 0.15))
+
+
+def _mapping_matrix(node) -> np.ndarray:
+    """3x3 matrix a Mapping node applies to a direction (location is irrelevant)."""
+    from mathutils import Euler
+    rotation = np.array(Euler(node.inputs["Rotation"].default_value, "XYZ").to_matrix())
+    scale = np.diag(node.inputs["Scale"].default_value)
+    if node.vector_type == "TEXTURE":
+        return np.linalg.inv(scale) @ rotation.T
+    if node.vector_type == "NORMAL":
+        return rotation @ np.linalg.inv(scale)
+    return rotation @ scale
+
+
+def _world(world, converter: _Converter) -> World:
+    """The scene's World as a core World (None -> black, like Cycles)."""
+    if world is None:
+        return World(color=(0, 0, 0), strength=0.0)
+    fallback = World(color=tuple(world.color), strength=1.0)
+    tree = world.node_tree
+    if tree is None:
+        return fallback
+    output = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD" and n.is_active_output),
+                  None)
+    background = _follow(output.inputs["Surface"]) if output is not None else None
+    if background is None:
+        return World(color=(0, 0, 0), strength=0.0)
+    if background.type != "BACKGROUND":
+        converter.warn(f"world '{world.name}': {background.bl_label} is not read; "
+                       "the world colour is used")
+        return fallback
+    color = background.inputs["Color"]
+    strength = background.inputs["Strength"]
+    if strength.is_linked:
+        converter.warn(f"world '{world.name}': a linked Strength is not evaluated")
+    source = _follow(color)
+    texture = rotation = None
+    if source is not None and source.type == "TEX_ENVIRONMENT" and source.image is not None:
+        if source.projection != "EQUIRECTANGULAR":
+            converter.warn(f"world '{world.name}': {source.projection} projection is "
+                           "read as equirectangular")
+        texture = converter.image(source.image)
+        mapping = _follow(source.inputs["Vector"])
+        if mapping is not None and mapping.type == "MAPPING":
+            rotation = _mapping_matrix(mapping)
+        elif mapping is not None:
+            converter.warn(f"world '{world.name}': '{mapping.bl_label}' feeding the "
+                           "environment's Vector is not evaluated")
+    elif source is not None:
+        converter.warn(f"world '{world.name}': '{source.bl_label}' feeding the "
+                       "background colour is not evaluated; its default is used")
+    return World(color=color.default_value[:3], strength=strength.default_value,
+                 texture=texture, texture_rotation_matrix=rotation)
+
+
+# --------------------------------------------------------------------------- export
+
+def _instance_name(inst) -> str:
+    if inst.is_instance and inst.parent is not None and inst.parent.name != inst.object.name:
+        return f"{inst.parent.name}/{inst.object.name}"
+    return inst.object.name
+
+
+def _converted_mesh(ob) -> Optional[_MeshArrays]:
+    """Arrays of a curve/text/surface/metaball through ``to_mesh`` (freed at once)."""
+    me = ob.to_mesh()
+    try:
+        return None if me is None else _mesh_arrays(me)
+    finally:
+        ob.to_mesh_clear()
+
+
+class _Collector:
+    """Accumulates per-instance arrays and lights; ``finish`` joins them."""
+
+    def __init__(self):
+        self.warnings: List[str] = []
+        self.converter = _Converter(self.warnings)
+        self.parts = {"tris": [], "normals": [], "uvs": [], "mats": [], "geoms": []}
+        self.names: List[str] = []
+        self.lights: List[Light] = []
+
+    def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str) -> None:
+        """Add one mesh instance: world-space corners, slot -> global material index."""
+        if arrays is None or len(arrays.positions) == 0:
+            return
+        corners, corner_normals = _to_world(arrays, matrix)
+        slots = [slot.material for slot in material_slots] or [None]
+        table = np.array([self.converter.index(m) for m in slots], np.int32)
+        self.parts["tris"].append(corners)
+        self.parts["normals"].append(corner_normals)
+        self.parts["uvs"].append(arrays.uv)
+        self.parts["mats"].append(table[np.clip(arrays.slot, 0, len(table) - 1)])
+        self.parts["geoms"].append(np.full(len(corners), len(self.names), np.int32))
+        self.names.append(name)
+
+    def light(self, ob, matrix) -> None:
+        light = _light(ob, matrix)
+        if light is not None and light.power > 0:
+            self.lights.append(light)
+        if getattr(ob.data, "use_temperature", False):
+            self.converter.warn(f"light '{ob.name}': its temperature is not read, "
+                                "only its colour")
+
+    def finish(self, world) -> SceneExport:
+        def join(key, shape, dtype):
+            parts = self.parts[key]
+            return np.concatenate(parts).astype(dtype) if parts else np.zeros(shape, dtype)
+
+        triangle_material = join("mats", (0,), np.int32)
+        triangle_uv = join("uvs", (0, 3, 2), np.float32)
+        materials = self.converter.materials or [
+            Material(name=DEFAULT_MATERIAL_NAME, base_color=DEFAULT_GREY)]
+        shading = ShadingScene(materials=materials, triangle_material=triangle_material,
+                               triangle_uv=triangle_uv, lights=self.lights,
+                               world=_world(world, self.converter),
+                               triangle_normals=join("normals", (0, 3, 3), np.float32))
+        return SceneExport(triangles=join("tris", (0, 3, 3), np.float32),
+                           triangle_geometry=join("geoms", (0,), np.int32),
+                           triangle_material=triangle_material, triangle_uv=triangle_uv,
+                           object_names=self.names, shading=shading,
+                           warnings=self.warnings)
+
+
+def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
+    """Read the evaluated scene of ``depsgraph`` into numpy arrays.
+
+    ``for_render`` (default: whether the depsgraph is a RENDER one) leaves out
+    ``hide_render`` objects even from a VIEWPORT depsgraph.
+    """
+    if for_render is None:
+        for_render = depsgraph.mode == "RENDER"
+    out = _Collector()
+    cache: Dict[tuple, _MeshArrays] = {}
+    # Blender >= 3.0 evaluates curves, text, surfaces and metaballs into a MESH
+    # instance of the object itself; only where none comes is to_mesh() needed
+    # (else the surface would be there twice).
+    convertible = {}          # original pointer -> (evaluated object, matrix)
+    meshed = set()            # original pointers of objects that produced a mesh instance
+    for inst in depsgraph.object_instances:
+        if not inst.show_self or _hidden(inst, depsgraph, for_render):
+            continue
+        ob = inst.object
+        if ob.type == "LIGHT":
+            out.light(ob, inst.matrix_world)
+        elif ob.type == "MESH":
+            if inst.is_instance and inst.parent is not None:
+                meshed.add(inst.parent.original.as_pointer())
+            me = ob.data   # the sizes guard against a freed mesh's address being reused
+            key = (me.as_pointer(), len(me.vertices), len(me.loops), len(me.loop_triangles))
+            if key not in cache:
+                cache[key] = _mesh_arrays(me)
+            out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst))
+        elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
+            convertible[ob.original.as_pointer()] = (ob, np.array(inst.matrix_world))
+        elif ob.type in UNSUPPORTED_TYPES:
+            out.converter.warn(f"object '{ob.name}' ({ob.type}) cannot be ray traced "
+                               "and is left out")
+    for key, (ob, matrix) in convertible.items():
+        if key not in meshed:
+            out.mesh(_converted_mesh(ob), matrix, ob.material_slots, ob.name)
+    return out.finish(depsgraph.scene.world)
+
+
+def camera_model(scene):
+    """The scene camera as a ``core.camera.CameraModel`` (Blender-exact pixel rays)."""
+    if scene.camera is None:
+        raise ValueError(f"scene '{scene.name}' has no camera: add one and set it as the "
+                         "scene camera (Scene properties > Camera)")
+    return core_module("camera").CameraModel.from_blender(scene.camera, scene)
