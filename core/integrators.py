@@ -57,12 +57,14 @@ class Integrator:
             return _rk4(field, q, p, h)
         if field.separable:
             return _run_split(field, q, p, h, self._program)
+        # one Hessian per step serves the Newton iterations of every sub-step
+        cross = _mixed(field, False, p, q)[2]
         if self.kind == "euler":
-            return _euler_implicit_p(field, q, p, h)
+            return _euler_implicit_p(field, q, p, h, cross)
         ok = np.ones(len(q), bool)
         for w in self.weights:
-            q, p, ok1 = _euler_implicit_p(field, q, p, 0.5 * w * h)
-            q, p, ok2 = _euler_implicit_q(field, q, p, 0.5 * w * h)
+            q, p, ok1 = _euler_implicit_p(field, q, p, 0.5 * w * h, cross)
+            q, p, ok2 = _euler_implicit_q(field, q, p, 0.5 * w * h, cross)
             ok &= ok1 & ok2
         return q, p, ok
 
@@ -178,27 +180,25 @@ def _inverse3(m):
         return co / det[:, None, None], det
 
 
-def _newton(first, later, x0):
-    """Solve R(x) = 0 per ray by Newton's method with the Jacobian of the first
-    iterate (simplified Newton: the nested-dual Hessian once, then cheap gradients).
+def _newton(residual, jacobian, x0):
+    """Solve R(x) = 0 per ray by Newton's method with a Jacobian taken at the start of
+    the step (simplified Newton: one nested-dual Hessian per step, cheap gradients
+    per iteration; it converges to the same solution, linearly at a rate ~ h^2).
 
-    ``first(x, idx) -> (R, J, extra)``, ``later(x, idx) -> (R, extra)``. Returns
-    (x, extra at the accepted iterate, converged mask); a ray that does not reach
-    the tolerance in NEWTON_MAX_ITER iterations, or goes non-finite, is not converged.
+    ``residual(x, idx) -> (R, extra)``. Returns (x, extra at the accepted iterate,
+    converged mask); a ray that does not reach the tolerance in NEWTON_MAX_ITER
+    iterations, or goes non-finite, is not converged (its step is reported failed).
     """
     n = len(x0)
     x = x0.copy()
     ok = np.zeros(n, bool)
     extra = np.zeros((n, 3))
-    live = np.arange(n)
-    r, jac, ex = first(x, live)
-    inv, det = _inverse3(jac)
-    singular = ~(np.abs(det) > 1e-300) | ~np.all(np.isfinite(inv), axis=(1, 2))
-    if np.any(singular):  # such rays stop iterating and are reported as failed
-        r = np.where(singular[:, None], np.nan, r)
-    for it in range(NEWTON_MAX_ITER):
-        if it:
-            r, ex = later(x[live], live)
+    inv, det = _inverse3(jacobian)
+    usable = (np.abs(det) > 1e-300) & np.all(np.isfinite(inv), axis=(1, 2))
+    live = np.flatnonzero(usable)
+    inv = inv[live]
+    for _ in range(NEWTON_MAX_ITER + 1):
+        r, ex = residual(x[live], live)
         extra[live] = ex
         done = np.all(np.abs(r) <= NEWTON_TOL * (1.0 + np.abs(x[live])), axis=1)
         ok[live[done]] = True
@@ -210,38 +210,30 @@ def _newton(first, later, x0):
     return x, extra, ok
 
 
-def _euler_implicit_p(field, q, p, h):
-    """p' = p - h dH/dq(q, p'),  q' = q + h dH/dp(q, p')   (paper eq. 9)."""
-    eye = np.eye(3)
+def _euler_implicit_p(field, q, p, h, cross):
+    """p' = p - h dH/dq(q, p'),  q' = q + h dH/dp(q, p')   (paper eq. 9).
 
-    def first(P, idx):
-        gq, gp, cross = _mixed(field, False, P, q[idx])   # outer = p, inner = q
-        jac = eye + h * np.swapaxes(cross, 1, 2)          # d(gq_i)/dP_j = cross[j, i]
-        return P - p[idx] + h * gq, jac, gp
-
-    def later(P, idx):
+    ``cross[a, b] = d2H/dp_a dq_b`` near (q, p): dR_i/dP_j = delta_ij + h cross[j, i].
+    """
+    def residual(P, idx):
         gq, gp = _grad_both(field, q[idx], P)
         return P - p[idx] + h * gq, gp
 
-    P, gp, ok = _newton(first, later, p)
+    P, gp, ok = _newton(residual, np.eye(3) + h * np.swapaxes(cross, 1, 2), p)
     qn = q + h * gp
     return qn, P, ok & _finite(qn, P)
 
 
-def _euler_implicit_q(field, q, p, h):
-    """The adjoint: q' = q + h dH/dp(q', p),  p' = p - h dH/dq(q', p)."""
-    eye = np.eye(3)
+def _euler_implicit_q(field, q, p, h, cross):
+    """The adjoint: q' = q + h dH/dp(q', p),  p' = p - h dH/dq(q', p).
 
-    def first(Q, idx):
-        gp, gq, cross = _mixed(field, True, Q, p[idx])    # outer = q, inner = p
-        jac = eye - h * np.swapaxes(cross, 1, 2)
-        return Q - q[idx] - h * gp, jac, gq
-
-    def later(Q, idx):
+    dR_i/dQ_j = delta_ij - h d2H/dp_i dq_j = delta_ij - h cross[i, j].
+    """
+    def residual(Q, idx):
         gq, gp = _grad_both(field, Q, p[idx])
         return Q - q[idx] - h * gp, gq
 
-    Q, gq, ok = _newton(first, later, q)
+    Q, gq, ok = _newton(residual, np.eye(3) - h * cross, q)
     pn = p - h * gq
     return Q, pn, ok & _finite(Q, pn)
 

@@ -138,16 +138,14 @@ def _trace(field, origins, directions, p0, method, step, max_steps, intersect, c
            progress):
     integ, h, max_steps, intersect, chunk_size = _check_common(
         field, method, step, max_steps, intersect, chunk_size)
-    n = len(origins)
-    out = TraceResult.empty(n)
-    for start in range(0, n, chunk_size):
-        sl = slice(start, min(n, start + chunk_size))
-        chunk = _trace_chunk(field, integ, h, max_steps, intersect, origins[sl],
-                             directions[sl], None if p0 is None else p0[sl])
-        out.put(sl, chunk)
-        if progress is not None:
-            progress(sl.stop, n)
-    return out
+    run = _Run(field, integ, h, max_steps, intersect, len(origins), progress)
+    ready = []
+    for start in range(0, len(origins), chunk_size):
+        sl = slice(start, min(len(origins), start + chunk_size))
+        ready.append(run.approach(np.arange(sl.start, sl.stop), origins[sl], directions[sl],
+                                  None if p0 is None else p0[sl]))
+    run.integrate(ready, chunk_size)
+    return run.res
 
 
 def _unit(a):
@@ -156,114 +154,154 @@ def _unit(a):
         return a / n[:, None]
 
 
-def _trace_chunk(field, integ, h, max_steps, intersect, origins, directions, p0):
-    n = len(origins)
-    res = TraceResult.empty(n)
-    q = origins.copy()
-    p = field.momentum(origins, directions) if p0 is None else p0.copy()
+class _Run:
+    """One call of :func:`trace`: the result arrays and the two phases that fill them.
 
-    def finish(idx, status, pos, direc, mom, hits=None):
+    Phase 1 (``approach``) moves every ray straight to where it enters the field's
+    region (or finishes it there). Phase 2 (``integrate``) keeps a pool of up to
+    ``chunk_size`` live rays and tops it up from the queue as rays finish, so the
+    vectors stay long (rays near a black hole take many times the median number of
+    steps; a fixed chunk would spend its tail on a handful of rays).
+    """
+
+    def __init__(self, field, integ, h, max_steps, intersect, n, progress):
+        self.field, self.integ, self.h = field, integ, h
+        self.max_steps, self.intersect = max_steps, intersect
+        self.res = TraceResult.empty(n)
+        self.n = n
+        self.done = 0
+        self.progress = progress
+
+    def finish(self, idx, status, pos, direc, mom, hits=None):
+        res = self.res
         res.status[idx] = status
         res.position[idx] = pos
         res.direction[idx] = direc
         res.momentum[idx] = mom
         if hits is not None:
             res.hit.put(idx, hits)
+        self.done += len(idx)
 
-    def leave_straight(idx, qs, ps):
+    def report(self):
+        if self.progress is not None:
+            self.progress(self.done, self.n)
+
+    def leave_straight(self, idx, qs, ps):
         """Straight segment to infinity from outside the region: a hit or the sky."""
         if len(idx) == 0:
             return
+        field = self.field
         d = _unit(field.velocity(qs, ps))
-        hits = intersect(qs, d, np.full(len(idx), np.inf))
+        hits = self.intersect(qs, d, np.full(len(idx), np.inf))
         hit = hits.hit
         if np.any(hit):
             t = hits.t[hit]
-            finish(idx[hit], Status.HIT, qs[hit] + t[:, None] * d[hit], d[hit], ps[hit],
-                   hits.take(hit))
-            res.path_length[idx[hit]] += t
+            self.finish(idx[hit], Status.HIT, qs[hit] + t[:, None] * d[hit], d[hit], ps[hit],
+                        hits.take(hit))
+            self.res.path_length[idx[hit]] += t
         esc = ~hit
         if np.any(esc):
-            finish(idx[esc], Status.ESCAPED, qs[esc],
-                   field.asymptotic_direction(qs[esc], ps[esc]), ps[esc])
+            self.finish(idx[esc], Status.ESCAPED, qs[esc],
+                        field.asymptotic_direction(qs[esc], ps[esc]), ps[esc])
 
-    # 1. outside the region: straight to where the ray enters it, or to infinity
-    t_in = field.region.entry(q, directions)
-    never = ~np.isfinite(t_in)
-    leave_straight(np.flatnonzero(never), q[never], p[never])
-    approach = np.isfinite(t_in) & (t_in > 0)
-    live = np.flatnonzero(np.isfinite(t_in))
-    if np.any(approach):
-        ia = np.flatnonzero(approach)
-        hits = intersect(q[ia], directions[ia], t_in[ia])
-        hit = hits.hit
-        if np.any(hit):
-            t = hits.t[hit]
-            finish(ia[hit], Status.HIT, q[ia[hit]] + t[:, None] * directions[ia[hit]],
-                   directions[ia[hit]], p[ia[hit]], hits.take(hit))
-            res.path_length[ia[hit]] = t
-        enter = ia[~hit]
-        q[enter] = q[enter] + t_in[enter, None] * directions[enter]
-        p[enter] = field.momentum(q[enter], directions[enter])
-        res.path_length[enter] = t_in[enter]
-        live = np.setdiff1d(live, ia[hit], assume_unique=True)
+    def approach(self, idx, origins, directions, p0):
+        """Phase 1 for rays ``idx``; returns (idx, q, p) of the rays inside the region."""
+        field, res = self.field, self.res
+        q = origins.copy()
+        p = field.momentum(origins, directions) if p0 is None else p0.copy()
+        t_in = field.region.entry(q, directions)
+        never = ~np.isfinite(t_in)
+        self.leave_straight(idx[never], q[never], p[never])
+        keep = np.isfinite(t_in)
+        far = keep & (t_in > 0)
+        if np.any(far):
+            ia = np.flatnonzero(far)
+            hits = self.intersect(q[ia], directions[ia], t_in[ia])
+            hit = hits.hit
+            if np.any(hit):
+                t = hits.t[hit]
+                j = ia[hit]
+                self.finish(idx[j], Status.HIT, q[j] + t[:, None] * directions[j],
+                            directions[j], p[j], hits.take(hit))
+                res.path_length[idx[j]] = t
+                keep[j] = False
+            e = ia[~hit]
+            q[e] = q[e] + t_in[e, None] * directions[e]
+            p[e] = field.momentum(q[e], directions[e])
+            res.path_length[idx[e]] = t_in[e]
+        self.report()
+        return idx[keep], q[keep], p[keep]
 
-    # 2. integrate inside the region, chord by chord
-    q, p = q[live], p[live]
-    herr = np.zeros(len(live))
-    h0 = field.H0
-    ones = np.ones(len(live))
-    for _ in range(max_steps):
-        if len(live) == 0:
-            break
-        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-            qn, pn, ok = integ.step(field, q, p, h)  # failures are values, not warnings
-        res.steps[live] += 1
-        with np.errstate(invalid="ignore", over="ignore"):
-            hn = np.abs(field.physical(qn, pn) - h0) if np.any(ok) else np.zeros(len(live))
-        ok &= np.isfinite(hn)
-        done = ~ok
-        if np.any(done):
-            finish(live[done], Status.FAILED, q[done], _unit(field.velocity(q[done], p[done])),
-                   p[done])
-            res.hamiltonian_error[live[done]] = herr[done]
-        go = ok
-        chord = qn - q
-        hits = intersect(q[go], chord[go], ones[: np.count_nonzero(go)])
-        ig = np.flatnonzero(go)
-        hit = np.zeros(len(live), bool)
-        hit[ig[hits.hit]] = True
-        length = np.linalg.norm(chord, axis=1)
-        herr = np.where(ok, np.maximum(herr, np.where(ok, hn, 0.0)), herr)
-        if np.any(hit):
-            sel = hits.hit
-            t = hits.t[sel]
-            c = chord[hit]
-            finish(live[hit], Status.HIT, q[hit] + t[:, None] * c, _unit(c), pn[hit],
-                   hits.take(sel))
-            res.path_length[live[hit]] += t * length[hit]
-        moving = go & ~hit
-        res.path_length[live[moving]] += length[moving]
-        q, p = qn, pn
-        cap = moving & field.captured(q, p)
-        if np.any(cap):
-            finish(live[cap], Status.CAPTURED, q[cap], _unit(field.velocity(q[cap], p[cap])),
-                   p[cap])
-        rest = moving & ~cap
-        out = np.zeros(len(live), bool)
-        if np.any(rest):
+    def integrate(self, ready, pool_size):
+        """Phase 2: integrate chord by chord, refilling the pool from ``ready``."""
+        field, integ, h, res = self.field, self.integ, self.h, self.res
+        h0 = field.H0
+        queue = [r for r in ready if len(r[0])]
+        live = np.zeros(0, np.int64)
+        q = np.zeros((0, 3))
+        p = np.zeros((0, 3))
+        herr = np.zeros(0)
+        while len(live) or queue:
+            # top up the pool when it has drained to half
+            if queue and len(live) <= pool_size // 2:
+                add_i, add_q, add_p = [live], [q], [p]
+                room = pool_size - len(live)
+                while queue and room > 0:
+                    i, qq, pp = queue[0]
+                    take = min(room, len(i))
+                    add_i.append(i[:take])
+                    add_q.append(qq[:take])
+                    add_p.append(pp[:take])
+                    room -= take
+                    if take == len(i):
+                        queue.pop(0)
+                    else:
+                        queue[0] = (i[take:], qq[take:], pp[take:])
+                herr = np.concatenate([herr, np.zeros(sum(len(x) for x in add_i[1:]))])
+                live, q, p = np.concatenate(add_i), np.concatenate(add_q), np.concatenate(add_p)
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                qn, pn, ok = integ.step(field, q, p, h)  # failures are values, not warnings
+                hn = np.abs(field.physical(qn, pn) - h0)
+            res.steps[live] += 1
+            ok &= np.isfinite(hn)
+            failed = ~ok
+            if np.any(failed):
+                self.finish(live[failed], Status.FAILED, q[failed],
+                            _unit(field.velocity(q[failed], p[failed])), p[failed])
+            herr = np.where(ok, np.maximum(herr, hn), herr)
+            chord = qn - q
+            ig = np.flatnonzero(ok)
+            hits = self.intersect(q[ig], chord[ig], np.ones(len(ig)))
+            hit = np.zeros(len(live), bool)
+            hit[ig[hits.hit]] = True
+            length = np.linalg.norm(chord, axis=1)
+            if np.any(hit):
+                sel = hits.hit
+                t = hits.t[sel]
+                c = chord[hit]
+                self.finish(live[hit], Status.HIT, q[hit] + t[:, None] * c, _unit(c), pn[hit],
+                            hits.take(sel))
+                res.path_length[live[hit]] += t * length[hit]
+            moving = ok & ~hit
+            res.path_length[live[moving]] += length[moving]
+            q, p = qn, pn
+            cap = moving & field.captured(q, p)
+            if np.any(cap):
+                self.finish(live[cap], Status.CAPTURED, q[cap],
+                            _unit(field.velocity(q[cap], p[cap])), p[cap])
+            rest = moving & ~cap
             ir = np.flatnonzero(rest)
-            lv = field.region.leaving(q[ir], field.velocity(q[ir], p[ir]))
-            out[ir[lv]] = True
+            out = np.zeros(len(live), bool)
+            out[ir[field.region.leaving(q[ir], field.velocity(q[ir], p[ir]))]] = True
             if np.any(out):
-                leave_straight(live[out], q[out], p[out])
-        ended = ~(rest & ~out)
-        res.hamiltonian_error[live[ended]] = herr[ended]
-        keep = ~ended
-        live, q, p, herr = live[keep], q[keep], p[keep], herr[keep]
-        ones = ones[: len(live)]
-
-    if len(live):
-        finish(live, Status.MAX_STEPS, q, _unit(field.velocity(q, p)), p)
-        res.hamiltonian_error[live] = herr
-    return res
+                self.leave_straight(live[out], q[out], p[out])
+            limit = rest & ~out & (res.steps[live] >= self.max_steps)
+            if np.any(limit):
+                self.finish(live[limit], Status.MAX_STEPS, q[limit],
+                            _unit(field.velocity(q[limit], p[limit])), p[limit])
+            ended = ~(rest & ~out & ~limit)
+            if np.any(ended):
+                res.hamiltonian_error[live[ended]] = herr[ended]
+                keep = ~ended
+                live, q, p, herr = live[keep], q[keep], p[keep], herr[keep]
+                self.report()
