@@ -301,7 +301,7 @@ def _build_schwarzschild(scene, objects, lights):
     scene.world = _world(f"{PREFIX} Room World", color=(0.05, 0.05, 0.05))
     _render_settings(scene, 480, 360)
     settings = {"phenomenon": "BLACK_HOLE", "bh_radius": BLACK_HOLE_RADIUS,
-                "bh_form": "KERR_SCHILD"}
+                "bh_form": "ISOTROPIC"}
     return camera, hole, settings
 
 

@@ -206,15 +206,17 @@ class _Schwarzschild(Field):
         return _norm(np.cross(rel, p))
 
     def captured(self, q, p):
+        """Inside the horizon, or (capture="photon_sphere") inside the photon sphere
+        moving inward: such a photon must reach the horizon. Radii in scene units."""
         if self.r_g == 0:
             return np.zeros(len(q), bool)
         rel = q - self.center
-        r = self.areal_radius(rel)
+        s = _norm(rel)
+        inside = s < self.horizon_radius * (1.0 + self._horizon_margin)
         if self.capture == "horizon":
-            return r < self.r_g * (1.0 + self._horizon_margin)
+            return inside
         inward = np.einsum("ij,ij->i", rel, self.velocity(q, p)) < 0
-        # a photon inside the photon sphere moving inward must reach the horizon
-        return ((r < 1.5 * self.r_g) & inward) | (r < self.r_g * (1.0 + self._horizon_margin))
+        return ((s < self.photon_sphere_radius) & inward) | inside
 
     _horizon_margin = 0.0
 
@@ -232,10 +234,11 @@ class _Schwarzschild(Field):
     def check_observer(self, origins):
         if self.r_g == 0:
             return
-        r = self.areal_radius(np.atleast_2d(origins) - self.center)
-        if np.any(r <= self.r_g):
+        s = _norm(np.atleast_2d(origins) - self.center)
+        if np.any(s <= self.horizon_radius):
             raise ValueError("camera position is inside the black hole's horizon "
-                             f"(areal radius {float(r.min()):.4g} <= r_g = {self.r_g:g}); "
+                             f"({float(s.min()):.4g} from the centre, horizon at "
+                             f"{self.horizon_radius:.4g} scene units in the {self.form} form); "
                              "a static observer must be outside it")
 
 
@@ -308,6 +311,9 @@ class KerrSchild(_Schwarzschild):
 
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
         super().__init__(r_g, center, influence_radius, capture)
+        self.form = "kerr_schild"
+        self.horizon_radius = self.r_g
+        self.photon_sphere_radius = 1.5 * self.r_g
         self.p_t = -1.0
         self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
@@ -396,7 +402,10 @@ class Isotropic(_Schwarzschild):
 
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
         super().__init__(r_g, center, influence_radius, capture)
+        self.form = "isotropic"
         self.M = 0.5 * self.r_g
+        self.horizon_radius = 0.25 * self.r_g
+        self.photon_sphere_radius = (2.0 + math.sqrt(3.0)) / 4.0 * self.r_g
         # re-timed steps are 0.2 of this at the photon sphere; this keeps the deflection
         # error <= 1e-6 rad down to b = 1.005 b_c with yoshida4 (tests, docs/accuracy.md)
         self.default_step = 0.018 * self.r_g if self.r_g > 0 else 0.05

@@ -97,13 +97,16 @@ def _check_common(field, method, step, max_steps, intersect, chunk_size):
 
 
 def trace(field, origins, directions, method="yoshida4", step=None, max_steps=None,
-          intersect=None, chunk_size=8192, progress=None) -> TraceResult:
+          intersect=None, chunk_size=8192, progress=None, bounds=None) -> TraceResult:
     """Trace rays leaving ``origins`` along unit ``directions`` seen by a static observer.
 
     ``step``: integration step (affine parameter; for media and far from a black hole
     about the path length per step, in scene units); default ``field.default_step``.
     ``intersect``: the scene, see :mod:`core.intersect`; None is an empty scene.
-    ``progress(done, total)`` is called after each chunk.
+    ``progress(done, total)`` is called as rays finish.
+    ``bounds``: optional (2, 3) box around the scene's objects; a ray outside it and
+    moving away from it has nothing left to hit, and is finished straight (as if it
+    had left the region of influence): a heat layer is unbounded, a road is not.
     """
     origins = _rays("origins", origins)
     directions = _rays("directions", directions)
@@ -119,11 +122,11 @@ def trace(field, origins, directions, method="yoshida4", step=None, max_steps=No
     directions = directions / norm[:, None]
     field.check_observer(origins)
     return _trace(field, origins, directions, None, method, step, max_steps, intersect,
-                  chunk_size, progress)
+                  chunk_size, progress, bounds)
 
 
 def trace_canonical(field, q0, p0, method="yoshida4", step=None, max_steps=None,
-                    intersect=None, chunk_size=8192, progress=None) -> TraceResult:
+                    intersect=None, chunk_size=8192, progress=None, bounds=None) -> TraceResult:
     """Trace from canonical positions and momenta (exact impact parameters etc.)."""
     q0 = _rays("q0", q0)
     p0 = _rays("p0", p0)
@@ -131,14 +134,26 @@ def trace_canonical(field, q0, p0, method="yoshida4", step=None, max_steps=None,
         raise ValueError(f"q0 and p0 must have the same shape, got {q0.shape} and {p0.shape}")
     v = field.velocity(q0, p0)
     d0 = v / np.linalg.norm(v, axis=1)[:, None]
-    return _trace(field, q0, d0, p0, method, step, max_steps, intersect, chunk_size, progress)
+    return _trace(field, q0, d0, p0, method, step, max_steps, intersect, chunk_size, progress,
+                  bounds)
+
+
+def _check_bounds(bounds):
+    if bounds is None:
+        return None
+    b = np.asarray(bounds, dtype=float)
+    if b.shape != (2, 3) or not np.all(np.isfinite(b)) or np.any(b[0] > b[1]):
+        raise ValueError("bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with "
+                         f"finite min <= max, got {bounds!r}")
+    return b
 
 
 def _trace(field, origins, directions, p0, method, step, max_steps, intersect, chunk_size,
-           progress):
+           progress, bounds=None):
     integ, h, max_steps, intersect, chunk_size = _check_common(
         field, method, step, max_steps, intersect, chunk_size)
-    run = _Run(field, integ, h, max_steps, intersect, len(origins), progress)
+    run = _Run(field, integ, h, max_steps, intersect, len(origins), progress,
+               _check_bounds(bounds))
     ready = []
     for start in range(0, len(origins), chunk_size):
         sl = slice(start, min(len(origins), start + chunk_size))
@@ -164,8 +179,9 @@ class _Run:
     steps; a fixed chunk would spend its tail on a handful of rays).
     """
 
-    def __init__(self, field, integ, h, max_steps, intersect, n, progress):
+    def __init__(self, field, integ, h, max_steps, intersect, n, progress, bounds):
         self.field, self.integ, self.h = field, integ, h
+        self.bounds = bounds
         self.max_steps, self.intersect = max_steps, intersect
         self.res = TraceResult.empty(n)
         self.n = n
@@ -292,7 +308,13 @@ class _Run:
             rest = moving & ~cap
             ir = np.flatnonzero(rest)
             out = np.zeros(len(live), bool)
-            out[ir[field.region.leaving(q[ir], field.velocity(q[ir], p[ir]))]] = True
+            v = field.velocity(q[ir], p[ir])
+            away = field.region.leaving(q[ir], v)
+            if self.bounds is not None:
+                lo, hi = self.bounds
+                qi = q[ir]
+                away |= np.any(((qi < lo) & (v < 0)) | ((qi > hi) & (v > 0)), axis=1)
+            out[ir[away]] = True
             if np.any(out):
                 self.leave_straight(live[out], q[out], p[out])
             limit = rest & ~out & (res.steps[live] >= self.max_steps)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import glob
 import importlib.util
+import json
 import os
 import re
 import subprocess
@@ -122,8 +123,15 @@ def build(output_dir: str, split_platforms: bool) -> list[str]:
     if split_platforms:
         cmd.append("--split-platforms")
     proc = subprocess.run(cmd, capture_output=True, text=True)
-    zips = re.findall(r'created: \\"(.*?)\\"', proc.stdout)
-    if proc.returncode != 0 or not zips:
+    zips = []
+    for line in proc.stdout.splitlines():   # JSON messages: ["STATUS", "building: <zip>"]
+        try:
+            kind, message = json.loads(line)
+        except ValueError:
+            continue
+        if kind == "STATUS" and message.startswith("building: "):
+            zips.append(os.path.join(output_dir, message[len("building: "):]))
+    if proc.returncode != 0 or not zips or not all(os.path.isfile(z) for z in zips):
         sys.stderr.write(proc.stdout + proc.stderr)
         sys.exit("blender_ext build failed")
     for path in zips:

@@ -16,3 +16,32 @@ os.makedirs(os.environ["XDG_CACHE_HOME"], exist_ok=True)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
+
+
+# --------------------------------------------------------------------------- fixtures
+import pytest  # noqa: E402
+
+EXTENSION_ID = "symplectic_raytracing"
+EXTENSION_MODULE = "bl_ext.user_default." + EXTENSION_ID
+
+
+@pytest.fixture(scope="session")
+def symplectic_extension():
+    """The extension enabled straight from this source tree, once per session.
+
+    The repository is symlinked into the user extension repository (under the
+    throw-away BLENDER_USER_RESOURCES above) and enabled as Blender would; yields the
+    module name (``bl_ext.user_default.symplectic_raytracing``).
+    """
+    bpy = pytest.importorskip("bpy")
+    import addon_utils
+    repo = bpy.utils.user_resource('EXTENSIONS', path="user_default", create=True)
+    link = os.path.join(repo, EXTENSION_ID)
+    if not os.path.lexists(link):
+        os.symlink(ROOT, link, target_is_directory=True)
+    addon_utils.extensions_refresh(ensure_wheels=True)
+    addon_utils.enable(EXTENSION_MODULE, default_set=True, handle_error=None)
+    assert hasattr(bpy.types.Scene, "symplectic"), "extension did not register"
+    yield EXTENSION_MODULE
+    addon_utils.disable(EXTENSION_MODULE, default_set=True, handle_error=None)
+    os.unlink(link)

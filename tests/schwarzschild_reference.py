@@ -1,8 +1,12 @@
-"""Exact Schwarzschild light deflection (references.md), computed with scipy for tests."""
+"""Exact Schwarzschild light deflection (references.md), computed with scipy for tests,
+and the helpers that build and measure rays of known impact parameter (shared by
+tests/test_schwarzschild.py, tests/test_stability.py and bench/work_precision.py)."""
 import math
 
 import numpy as np
 from scipy import integrate
+
+import core
 
 
 def closest_approach(b, r_g=1.0):
@@ -38,3 +42,34 @@ def impact_ray(field, b, r):
     c = b / r
     a = (eps - math.sqrt(eps * eps - (1 - eps) * (c * c - 1 - eps))) / (1 - eps)
     return q0, np.array([[a, c, 0.0]])
+
+
+def fan(field, impacts):
+    """Rays of the given impact parameters, started just inside the influence radius
+    (or at 3 b for rays that never enter it), stacked as (q0, p0)."""
+    qs, ps = [], []
+    for b in impacts:
+        r0 = 0.999 * field.influence_radius if b < field.influence_radius else 3.0 * b
+        q, p = impact_ray(field, b, r0)
+        qs.append(q)
+        ps.append(p)
+    return np.concatenate(qs), np.concatenate(ps)
+
+
+def measured_deflection(field, q0, p0, result):
+    """Angle from the incoming asymptote to the outgoing one (unwrapped to the
+    reference's branch), plus the incoming asymptote itself.
+
+    ``result`` needs only ``direction`` (the asymptotic direction of escaped rays).
+    """
+    b = field.impact_parameter(q0, p0)
+    v0 = field.velocity(q0, p0)
+    d_in = -core.fields.asymptote(q0 - field.center, -v0, field.areal_radius(q0 - field.center),
+                                  b, field.r_g)
+    cross = np.cross(d_in, result.direction)[:, 2]
+    return np.arctan2(cross, np.einsum("ij,ij->i", d_in, result.direction))
+
+
+def wrapped_error(got, exact):
+    """got - exact on (-pi, pi]: deflections beyond pi (rays that loop) compare mod 2 pi."""
+    return (np.asarray(got) - np.asarray(exact) + math.pi) % (2 * math.pi) - math.pi

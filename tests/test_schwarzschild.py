@@ -6,33 +6,12 @@ import pytest
 
 import core
 from core import Status
-from schwarzschild_reference import deflection, impact_ray
+from schwarzschild_reference import deflection, fan, impact_ray, measured_deflection
 
 R_G = 1.0
 B_C = 1.5 * math.sqrt(3) * R_G
 # from just above the critical impact parameter to the weak field
 IMPACTS = [B_C * 1.005, 2.7, 3.0, 4.0, 6.0, 10.0, 20.0, 35.0, 100.0, 1000.0]
-
-
-def fan(field, impacts):
-    qs, ps = [], []
-    for b in impacts:
-        r0 = 0.999 * field.influence_radius if b < field.influence_radius else 3.0 * b
-        q, p = impact_ray(field, b, r0)
-        qs.append(q)
-        ps.append(p)
-    return np.concatenate(qs), np.concatenate(ps)
-
-
-def measured_deflection(field, q0, p0, result):
-    """Angle from the incoming asymptote to the outgoing one (unwrapped to the
-    reference's branch), plus the incoming asymptote itself."""
-    b = field.impact_parameter(q0, p0)
-    v0 = field.velocity(q0, p0)
-    d_in = -core.fields.asymptote(q0 - field.center, -v0, field.areal_radius(q0 - field.center),
-                                  b, field.r_g)
-    cross = np.cross(d_in, result.direction)[:, 2]
-    return np.arctan2(cross, np.einsum("ij,ij->i", d_in, result.direction))
 
 
 @pytest.mark.parametrize("form", ["isotropic",

@@ -122,3 +122,16 @@ def test_core_imports_with_numpy_only():
             "assert not bad, bad")
     root = __import__("os").path.dirname(__import__("os").path.dirname(__file__))
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
+
+
+def test_rays_leaving_the_scene_bounds_finish_straight():
+    # a medium everywhere: without bounds the ray runs to max_steps; with a box around
+    # the scene it finishes as soon as it is outside and moving away
+    field = core.fields.medium(core.profiles.expression("1 + 0.001*z"))
+    o, d = np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]])
+    free = core.trace(field, o, d, step=0.1, max_steps=200)
+    boxed = core.trace(field, o, d, step=0.1, max_steps=200, bounds=[[-1, -1, -1], [2, 1, 3]])
+    assert free.status[0] == Status.MAX_STEPS
+    assert boxed.status[0] == Status.ESCAPED and boxed.steps[0] == 20  # x passes 2 after 20 steps of 0.1 n
+    with pytest.raises(ValueError, match="bounds must be"):
+        core.trace(field, o, d, bounds=[[0, 0, 0], [-1, 1, 1]])

@@ -1,0 +1,209 @@
+"""``symplectic.render``: render the scene camera's view with curved rays into an image.
+
+The operator only gathers settings, calls core/bridge and writes the result. The work
+is a ``job.RenderJob``: slices of whole pixels (numpy, core and bridge are imported only
+when a render starts). In the UI a timer-driven modal operator traces one slice per tick
+(progress bar, header "Symplectic: 4/23 slices", ESC cancels and keeps the partial
+image); in background mode, or when called from a script (``bpy.ops.symplectic.render()``
+runs ``execute``), the slices run synchronously.
+Everything that can be checked is checked before any work starts: on an error the
+operator reports it and returns ``{'CANCELLED'}`` without touching the file.
+"""
+from __future__ import annotations
+
+import bpy
+
+from . import settings as settings_mod
+
+
+class RenderError(Exception):
+    """A problem to report to the user (no traceback)."""
+
+
+def _package(name: str):
+    """Sibling package of the extension (``core``/``bridge``), imported on demand."""
+    import importlib
+    parent = __package__.rpartition(".")[0]
+    return importlib.import_module(parent + "." + name if parent else name)
+
+
+def prepare_job(context, slice_rays=None):
+    """Check everything, then build the ``RenderJob``; return it and warnings.
+
+    Raises RenderError (with the message for the user) and then has changed nothing.
+    """
+    scene = context.scene
+    camera = scene.camera
+    if camera is None or camera.type != 'CAMERA':
+        raise RenderError("The scene has no active camera: add one (Shift A > Camera) "
+                          "and make it active")
+    render = scene.render
+    pct = render.resolution_percentage
+    width = int(render.resolution_x * pct / 100)
+    height = int(render.resolution_y * pct / 100)
+    settings = settings_mod.settings_from_scene(scene)
+    problem = settings_mod.check_settings(settings, resolution=(width, height),
+                                          camera_location=tuple(camera.matrix_world.translation))
+    if problem:
+        raise RenderError(problem)
+    core = _package("core")
+    scene_export = _package("bridge.scene_export")
+    embree = _package("bridge.embree")
+    bridge_image = _package("bridge.image")
+    height_above_ground = float(camera.matrix_world.translation.z) - settings["ground_z"]
+    try:
+        bridge_image.check_image_name(settings["image_name"])
+        field = settings_mod.build_field(settings, camera_height=height_above_ground)
+        camera_model = scene_export.camera_model(scene)
+        origins, directions = camera_model.rays(settings["samples"], settings["seed"])
+        field.check_observer(origins)
+        field.momentum(origins[:1], directions[:1])   # e.g. n <= 0 at the camera
+        options = settings_mod.trace_options(settings)
+        # Let core validate step/max_steps/method on a single ray before the real work.
+        core.trace(field, origins[:0], directions[:0], **options)
+    except ValueError as exc:
+        raise RenderError(str(exc)) from None
+
+    exported = scene_export.export_scene(context.evaluated_depsgraph_get(), for_render=True)
+    warnings = list(exported.warnings)
+    if len(exported.triangles) == 0:
+        warnings.append("The scene has no visible geometry: rendering only the world")
+    intersect = embree.EmbreeIntersector(exported.triangles, exported.triangle_geometry)
+    if settings["phenomenon"] == "MEDIUM" and len(exported.triangles):
+        # an air layer is unbounded, the scene is not: rays that have left the scene's
+        # box for good are finished straight instead of running to max steps
+        options = dict(options, bounds=settings_mod.padded_bounds(exported.triangles))
+    from .job import RenderJob
+    job = RenderJob(field, origins, directions, camera_model.width, camera_model.height,
+                    settings["samples"], options, intersect, exported.shading,
+                    diagnostics=settings["diagnostics"], slice_rays=slice_rays)
+    job.settings = settings
+    return job, warnings
+
+
+def write_result(context, job):
+    """Write the (possibly partial) image and the statistics; show it when there is a UI."""
+    bridge_image = _package("bridge.image")
+    image = bridge_image.write_image(job.settings["image_name"], job.image())
+    stats = job.stats()
+    for key, value in stats.items():
+        image["symplectic_" + key] = value
+    image["symplectic_phenomenon"] = job.settings["phenomenon"]
+    image["symplectic_method"] = job.trace_options["method"]
+    if not bpy.app.background:
+        bridge_image.show_in_image_editor(image, context)
+    return image, stats
+
+
+class SYMPLECTIC_OT_render(bpy.types.Operator):
+    """Render the active camera's view with curved rays into an image"""
+    bl_idname = "symplectic.render"
+    bl_label = "Render"
+    bl_options = {'REGISTER'}
+
+    _job = None
+    _timer = None
+    _area = None
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and hasattr(context.scene, "symplectic")
+
+    def _prepare(self, context):
+        try:
+            job, warnings = prepare_job(context)
+        except RenderError as exc:
+            self.report({'ERROR'}, str(exc))
+            return None
+        for warning in warnings:
+            self.report({'WARNING'}, warning)
+        return job
+
+    def _finish(self, context, job):
+        _image, stats = write_result(context, job)
+        from .job import summary
+        self.report({'INFO'} if stats["complete"] else {'WARNING'}, summary(stats))
+
+    # Synchronous: scripts, background mode.
+    def execute(self, context):
+        job = self._prepare(context)
+        if job is None:
+            return {'CANCELLED'}
+        try:
+            job.run()
+        except Exception as exc:   # a bug in the numerics: report it, keep what was traced
+            self.report({'ERROR'}, "Render failed: {}".format(exc))
+            self._finish(context, job)
+            return {'CANCELLED'}
+        self._finish(context, job)
+        return {'FINISHED'}
+
+    # Interactive: one slice per timer tick.
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        job = self._prepare(context)
+        if job is None:
+            return {'CANCELLED'}
+        self._job = job
+        wm = context.window_manager
+        wm.progress_begin(0, job.total)
+        self._area = context.area
+        self._header("Symplectic: 0/{} slices".format(job.total))
+        self._timer = wm.event_timer_add(0.01, window=context.window)
+        wm.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def _header(self, text):
+        if self._area is not None:
+            try:
+                self._area.header_text_set(text)
+            except ReferenceError:   # the area was closed meanwhile
+                self._area = None
+
+    def _end(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+        wm.progress_end()
+        self._header(None)
+
+    def modal(self, context, event):
+        job = self._job
+        if event.type == 'ESC' and event.value == 'PRESS':
+            self._end(context)
+            self._finish(context, job)
+            return {'CANCELLED'}
+        if event.type != 'TIMER':
+            return {'PASS_THROUGH'}
+        try:
+            more = job.step()
+        except Exception as exc:
+            self._end(context)
+            self.report({'ERROR'}, "Render failed: {}".format(exc))
+            self._finish(context, job)
+            return {'CANCELLED'}
+        context.window_manager.progress_update(job.done)
+        self._header("Symplectic: {}/{} slices".format(job.done, job.total))
+        if more:
+            return {'RUNNING_MODAL'}
+        self._end(context)
+        self._finish(context, job)
+        return {'FINISHED'}
+
+    def cancel(self, context):   # window closed / file loaded while running
+        self._end(context)
+
+
+classes = (SYMPLECTIC_OT_render,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+
+
+def unregister():
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

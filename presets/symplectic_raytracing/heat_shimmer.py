@@ -1,0 +1,17 @@
+import bpy
+symplectic = bpy.context.scene.symplectic
+
+symplectic.phenomenon = 'MEDIUM'
+symplectic.profile = 'HEAT_SHIMMER'
+symplectic.ground_celsius = 55.0
+symplectic.air_celsius = 25.0
+symplectic.layer_height = 0.15
+symplectic.pressure_hpa = 1013.25
+symplectic.ground_z = 0.0
+symplectic.turbulence_kelvin = 0.0
+symplectic.turbulence_scale = 0.5
+symplectic.wind = (1.0, 0.0)
+symplectic.integrator = 'STRANG'
+symplectic.step = 0.0
+symplectic.max_steps = 0
+symplectic.samples = 1

@@ -1,0 +1,11 @@
+import bpy
+symplectic = bpy.context.scene.symplectic
+
+symplectic.phenomenon = 'BLACK_HOLE'
+symplectic.bh_radius = 1.0
+symplectic.bh_form = 'ISOTROPIC'
+symplectic.bh_influence = 0.0
+symplectic.integrator = 'YOSHIDA4'
+symplectic.step = 0.0
+symplectic.max_steps = 0
+symplectic.samples = 1

@@ -1,0 +1,187 @@
+"""Scene settings of the curved-ray renderer: ``scene.symplectic``.
+
+Plain data only (saved in the .blend, read by the operators and by presets); the
+meaning of each value lives in ``operators/settings.py``, which turns them into core
+objects without bpy.
+"""
+import bpy
+from bpy.props import (
+    BoolProperty,
+    EnumProperty,
+    FloatProperty,
+    FloatVectorProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+PHENOMENA = (
+    ('NONE', "Straight Rays", "No curvature: ordinary straight rays (reference render)"),
+    ('BLACK_HOLE', "Black Hole", "Schwarzschild black hole: rays follow null geodesics"),
+    ('MEDIUM', "Medium", "Inhomogeneous air: rays bend along the refractive-index gradient"),
+)
+
+FORMS = (
+    ('KERR_SCHILD', "Kerr-Schild",
+     "Scene coordinates are Kerr-Schild coordinates: distance from the centre is the areal radius, "
+     "horizon at r_g"),
+    ('ISOTROPIC', "Isotropic",
+     "Scene coordinates are isotropic coordinates: horizon at r_g/4, light speed the same in all "
+     "directions"),
+)
+
+PROFILES = (
+    ('HEAT_SHIMMER', "Heat Shimmer",
+     "Hot road: physical refractive index of air from temperature and pressure, optional turbulence"),
+    ('PAPER_MIRAGE', "Paper Mirage",
+     "Exaggerated textbook mirage profile, scaled to the camera height"),
+    ('EXPRESSION', "Expression", "Refractive index n(x, y, z, t) typed as a formula"),
+)
+
+INTEGRATORS = (
+    ('EULER', "1st order", "Symplectic Euler: cheapest, first order"),
+    ('STRANG', "2nd order", "Strang splitting (leapfrog): symplectic, second order"),
+    ('YOSHIDA4', "4th order (triple jump)", "Yoshida's triple jump: symplectic, fourth order"),
+    ('NINESTAGE4', "4th order, 9 stages",
+     "Nine-stage symplectic method: fourth order with a smaller error constant"),
+    ('RK4', "RK4 reference (not symplectic)",
+     "Classical Runge-Kutta: accurate per step but the Hamiltonian drifts; for comparison"),
+)
+
+
+def _expression_changed(self, _context):
+    # Parsed by the safe expression parser, never evaluated as Python.
+    from .operators.settings import expression_error
+    self.expression_error = expression_error(self.expression)
+
+
+class SymplecticSettings(bpy.types.PropertyGroup):
+    """Everything the Symplectic render needs besides the scene itself."""
+
+    phenomenon: EnumProperty(
+        name="Phenomenon", items=PHENOMENA, default='BLACK_HOLE',
+        description="What bends the light",
+    )
+
+    # Black hole --------------------------------------------------------------------
+    bh_radius: FloatProperty(
+        name="Radius r_g", default=1.0, min=0.0, soft_max=20.0, unit='LENGTH', precision=3,
+        description="Schwarzschild radius r_g = 2GM/c^2 in scene metres (0 = no hole: straight rays)",
+    )
+    bh_center: PointerProperty(
+        name="Centre", type=bpy.types.Object,
+        description="Object whose location is the centre of the hole (empty = world origin)",
+    )
+    bh_form: EnumProperty(
+        name="Coordinates", items=FORMS, default='ISOTROPIC',
+        description="How scene coordinates map to the curved space-time",
+    )
+    bh_influence: FloatProperty(
+        name="Influence Radius", default=0.0, min=0.0, soft_max=200.0, max=1.0e6,
+        description="Radius, as a multiple of r_g, beyond which rays are traced straight "
+                    "(0 = automatic)",
+    )
+
+    # Medium --------------------------------------------------------------------
+    profile: EnumProperty(
+        name="Profile", items=PROFILES, default='HEAT_SHIMMER',
+        description="Refractive-index profile of the medium",
+    )
+    ground_celsius: FloatProperty(
+        name="Ground", default=55.0, min=-60.0, max=200.0,
+        description="Temperature of the ground surface in °C",
+    )
+    air_celsius: FloatProperty(
+        name="Air", default=25.0, min=-60.0, max=80.0,
+        description="Temperature of the air well above the hot layer in °C",
+    )
+    layer_height: FloatProperty(
+        name="Layer Height", default=0.15, min=0.001, max=100.0, unit='LENGTH',
+        description="Thickness of the hot air layer above the ground in metres",
+    )
+    pressure_hpa: FloatProperty(
+        name="Pressure", default=1013.25, min=100.0, max=1200.0,
+        description="Air pressure in hPa (sea level: 1013.25)",
+    )
+    ground_z: FloatProperty(
+        name="Ground Z", default=0.0, unit='LENGTH', soft_min=-100.0, soft_max=100.0,
+        description="Height of the hot ground plane in scene metres",
+    )
+    turbulence_kelvin: FloatProperty(
+        name="Turbulence", default=0.0, min=0.0, max=50.0,
+        description="Amplitude of the temperature fluctuations in kelvin (0 = still air)",
+    )
+    turbulence_scale: FloatProperty(
+        name="Turbulence Scale", default=0.5, min=0.001, max=1000.0, unit='LENGTH',
+        description="Size of the turbulent eddies in metres",
+    )
+    wind: FloatVectorProperty(
+        name="Wind", size=2, default=(1.0, 0.0), soft_min=-50.0, soft_max=50.0,
+        description="Wind velocity (x, y) in m/s carrying the turbulence along (animates with time)",
+    )
+    mirage_camera_height: FloatProperty(
+        name="Camera Height", default=0.0, min=0.0, max=1.3, unit='LENGTH',
+        description="Eye height above Ground Z that the (dimensionless) paper-mirage profile "
+                    "is centred on, at most 1.3 (0 = the scene camera's height above Ground Z)",
+    )
+    expression: StringProperty(
+        name="n(x, y, z, t)", default="1 + 0.01*exp(-z)",
+        description="Refractive index as a formula of x, y, z (metres) and t (seconds); "
+                    "parsed by a safe parser, never run as Python",
+        update=_expression_changed,
+    )
+    expression_error: StringProperty(
+        name="Expression Error", default="",
+        description="Why the expression cannot be used (empty when it is valid)",
+    )
+
+    # Integration --------------------------------------------------------------------
+    integrator: EnumProperty(
+        name="Integrator", items=INTEGRATORS, default='YOSHIDA4',
+        description="Method that advances each ray along Hamilton's equations",
+    )
+    step: FloatProperty(
+        name="Step", default=0.0, min=0.0, soft_max=10.0, unit='LENGTH', precision=4,
+        description="Integration step (affine parameter, about metres along the ray; "
+                    "0 = automatic from the field)",
+    )
+    max_steps: IntProperty(
+        name="Max Steps", default=0, min=0, max=10_000_000, soft_max=100_000,
+        description="Steps after which a ray is given up (0 = automatic from the field)",
+    )
+
+    # Output --------------------------------------------------------------------
+    samples: IntProperty(
+        name="Samples", default=1, min=1, max=4096, soft_max=64,
+        description="Rays per pixel (jittered inside the pixel, averaged)",
+    )
+    seed: IntProperty(
+        name="Seed", default=0, min=0,
+        description="Seed of the pixel jitter and of the turbulence",
+    )
+    image_name: StringProperty(
+        name="Image", default="Symplectic Render",
+        description="Name of the image datablock the render is written to",
+    )
+    diagnostics: BoolProperty(
+        name="Diagnostics", default=False,
+        description="Also store per-pixel diagnostics (Hamiltonian error, steps)",
+    )
+
+
+classes = (SymplecticSettings,)
+
+
+def register():
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    bpy.types.Scene.symplectic = PointerProperty(
+        type=SymplecticSettings, name="Symplectic Ray Tracing",
+        description="Settings of the curved-ray renderer",
+    )
+
+
+def unregister():
+    del bpy.types.Scene.symplectic
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

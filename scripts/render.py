@@ -1,0 +1,220 @@
+"""Headless renders with the Symplectic Ray Tracing extension.
+
+Inside Blender (arguments after ``--``)::
+
+    blender --background [scene.blend] --python scripts/render.py -- \\
+        --preset schwarzschild --resolution 512 512 --output out.png
+
+or with the ``bpy`` module (Blender as a Python module)::
+
+    .venv/bin/python scripts/render.py --preset heat_shimmer --resolution 480 270 --output hs.exr
+    .venv/bin/python scripts/render.py --all-demos --output-dir renders --resolution 480 270
+
+Without a .blend file (Blender's default startup file) the demo scene matching
+``--preset`` is built; with one (``blender file.blend`` or ``--blend file.blend``) its
+scene is rendered, with ``--preset`` (a shipped preset name or a preset .py file) applied
+first. The extension is enabled straight from this source tree: the repository is
+symlinked into the user extension repository (and removed again afterwards if this script
+put it there). With the bpy module, Blender's user folders go to a temporary directory
+unless ``BLENDER_USER_RESOURCES`` is set. Outputs are PNG (16-bit, view transform
+Standard) or OpenEXR (32-bit linear), chosen by the file extension.
+Exit status: 0 when every render finished, 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+EXTENSION_ID = "symplectic_raytracing"
+REPO = "user_default"
+METHODS = ("euler", "strang", "yoshida4", "ninestage4", "rk4")
+DEMOS = ("schwarzschild", "heat_shimmer", "paper_mirage")
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog="render.py", description="Render with curved rays (Symplectic Ray Tracing).")
+    parser.add_argument("--preset", help="shipped preset name (%s) or a preset .py file"
+                        % ", ".join(DEMOS))
+    parser.add_argument("--blend", help="open this .blend first (bpy module; Blender takes "
+                        "the file on its own command line)")
+    parser.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"),
+                        help="image size in pixels (resolution %% is set to 100)")
+    parser.add_argument("--samples", type=int, help="rays per pixel")
+    parser.add_argument("--method", choices=METHODS, help="integrator")
+    parser.add_argument("--step", type=float, help="integration step (0 = automatic)")
+    parser.add_argument("--max-steps", type=int, help="steps before a ray is given up")
+    parser.add_argument("--output", help="output image, .png or .exr")
+    parser.add_argument("--all-demos", action="store_true",
+                        help="build and render every demo into --output-dir/<name>.png")
+    parser.add_argument("--output-dir", default="renders", help="folder for --all-demos")
+    parser.add_argument("--diagnostics", action="store_true",
+                        help="also compute per-pixel diagnostics (error maps)")
+    args = parser.parse_args(argv)
+    if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
+        parser.error("--output must end in .png or .exr")
+    if args.all_demos and args.output:
+        parser.error("--all-demos writes into --output-dir; leave out --output")
+    return args
+
+
+def script_arguments() -> list[str]:
+    """Arguments meant for this script: after ``--``; inside the Blender binary nothing
+    else is ours (the rest is Blender's command line); with the bpy module, all of them."""
+    import bpy
+    if "--" in sys.argv:
+        return sys.argv[sys.argv.index("--") + 1:]
+    return [] if bpy.app.binary_path else sys.argv[1:]
+
+
+def isolate_user_folders() -> None:
+    """bpy module only: keep Blender's preferences/caches out of the user's home."""
+    if "bpy" in sys.modules:
+        return   # running inside Blender: too late, and the user's own setup is wanted
+    if "BLENDER_USER_RESOURCES" not in os.environ:
+        tmp = tempfile.mkdtemp(prefix="symplectic-render-")
+        os.environ["BLENDER_USER_RESOURCES"] = os.path.join(tmp, "blender")
+        os.environ.setdefault("XDG_CACHE_HOME", os.path.join(tmp, "cache"))
+
+
+class Extension:
+    """The extension enabled from this source tree (symlinked into the user repo)."""
+
+    def __init__(self):
+        import addon_utils
+        import bpy
+        self.created_link = None
+        for mod in addon_utils.modules(refresh=False):
+            name = mod.__name__
+            if name.endswith("." + EXTENSION_ID) and name.startswith("bl_ext."):
+                if addon_utils.check(name)[1]:
+                    self.module = name       # already installed and enabled: use it
+                    return
+        repo_dir = bpy.utils.user_resource('EXTENSIONS', path=REPO, create=True)
+        link = os.path.join(repo_dir, EXTENSION_ID)
+        if not os.path.lexists(link):
+            os.symlink(ROOT, link, target_is_directory=True)
+            self.created_link = link
+        addon_utils.extensions_refresh(ensure_wheels=True)
+        self.module = "bl_ext.{}.{}".format(REPO, EXTENSION_ID)
+        addon_utils.enable(self.module, default_set=True, handle_error=None)
+
+    def submodule(self, name: str):
+        import importlib
+        return importlib.import_module(self.module + "." + name)
+
+    def close(self) -> None:
+        if self.created_link is None:
+            return
+        import addon_utils
+        addon_utils.disable(self.module, default_set=True, handle_error=None)
+        os.unlink(self.created_link)
+        addon_utils.extensions_refresh()
+
+
+def apply_options(scene, args, ext: Extension) -> None:
+    s = scene.symplectic
+    if args.resolution:
+        scene.render.resolution_x, scene.render.resolution_y = args.resolution
+        scene.render.resolution_percentage = 100
+    if args.samples is not None:
+        s.samples = args.samples
+    if args.method:
+        s.integrator = args.method.upper()
+    if args.step is not None:
+        s["step"] = args.step        # unclamped: a negative step is reported, not hidden
+    if args.max_steps is not None:
+        s["max_steps"] = args.max_steps
+    if args.diagnostics:
+        s.diagnostics = True
+
+
+def preset_file(preset: str, settings) -> str:
+    if preset.endswith(".py") or os.sep in preset:
+        return os.path.abspath(preset)
+    return settings.preset_path(preset)
+
+
+def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
+    """Render ``scene`` through the operator, save, print a summary; True on success."""
+    import bpy
+    bridge_image = ext.submodule("bridge.image")
+    start = time.perf_counter()
+    if bpy.context.window is not None:
+        bpy.context.window.scene = scene
+    try:
+        result = bpy.ops.symplectic.render()
+    except RuntimeError as exc:   # the operator's ERROR report
+        print("{}: FAILED: {}".format(label, str(exc).strip()), file=sys.stderr)
+        return False
+    image = bpy.data.images.get(scene.symplectic.image_name)
+    if 'FINISHED' not in result or image is None:
+        print("{}: render did not finish".format(label), file=sys.stderr)
+        return False
+    stats = {k[len("symplectic_"):]: image[k] for k in image.keys() if k.startswith("symplectic_")}
+    line = ("{}: {}x{}, {} rays, {:.1f} s, mean {:.0f} steps/ray, {} captured, "
+            "{} max steps, {} failed".format(
+                label, stats["width"], stats["height"], stats["rays"],
+                time.perf_counter() - start, stats["mean_steps"], stats["captured_rays"],
+                stats["max_steps_rays"], stats["failed_rays"]))
+    if output:
+        output = os.path.abspath(output)     # Blender does not resolve plain relative paths
+        os.makedirs(os.path.dirname(output), exist_ok=True)
+        if output.lower().endswith(".exr"):
+            bridge_image.save_exr(image, output)
+        else:
+            bridge_image.save_png(image, output)
+        line += " -> " + output
+    print(line, flush=True)
+    return True
+
+
+def build_demo(name: str):
+    import bpy
+    bpy.ops.symplectic.add_demo_scene(demo=name)
+    return bpy.context.window.scene if bpy.context.window else bpy.context.scene
+
+
+def main(argv: list[str] | None = None) -> int:
+    isolate_user_folders()
+    import bpy
+    args = parse_args(script_arguments() if argv is None else argv)
+    if args.blend:
+        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
+    ext = Extension()
+    try:
+        settings = ext.submodule("operators.settings")
+        ok = True
+        if args.all_demos:
+            for name in DEMOS:
+                scene = build_demo(name)
+                apply_options(scene, args, ext)
+                output = os.path.join(args.output_dir, name + ".png")
+                ok &= render_one(ext, scene, output, name)
+            return 0 if ok else 1
+        if not bpy.data.filepath:           # startup file: build the preset's demo
+            if args.preset not in DEMOS:
+                print("Without a .blend file, --preset must name a demo: "
+                      + ", ".join(DEMOS), file=sys.stderr)
+                return 1
+            scene = build_demo(args.preset)
+        else:
+            scene = bpy.context.scene
+            if args.preset:
+                settings.apply_values(scene.symplectic,
+                                      settings.read_preset(preset_file(args.preset, settings)))
+        apply_options(scene, args, ext)
+        ok = render_one(ext, scene, args.output, args.preset or os.path.basename(bpy.data.filepath))
+        return 0 if ok else 1
+    finally:
+        ext.close()
+
+
+if __name__ == "__main__":
+    code = main()
+    if code:
+        sys.exit(code)

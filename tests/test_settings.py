@@ -1,0 +1,227 @@
+"""operators/settings.py: scene settings (a plain dict) -> core objects, without bpy."""
+import math
+
+import numpy as np
+import pytest
+
+import core
+from operators import settings as st
+
+
+def base(**changes):
+    """A settings dict as settings_from_scene makes it, with the properties' defaults."""
+    s = {
+        "phenomenon": "BLACK_HOLE", "bh_radius": 1.0, "bh_form": "KERR_SCHILD",
+        "bh_influence": 0.0, "profile": "HEAT_SHIMMER", "ground_celsius": 55.0,
+        "air_celsius": 25.0, "layer_height": 0.15, "pressure_hpa": 1013.25, "ground_z": 0.0,
+        "turbulence_kelvin": 0.0, "turbulence_scale": 0.5, "wind": (1.0, 0.0),
+        "mirage_camera_height": 0.0, "expression": "1 + 0.01*exp(-z)",
+        "integrator": "YOSHIDA4", "step": 0.0, "max_steps": 0, "samples": 1, "seed": 0,
+        "image_name": "Symplectic Render", "diagnostics": False,
+        "center": (0.0, 0.0, 0.0), "time": 0.0,
+    }
+    s.update(changes)
+    return s
+
+
+def test_straight_rays_are_the_flat_field():
+    assert isinstance(st.build_field(base(phenomenon="NONE")), core.fields.Flat)
+
+
+@pytest.mark.parametrize("form, cls", [("KERR_SCHILD", core.fields.KerrSchild),
+                                       ("ISOTROPIC", core.fields.Isotropic)])
+def test_black_hole_form_radius_centre_and_influence(form, cls):
+    field = st.build_field(base(bh_radius=2.0, bh_form=form, center=(1.0, 2.0, 3.0),
+                                bh_influence=10.0))
+    assert isinstance(field, cls)
+    assert field.r_g == 2.0
+    np.testing.assert_array_equal(field.center, (1.0, 2.0, 3.0))
+    assert field.influence_radius == 20.0          # a multiple of r_g
+
+
+def test_influence_zero_means_the_core_default():
+    default = core.fields.schwarzschild(1.5).influence_radius
+    assert st.build_field(base(bh_radius=1.5)).influence_radius == default
+
+
+def test_massless_hole_is_passed_to_core_and_bends_nothing():
+    field = st.build_field(base(bh_radius=0.0))
+    assert field.r_g == 0.0
+    assert isinstance(field.region, core.regions.Nowhere)
+
+
+def test_too_small_influence_radius_is_a_value_error():
+    with pytest.raises(ValueError, match="influence_radius"):
+        st.build_field(base(bh_influence=1.0))
+
+
+def test_heat_shimmer_gets_every_physical_parameter():
+    field = st.build_field(base(phenomenon="MEDIUM", ground_celsius=60.0, air_celsius=20.0,
+                                layer_height=0.3, pressure_hpa=900.0, ground_z=2.0,
+                                turbulence_kelvin=1.5, turbulence_scale=0.7, wind=(2.0, -1.0),
+                                seed=5, time=1.25))
+    p = field.profile
+    assert isinstance(p, core.profiles.HeatShimmer)
+    assert (p.ground_celsius, p.air_celsius, p.layer_height, p.pressure_hpa, p.ground_z,
+            p.turbulence_kelvin, p.turbulence_scale) == (60.0, 20.0, 0.3, 900.0, 2.0, 1.5, 0.7)
+    np.testing.assert_array_equal(p.wind, (2.0, -1.0))
+    assert field.time == 1.25
+
+
+def test_turbulence_follows_the_seed():
+    def waves(seed):
+        return st.build_field(base(phenomenon="MEDIUM", turbulence_kelvin=1.5,
+                                   seed=seed)).profile.wave_k
+    np.testing.assert_array_equal(waves(5), waves(5))
+    assert not np.allclose(waves(5), waves(6))
+
+
+def test_paper_mirage_uses_the_camera_height_unless_set():
+    s = base(phenomenon="MEDIUM", profile="PAPER_MIRAGE", ground_z=0.5)
+    assert st.build_field(s, camera_height=0.8).profile.z_camera == pytest.approx(1.3)
+    s["mirage_camera_height"] = 1.0
+    assert st.build_field(s, camera_height=0.8).profile.z_camera == pytest.approx(1.5)
+
+
+def test_paper_mirage_with_the_camera_below_the_ground_is_refused():
+    s = base(phenomenon="MEDIUM", profile="PAPER_MIRAGE")
+    with pytest.raises(ValueError, match="above Ground Z"):
+        st.build_field(s, camera_height=-1.0)
+    with pytest.raises(ValueError, match="above Ground Z"):
+        st.build_field(s)
+
+
+def test_expression_profile_is_the_parsed_text():
+    field = st.build_field(base(phenomenon="MEDIUM", profile="EXPRESSION",
+                                expression="1 + 0.5*exp(-z)"))
+    assert field.profile(0.0, 0.0, 0.0) == pytest.approx(1.5)
+
+
+@pytest.mark.parametrize("text", ["1 + ", "__import__('os').system('true')", "x = 1", "",
+                                  "open('f')", "1 + q"])
+def test_broken_expressions_are_reported_not_run(text):
+    message = st.expression_error(text)
+    assert message and "expression" in message
+    with pytest.raises(ValueError):
+        st.build_field(base(phenomenon="MEDIUM", profile="EXPRESSION", expression=text))
+    problem = st.check_settings(base(phenomenon="MEDIUM", profile="EXPRESSION", expression=text))
+    assert problem.startswith("Invalid refractive-index expression")
+
+
+def test_valid_expression_has_no_error():
+    assert st.expression_error("1 + 0.0003*exp(-z/0.2) + 0*sin(x + t)") == ""
+
+
+def test_expression_is_only_checked_when_it_is_used():
+    assert st.check_settings(base(phenomenon="MEDIUM", expression="1 +")) is None
+
+
+@pytest.mark.parametrize("changes, fragment", [
+    ({"step": -1.0}, "Step must be >= 0"),
+    ({"step": math.nan}, "Step must be >= 0"),
+    ({"max_steps": -3}, "Max steps must be >= 0"),
+    ({"samples": 0}, "Samples must be >= 1"),
+    ({"integrator": "LEAPFROG"}, "Unknown integrator"),
+])
+def test_check_settings_refuses_nonsense(changes, fragment):
+    assert fragment in st.check_settings(base(**changes))
+
+
+@pytest.mark.parametrize("resolution", [(0, 10), (10, 0), (16385, 10), (10, 20000)])
+def test_check_settings_refuses_absurd_resolutions(resolution):
+    assert "out of range" in st.check_settings(base(), resolution=resolution)
+
+
+def test_check_settings_accepts_defaults_and_limits():
+    assert st.check_settings(base(), resolution=(1, 1)) is None
+    assert st.check_settings(base(), resolution=(16384, 16384)) is None
+
+
+def test_trace_options_zero_means_field_default():
+    assert st.trace_options(base()) == {"method": "yoshida4", "step": None, "max_steps": None}
+    assert st.trace_options(base(integrator="RK4", step=0.1, max_steps=50)) == {
+        "method": "rk4", "step": 0.1, "max_steps": 50}
+
+
+def test_every_integrator_choice_is_a_core_method():
+    assert set(st.METHODS.values()) <= set(core.integrators.METHODS)
+
+
+# ----------------------------------------------------------------------------- presets
+
+def test_shipped_presets_are_the_demos():
+    from bridge.demo_scenes import DEMO_NAMES
+    assert set(st.preset_names()) == set(DEMO_NAMES)
+
+
+@pytest.mark.parametrize("name", ["schwarzschild", "heat_shimmer", "paper_mirage"])
+def test_shipped_presets_are_valid_settings(name):
+    values = st.read_preset(st.preset_path(name))
+    assert values, name
+    assert set(values) <= set(st.PRESET_PROPERTIES)
+    s = base(**values)
+    assert st.check_settings(s) is None
+    st.build_field(s, camera_height=1.0)
+
+
+def test_read_preset_never_runs_the_file(tmp_path):
+    path = tmp_path / "evil.py"
+    marker = tmp_path / "ran"
+    path.write_text("import bpy\nsymplectic = bpy.context.scene.symplectic\n"
+                    "open({!r}, 'w')\nsymplectic.step = 0.5\n"
+                    "symplectic.wind = [1.0, 2.0]\n".format(str(marker)))
+    assert st.read_preset(str(path)) == {"step": 0.5, "wind": (1.0, 2.0)}
+    assert not marker.exists()
+    path.write_text("symplectic.step = __import__('os').getcwd()\n")
+    with pytest.raises(ValueError):
+        st.read_preset(str(path))
+
+
+def test_apply_values_sets_attributes():
+    class Target:
+        pass
+    t = Target()
+    st.apply_values(t, {"step": 0.25, "integrator": "RK4"})
+    assert (t.step, t.integrator) == (0.25, "RK4")
+
+
+def test_settings_from_scene_reads_a_duck_typed_scene():
+    class Props:
+        class bl_rna:
+            class properties:
+                @staticmethod
+                def keys():
+                    return ["rna_type", "name", "phenomenon", "wind", "bh_center",
+                            "expression_error", "samples"]
+        phenomenon = "MEDIUM"
+        wind = [1.0, 2.0]
+        samples = 4
+        expression_error = ""
+        name = ""
+        rna_type = None
+
+        class bh_center:
+            class matrix_world:
+                translation = (1.0, 2.0, 3.0)
+
+    class Scene:
+        symplectic = Props()
+
+        class render:
+            fps, fps_base = 24, 1.0
+        frame_current = 48
+
+    s = st.settings_from_scene(Scene())
+    assert s == {"phenomenon": "MEDIUM", "wind": (1.0, 2.0), "samples": 4,
+                 "center": (1.0, 2.0, 3.0), "time": 2.0}
+
+
+@pytest.mark.parametrize("form, inside, outside", [("KERR_SCHILD", 0.99, 1.01),
+                                                   ("ISOTROPIC", 0.24, 0.26)])
+def test_camera_inside_the_horizon_is_refused(form, inside, outside):
+    s = base(bh_form=form, center=(1.0, 0.0, 0.0))
+    assert "inside the black hole's horizon" in st.check_settings(
+        s, camera_location=(1.0 + inside, 0.0, 0.0))
+    assert st.check_settings(s, camera_location=(1.0, outside, 0.0)) is None
+    assert st.check_settings(base(bh_radius=0.0), camera_location=(0.0, 0.0, 0.0)) is None
+    assert st.check_settings(base(phenomenon="NONE"), camera_location=(0.0, 0.0, 0.0)) is None
