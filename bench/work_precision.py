@@ -70,34 +70,38 @@ IMPACTS = [1.01 * B_C, 2.65, 2.8, 3.2, 4.0, 6.0, 10.0, 20.0, 35.0]
 QUICK_IMPACTS = [1.01 * B_C, 3.2, 6.0, 20.0]
 LOST = math.pi            # error charged to a ray that should escape but did not
 PROBE_RAYS = 4096         # render-sized batch for the wall-time probes
-PROBE_STEPS = 3
+PROBE_STEPS = 5
 
-# step sweeps in r_g (Schwarzschild) and in metres of path (heat shimmer); the
-# default step (0.02 r_g, 0.25 / 0.3 m) is in every yoshida4 sweep
+# step sweeps in r_g (Schwarzschild: the re-timed step of core.fields, see its
+# docstrings) and metres of path (heat shimmer). Each field's default step is added
+# to its yoshida4 sweep (so the default lies on the curve).
 STEPS = {
     "isotropic": {
-        "euler": [0.2, 0.1, 0.05, 0.02, 0.01, 0.005],
-        "strang": [0.5, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005],
-        "yoshida4": [0.5, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005],
-        "ninestage4": [2.0, 1.0, 0.5, 0.25, 0.1, 0.05, 0.025],
-        "rk4": [0.8, 0.4, 0.2, 0.1, 0.05, 0.02, 0.01],
+        "euler": [0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.0025],
+        "strang": [0.5, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.0025],
+        "yoshida4": [0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.0025, 0.00125],
+        "ninestage4": [1.0, 0.5, 0.25, 0.1, 0.05, 0.02, 0.01],
+        "rk4": [0.4, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.0025],
     },
     "kerr_schild": {
-        "euler": [0.2, 0.1, 0.05, 0.02],
-        "strang": [0.4, 0.2, 0.1, 0.05, 0.02],
-        "yoshida4": [0.8, 0.4, 0.2, 0.1, 0.05, 0.02],
-        "ninestage4": [1.6, 0.8, 0.4, 0.2, 0.1],
-        "rk4": [0.8, 0.4, 0.2, 0.1, 0.05, 0.02, 0.01],
+        "euler": [0.1, 0.05, 0.02, 0.01, 0.005],
+        "strang": [0.2, 0.1, 0.05, 0.02, 0.01, 0.005],
+        "yoshida4": [0.3, 0.2, 0.1, 0.05, 0.02, 0.01],
+        "ninestage4": [0.5, 0.2, 0.1, 0.05, 0.02],
+        "rk4": [0.4, 0.2, 0.1, 0.05, 0.02, 0.01, 0.005, 0.0025],
     },
 }
 QUICK_STEPS = {
-    "isotropic": {"euler": [0.1, 0.02], "strang": [0.2, 0.05, 0.02],
-                  "yoshida4": [0.2, 0.05, 0.02], "ninestage4": [1.0, 0.25],
-                  "rk4": [0.4, 0.1, 0.02]},
-    "kerr_schild": {"euler": [0.2, 0.1], "strang": [0.4, 0.2, 0.1],
-                    "yoshida4": [0.4, 0.2, 0.1], "ninestage4": [1.6, 0.8],
-                    "rk4": [0.4, 0.1, 0.05]},
+    "isotropic": {"euler": [0.1, 0.02], "strang": [0.2, 0.05], "yoshida4": [0.1, 0.05],
+                  "ninestage4": [0.5, 0.1], "rk4": [0.2, 0.05]},
+    "kerr_schild": {"euler": [0.1, 0.05], "strang": [0.2, 0.1], "yoshida4": [0.2, 0.1],
+                    "ninestage4": [0.5, 0.2], "rk4": [0.2, 0.05]},
 }
+# what-if: the Kerr-Schild implicit steps with a tighter Newton tolerance than
+# core.integrators.NEWTON_TOL (shows where their error floor comes from)
+WHAT_IF_NEWTON_TOL = 1e-14
+WHAT_IF_STEPS = {"ninestage4": [0.2, 0.1, 0.05, 0.02], "yoshida4": [0.05, 0.02, 0.01]}
+QUICK_WHAT_IF_STEPS = {"ninestage4": [0.2]}
 DOP_TOLS = [1e-3, 1e-5, 1e-7, 1e-9, 1e-11, 1e-13]
 QUICK_DOP_TOLS = [1e-4, 1e-8, 1e-12]
 
@@ -107,10 +111,10 @@ SHIMMER_Z0 = 0.3
 SHIMMER_FRACTIONS = [0.3, 0.6, 0.8, 0.9, 0.95, 0.98]
 SHIMMER_N = {
     "euler": [120, 240, 480, 960, 1920, 3840, 7680],
-    "strang": [60, 120, 240, 480, 960, 1920, 3840],
-    "yoshida4": [30, 60, 120, 240, 480, 960, 1920],
-    "ninestage4": [15, 30, 60, 120, 240, 480, 960],
-    "rk4": [30, 60, 120, 240, 480, 960, 1920],
+    "strang": [60, 120, 240, 480, 960, 1920, 3840, 7680],
+    "yoshida4": [30, 60, 120, 240, 480, 960, 1920, 3840, 7680],
+    "ninestage4": [15, 30, 60, 120, 240, 480, 960, 1920],
+    "rk4": [30, 60, 120, 240, 480, 960, 1920, 3840],
 }
 QUICK_SHIMMER_N = {m: v[1:6:2] for m, v in SHIMMER_N.items()}
 SHIMMER_VARIANTS = {"turbulence_1K": 1.0, "no_turbulence": 0.0}
@@ -132,36 +136,59 @@ def make_field(spec):
     return schwarzschild(arg) if kind == "schwarzschild" else shimmer(arg)
 
 
-class Counter:
-    """Per-ray counts of Hamiltonian evaluations with dual numbers."""
+class Tally:
+    """Per-ray counts of evaluations of H with dual numbers, process-wide."""
 
-    def __init__(self):
-        self.gradients = 0
-        self.hessians = 0
+    gradients = 0
+    hessians = 0
+    depth = 0
+
+    @classmethod
+    def reset(cls):
+        cls.gradients = cls.hessians = cls.depth = 0
+
+    @classmethod
+    def total(cls):
+        return cls.gradients + cls.hessians
 
 
-def instrument(field):
-    """Wrap the function the integrators differentiate (the potential of a separable
-    field, the Hamiltonian otherwise) and count, per ray, every evaluation that
-    carries dual numbers: one tag is a gradient, two tags (outer and inner) a
-    nested-dual Hessian (the Jacobian of a Newton solve)."""
-    c = Counter()
-    name = "potential" if field.separable else "hamiltonian"
-    original = getattr(field, name)
+def install_counters():
+    """Count every derivative evaluation, per ray, where it happens.
 
-    def counted(*args):
-        duals = [x for a in args for x in (a if isinstance(a, tuple) else (a,))
-                 if isinstance(x, Dual)]
-        if duals:
-            n = int(np.size(value(duals[0])))
-            if len({d.tag for d in duals}) > 1:
-                c.hessians += n
-            else:
-                c.gradients += n
-        return original(*args)
+    Every dual-number evaluation starts by seeding variables (core.dual.variables,
+    imported by name into core.fields and core.integrators): each call outside a
+    Hessian is one gradient of n rays (a kick, a Newton iteration, an RK stage). The
+    nested-dual Hessian of the implicit steps (core.integrators._mixed, two seeds) is
+    counted once, as a Hessian. Analytic drifts (dH/dp written out) cost nothing here.
+    Idempotent; patches this process only.
+    """
+    import core.dual as dual_mod
+    import core.fields as fields_mod
 
-    setattr(field, name, counted)
-    return c
+    if getattr(integrators, "_bench_counted", False):
+        return
+    seed = dual_mod.variables
+
+    def counted_variables(*arrays, tag=None):
+        if Tally.depth == 0:
+            Tally.gradients += int(np.size(value(arrays[0])))
+        return seed(*arrays, tag=tag)
+
+    for mod in (dual_mod, fields_mod, integrators):
+        if getattr(mod, "variables", None) is seed:
+            mod.variables = counted_variables
+    mixed = integrators._mixed
+
+    def counted_mixed(field, outer_first, outer, inner):
+        Tally.hessians += len(outer)
+        Tally.depth += 1
+        try:
+            return mixed(field, outer_first, outer, inner)
+        finally:
+            Tally.depth -= 1
+
+    integrators._mixed = counted_mixed
+    integrators._bench_counted = True
 
 
 # --------------------------------------------------------------------------------
@@ -178,23 +205,31 @@ def schwarzschild_errors(field, q0, p0, res, exact):
 
 
 def run_schwarzschild(task):
-    form, method, h, impacts = task
+    form, method, h, impacts, newton_tol = task
     field = schwarzschild(form)
     q0, p0 = fan(field, impacts)
     exact = exact_deflections(impacts)
-    counter = instrument(field)
+    install_counters()
     max_steps = int(6 * field.influence_radius / h) + 2000
+    saved = integrators.NEWTON_TOL
+    if newton_tol is not None:
+        integrators.NEWTON_TOL = newton_tol
+    Tally.reset()
     t = time.perf_counter()
-    res = core.trace_canonical(field, q0, p0, method=method, step=h, max_steps=max_steps)
+    try:
+        res = core.trace_canonical(field, q0, p0, method=method, step=h, max_steps=max_steps)
+    finally:
+        integrators.NEWTON_TOL = saved
     wall = time.perf_counter() - t
     err = schwarzschild_errors(field, q0, p0, res, exact)
     n = len(impacts)
-    return dict(form=form, method=method, step=h, max_error=float(err.max()),
+    return dict(form=form, method=method, step=h, newton_tol=newton_tol or saved,
+                what_if=newton_tol is not None, max_error=float(err.max()),
                 median_error=float(np.median(err)), errors=err.tolist(),
                 counts=res.counts(), mean_steps=float(res.steps.mean()),
                 max_steps=int(res.steps.max()),
-                gradients_per_ray=counter.gradients / n, hessians_per_ray=counter.hessians / n,
-                evaluations_per_ray=(counter.gradients + counter.hessians) / n,
+                gradients_per_ray=Tally.gradients / n, hessians_per_ray=Tally.hessians / n,
+                evaluations_per_ray=Tally.total() / n,
                 formula_evaluations_per_ray=float(
                     integrators.gradient_evaluations(method, field) * res.steps.mean()),
                 max_hamiltonian_error=float(res.hamiltonian_error.max()),
@@ -207,7 +242,7 @@ def dop853_schwarzschild(form, tol, impacts):
     from scipy.integrate import solve_ivp
 
     field = schwarzschild(form)
-    counter = instrument(field)
+    install_counters()
     q0, p0 = fan(field, impacts)
     exact = exact_deflections(impacts)
     big_r = field.influence_radius
@@ -225,7 +260,7 @@ def dop853_schwarzschild(form, tol, impacts):
             return float(field.areal_radius(y[None, :3])[0]) - 1.45 * R_G
         fall.terminal, fall.direction = True, -1
 
-        g0, e0 = counter.gradients, counter.hessians
+        Tally.reset()
         t = time.perf_counter()
         sol = solve_ivp(rhs, (0.0, 1e5), np.concatenate([q0[k], p0[k]]), method="DOP853",
                         rtol=tol, atol=tol, events=(leave, fall))
@@ -240,7 +275,7 @@ def dop853_schwarzschild(form, tol, impacts):
             walls.append(time.perf_counter() - t)
             errs.append(LOST)
             fails += 1
-        evals.append(counter.gradients - g0 + counter.hessians - e0)
+        evals.append(Tally.total())
     errs = np.array(errs)
     return dict(form=form, method="dop853", rtol=tol, max_error=float(errs.max()),
                 median_error=float(np.median(errs)), errors=errs.tolist(), lost=fails,
@@ -282,19 +317,20 @@ def shimmer_rays(field, fractions=SHIMMER_FRACTIONS):
     return q0, field.momentum(q0, d), theta_c
 
 
-def dop853_medium(field, q0, p0, tau, tol, counter=None):
+def dop853_medium(field, q0, p0, tau, tol):
     from scipy.integrate import solve_ivp
+    install_counters()
     out, walls, evals = [], [], []
     for k in range(len(q0)):
         def rhs(t, y):
             dq, dp = integrators._rhs(field, y[None, :3], y[None, 3:])
             return np.concatenate([dq[0], dp[0]])
-        g0 = counter.gradients if counter else 0
+        Tally.reset()
         t = time.perf_counter()
         sol = solve_ivp(rhs, (0.0, tau), np.concatenate([q0[k], p0[k]]), method="DOP853",
                         rtol=tol, atol=tol)
         walls.append(time.perf_counter() - t)
-        evals.append((counter.gradients - g0) if counter else sol.nfev)
+        evals.append(Tally.total())
         out.append(sol.y[:, -1])
     out = np.array(out)
     return out[:, :3], out[:, 3:], np.array(walls), np.array(evals)
@@ -304,22 +340,23 @@ def shimmer_reference(variant):
     field = shimmer(SHIMMER_VARIANTS[variant])
     q0, p0, theta_c = shimmer_rays(field)
     qr, pr, _, _ = dop853_medium(field, q0, p0, SHIMMER_TAU, 1e-13)
-    # cross-check: yoshida4 with 2^-6 m steps (error ~1e-13 m by the sweep's h^4 trend)
-    n = 7680
-    m = integrators.get("yoshida4")
+    # cross-check: an independent method, ninestage4 with 1/32 m steps
+    n = 3840
+    m = integrators.get("ninestage4")
     q, p = q0.copy(), p0.copy()
     for _ in range(n):
         q, p, ok = m.step(field, q, p, SHIMMER_TAU / n)
     return dict(variant=variant, q_ref=qr.tolist(), p_ref=pr.tolist(), theta_c=theta_c,
-                cross_check_yoshida4_steps=n,
+                cross_check="ninestage4", cross_check_steps=n,
                 cross_check_max_diff_m=float(np.abs(q - qr).max()))
 
 
 def run_shimmer(task):
-    variant, method, n, q_ref = task
+    variant, method, n = task
     field = shimmer(SHIMMER_VARIANTS[variant])
     q0, p0, _ = shimmer_rays(field)
-    counter = instrument(field)
+    install_counters()
+    Tally.reset()
     m = integrators.get(method)
     h = SHIMMER_TAU / n
     q, p = q0.copy(), p0.copy()
@@ -330,13 +367,11 @@ def run_shimmer(task):
             q, p, ok = m.step(field, q, p, h)
         ok_all &= ok
     wall = time.perf_counter() - t
-    err = np.linalg.norm(q - np.asarray(q_ref), axis=1)
-    err = np.where(ok_all & np.isfinite(err), err, np.inf)
     k = len(q0)
     return dict(variant=variant, method=method, step=h, steps=n,
-                max_error=float(err.max()), median_error=float(np.median(err)),
-                errors=err.tolist(), gradients_per_ray=counter.gradients / k,
-                evaluations_per_ray=counter.gradients / k,
+                q_end=np.where(ok_all[:, None], q, np.nan).tolist(),
+                gradients_per_ray=Tally.gradients / k,
+                evaluations_per_ray=Tally.total() / k,
                 formula_evaluations_per_ray=float(integrators.gradient_evaluations(method, field) * n),
                 max_hamiltonian_error=float(np.abs(field.physical(q, p)).max()),
                 fan_wall_s=wall)
@@ -421,7 +456,7 @@ def run_fig4(task):
                 final=float(hs[-1]) if len(hs) else None)
 
 
-FIG4_STEPS = {"kerr_schild": 0.1, "isotropic": 0.1, "heat_shimmer": 1.0, "duct": 0.2}
+FIG4_STEPS = {"kerr_schild": 0.02, "isotropic": 0.018, "heat_shimmer": 0.25, "duct": 0.2}
 
 
 # --------------------------------------------------------------------------------
@@ -434,7 +469,13 @@ LABELS = {"euler": "euler (symplectic, 1st order)", "strang": "strang (2nd)",
           "rk4": "rk4 (4th, not symplectic)", "dop853": "scipy DOP853 (adaptive 8th, one ray at a time)"}
 
 
-def _curves(ax, runs, dop, xkey, default, floor, unit):
+def _curves(ax, runs, dop, xkey, default, floor, unit, what_if=()):
+    for method in METHOD_ORDER:
+        rs = sorted([r for r in what_if if r["method"] == method], key=lambda r: r[xkey])
+        if rs:
+            ax.loglog([r[xkey] for r in rs], [max(r["max_error"], floor) for r in rs], ":s",
+                      color=COLORS[method], ms=3, lw=1.2, alpha=0.8,
+                      label=f"{method}, Newton tol {rs[0]['newton_tol']:g} (what-if, max)")
     for method in METHOD_ORDER + ["dop853"]:
         rs = dop if method == "dop853" else [r for r in runs if r["method"] == method]
         if not rs:
@@ -467,14 +508,19 @@ def plot_work_precision(path, sections, title, ylabel, unit, floor):
                 ("wall_per_ray_s", f"wall seconds per ray (batch of {PROBE_RAYS} rays; DOP853: one ray at a time)"),
                 ("evaluations_per_ray", "derivative evaluations of H per ray (gradients + Newton Hessians, measured)")]):
             ax = axes[row, col]
-            _curves(ax, sec["runs"], sec.get("dop853", []), xkey, sec.get("default"), floor, unit)
+            _curves(ax, sec["runs"], sec.get("dop853", []), xkey, sec.get("default"), floor, unit,
+                    sec.get("what_if", ()))
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
             ax.set_title(f"{name}: max over the fan (solid), median (dashed)", fontsize=10)
-            if row == 0 and col == 1:
-                ax.legend(fontsize=8, loc="lower left")
+    handles = {}
+    for ax in axes.flat:
+        for hd, lb in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lb, hd)
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=3,
+               fontsize=9, frameon=False)
     fig.suptitle(title, fontsize=12)
-    fig.tight_layout(rect=(0, 0, 1, 0.97))
+    fig.tight_layout(rect=(0, 0.07 * 2 / len(sections), 1, 0.97))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -530,39 +576,56 @@ def main():
     def log(msg):
         print(f"[{time.perf_counter() - t_start:6.1f} s] {msg}", flush=True)
 
-    # 1. references for the heat shimmer (needed by its sweep)
-    with ProcessPoolExecutor(args.jobs) as pool:
-        refs = dict(zip(SHIMMER_VARIANTS, pool.map(shimmer_reference, SHIMMER_VARIANTS)))
-    log("heat-shimmer references: " + ", ".join(
-        f"{k}: DOP853 vs yoshida4 {v['cross_check_max_diff_m']:.1e} m" for k, v in refs.items()))
+    # 1. error and count sweeps (and the heat-shimmer references), in parallel,
+    #    longest first
+    tasks = [(60.0, "r", variant) for variant in SHIMMER_VARIANTS]
 
-    # 2. error and count sweeps, in parallel, longest first
-    tasks = []
+    def sch_cost(form, method, h):   # rough seconds, to start the longest first
+        per = {"euler": 0.05, "strang": 0.1, "yoshida4": 0.5, "ninestage4": 0.9, "rk4": 0.04}
+        return (0.04 if form == "isotropic" else 1.0) * per[method] * 0.5 / h
+
     for form in ("kerr_schild", "isotropic"):
         for method in METHOD_ORDER:
-            for h in steps[form][method]:
-                cost = (1 if form == "isotropic" else 8) * {"ninestage4": 3, "yoshida4": 1}.get(
-                    method, 0.4) / h
-                tasks.append((cost, "s", (form, method, h, impacts)))
-    for variant in SHIMMER_VARIANTS:
+            hs = sorted(set(steps[form][method]) | (
+                {schwarzschild(form).default_step} if method == "yoshida4" else set()),
+                reverse=True)
+            for h in hs:
+                tasks.append((sch_cost(form, method, h), "s", (form, method, h, impacts, None)))
+    for method, hs in (QUICK_WHAT_IF_STEPS if args.quick else WHAT_IF_STEPS).items():
+        for h in hs:
+            tasks.append((sch_cost("kerr_schild", method, h), "s",
+                          ("kerr_schild", method, h, impacts, WHAT_IF_NEWTON_TOL)))
+    for variant, turbulence in SHIMMER_VARIANTS.items():
+        n_default = int(round(SHIMMER_TAU / shimmer(turbulence).default_step))
         for method in METHOD_ORDER:
-            for n in shimmer_n[method]:
-                tasks.append((n / 120.0, "m", (variant, method, n, refs[variant]["q_ref"])))
+            ns = sorted(set(shimmer_n[method]) | ({n_default} if method == "yoshida4" else set()))
+            for n in ns:
+                tasks.append((n / 120.0, "m", (variant, method, n)))
     for panel in FIG4_STEPS:
         for method in ("rk4", "yoshida4"):
             tasks.append((100 if panel == "kerr_schild" else 5, "f", (panel, method)))
     tasks.sort(key=lambda t: -t[0])
-    fn = {"s": run_schwarzschild, "m": run_shimmer, "f": run_fig4}
-    results = {"s": [], "m": [], "f": []}
+    fn = {"s": run_schwarzschild, "m": run_shimmer, "f": run_fig4, "r": shimmer_reference}
+    results = {"s": [], "m": [], "f": [], "r": []}
     with ProcessPoolExecutor(args.jobs) as pool:
         futures = [(kind, pool.submit(fn[kind], task)) for _, kind, task in tasks]
         for i, (kind, fut) in enumerate(futures):
             r = fut.result()
             results[kind].append(r)
-            if kind != "f":
-                log(f"{i + 1}/{len(futures)} {r.get('form', r.get('variant'))} {r['method']} "
-                    f"h={r['step']:.4g}: max {r['max_error']:.2e} median {r['median_error']:.2e}")
+            if kind == "s":
+                log(f"{i + 1}/{len(futures)} {r['form']} {r['method']} h={r['step']:.4g}"
+                    f"{' (what-if)' if r['what_if'] else ''}: max {r['max_error']:.2e} "
+                    f"median {r['median_error']:.2e}")
     log("sweeps done")
+    refs = {r["variant"]: r for r in results["r"]}
+    log("heat-shimmer references: " + ", ".join(
+        f"{k}: DOP853 vs ninestage4 {v['cross_check_max_diff_m']:.1e} m" for k, v in refs.items()))
+    for r in results["m"]:
+        err = np.linalg.norm(np.array(r.pop("q_end")) - np.array(refs[r["variant"]]["q_ref"]),
+                             axis=1)
+        err = np.where(np.isfinite(err), err, np.inf)
+        r.update(max_error=float(err.max()), median_error=float(np.median(err)),
+                 errors=err.tolist())
 
     # 3. timing, one measurement at a time: probes for our methods, DOP853 runs
     rng = np.random.default_rng(7)
@@ -587,7 +650,7 @@ def main():
         field = schwarzschild(form)
         pool_states = schwarzschild_pool(form, impacts)
         runs = sorted([r for r in results["s"] if r["form"] == form],
-                      key=lambda r: (METHOD_ORDER.index(r["method"]), -r["step"]))
+                      key=lambda r: (r["what_if"], METHOD_ORDER.index(r["method"]), -r["step"]))
         for r in runs:
             r["s_per_ray_step"] = probe(field, pool_states, r["method"], r["step"], rng)
             r["ray_steps_per_s"] = 1.0 / r["s_per_ray_step"]
@@ -595,11 +658,14 @@ def main():
         log(f"{form}: probes done")
         dop = [dop853_schwarzschild(form, tol, impacts) for tol in tols]
         log(f"{form}: DOP853 done")
-        default = next((r for r in runs if r["method"] == "yoshida4"
+        default = next((r for r in runs if r["method"] == "yoshida4" and not r["what_if"]
                         and math.isclose(r["step"], field.default_step)), None)
         sch[form] = dict(impacts=impacts, exact_deflection=exact_deflections(impacts).tolist(),
                          influence_radius=field.influence_radius,
-                         default_step=field.default_step, default=default, runs=runs, dop853=dop)
+                         newton_tol=integrators.NEWTON_TOL,
+                         default_step=field.default_step, default=default,
+                         runs=[r for r in runs if not r["what_if"]],
+                         what_if=[r for r in runs if r["what_if"]], dop853=dop)
     report["schwarzschild"] = sch
 
     shim = {}
@@ -616,8 +682,7 @@ def main():
         dop = []
         qr = np.asarray(refs[variant]["q_ref"])
         for tol in tols[:-1] if tols[-1] <= 1e-13 else tols:
-            counter = instrument(field) if not dop else counter
-            q, p, walls, evals = dop853_medium(field, q0, p0, SHIMMER_TAU, tol, counter)
+            q, p, walls, evals = dop853_medium(field, q0, p0, SHIMMER_TAU, tol)
             err = np.linalg.norm(q - qr, axis=1)
             dop.append(dict(method="dop853", rtol=tol, max_error=float(err.max()),
                             median_error=float(np.median(err)), errors=err.tolist(),

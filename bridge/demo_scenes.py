@@ -25,7 +25,7 @@ TITLES = {"schwarzschild": "Schwarzschild", "heat_shimmer": "Heat Shimmer",
 PREFIX = "Symplectic Demo"
 
 ROOM_SIZE = 10.0          # m, the black-hole room (r_g = 0.1 room size)
-BLACK_HOLE_RADIUS = 1.0   # r_g in metres
+BLACK_HOLE_RADIUS = 0.7   # r_g in metres (0.07 of the 10 m room)
 
 
 # ------------------------------------------------------------------- small helpers
@@ -296,7 +296,7 @@ def _build_schwarzschild(scene, objects, lights):
     scene.collection.objects.link(hole)
     objects.append(hole)
     _light(scene, lights, "Room Light", "POINT", (1.0, -2.0, 2.5), energy=800.0, radius=0.1)
-    camera = _camera(scene, "Camera", (0.0, -4.5, 0.0), (0.0, 0.0, 0.0), lens=16.0,
+    camera = _camera(scene, "Camera", (1.3, -4.3, 0.9), (-0.6, 0.0, 0.2), lens=16.0,
                      clip_end=100.0)
     scene.world = _world(f"{PREFIX} Room World", color=(0.05, 0.05, 0.05))
     _render_settings(scene, 480, 360)
@@ -340,11 +340,12 @@ def _build_heat_shimmer(scene, objects, lights):
     _object(scene, objects, "Road Lines", _mesh("Road Lines", verts, faces, materials=[paint]))
     post = _box_mesh("Post", (0.12, 0.12, 1.0),
                      materials=[_material(f"{PREFIX} Post", (0.8, 0.8, 0.75))])
-    for y in np.arange(50.0, 1001.0, 50.0):
+    for y in np.arange(50.0, 1501.0, 50.0):
         for x in (-4.5, 4.5):
             _object(scene, objects, f"Post {x:+.0f} {y:.0f}", post, (x, y, 0.0))
-    cars = ((1.75, 120.0, (0.70, 0.05, 0.04)), (-1.75, 260.0, (0.05, 0.15, 0.6)),
-            (1.75, 600.0, (0.85, 0.85, 0.85)))
+    # far enough to stand in the mirage (grazing angles under ~0.4 deg from the camera)
+    cars = ((1.75, 300.0, (0.70, 0.05, 0.04)), (-1.75, 480.0, (0.05, 0.15, 0.6)),
+            (1.75, 800.0, (0.85, 0.85, 0.85)))
     for k, (x, y, colour) in enumerate(cars):
         paint_k = _material(f"{PREFIX} Car {k + 1}", colour, roughness=0.4)
         body = _box_mesh(f"Car {k + 1} Body", (1.8, 4.5, 0.9), materials=[paint_k])
@@ -354,10 +355,10 @@ def _build_heat_shimmer(scene, objects, lights):
     sun_dir = np.array([0.35, 0.55, -np.sin(np.radians(35))])
     _light(scene, lights, "Sun", "SUN", (0.0, 0.0, 50.0), direction=sun_dir, energy=4.0,
            angle=np.radians(0.53))
-    eye = (1.5, 0.0, 1.2)
-    pitch = np.radians(-0.6)   # horizon just above the middle of the frame
-    target = (1.5, 1000.0 * np.cos(pitch), 1.2 + 1000.0 * np.sin(pitch))
-    camera = _camera(scene, "Camera", eye, target, lens=250.0, clip_end=5000.0)
+    eye = (1.5, 0.0, 1.0)
+    pitch = np.radians(-0.3)   # horizon above the middle of the frame, mirage band below
+    target = (1.5, 1000.0 * np.cos(pitch), 1.0 + 1000.0 * np.sin(pitch))
+    camera = _camera(scene, "Camera", eye, target, lens=600.0, clip_end=5000.0)
     scene.world = _sky_world(f"{PREFIX} Heat Shimmer World")
     _render_settings(scene, 480, 270)
     settings = {"phenomenon": "MEDIUM", "profile": "HEAT_SHIMMER", "ground_celsius": 55.0,

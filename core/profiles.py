@@ -64,8 +64,13 @@ class HeatShimmer(Profile):
         self.k = N0_MINUS_1 * (self.pressure_hpa / P0_HPA) * T0_KELVIN
         # above 12 layer heights the hot layer adds < 1e-5 of its ground excess
         self.top = self.ground_z + 12.0 * self.layer_height
-        self.default_step = max(0.05, min(1.0, 2.0 * self.layer_height,
-                                          0.5 * self.turbulence_scale if self.turbulence_kelvin > 0 else 1.0))
+        # grazing rays (the ones that show a mirage) cross the layer over L/angle, so
+        # 6 L per step leaves hit points within ~1 cm at 300 m (bench/accuracy notes);
+        # turbulence needs its wavelength resolved
+        step = min(2.0, 6.0 * self.layer_height)
+        if self.turbulence_kelvin > 0:
+            step = min(step, 0.25 * self.turbulence_scale)
+        self.default_step = max(0.02, step)
         self.default_max_steps = 20000
         rng = np.random.default_rng(seed)
         n = int(waves) if self.turbulence_kelvin > 0 else 0

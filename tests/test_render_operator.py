@@ -162,6 +162,14 @@ def test_black_hole_shadow_has_the_photon_sphere_radius(ext, form, size, method)
     r_g = scene.symplectic.bh_radius
     hole = scene.symplectic.bh_center.matrix_world.translation
     cam = scene.camera
+    # aim the demo camera straight at the hole (the demo frames it off-centre)
+    from mathutils import Matrix
+    location = cam.matrix_world.translation.copy()
+    aim = (hole - location).to_track_quat('-Z', 'Y')
+    cam.matrix_world = Matrix.Translation(location) @ aim.to_matrix().to_4x4()
+    cam.location = location
+    cam.rotation_mode = 'QUATERNION'
+    cam.rotation_quaternion = aim
     direction = hole - cam.matrix_world.translation
     distance = direction.length
     forward = -cam.matrix_world.to_3x3().normalized().col[2]

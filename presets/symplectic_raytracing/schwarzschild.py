@@ -2,7 +2,7 @@ import bpy
 symplectic = bpy.context.scene.symplectic
 
 symplectic.phenomenon = 'BLACK_HOLE'
-symplectic.bh_radius = 1.0
+symplectic.bh_radius = 0.7
 symplectic.bh_form = 'ISOTROPIC'
 symplectic.bh_influence = 0.0
 symplectic.integrator = 'YOSHIDA4'
