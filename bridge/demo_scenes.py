@@ -414,12 +414,16 @@ def _build_paper_mirage(scene, objects, lights):
     sun_dir = np.array([-0.4, 0.5, -np.sin(np.radians(45))])
     _light(scene, lights, "Sun", "SUN", (0.0, 0.0, 30.0), direction=sun_dir, energy=4.0,
            angle=np.radians(0.53))
-    eye = (0.0, 0.0, 1.0)
-    camera = _camera(scene, "Camera", eye, (0.0, 30.0, 0.4), lens=35.0, clip_end=500.0)
+    # a low camera (0.5 m) pitched down 12 deg: with eq. 18's huge gradient the paving
+    # turns into "escaping water" (sky) beyond ~3 m, where rays graze under ~12 deg
+    eye = (0.0, 0.0, 0.5)
+    pitch = np.radians(-12.0)
+    target = (0.0, 10.0 * np.cos(pitch), 0.5 + 10.0 * np.sin(pitch))
+    camera = _camera(scene, "Camera", eye, target, lens=35.0, clip_end=500.0)
     scene.world = _sky_world(f"{PREFIX} Paper Mirage World")
     _render_settings(scene, 480, 270)
     settings = {"phenomenon": "MEDIUM", "profile": "PAPER_MIRAGE",
-                "mirage_camera_height": 1.0, "ground_z": 0.0}
+                "mirage_camera_height": 0.5, "ground_z": 0.0}
     return camera, None, settings
 
 
