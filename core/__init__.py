@@ -10,13 +10,13 @@ passed in by the caller (Embree inside Blender, exact shapes in tests).
     res = core.trace(field, origins=[[0, -8, 0]], directions=[[0.3, 1, 0]])
     res.status, res.direction        # escaped rays: direction at infinity
 """
-from . import (camera, dual, expression, fields, integrators, intersect,  # noqa: F401
-               profiles, regions, shading)
+from . import (camera, diagnostics, dual, expression, fields,  # noqa: F401
+               integrators, intersect, profiles, regions, shading)
 from .expression import ExpressionError  # noqa: F401
 from .intersect import Hits  # noqa: F401
 from .tracer import Status, TraceResult, trace, trace_canonical  # noqa: F401
 
-__all__ = ["camera", "dual", "expression", "fields", "profiles", "integrators", "intersect",
+__all__ = ["camera", "diagnostics", "dual", "expression", "fields", "profiles", "integrators", "intersect",
            "regions", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical",
            "ExpressionError"]
 

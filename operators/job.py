@@ -49,9 +49,11 @@ class RenderJob:
         self.max_h_error = 0.0
         self.seconds = 0.0
         self.diagnostics = bool(diagnostics)
-        if self.diagnostics:   # per-pixel maps for the diagnostics pass (later issue)
-            self.h_error = np.zeros(pixels, np.float32)
-            self.mean_steps = np.zeros(pixels, np.float32)
+        if self.diagnostics:   # per-ray records for core.diagnostics (the error maps)
+            n = pixels * self.samples
+            self.ray_steps = np.zeros(n, np.int32)
+            self.ray_status = np.zeros(n, np.uint8)      # RUNNING = not traced (yet)
+            self.ray_h_error = np.zeros(n, np.float64)
 
     @property
     def total(self) -> int:
@@ -81,8 +83,9 @@ class RenderJob:
         if finite.size:
             self.max_h_error = max(self.max_h_error, float(finite.max()))
         if self.diagnostics:
-            self.h_error[p0:p1] = h_error.reshape(p1 - p0, s).max(axis=1)
-            self.mean_steps[p0:p1] = steps.reshape(p1 - p0, s).mean(axis=1)
+            self.ray_steps[rays] = steps
+            self.ray_status[rays] = result.status
+            self.ray_h_error[rays] = h_error
         self.done += 1
         self.seconds += time.perf_counter() - start
         return not self.finished
@@ -94,6 +97,17 @@ class RenderJob:
     def image(self) -> np.ndarray:
         """(H, W, 4) float32 linear RGBA, row 0 = bottom."""
         return self.rgba.reshape(self.height, self.width, 4)
+
+    def diagnostic_images(self) -> dict:
+        """{"steps", "hamiltonian_error", "status"} -> (H', W, 4) images with legends
+        (core.diagnostics), or {} when diagnostics are off. Valid for partial jobs."""
+        if not self.diagnostics:
+            return {}
+        from types import SimpleNamespace
+        record = SimpleNamespace(steps=self.ray_steps, status=self.ray_status,
+                                 hamiltonian_error=self.ray_h_error)
+        return self.core.diagnostics.diagnostic_images(record, self.width, self.height,
+                                                       self.samples)
 
     def stats(self) -> dict:
         status = self.core.Status

@@ -53,6 +53,9 @@ def prepare_job(context, slice_rays=None):
     height_above_ground = float(camera.matrix_world.translation.z) - settings["ground_z"]
     try:
         bridge_image.check_image_name(settings["image_name"])
+        if settings["diagnostics"]:
+            for kind in DIAGNOSTIC_TITLES:
+                bridge_image.check_image_name(diagnostic_image_name(settings["image_name"], kind))
         field = settings_mod.build_field(settings, camera_height=height_above_ground)
         camera_model = scene_export.camera_model(scene)
         origins, directions = camera_model.rays(settings["samples"], settings["seed"])
@@ -81,6 +84,15 @@ def prepare_job(context, slice_rays=None):
     return job, warnings
 
 
+DIAGNOSTIC_TITLES = {"steps": "Steps", "hamiltonian_error": "Hamiltonian Error",
+                     "status": "Termination"}
+
+
+def diagnostic_image_name(image_name: str, kind: str) -> str:
+    """Name of a diagnostics image next to the render, e.g. 'Symplectic Render Steps'."""
+    return "{} {}".format(image_name, DIAGNOSTIC_TITLES[kind])
+
+
 def write_result(context, job):
     """Write the (possibly partial) image and the statistics; show it when there is a UI."""
     bridge_image = _package("bridge.image")
@@ -90,6 +102,11 @@ def write_result(context, job):
         image["symplectic_" + key] = value
     image["symplectic_phenomenon"] = job.settings["phenomenon"]
     image["symplectic_method"] = job.trace_options["method"]
+    for kind, pixels in job.diagnostic_images().items():
+        diag = bridge_image.write_image(diagnostic_image_name(job.settings["image_name"], kind),
+                                        pixels)
+        diag["symplectic_diagnostic"] = kind
+        image["symplectic_diagnostics_" + kind] = diag.name
     if not bpy.app.background:
         bridge_image.show_in_image_editor(image, context)
     return image, stats

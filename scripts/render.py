@@ -52,8 +52,12 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--all-demos", action="store_true",
                         help="build and render every demo into --output-dir/<name>.png")
     parser.add_argument("--output-dir", default="renders", help="folder for --all-demos")
+    parser.add_argument("--straight", action="store_true",
+                        help="trace straight rays (phenomenon None): the classical render "
+                             "of the same scene, for comparison")
     parser.add_argument("--diagnostics", action="store_true",
-                        help="also compute per-pixel diagnostics (error maps)")
+                        help="also write per-pixel diagnostics next to the output: "
+                             "<name>_steps, <name>_hamiltonian_error, <name>_status")
     args = parser.parse_args(argv)
     if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
         parser.error("--output must end in .png or .exr")
@@ -129,6 +133,8 @@ def apply_options(scene, args, ext: Extension) -> None:
         s["step"] = args.step        # unclamped: a negative step is reported, not hidden
     if args.max_steps is not None:
         s["max_steps"] = args.max_steps
+    if args.straight:
+        s.phenomenon = 'NONE'
     if args.diagnostics:
         s.diagnostics = True
 
@@ -169,6 +175,15 @@ def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
         else:
             bridge_image.save_png(image, output)
         line += " -> " + output
+        stem, ext_ = os.path.splitext(output)
+        for key in sorted(image.keys()):
+            if key.startswith("symplectic_diagnostics_"):
+                kind = key[len("symplectic_diagnostics_"):]
+                diag = bpy.data.images[image[key]]
+                path = "{}_{}{}".format(stem, kind, ext_)
+                (bridge_image.save_exr if ext_.lower() == ".exr" else bridge_image.save_png)(
+                    diag, path)
+                line += ", " + path
     print(line, flush=True)
     return True
 

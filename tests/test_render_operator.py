@@ -323,6 +323,37 @@ def test_cancelled_render_keeps_a_valid_partial_image(ext):
     np.testing.assert_array_equal(full[:8], pixels[:8])
 
 
+def test_diagnostics_images_come_with_the_render(ext):
+    core = ext.sub("core")
+    w, h = 32, 24
+    scene = demo("schwarzschild", w, h, diagnostics=True)
+    pixels, stats = render(scene)
+    name = scene.symplectic.image_name
+    images = {}
+    for kind, title in (("steps", "Steps"), ("hamiltonian_error", "Hamiltonian Error"),
+                        ("status", "Termination")):
+        img = bpy.data.images[name + " " + title]
+        strip = img.size[1] - h                                  # legend strip at the bottom
+        assert img.size[0] == w and strip > 0
+        buf = np.empty(img.size[0] * img.size[1] * 4, np.float32)
+        img.pixels.foreach_get(buf)
+        images[kind] = buf.reshape(h + strip, w, 4)[strip:]
+    # the termination map paints exactly the black (captured) pixels of the render with
+    # the CAPTURED colour
+    captured = pixels[..., :3].max(axis=2) < 1e-6
+    colour = np.array(core.diagnostics.STATUS_COLORS[core.Status.CAPTURED][:3], np.float32)
+    on = np.abs(images["status"][..., :3] - colour).max(axis=2) < 1e-4
+    assert captured.sum() == stats["captured_rays"] > 0
+    np.testing.assert_array_equal(on, captured)
+    # rays grazing the photon sphere take the most steps: the brightest steps pixel
+    # sits on the shadow's rim, not in the room far from it
+    lum = images["steps"][..., :3].sum(axis=2)
+    j, i = np.unravel_index(np.argmax(lum), lum.shape)
+    from scipy import ndimage
+    rim = ndimage.binary_dilation(captured, iterations=3) & ~ndimage.binary_erosion(captured, iterations=1)
+    assert rim[j, i]
+
+
 def test_samples_are_averaged(ext):
     scene = demo("schwarzschild", 16, 12, phenomenon='NONE', samples=4)
     pixels, stats = render(scene)
@@ -450,10 +481,11 @@ def test_render_script_writes_png_and_exr(tmp_path):
     with open(exr, "rb") as fh:
         assert fh.read(4) == b"v/1\x01"                     # OpenEXR magic number
     proc = _run_script(tmp_path, "--preset", "schwarzschild", "--resolution", "8", "6",
-                       "--output", "hole.png")
+                       "--diagnostics", "--output", "hole.png")
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    with open(tmp_path / "hole.png", "rb") as fh:
-        assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
+    for name in ("hole.png", "hole_steps.png", "hole_hamiltonian_error.png", "hole_status.png"):
+        with open(tmp_path / name, "rb") as fh:
+            assert fh.read(8) == b"\x89PNG\r\n\x1a\n"
     assert not os.path.lexists(tmp_path / "blender" / "extensions" / "user_default" / EXT_ID)
 
 
