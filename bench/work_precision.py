@@ -3,6 +3,8 @@
     .venv/bin/python bench/work_precision.py            # everything, into docs/
     .venv/bin/python bench/work_precision.py --quick    # a small sweep, into a temp dir
 
+About 4 minutes on 2 cores (--jobs 2), --quick about 1.5.
+
 Writes docs/work_precision_schwarzschild.png, docs/work_precision_heat_shimmer.png,
 docs/energy_error_fig4.png and docs/work_precision.json (docs/accuracy.md explains
 them). matplotlib and scipy are bench dependencies only (requirements-dev.txt).
@@ -18,11 +20,13 @@ What is measured
 * Heat shimmer (core.profiles.heat_shimmer, with and without 1 K of turbulence):
   grazing rays from a camera 0.3 m over the hot ground at 30-98 % of the critical
   angle, integrated over 120 m of path (tau = 120). Error = |q(tau) - q_ref(tau)| (m)
-  against scipy DOP853 at rtol 1e-13 (cross-checked with a tiny-step yoshida4 run).
+  against scipy DOP853 at rtol 1e-13 (checked by the sweep itself: rk4, yoshida4 and
+  ninestage4 converge to it at their order, down to ~1e-11 m; ``best_agreement_m``).
 * Cost, two ways, both measured:
-  - derivative evaluations per ray: the field's Hamiltonian is instrumented and every
-    evaluation with dual numbers is counted per ray (gradients, and for the implicit
-    Kerr-Schild steps every Newton iteration and every nested-dual Hessian);
+  - derivative evaluations per ray: every dual-number evaluation of H is counted per
+    ray where it happens (``install_counters``: each seeding of dual variables is a
+    gradient of that many rays: a kick, an RK stage, a Newton iteration; each
+    nested-dual Hessian of the implicit Kerr-Schild steps counts once more);
   - wall seconds per ray = mean steps per ray x seconds per ray-step measured with
     ``core.trace_canonical`` on a render-sized batch of 4096 ray states drawn from the
     fan's own trajectories (so Newton iteration counts are representative). The
@@ -59,7 +63,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 import core  # noqa: E402
 from core import Status, integrators  # noqa: E402
-from core.dual import Dual, value  # noqa: E402
+from core.dual import value  # noqa: E402
 from schwarzschild_reference import (deflection, fan, impact_ray,  # noqa: E402
                                      measured_deflection, wrapped_error)
 
@@ -100,7 +104,7 @@ QUICK_STEPS = {
 # what-if: the Kerr-Schild implicit steps with a tighter Newton tolerance than
 # core.integrators.NEWTON_TOL (shows where their error floor comes from)
 WHAT_IF_NEWTON_TOL = 1e-14
-WHAT_IF_STEPS = {"ninestage4": [0.2, 0.1, 0.05, 0.02], "yoshida4": [0.05, 0.02, 0.01]}
+WHAT_IF_STEPS = {"ninestage4": [0.2, 0.1, 0.05, 0.02], "yoshida4": [0.02, 0.01]}
 QUICK_WHAT_IF_STEPS = {"ninestage4": [0.2]}
 DOP_TOLS = [1e-3, 1e-5, 1e-7, 1e-9, 1e-11, 1e-13]
 QUICK_DOP_TOLS = [1e-4, 1e-8, 1e-12]
@@ -340,31 +344,28 @@ def shimmer_reference(variant):
     field = shimmer(SHIMMER_VARIANTS[variant])
     q0, p0, theta_c = shimmer_rays(field)
     qr, pr, _, _ = dop853_medium(field, q0, p0, SHIMMER_TAU, 1e-13)
-    # cross-check: an independent method, ninestage4 with 1/32 m steps
-    n = 3840
-    m = integrators.get("ninestage4")
-    q, p = q0.copy(), p0.copy()
-    for _ in range(n):
-        q, p, ok = m.step(field, q, p, SHIMMER_TAU / n)
-    return dict(variant=variant, q_ref=qr.tolist(), p_ref=pr.tolist(), theta_c=theta_c,
-                cross_check="ninestage4", cross_check_steps=n,
-                cross_check_max_diff_m=float(np.abs(q - qr).max()))
+    return dict(variant=variant, q_ref=qr.tolist(), p_ref=pr.tolist(), theta_c=theta_c)
 
 
 def run_shimmer(task):
-    variant, method, n = task
+    """Steps of ``h`` up to tau; where h does not divide tau (a default step), the last
+    step is shortened to land on tau (as a ray's last chord ends at its hit)."""
+    variant, method, h = task
     field = shimmer(SHIMMER_VARIANTS[variant])
     q0, p0, _ = shimmer_rays(field)
     install_counters()
     Tally.reset()
     m = integrators.get(method)
-    h = SHIMMER_TAU / n
+    n_full = int(math.floor(SHIMMER_TAU / h + 1e-9))
+    rest = SHIMMER_TAU - n_full * h
+    hs = [h] * n_full + ([rest] if rest > 1e-9 * h else [])
+    n = len(hs)
     q, p = q0.copy(), p0.copy()
     ok_all = np.ones(len(q), bool)
     t = time.perf_counter()
-    for _ in range(n):
+    for hk in hs:
         with np.errstate(all="ignore"):
-            q, p, ok = m.step(field, q, p, h)
+            q, p, ok = m.step(field, q, p, hk)
         ok_all &= ok
     wall = time.perf_counter() - t
     k = len(q0)
@@ -426,23 +427,22 @@ def run_fig4(task):
     if panel in ("kerr_schild", "isotropic"):
         field = schwarzschild(panel)
         q, p = impact_ray(field, 1.001 * B_C, 0.999 * field.influence_radius)
-        h = FIG4_STEPS[panel]
+        h = field.default_step
 
         def stop(q, p):
             return bool(field.region.leaving(q, field.velocity(q, p))[0] or
                         field.captured(q, p)[0])
         hs = long_ray_h(field, q, p, method, h, 100000, stop)
-        desc = f"b = 1.001 b_c grazing the photon sphere, from r = 40 r_g and back, h = {h:g} r_g"
+        desc = f"b = 1.001 b_c past the photon sphere, r = 40 r_g and back, h = {h:g} r_g"
     elif panel == "heat_shimmer":
         field = shimmer(1.0)
         q, p, _ = shimmer_rays(field, [0.98])
-        h = FIG4_STEPS[panel]
+        h = field.default_step
 
         def stop(q, p):
             return bool(field.region.leaving(q, field.velocity(q, p))[0])
         hs = long_ray_h(field, q, p, method, h, 100000, stop)
-        desc = (f"heat shimmer (1 K turbulence), grazing ray at 0.98 of the critical angle "
-                f"until it leaves the hot layer, h = {h:g} m")
+        desc = f"1 K turbulence, 0.98 of the critical angle, until it leaves the layer, h = {h:g} m"
     else:   # graded-index duct: the exact oscillator medium of tests/test_integrators.py
         from test_integrators import oscillator_field, OMEGA
         field = oscillator_field()
@@ -450,13 +450,14 @@ def run_fig4(task):
         p = field.momentum(q, np.array([[0.8, 0.0, 0.6]]))
         h = FIG4_STEPS[panel]
         hs = long_ray_h(field, q, p, method, h, 20000, lambda q, p: False)
-        desc = f"ray trapped in a graded-index duct n^2 = n0^2 (1 - z^2/l^2), h = {h:g} (omega h = {OMEGA * h:.2f})"
+        desc = f"n^2 = n0^2 (1 - z^2/l^2), a trapped ray, h = {h:g} (omega h = {OMEGA * h:.2f})"
     return dict(panel=panel, method=method, step=h, description=desc, steps=len(hs),
                 h_error=hs.tolist(), max=float(hs.max()) if len(hs) else None,
                 final=float(hs[-1]) if len(hs) else None)
 
 
-FIG4_STEPS = {"kerr_schild": 0.02, "isotropic": 0.018, "heat_shimmer": 0.25, "duct": 0.2}
+#: the long rays of Fig. 4; all at the field's default step except the duct (omega h = 0.3)
+FIG4_STEPS = {"kerr_schild": None, "isotropic": None, "heat_shimmer": None, "duct": 0.2}
 
 
 # --------------------------------------------------------------------------------
@@ -559,7 +560,7 @@ def plot_fig4(path, fig4):
 # --------------------------------------------------------------------------------
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a small sweep (about a minute)")
+    ap.add_argument("--quick", action="store_true", help="a small sweep (1-2 minutes)")
     ap.add_argument("--out", default=None,
                     help="output folder (default docs/, or a temp folder with --quick)")
     ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1))
@@ -596,11 +597,13 @@ def main():
             tasks.append((sch_cost("kerr_schild", method, h), "s",
                           ("kerr_schild", method, h, impacts, WHAT_IF_NEWTON_TOL)))
     for variant, turbulence in SHIMMER_VARIANTS.items():
-        n_default = int(round(SHIMMER_TAU / shimmer(turbulence).default_step))
+        default = shimmer(turbulence).default_step
         for method in METHOD_ORDER:
-            ns = sorted(set(shimmer_n[method]) | ({n_default} if method == "yoshida4" else set()))
-            for n in ns:
-                tasks.append((n / 120.0, "m", (variant, method, n)))
+            hs = {SHIMMER_TAU / n for n in shimmer_n[method]}
+            if method == "yoshida4" and not any(math.isclose(h, default) for h in hs):
+                hs.add(default)
+            for h in sorted(hs, reverse=True):
+                tasks.append((1.0 / h, "m", (variant, method, h)))
     for panel in FIG4_STEPS:
         for method in ("rk4", "yoshida4"):
             tasks.append((100 if panel == "kerr_schild" else 5, "f", (panel, method)))
@@ -618,8 +621,6 @@ def main():
                     f"median {r['median_error']:.2e}")
     log("sweeps done")
     refs = {r["variant"]: r for r in results["r"]}
-    log("heat-shimmer references: " + ", ".join(
-        f"{k}: DOP853 vs ninestage4 {v['cross_check_max_diff_m']:.1e} m" for k, v in refs.items()))
     for r in results["m"]:
         err = np.linalg.norm(np.array(r.pop("q_end")) - np.array(refs[r["variant"]]["q_ref"]),
                              axis=1)
@@ -679,6 +680,11 @@ def main():
             r["s_per_ray_step"] = probe(field, pool_states, r["method"], r["step"], rng)
             r["ray_steps_per_s"] = 1.0 / r["s_per_ray_step"]
             r["wall_per_ray_s"] = r["s_per_ray_step"] * r["steps"]
+        # the reference checked by independent methods: the best agreement any of the
+        # fixed-step methods reaches with it (they converge to it at their order)
+        best = min(runs, key=lambda r: r["max_error"])
+        refs[variant].update(best_agreement_m=best["max_error"],
+                             best_agreement_by=f"{best['method']} h={best['step']:g}")
         dop = []
         qr = np.asarray(refs[variant]["q_ref"])
         for tol in tols[:-1] if tols[-1] <= 1e-13 else tols:
@@ -718,6 +724,13 @@ def main():
         f"({len(SHIMMER_FRACTIONS)} rays at 30-98 % of the critical angle)",
         "position error (m)", "m", 1e-14)
     plot_fig4(os.path.join(out, "energy_error_fig4.png"), report["fig4"])
+    for r in report["fig4"]:     # the JSON keeps a block-max envelope (<= 1000 points)
+        hs = np.asarray(r.pop("h_error"))
+        block = max(1, -(-len(hs) // 1000))
+        pad = np.full(-len(hs) % block, -np.inf)
+        env = np.concatenate([hs, pad]).reshape(-1, block).max(axis=1) if len(hs) else hs
+        r["h_error_block"] = block
+        r["h_error_envelope"] = [float(f"{v:.3e}") for v in env]
     with open(os.path.join(out, "work_precision.json"), "w") as fh:
         json.dump(report, fh, indent=1)
     log(f"wrote {out}/work_precision_*.png, energy_error_fig4.png, work_precision.json")

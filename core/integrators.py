@@ -33,8 +33,12 @@ YOSHIDA4 = (1.0 / (2.0 - _CBRT2), -_CBRT2 / (2.0 - _CBRT2), 1.0 / (2.0 - _CBRT2)
 #: the paper's eq. 14-15: S2(h/6)^4 S2(-h/3) S2(h/6)^4 (sum 1, sum of cubes 0)
 NINESTAGE4 = (1.0 / 6.0,) * 4 + (-1.0 / 3.0,) + (1.0 / 6.0,) * 4
 
-NEWTON_MAX_ITER = 12
-NEWTON_TOL = 1e-12
+NEWTON_MAX_ITER = 20
+# Converged: residual below NEWTON_TOL (relative), or below NEWTON_TOL_FLOOR once it
+# stops shrinking (the round-off floor). 1e-12 alone capped Kerr-Schild deflections at
+# ~2e-8 rad (docs/accuracy.md); 1e-14 alone rejects good steps whose floor is higher.
+NEWTON_TOL = 1e-14
+NEWTON_TOL_FLOOR = 1e-11
 
 
 @dataclass(frozen=True)
@@ -197,15 +201,17 @@ def _newton(residual, jacobian, x0):
     usable = (np.abs(det) > 1e-300) & np.all(np.isfinite(inv), axis=(1, 2))
     live = np.flatnonzero(usable)
     inv = inv[live]
+    previous = np.full(len(live), np.inf)
     for _ in range(NEWTON_MAX_ITER + 1):
         r, ex = residual(x[live], live)
         extra[live] = ex
-        done = np.all(np.abs(r) <= NEWTON_TOL * (1.0 + np.abs(x[live])), axis=1)
+        size = np.max(np.abs(r) / (1.0 + np.abs(x[live])), axis=1)
+        done = (size <= NEWTON_TOL) | ((size <= NEWTON_TOL_FLOOR) & (size > 0.5 * previous))
         ok[live[done]] = True
-        keep = ~done & np.all(np.isfinite(r), axis=1)
+        keep = ~done & np.isfinite(size)
         if not np.any(keep):
             break
-        live, r, inv = live[keep], r[keep], inv[keep]
+        live, r, inv, previous = live[keep], r[keep], inv[keep], size[keep]
         x[live] -= np.einsum("nij,nj->ni", inv, r)
     return x, extra, ok
 

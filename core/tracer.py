@@ -285,12 +285,13 @@ class _Run:
                 self.finish(live[failed], Status.FAILED, q[failed],
                             _unit(field.velocity(q[failed], p[failed])), p[failed])
             herr = np.where(ok, np.maximum(herr, hn), herr)
-            chord = qn - q
+            with np.errstate(invalid="ignore", over="ignore"):
+                chord = qn - q
+                length = np.linalg.norm(chord, axis=1)
             ig = np.flatnonzero(ok)
             hits = self.intersect(q[ig], chord[ig], np.ones(len(ig)))
             hit = np.zeros(len(live), bool)
             hit[ig[hits.hit]] = True
-            length = np.linalg.norm(chord, axis=1)
             if np.any(hit):
                 sel = hits.hit
                 t = hits.t[sel]
