@@ -85,9 +85,16 @@ class Field:
     H0 = 0.0
     default_step = 0.05
     default_max_steps = 4000
+    #: method -> multiple of ``default_step`` that reaches the same accuracy (measured,
+    #: docs/accuracy.md); methods not listed use ``default_step``
+    step_scale: dict = {}
 
     def __init__(self):
         self.region = regions.Everywhere()
+
+    def step_for(self, method: str) -> float:
+        """The default step for ``method`` (scene units of the integration parameter)."""
+        return self.default_step * self.step_scale.get(method, 1.0)
 
     # -- physics ---------------------------------------------------------------
     def hamiltonian(self, q, p):
@@ -318,6 +325,8 @@ class KerrSchild(_Schwarzschild):
         self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
             if self.r_g > 0 else 10
+        # nine stages take steps 5x longer for the same deflection error (docs/accuracy.md)
+        self.step_scale = {"ninestage4": 5.0}
 
     def hamiltonian(self, q, p):
         """Poincare-transformed K = g(r) H with g = r^3 / (r_g (r + r_g)^2): fixed
@@ -411,6 +420,9 @@ class Isotropic(_Schwarzschild):
         self.default_step = 0.018 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
             if self.r_g > 0 else 10
+        # nine stages at 0.05 r_g: 15x smaller error than yoshida4 at 0.018 r_g in 0.6x
+        # the time (docs/accuracy.md)
+        self.step_scale = {"ninestage4": 0.05 / 0.018}
         self._horizon_margin = 0.05
 
     def index(self, x, y, z):

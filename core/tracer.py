@@ -75,7 +75,7 @@ def _rays(name, a):
 def _check_common(field, method, step, max_steps, intersect, chunk_size):
     integ = integrators.get(method)
     if step is None:
-        step = field.default_step
+        step = field.step_for(integ.name)
     try:
         step = float(step)
     except (TypeError, ValueError):
@@ -101,7 +101,8 @@ def trace(field, origins, directions, method="yoshida4", step=None, max_steps=No
     """Trace rays leaving ``origins`` along unit ``directions`` seen by a static observer.
 
     ``step``: integration step (affine parameter; for media and far from a black hole
-    about the path length per step, in scene units); default ``field.default_step``.
+    about the path length per step, in scene units); default ``field.step_for(method)``,
+    the step measured to meet the field's accuracy target with that method.
     ``intersect``: the scene, see :mod:`core.intersect`; None is an empty scene.
     ``progress(done, total)`` is called as rays finish.
     ``bounds``: optional (2, 3) box around the scene's objects; a ray outside it and

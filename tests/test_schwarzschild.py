@@ -28,6 +28,19 @@ def test_deflection_matches_exact_integral_at_default_settings(form):
     assert np.abs(err).max() <= 1e-6, dict(zip(IMPACTS, err))
 
 
+@pytest.mark.parametrize("form", ["isotropic", "kerr_schild"])
+def test_nine_stage_method_at_its_own_default_step_meets_the_same_target(form):
+    # step=None gives ninestage4 its measured longer step (field.step_for)
+    field = core.fields.schwarzschild(R_G, form=form)
+    assert field.step_for("ninestage4") > 2 * field.step_for("yoshida4")
+    q0, p0 = fan(field, IMPACTS)
+    res = core.trace_canonical(field, q0, p0, method="ninestage4")
+    got = measured_deflection(field, q0, p0, res)
+    exact = np.array([deflection(b) for b in IMPACTS])
+    err = (got - exact + math.pi) % (2 * math.pi) - math.pi
+    assert np.abs(err).max() <= 1e-6, dict(zip(IMPACTS, err))
+
+
 def test_weak_field_limit_of_the_reference():
     # the reference itself against the weak-field series (third order)
     for b in (200.0, 1000.0):
