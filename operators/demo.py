@@ -69,12 +69,5 @@ class SYMPLECTIC_OT_add_demo_scene(bpy.types.Operator):
 
 classes = (SYMPLECTIC_OT_add_demo_scene,)
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+# registers in order, unregisters in reverse
+register, unregister = bpy.utils.register_classes_factory(classes)

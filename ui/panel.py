@@ -151,12 +151,5 @@ classes = (
     SYMPLECTIC_PT_output,
 )
 
-
-def register():
-    for cls in classes:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(classes):
-        bpy.utils.unregister_class(cls)
+# registers in order, unregisters in reverse
+register, unregister = bpy.utils.register_classes_factory(classes)
