@@ -10,6 +10,7 @@ import tempfile
 _TMP = tempfile.mkdtemp(prefix="symplectic-tests-")
 os.environ.setdefault("BLENDER_USER_RESOURCES", os.path.join(_TMP, "blender"))
 os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP, "cache"))
+os.environ.setdefault("MPLCONFIGDIR", os.path.join(_TMP, "matplotlib"))
 os.makedirs(os.environ["BLENDER_USER_RESOURCES"], exist_ok=True)
 os.makedirs(os.environ["XDG_CACHE_HOME"], exist_ok=True)
 
