@@ -80,7 +80,7 @@ def fetch_wheels(platforms: list[str], offline: bool) -> list[str]:
                            "--only-binary=:all:", "--no-deps", "--quiet",
                            "--python-version", python, "--implementation", "cp", "--abi", cp,
                            "--platform", tag, "--dest", WHEEL_DIR]
-                    print("downloading", requirement, cp, tag, flush=True)
+                    print("downloading", requirement, cp, tag, file=sys.stderr, flush=True)
                     subprocess.run(cmd, check=True)
                 found = sorted(glob.glob(pattern))
                 if not found:
@@ -112,7 +112,7 @@ def rewrite_manifest(wheels: list[str], platforms: list[str]) -> None:
     if new != text:
         with open(MANIFEST, "w", encoding="utf-8") as fh:
             fh.write(new)
-        print("updated", os.path.relpath(MANIFEST, ROOT))
+        print("updated", os.path.relpath(MANIFEST, ROOT), file=sys.stderr)
 
 
 def build(output_dir: str, split_platforms: bool) -> list[str]:

@@ -88,7 +88,7 @@ def built_zip(tmp_path_factory):
                            "--split-platforms", "--output-dir", str(out)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    zips = proc.stdout.split()
+    zips = [line for line in proc.stdout.split() if line.endswith(".zip")]
     assert {os.path.basename(z) for z in zips} == {
         "{}-0.1.0-{}.zip".format(EXTENSION_ID, p)
         for p in ("linux_x64", "windows_x64", "macos_arm64", "macos_x64")}
