@@ -139,8 +139,16 @@ class Field:
         return self.grad_p(q, p)
 
     # -- camera and termination ------------------------------------------------
+    #: rays outside the scene's box and moving away never come back (see trace(bounds=))
+    straight_beyond_scene = False
+
     def momentum(self, origins, directions):
         raise NotImplementedError
+
+    def enter(self, q, directions, q0, p0):
+        """Momentum at ``q`` (the region's edge) of a ray that came straight from ``q0``
+        with momentum ``p0``; fields with conserved quantities keep them."""
+        return self.momentum(q, directions)
 
     def captured(self, q, p):
         return np.zeros(len(q), bool)
@@ -226,6 +234,25 @@ class _Schwarzschild(Field):
         return ((s < self.photon_sphere_radius) & inward) | inside
 
     _horizon_margin = 0.0
+
+    def enter(self, q, directions, q0, p0):
+        """Keep E = 1 and the angular momentum L = (q0 - c) x p0 of the straight approach
+        (the camera's photon) at the ball's edge: the impact parameter b = |L| is exact,
+        only the bending outside the ball is left out. The radial part of p follows
+        from H = 0, pointing inward."""
+        if self.r_g == 0 or len(q) == 0:
+            return self.momentum(q, directions)
+        rel = q - self.center
+        s = _norm(rel)
+        rhat = rel / s[:, None]
+        ang = np.cross(q0 - self.center, p0)        # conserved: the camera's photon's L
+        lmag = _norm(ang)
+        phat = np.cross(ang, rhat)
+        pn = _norm(phat)
+        phat = np.where(pn[:, None] > 0, phat / np.where(pn > 0, pn, 1.0)[:, None], 0.0)
+        c = lmag / s                                 # tangential component of p
+        a = self._inward_radial_momentum(s, c)
+        return a[:, None] * rhat + c[:, None] * phat
 
     def asymptotic_direction(self, q, p):
         """Exact direction at infinity for rays outside the region (no periapsis
@@ -384,6 +411,12 @@ class KerrSchild(_Schwarzschild):
         lk = kt + np.einsum("ij,ij->i", rhat, kx)
         return kx + (eps * lk)[:, None] * rhat
 
+    def _inward_radial_momentum(self, r, c):
+        # H = 0 with p = a rhat + c phat: (1 - e) a^2 - 2 e a + c^2 - (1 + e) = 0
+        e = self.r_g / r
+        disc = np.maximum(e * e - (1.0 - e) * (c * c - 1.0 - e), 0.0)
+        return (e - np.sqrt(disc)) / (1.0 - e)
+
     def velocity(self, q, p):
         """dx/dlambda = dH/dp in the untransformed affine parameter (a direction)."""
         rel = q - self.center
@@ -470,6 +503,11 @@ class Isotropic(_Schwarzschild):
         rho = _norm(rel)
         return rho * (1.0 + self.M / (2.0 * rho)) ** 2
 
+    def _inward_radial_momentum(self, rho, c):
+        # on the light shell |p| = n
+        n = self.index_of_rho(rho)
+        return -np.sqrt(np.maximum(n * n - c * c, 0.0))
+
     def momentum(self, origins, directions):
         o = np.asarray(origins, float) - self.center
         n = self.index(o[:, 0], o[:, 1], o[:, 2]) if self.r_g > 0 else 1.0
@@ -513,6 +551,7 @@ class Medium(Field):
     name = "medium"
     separable = True
     kinetic_form = "quadratic"
+    straight_beyond_scene = True
 
     def __init__(self, profile, time=0.0, top=None):
         self.profile = profile

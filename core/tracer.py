@@ -105,9 +105,11 @@ def trace(field, origins, directions, method="yoshida4", step=None, max_steps=No
     the step measured to meet the field's accuracy target with that method.
     ``intersect``: the scene, see :mod:`core.intersect`; None is an empty scene.
     ``progress(done, total)`` is called as rays finish.
-    ``bounds``: optional (2, 3) box around the scene's objects; a ray outside it and
-    moving away from it has nothing left to hit, and is finished straight (as if it
-    had left the region of influence): a heat layer is unbounded, a road is not.
+    ``bounds``: optional (2, 3) box around the scene's objects, for fields whose rays
+    cannot turn back towards it once outside and moving away (``field.
+    straight_beyond_scene``: stratified media, bent mostly vertically, over a scene
+    whose box reaches the ground): such rays have nothing left to hit and are finished
+    straight. A heat layer is unbounded, a road is not. Other fields ignore it.
     """
     origins = _rays("origins", origins)
     directions = _rays("directions", directions)
@@ -133,8 +135,12 @@ def trace_canonical(field, q0, p0, method="yoshida4", step=None, max_steps=None,
     p0 = _rays("p0", p0)
     if q0.shape != p0.shape:
         raise ValueError(f"q0 and p0 must have the same shape, got {q0.shape} and {p0.shape}")
+    field.check_observer(q0)
     v = field.velocity(q0, p0)
-    d0 = v / np.linalg.norm(v, axis=1)[:, None]
+    speed = np.linalg.norm(v, axis=1)
+    if not np.all(np.isfinite(speed) & (speed > 0)):
+        raise ValueError("p0 must give every ray a finite, non-zero velocity dH/dp")
+    d0 = v / speed[:, None]
     return _trace(field, q0, d0, p0, method, step, max_steps, intersect, chunk_size, progress,
                   bounds)
 
@@ -244,7 +250,7 @@ class _Run:
                 keep[j] = False
             e = ia[~hit]
             q[e] = q[e] + t_in[e, None] * directions[e]
-            p[e] = field.momentum(q[e], directions[e])
+            p[e] = field.enter(q[e], directions[e], origins[e], p[e])
             res.path_length[idx[e]] = t_in[e]
         self.report()
         return idx[keep], q[keep], p[keep]
@@ -252,12 +258,12 @@ class _Run:
     def integrate(self, ready, pool_size):
         """Phase 2: integrate chord by chord, refilling the pool from ``ready``."""
         field, integ, h, res = self.field, self.integ, self.h, self.res
-        h0 = field.H0
         queue = [r for r in ready if len(r[0])]
         live = np.zeros(0, np.int64)
         q = np.zeros((0, 3))
         p = np.zeros((0, 3))
         herr = np.zeros(0)
+        h0 = np.zeros(0)          # each ray's H where it starts integrating
         while len(live) or queue:
             # top up the pool when it has drained to half
             if queue and len(live) <= pool_size // 2:
@@ -275,6 +281,8 @@ class _Run:
                     else:
                         queue[0] = (i[take:], qq[take:], pp[take:])
                 herr = np.concatenate([herr, np.zeros(sum(len(x) for x in add_i[1:]))])
+                h0 = np.concatenate([h0] + [field.physical(qq, pp)
+                                            for qq, pp in zip(add_q[1:], add_p[1:])])
                 live, q, p = np.concatenate(add_i), np.concatenate(add_q), np.concatenate(add_p)
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
                 qn, pn, ok = integ.step(field, q, p, h)  # failures are values, not warnings
@@ -312,7 +320,7 @@ class _Run:
             out = np.zeros(len(live), bool)
             v = field.velocity(q[ir], p[ir])
             away = field.region.leaving(q[ir], v)
-            if self.bounds is not None:
+            if self.bounds is not None and field.straight_beyond_scene:
                 lo, hi = self.bounds
                 qi = q[ir]
                 away |= np.any(((qi < lo) & (v < 0)) | ((qi > hi) & (v > 0)), axis=1)
@@ -327,5 +335,5 @@ class _Run:
             if np.any(ended):
                 res.hamiltonian_error[live[ended]] = herr[ended]
                 keep = ~ended
-                live, q, p, herr = live[keep], q[keep], p[keep], herr[keep]
+                live, q, p, herr, h0 = live[keep], q[keep], p[keep], herr[keep], h0[keep]
                 self.report()

@@ -98,6 +98,9 @@ def write_result(context, job):
     bridge_image = _package("bridge.image")
     image = bridge_image.write_image(job.settings["image_name"], job.image())
     stats = job.stats()
+    for key in [k for k in image.keys()            # statistics of an earlier render
+                if k.startswith("symplectic_") and k != "symplectic_render"]:
+        del image[key]
     for key, value in stats.items():
         image["symplectic_" + key] = value
     image["symplectic_phenomenon"] = job.settings["phenomenon"]

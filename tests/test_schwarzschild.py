@@ -123,3 +123,17 @@ def test_camera_inside_the_horizon_is_refused():
 def test_bad_black_hole_arguments_name_the_field(kwargs, word):
     with pytest.raises(ValueError, match=word):
         core.fields.schwarzschild(**kwargs)
+
+
+@pytest.mark.parametrize("form", ["isotropic", "kerr_schild"])
+def test_a_camera_outside_the_ball_keeps_its_impact_parameter(form):
+    # straight to the influence ball, then integrated: E and L of the camera's photon
+    # are kept where the ray enters (only the weak bending outside is left out)
+    field = core.fields.schwarzschild(R_G, form=form)
+    q0, d = np.array([[-1000.0, 8.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+    b0 = field.impact_parameter(q0, field.momentum(q0, d))
+    res = core.trace(field, q0, d)
+    assert res.status[0] == Status.ESCAPED and res.steps[0] > 0
+    np.testing.assert_allclose(field.impact_parameter(res.position, res.momentum), b0,
+                               rtol=1e-10)
+    assert res.hamiltonian_error[0] < 1e-8
