@@ -45,37 +45,40 @@ def _recip(x):
     return 1.0 / x
 
 
-# The table: ufunc -> function(inputs..., output) returning one partial per input.
-# Partials are expressions in numpy ufuncs, so they are themselves differentiable.
+# The table: ufunc -> one function per input, (inputs..., output) -> the partial of the
+# output with respect to that input. Partials are expressions in numpy ufuncs, so they
+# are themselves differentiable; only the partials of inputs that are duals are computed.
 RULES = {
-    np.add: lambda a, b, out: (ONE, ONE),
-    np.subtract: lambda a, b, out: (ONE, MINUS_ONE),
-    np.multiply: lambda a, b, out: (b, a),
-    np.true_divide: lambda a, b, out: (_recip(b), -out / b),
-    np.negative: lambda a, out: (MINUS_ONE,),
-    np.positive: lambda a, out: (ONE,),
-    np.power: lambda a, b, out: (b * a ** (b - 1), out * np.log(a)),
-    np.square: lambda a, out: (2.0 * a,),
-    np.sqrt: lambda a, out: (0.5 / out,),
-    np.cbrt: lambda a, out: (out / (3.0 * a),),
-    np.exp: lambda a, out: (out,),
-    np.expm1: lambda a, out: (out + 1.0,),
-    np.log: lambda a, out: (_recip(a),),
-    np.log1p: lambda a, out: (_recip(1.0 + a),),
-    np.sin: lambda a, out: (np.cos(a),),
-    np.cos: lambda a, out: (-np.sin(a),),
-    np.tan: lambda a, out: (1.0 + out * out,),
-    np.tanh: lambda a, out: (1.0 - out * out,),
-    np.sinh: lambda a, out: (np.cosh(a),),
-    np.cosh: lambda a, out: (np.sinh(a),),
-    np.arctan: lambda a, out: (_recip(1.0 + a * a),),
-    np.arcsin: lambda a, out: (_recip(np.sqrt(1.0 - a * a)),),
-    np.arctan2: lambda y, x, out: (x / (x * x + y * y), -y / (x * x + y * y)),
-    np.absolute: lambda a, out: (np.sign(value(a)),),
-    np.hypot: lambda a, b, out: (a / out, b / out),
+    np.add: (lambda a, b, out: ONE, lambda a, b, out: ONE),
+    np.subtract: (lambda a, b, out: ONE, lambda a, b, out: MINUS_ONE),
+    np.multiply: (lambda a, b, out: b, lambda a, b, out: a),
+    np.true_divide: (lambda a, b, out: _recip(b), lambda a, b, out: -out / b),
+    np.negative: (lambda a, out: MINUS_ONE,),
+    np.positive: (lambda a, out: ONE,),
+    np.power: (lambda a, b, out: b * a ** (b - 1), lambda a, b, out: out * np.log(a)),
+    np.square: (lambda a, out: 2.0 * a,),
+    np.sqrt: (lambda a, out: 0.5 / out,),
+    np.cbrt: (lambda a, out: out / (3.0 * a),),
+    np.exp: (lambda a, out: out,),
+    np.expm1: (lambda a, out: out + 1.0,),
+    np.log: (lambda a, out: _recip(a),),
+    np.log1p: (lambda a, out: _recip(1.0 + a),),
+    np.sin: (lambda a, out: np.cos(a),),
+    np.cos: (lambda a, out: -np.sin(a),),
+    np.tan: (lambda a, out: 1.0 + out * out,),
+    np.tanh: (lambda a, out: 1.0 - out * out,),
+    np.sinh: (lambda a, out: np.cosh(a),),
+    np.cosh: (lambda a, out: np.sinh(a),),
+    np.arctan: (lambda a, out: _recip(1.0 + a * a),),
+    np.arcsin: (lambda a, out: _recip(np.sqrt(1.0 - a * a)),),
+    np.arctan2: (lambda y, x, out: x / (x * x + y * y), lambda y, x, out: -y / (x * x + y * y)),
+    np.absolute: (lambda a, out: np.sign(value(a)),),
+    np.hypot: (lambda a, b, out: a / out, lambda a, b, out: b / out),
     # min/max select one input; the partial of the other is zero (ties: first input)
-    np.maximum: lambda a, b, out: (_select(value(a) >= value(b)), _select(value(a) < value(b))),
-    np.minimum: lambda a, b, out: (_select(value(a) <= value(b)), _select(value(a) > value(b))),
+    np.maximum: (lambda a, b, out: _select(value(a) >= value(b)),
+                 lambda a, b, out: _select(value(a) < value(b))),
+    np.minimum: (lambda a, b, out: _select(value(a) <= value(b)),
+                 lambda a, b, out: _select(value(a) > value(b))),
 }
 
 
@@ -219,10 +222,10 @@ def _apply(ufunc, rule, inputs):
     tag = max(x.tag for x in inputs if isinstance(x, Dual))
     vals = [x.val if isinstance(x, Dual) and x.tag == tag else x for x in inputs]
     out = ufunc(*vals)
-    parts = rule(*vals, out)
     acc = None
-    for x, part in zip(inputs, parts):
+    for x, partial in zip(inputs, rule):
         if isinstance(x, Dual) and x.tag == tag:
+            part = partial(*vals, out)
             comps = tuple(_scale(part, c) for c in x.parts)
             if acc is None:
                 acc = comps
