@@ -58,11 +58,28 @@ def dual_share(field, method, q, p, steps):
     return dual / total if total else 0.0
 
 
+def chunk_sweep():
+    """The tracer's pool size against throughput: the isotropic black hole room rays."""
+    field = core.fields.schwarzschild(1.0, form="isotropic", influence_radius=12.0)
+    rng = np.random.default_rng(2)
+    q, d = rays([0, -8, 0], 65536, rng)
+    print(f"{'chunk_size':>10s} {'ray-steps/s':>12s}")
+    for chunk in (512, 2048, 4096, 8192, 16384, 32768, 65536):
+        t = time.perf_counter()
+        res = core.trace(field, q, d, chunk_size=chunk)
+        dt = time.perf_counter() - t
+        print(f"{chunk:10d} {res.steps.sum() / dt:12.3g}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--rays", type=int, default=8192)
     ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--chunks", action="store_true",
+                    help="instead: ray-steps/s of a whole trace against chunk_size")
     args = ap.parse_args()
+    if args.chunks:
+        return chunk_sweep()
     rng = np.random.default_rng(1)
     print(f"{'field':28s} {'method':11s} {'ray-steps/s':>12s} {'us/ray-step':>12s} {'dual share':>10s}")
     for name, (field, origin) in fields().items():
