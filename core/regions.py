@@ -12,8 +12,6 @@ import numpy as np
 class Nowhere:
     """Flat space: no bending anywhere."""
 
-    def contains(self, q):
-        return np.zeros(len(q), bool)
 
     def entry(self, origins, directions):
         return np.full(len(origins), np.inf)
@@ -25,8 +23,6 @@ class Nowhere:
 class Everywhere:
     """The field bends light everywhere (rays end by a hit or max_steps)."""
 
-    def contains(self, q):
-        return np.ones(len(q), bool)
 
     def entry(self, origins, directions):
         return np.zeros(len(origins))
@@ -42,9 +38,6 @@ class Ball:
         self.center = np.asarray(center, float)
         self.radius = float(radius)
 
-    def contains(self, q):
-        d = q - self.center
-        return np.einsum("ij,ij->i", d, d) < self.radius ** 2
 
     def entry(self, origins, directions):
         """Ray parameter where a straight ray first enters the ball (0 inside, inf never)."""
@@ -73,8 +66,6 @@ class BelowPlane:
     def __init__(self, top: float):
         self.top = float(top)
 
-    def contains(self, q):
-        return q[:, 2] < self.top
 
     def entry(self, origins, directions):
         t = np.full(len(origins), np.inf)

@@ -54,12 +54,6 @@ class TraceResult:
                    np.zeros(n, np.uint8), np.zeros(n, np.int32), Hits.misses(n),
                    np.zeros(n), np.zeros(n))
 
-    def put(self, index, other: "TraceResult") -> None:
-        for name in ("position", "direction", "momentum", "status", "steps",
-                     "hamiltonian_error", "path_length"):
-            getattr(self, name)[index] = getattr(other, name)
-        self.hit.put(index, other.hit)
-
 
 def _rays(name, a):
     a = np.asarray(a, dtype=float)
