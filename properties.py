@@ -142,8 +142,9 @@ class SymplecticSettings(bpy.types.PropertyGroup):
     )
     step: FloatProperty(
         name="Step", default=0.0, min=0.0, soft_max=10.0, unit='LENGTH', precision=4,
-        description="Integration step (affine parameter, about metres along the ray; "
-                    "0 = automatic from the field)",
+        description="Integration step (affine parameter, about metres along the ray far "
+                    "from a black hole; 0 = automatic: the step measured to keep errors far "
+                    "below a pixel for this field and method)",
     )
     max_steps: IntProperty(
         name="Max Steps", default=0, min=0, max=10_000_000, soft_max=100_000,
