@@ -44,6 +44,11 @@ class _SidebarPanel:
     def poll(cls, context):
         return context.scene is not None and hasattr(context.scene, "symplectic")
 
+    def form(self):
+        """The panel's layout as a two-column property form (labels left)."""
+        layout = self.form()
+        return layout
+
 
 class SYMPLECTIC_PT_main(_SidebarPanel, bpy.types.Panel):
     bl_label = "Symplectic Ray Tracing"
@@ -69,9 +74,7 @@ class SYMPLECTIC_PT_phenomenon(_SidebarPanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.symplectic
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.form()
         layout.prop(s, "phenomenon")
         if s.phenomenon == 'BLACK_HOLE':
             col = layout.column()
@@ -113,9 +116,7 @@ class SYMPLECTIC_PT_integrator(_SidebarPanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.symplectic
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.form()
         layout.prop(s, "integrator", text="Method")
         layout.prop(s, "step")
         layout.prop(s, "max_steps")
@@ -128,9 +129,7 @@ class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
     def draw(self, context):
         scene = context.scene
         s = scene.symplectic
-        layout = self.layout
-        layout.use_property_split = True
-        layout.use_property_decorate = False
+        layout = self.form()
         col = layout.column(align=True)
         col.prop(scene.render, "resolution_x", text="Resolution X")
         col.prop(scene.render, "resolution_y", text="Y")
