@@ -35,6 +35,13 @@ class SYMPLECTIC_MT_demo_scenes(bpy.types.Menu):
         self.layout.operator_enum(SYMPLECTIC_OT_add_demo_scene.bl_idname, "demo")
 
 
+def _form(layout):
+    """``layout`` set up as a two-column property form (labels left, no decorators)."""
+    layout.use_property_split = True
+    layout.use_property_decorate = False
+    return layout
+
+
 class _SidebarPanel:
     bl_space_type = 'VIEW_3D'
     bl_region_type = 'UI'
@@ -43,11 +50,6 @@ class _SidebarPanel:
     @classmethod
     def poll(cls, context):
         return context.scene is not None and hasattr(context.scene, "symplectic")
-
-    def form(self):
-        """The panel's layout as a two-column property form (labels left)."""
-        layout = self.form()
-        return layout
 
 
 class SYMPLECTIC_PT_main(_SidebarPanel, bpy.types.Panel):
@@ -74,7 +76,7 @@ class SYMPLECTIC_PT_phenomenon(_SidebarPanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.symplectic
-        layout = self.form()
+        layout = _form(self.layout)
         layout.prop(s, "phenomenon")
         if s.phenomenon == 'BLACK_HOLE':
             col = layout.column()
@@ -116,7 +118,7 @@ class SYMPLECTIC_PT_integrator(_SidebarPanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.symplectic
-        layout = self.form()
+        layout = _form(self.layout)
         layout.prop(s, "integrator", text="Method")
         layout.prop(s, "step")
         layout.prop(s, "max_steps")
@@ -129,7 +131,7 @@ class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
     def draw(self, context):
         scene = context.scene
         s = scene.symplectic
-        layout = self.form()
+        layout = _form(self.layout)
         col = layout.column(align=True)
         col.prop(scene.render, "resolution_x", text="Resolution X")
         col.prop(scene.render, "resolution_y", text="Y")
