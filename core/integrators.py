@@ -61,15 +61,19 @@ class Integrator:
             return _rk4(field, q, p, h)
         if field.separable:
             return _run_split(field, q, p, h, self._program)
-        # one Hessian per step serves the Newton iterations of every sub-step
-        cross = _mixed(field, False, p, q)[2]
+        # one Hessian per step serves the Newton iterations of every sub-step; its
+        # gradients are the first Newton residual of the first sub-step
+        gq, gp, cross = _mixed(field, False, p, q)
+        jac = _Jacobians(cross)
         if self.kind == "euler":
-            return _euler_implicit_p(field, q, p, h, cross)
+            return _euler_implicit_p(field, q, p, h, jac, first=(h * gq, gp))
         ok = np.ones(len(q), bool)
+        first = (0.5 * self.weights[0] * h * gq, gp)
         for w in self.weights:
-            q, p, ok1 = _euler_implicit_p(field, q, p, 0.5 * w * h, cross)
-            q, p, ok2 = _euler_implicit_q(field, q, p, 0.5 * w * h, cross)
+            q, p, ok1 = _euler_implicit_p(field, q, p, 0.5 * w * h, jac, first)
+            q, p, ok2 = _euler_implicit_q(field, q, p, 0.5 * w * h, jac)
             ok &= ok1 & ok2
+            first = None
         return q, p, ok
 
 
@@ -184,62 +188,83 @@ def _inverse3(m):
         return co / det[:, None, None], det
 
 
-def _newton(residual, jacobian, x0):
+class _Jacobians:
+    """Inverse Newton matrices of one step, one per kind of sub-step and step length
+    (compositions repeat a few weights: nine stages have two distinct ones).
+
+    ``cross[a, b] = d2H/dp_a dq_b`` at the start of the step. Implicit in p:
+    dR_i/dP_j = delta_ij + h cross[j, i]; implicit in q: delta_ij - h cross[i, j].
+    """
+
+    def __init__(self, cross):
+        self.cross = cross
+        self.cache = {}
+
+    def inverse(self, kind, h):
+        key = (kind, h)
+        if key not in self.cache:
+            m = (np.eye(3) + h * np.swapaxes(self.cross, 1, 2) if kind == "p"
+                 else np.eye(3) - h * self.cross)
+            inv, det = _inverse3(m)
+            usable = (np.abs(det) > 1e-300) & np.all(np.isfinite(inv), axis=(1, 2))
+            self.cache[key] = (inv, usable)
+        return self.cache[key]
+
+
+def _newton(residual, inverse, x0, first=None):
     """Solve R(x) = 0 per ray by Newton's method with a Jacobian taken at the start of
     the step (simplified Newton: one nested-dual Hessian per step, cheap gradients
     per iteration; it converges to the same solution, linearly at a rate ~ h^2).
 
-    ``residual(x, idx) -> (R, extra)``. Returns (x, extra at the accepted iterate,
-    converged mask); a ray that does not reach the tolerance in NEWTON_MAX_ITER
-    iterations, or goes non-finite, is not converged (its step is reported failed).
+    ``residual(x, idx) -> (R, extra)``; ``inverse = (J^-1, usable)`` per ray;
+    ``first``: (R, extra) at ``x0`` when already known. Returns (x, extra at the
+    accepted iterate, converged mask); a ray that does not reach the tolerance in
+    NEWTON_MAX_ITER iterations, or goes non-finite, is not converged (its step is
+    reported failed).
     """
     n = len(x0)
     x = x0.copy()
     ok = np.zeros(n, bool)
     extra = np.zeros((n, 3))
-    inv, det = _inverse3(jacobian)
-    usable = (np.abs(det) > 1e-300) & np.all(np.isfinite(inv), axis=(1, 2))
+    inv, usable = inverse
     live = np.flatnonzero(usable)
     inv = inv[live]
     previous = np.full(len(live), np.inf)
-    for _ in range(NEWTON_MAX_ITER + 1):
-        r, ex = residual(x[live], live)
+    for it in range(NEWTON_MAX_ITER + 1):
+        if it == 0 and first is not None:
+            r, ex = first[0][live], first[1][live]
+        else:
+            r, ex = residual(x[live], live)
         extra[live] = ex
         size = np.max(np.abs(r) / (1.0 + np.abs(x[live])), axis=1)
         done = (size <= NEWTON_TOL) | ((size <= NEWTON_TOL_FLOOR) & (size > 0.5 * previous))
         ok[live[done]] = True
         keep = ~done & np.isfinite(size)
-        if not np.any(keep):
+        if not np.any(keep) or it == NEWTON_MAX_ITER:
             break
         live, r, inv, previous = live[keep], r[keep], inv[keep], size[keep]
         x[live] -= np.einsum("nij,nj->ni", inv, r)
     return x, extra, ok
 
 
-def _euler_implicit_p(field, q, p, h, cross):
-    """p' = p - h dH/dq(q, p'),  q' = q + h dH/dp(q, p')   (paper eq. 9).
-
-    ``cross[a, b] = d2H/dp_a dq_b`` near (q, p): dR_i/dP_j = delta_ij + h cross[j, i].
-    """
+def _euler_implicit_p(field, q, p, h, jac, first=None):
+    """p' = p - h dH/dq(q, p'),  q' = q + h dH/dp(q, p')   (paper eq. 9)."""
     def residual(P, idx):
         gq, gp = _grad_both(field, q[idx], P)
         return P - p[idx] + h * gq, gp
 
-    P, gp, ok = _newton(residual, np.eye(3) + h * np.swapaxes(cross, 1, 2), p)
+    P, gp, ok = _newton(residual, jac.inverse("p", h), p, first)
     qn = q + h * gp
     return qn, P, ok & _finite(qn, P)
 
 
-def _euler_implicit_q(field, q, p, h, cross):
-    """The adjoint: q' = q + h dH/dp(q', p),  p' = p - h dH/dq(q', p).
-
-    dR_i/dQ_j = delta_ij - h d2H/dp_i dq_j = delta_ij - h cross[i, j].
-    """
+def _euler_implicit_q(field, q, p, h, jac):
+    """The adjoint: q' = q + h dH/dp(q', p),  p' = p - h dH/dq(q', p)."""
     def residual(Q, idx):
         gq, gp = _grad_both(field, Q, p[idx])
         return Q - q[idx] - h * gp, gq
 
-    Q, gq, ok = _newton(residual, np.eye(3) - h * cross, q)
+    Q, gq, ok = _newton(residual, jac.inverse("q", h), q)
     pn = p - h * gq
     return Q, pn, ok & _finite(Q, pn)
 
