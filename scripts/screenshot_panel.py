@@ -65,9 +65,8 @@ def _in_blender():
                 hole.empty_display_type = 'SPHERE'
                 scene.collection.objects.link(hole)
             s.bh_center = hole
-            s.bh_radius = 0.5
         else:
-            s.turbulence_kelvin = 2.0
+            s.turbulence_kelvin = 2.0     # show the shimmer settings in use
         s.samples = 4
 
     def view3d():
