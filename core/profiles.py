@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .fields import _check_finite
+from .fields.base import check_number as _check_finite
 
 # Air at 0 degC and 1013.25 hPa (visible light): n - 1 = 2.93e-4 (references.md).
 N0_MINUS_1 = 2.93e-4

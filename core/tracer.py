@@ -9,50 +9,11 @@ for good report their asymptotic direction, which is what a sky is looked up wit
 """
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass
-
 import numpy as np
 
 from . import integrators
-from .intersect import Hits, no_intersector
-
-
-class Status(enum.IntEnum):
-    RUNNING = 0
-    HIT = 1
-    ESCAPED = 2
-    CAPTURED = 3
-    MAX_STEPS = 4
-    FAILED = 5
-
-
-@dataclass
-class TraceResult:
-    """Per-ray outcome; see docs/design.md for the meaning of every field."""
-
-    position: np.ndarray
-    direction: np.ndarray
-    momentum: np.ndarray
-    status: np.ndarray
-    steps: np.ndarray
-    hit: Hits
-    hamiltonian_error: np.ndarray
-    path_length: np.ndarray
-
-    def __len__(self):
-        return len(self.status)
-
-    def counts(self) -> dict:
-        """How many rays ended in each way, by status name."""
-        return {s.name: int(np.count_nonzero(self.status == s)) for s in Status
-                if s != Status.RUNNING}
-
-    @classmethod
-    def empty(cls, n: int) -> "TraceResult":
-        return cls(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),
-                   np.zeros(n, np.uint8), np.zeros(n, np.int32), Hits.misses(n),
-                   np.zeros(n), np.zeros(n))
+from .intersect import no_intersector
+from .result import Status, TraceResult
 
 
 def _rays(name, a):

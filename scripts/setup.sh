@@ -11,3 +11,11 @@ if ! .venv/bin/python -c "import bpy, embreex, pytest, scipy, matplotlib" >/dev/
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -r requirements-dev.txt
 fi
+# The development install: the repository root *is* the extension package, so the venv
+# sees it under the extension id (tests, benches and scripts write
+# `from symplectic_raytracing import core`, exactly the relative imports Blender uses
+# for bl_ext.<repo>.symplectic_raytracing). `import core` from the root still works.
+SITE=$(.venv/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])")
+if [ "$(readlink "$SITE/symplectic_raytracing" 2>/dev/null)" != "$PWD" ]; then
+  ln -sfn "$PWD" "$SITE/symplectic_raytracing"
+fi

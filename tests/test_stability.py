@@ -153,6 +153,9 @@ class Duct(core.fields.Field):
         g[:, 2] = OMEGA * OMEGA * q[:, 2]
         return g
 
+    def momentum(self, origins, directions):
+        return N0 * np.sqrt(1.0 - np.asarray(origins)[:, 2:3] ** 2 / ELL ** 2) * directions
+
 
 def test_written_out_duct_matches_the_dual_number_medium():
     q = np.array([[0.1, -0.3, 0.25], [0.0, 0.2, -0.4]])

@@ -1,15 +1,4 @@
-"""Hamiltonians that bend light, written as plain functions of q and p.
-
-A field is what the integrators need to know about a phenomenon:
-
-* ``hamiltonian(q, p)`` with ``q``, ``p`` tuples of three components (arrays or
-  duals); derivatives come from :mod:`core.dual`;
-* ``separable``: ``H = T(p) + V(q)``, then ``kinetic(p)``/``potential(q)`` and
-  explicit splitting methods apply; otherwise implicit (Newton) steps are used;
-* ``region``: where it bends light (:mod:`core.regions`); outside, rays are straight;
-* ``momentum(origins, directions)``: canonical momenta of light seen by a camera at
-  rest (a static observer) looking along unit scene directions;
-* ``captured(q, p)`` and ``asymptotic_direction(q, p)`` where they make sense.
+"""Non-rotating black holes: Schwarzschild in two coordinate forms.
 
 Spacetime coordinates and scene space (the conventions the docs repeat):
 
@@ -18,189 +7,57 @@ Spacetime coordinates and scene space (the conventions the docs repeat):
 * Isotropic form: scene x, y, z are isotropic coordinates; the horizon is the sphere
   rho = r_g/4, the photon sphere rho = (2 + sqrt 3) r_g / 4; angles at the camera are
   exactly the scene's angles (the space is conformally flat).
+
+Both share the exact asymptotics (the orbit integral :func:`swept_angle`) and the
+capture rules; :func:`horizon_radius` and :func:`photon_sphere_radius` give the scene
+radii of each form without building a field.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
-from . import regions
-from .dual import Dual, value, variables
-from .dual import gradient as dual_gradient
+from .. import regions
+from ..dual import variables
+from ..dual import gradient as dual_gradient
+from .base import Field, check_number, check_vector, norm, unit
 
 # Gauss-Legendre nodes on [0, 1] for the exact Schwarzschild tails (smooth integrands).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(48)
 _GL_X = 0.5 * (_GL_X + 1.0)
 _GL_W = 0.5 * _GL_W
 
-
-def _check_finite(name, value_, low=None, high=None, low_open=False):
-    try:
-        v = float(value_)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value_!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {v}")
-    if low is not None and (v < low or (low_open and v == low)):
-        bound = ">" if low_open else ">="
-        raise ValueError(f"{name} must be {bound} {low}, got {v}")
-    if high is not None and v > high:
-        raise ValueError(f"{name} must be <= {high}, got {v}")
-    return v
+#: coordinate forms and what a scene radius means in each
+FORMS = ("kerr_schild", "isotropic")
 
 
-def _check_vector(name, v):
-    a = np.asarray(v, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be three finite numbers, got {v!r}")
-    return a
+def horizon_radius(r_g: float, form: str) -> float:
+    """Scene-space radius of the horizon: r_g (Kerr-Schild, areal) or r_g/4 (isotropic)."""
+    _check_form(form)
+    return float(r_g) if form == "kerr_schild" else 0.25 * float(r_g)
 
 
-def _norm(a):
-    return np.sqrt(np.einsum("ij,ij->i", a, a))
+def photon_sphere_radius(r_g: float, form: str) -> float:
+    """Scene-space radius of the photon sphere r = 1.5 r_g in each form."""
+    _check_form(form)
+    return 1.5 * float(r_g) if form == "kerr_schild" else (2.0 + math.sqrt(3.0)) / 4.0 * float(r_g)
 
 
-def _unit(a):
-    n = _norm(a)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return a / n[:, None]
+def _check_form(form):
+    if form not in FORMS:
+        raise ValueError(f"form must be 'kerr_schild' or 'isotropic', got {form!r}")
 
-
-def gradient(fn, xs):
-    """Value and gradient of ``fn(components)`` w.r.t. the (N,3) array ``xs``."""
-    d = variables(xs[:, 0], xs[:, 1], xs[:, 2])
-    out = fn(d)
-    v = np.broadcast_to(np.asarray(value(out), float), (len(xs),))
-    return v, dual_gradient(out, len(xs), 3)
-
-
-class Field:
-    """Base class: a Hamiltonian for light and what the tracer needs around it."""
-
-    name = "field"
-    separable = False
-    kinetic_form = None  # "quadratic": T = |p|^2/2, drift gradient is p itself
-    H0 = 0.0
-    default_step = 0.05
-    default_max_steps = 4000
-    #: method -> multiple of ``default_step`` that reaches the same accuracy (measured,
-    #: docs/accuracy.md); methods not listed use ``default_step``
-    step_scale: dict = {}
-
-    def __init__(self):
-        self.region = regions.Everywhere()
-
-    def step_for(self, method: str) -> float:
-        """The default step for ``method`` (scene units of the integration parameter)."""
-        return self.default_step * self.step_scale.get(method, 1.0)
-
-    # -- physics ---------------------------------------------------------------
-    def hamiltonian(self, q, p):
-        if self.separable:
-            return self.kinetic(p) + self.potential(q)
-        raise NotImplementedError
-
-    def kinetic(self, p):
-        raise NotImplementedError
-
-    def potential(self, q):
-        raise NotImplementedError
-
-    # -- evaluation helpers used by integrators and the tracer -------------------
-    def value(self, q, p):
-        """H at (N,3) arrays, plain floats (no derivatives)."""
-        out = self.hamiltonian(tuple(q.T), tuple(p.T))
-        return np.broadcast_to(np.asarray(value(out), float), (len(q),))
-
-    def physical(self, q, p):
-        """The Hamiltonian the tracer reports errors of (H before any re-timing)."""
-        return self.value(q, p)
-
-    def grad_p(self, q, p):
-        """dH/dp only (a drift needs no more)."""
-        if self.kinetic_form == "quadratic":
-            return p
-        if self.separable:
-            return gradient(self.kinetic, p)[1]
-        qc = tuple(q.T)
-        return gradient(lambda pd: self.hamiltonian(qc, pd), p)[1]
-
-    def grad_q(self, q, p):
-        """dH/dq only (a kick needs no more)."""
-        if self.separable:
-            return gradient(self.potential, q)[1]
-        pc = tuple(p.T)
-        return gradient(lambda qd: self.hamiltonian(qd, pc), q)[1]
-
-    def velocity(self, q, p):
-        """dq/dlambda = dH/dp."""
-        return self.grad_p(q, p)
-
-    # -- camera and termination ------------------------------------------------
-    #: rays outside the scene's box and moving away never come back (see trace(bounds=))
-    straight_beyond_scene = False
-
-    def momentum(self, origins, directions):
-        raise NotImplementedError
-
-    def enter(self, q, directions, q0, p0):
-        """Momentum at ``q`` (the region's edge) of a ray that came straight from ``q0``
-        with momentum ``p0``; fields with conserved quantities keep them."""
-        return self.momentum(q, directions)
-
-    def captured(self, q, p):
-        return np.zeros(len(q), bool)
-
-    def asymptotic_direction(self, q, p):
-        """Direction at infinity of a ray that has left the region (straight there)."""
-        return _unit(self.velocity(q, p))
-
-    def check_observer(self, origins):
-        """Raise if a camera position is not allowed (inside a horizon)."""
-
-
-class Flat(Field):
-    """Empty flat space, H = |p|^2/2: straight rays, the classical ray tracer."""
-
-    name = "flat"
-    separable = True
-    kinetic_form = "quadratic"
-
-    def __init__(self):
-        self.region = regions.Nowhere()
-
-    def kinetic(self, p):
-        return 0.5 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-
-    def potential(self, q):
-        return 0.0 * q[0]
-
-    def hamiltonian(self, q, p):
-        return self.kinetic(p) - 0.5
-
-    def momentum(self, origins, directions):
-        return np.array(directions, float)
-
-
-def flat() -> Flat:
-    return Flat()
-
-
-# ----------------------------------------------------------------------------
-# Schwarzschild
-# ----------------------------------------------------------------------------
 
 class _Schwarzschild(Field):
     """Shared parts of both coordinate forms (exact asymptotics, capture)."""
 
     def __init__(self, r_g, center, influence_radius, capture):
-        self.r_g = _check_finite("r_g", r_g, low=0.0)
-        self.center = _check_vector("center", center)
+        self.r_g = check_number("r_g", r_g, low=0.0)
+        self.center = check_vector("center", center)
         if influence_radius is None:
             influence_radius = 40.0 * self.r_g
-        self.influence_radius = _check_finite("influence_radius", influence_radius, low=0.0)
+        self.influence_radius = check_number("influence_radius", influence_radius, low=0.0)
         if self.r_g > 0 and self.influence_radius < 3.0 * self.r_g:
             raise ValueError(f"influence_radius must be >= 3 r_g = {3 * self.r_g}, "
                              f"got {self.influence_radius}")
@@ -213,12 +70,12 @@ class _Schwarzschild(Field):
 
     # areal radius of scene points (overridden by the isotropic form)
     def areal_radius(self, rel):
-        return _norm(rel)
+        return norm(rel)
 
     def impact_parameter(self, q, p):
         """b = L/E for light (E = 1 in both forms' normalisation)."""
         rel = q - self.center
-        return _norm(np.cross(rel, p))
+        return norm(np.cross(rel, p))
 
     def captured(self, q, p):
         """Inside the horizon, or (capture="photon_sphere") inside the photon sphere
@@ -226,7 +83,7 @@ class _Schwarzschild(Field):
         if self.r_g == 0:
             return np.zeros(len(q), bool)
         rel = q - self.center
-        s = _norm(rel)
+        s = norm(rel)
         inside = s < self.horizon_radius * (1.0 + self._horizon_margin)
         if self.capture == "horizon":
             return inside
@@ -243,12 +100,12 @@ class _Schwarzschild(Field):
         if self.r_g == 0 or len(q) == 0:
             return self.momentum(q, directions)
         rel = q - self.center
-        s = _norm(rel)
+        s = norm(rel)
         rhat = rel / s[:, None]
         ang = np.cross(q0 - self.center, p0)        # conserved: the camera's photon's L
-        lmag = _norm(ang)
+        lmag = norm(ang)
         phat = np.cross(ang, rhat)
-        pn = _norm(phat)
+        pn = norm(phat)
         phat = np.where(pn[:, None] > 0, phat / np.where(pn > 0, pn, 1.0)[:, None], 0.0)
         c = lmag / s                                 # tangential component of p
         a = self._inward_radial_momentum(s, c)
@@ -260,7 +117,7 @@ class _Schwarzschild(Field):
         rel = q - self.center
         v = self.velocity(q, p)
         if self.r_g == 0:
-            return _unit(v)
+            return unit(v)
         r = self.areal_radius(rel)
         b = self.impact_parameter(q, p)
         return asymptote(rel, v, r, b, self.r_g)
@@ -268,7 +125,7 @@ class _Schwarzschild(Field):
     def check_observer(self, origins):
         if self.r_g == 0:
             return
-        s = _norm(np.atleast_2d(origins) - self.center)
+        s = norm(np.atleast_2d(origins) - self.center)
         if np.any(s <= self.horizon_radius):
             raise ValueError("camera position is inside the black hole's horizon "
                              f"({float(s.min()):.4g} from the centre, horizon at "
@@ -317,10 +174,10 @@ def swept_angle(u, b, r_g, outgoing):
 
 def asymptote(rel, v, r, b, r_g):
     """Unit direction at infinity of rays at ``rel`` (from the hole) moving along ``v``."""
-    rhat = _unit(rel)
+    rhat = unit(rel)
     vr = np.einsum("ij,ij->i", v, rhat)
     tang = v - vr[:, None] * rhat
-    tn = _norm(tang)
+    tn = norm(tang)
     phat = np.where(tn[:, None] > 0, tang / np.where(tn > 0, tn, 1.0)[:, None], 0.0)
     outgoing = vr >= 0
     phi = swept_angle(1.0 / r, b, r_g, outgoing)
@@ -346,8 +203,8 @@ class KerrSchild(_Schwarzschild):
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
         super().__init__(r_g, center, influence_radius, capture)
         self.form = "kerr_schild"
-        self.horizon_radius = self.r_g
-        self.photon_sphere_radius = 1.5 * self.r_g
+        self.horizon_radius = horizon_radius(self.r_g, self.form)
+        self.photon_sphere_radius = photon_sphere_radius(self.r_g, self.form)
         self.p_t = -1.0
         self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
@@ -397,7 +254,7 @@ class KerrSchild(_Schwarzschild):
         if self.r_g == 0:
             return d.copy()
         rel = origins - self.center
-        r = _norm(rel)
+        r = norm(rel)
         rhat = rel / r[:, None]
         eps = self.r_g / r
         dr = np.einsum("ij,ij->i", d, rhat)
@@ -420,7 +277,7 @@ class KerrSchild(_Schwarzschild):
     def velocity(self, q, p):
         """dx/dlambda = dH/dp in the untransformed affine parameter (a direction)."""
         rel = q - self.center
-        r = _norm(rel)
+        r = norm(rel)
         rhat = rel / r[:, None]
         eps = self.r_g / r
         rp = np.einsum("ij,ij->i", rhat, p)
@@ -446,8 +303,8 @@ class Isotropic(_Schwarzschild):
         super().__init__(r_g, center, influence_radius, capture)
         self.form = "isotropic"
         self.M = 0.5 * self.r_g
-        self.horizon_radius = 0.25 * self.r_g
-        self.photon_sphere_radius = (2.0 + math.sqrt(3.0)) / 4.0 * self.r_g
+        self.horizon_radius = horizon_radius(self.r_g, self.form)
+        self.photon_sphere_radius = photon_sphere_radius(self.r_g, self.form)
         # re-timed steps are 0.2 of this at the photon sphere; this keeps the deflection
         # error <= 1e-6 rad down to b = 1.005 b_c with yoshida4 (tests, docs/accuracy.md)
         self.default_step = 0.018 * self.r_g if self.r_g > 0 else 0.05
@@ -470,7 +327,7 @@ class Isotropic(_Schwarzschild):
         """The potential is radial: differentiate V(rho) with one partial and apply
         dV/dq = V'(rho) q/rho (a third of the dual work of three partials)."""
         rel = q - self.center
-        rho = _norm(rel)
+        rho = norm(rel)
         (r,) = variables(rho)
         v = -self._timing(self.index_of_rho(r))
         return (dual_gradient(v, len(q), 1)[:, 0] / rho)[:, None] * rel
@@ -500,7 +357,7 @@ class Isotropic(_Schwarzschild):
         return 0.5 * (np.einsum("ij,ij->i", p, p) - n * n)
 
     def areal_radius(self, rel):
-        rho = _norm(rel)
+        rho = norm(rel)
         return rho * (1.0 + self.M / (2.0 * rho)) ** 2
 
     def _inward_radial_momentum(self, rho, c):
@@ -515,7 +372,7 @@ class Isotropic(_Schwarzschild):
 
     def impact_parameter(self, q, p):
         # L = |rho x p| is conserved and |p| -> 1 at infinity on the shell.
-        return _norm(np.cross(q - self.center, p))
+        return norm(np.cross(q - self.center, p))
 
 
 def schwarzschild(r_g, form="kerr_schild", center=(0.0, 0.0, 0.0), influence_radius=None,
@@ -529,104 +386,6 @@ def schwarzschild(r_g, form="kerr_schild", center=(0.0, 0.0, 0.0), influence_rad
     ``capture``: "photon_sphere" stops rays inside r = 1.5 r_g moving inward (they
     must fall in), "horizon" follows them to the horizon.
     """
-    if form == "kerr_schild":
-        return KerrSchild(r_g, center, influence_radius, capture)
-    if form == "isotropic":
-        return Isotropic(r_g, center, influence_radius, capture)
-    raise ValueError(f"form must be 'kerr_schild' or 'isotropic', got {form!r}")
-
-
-# ----------------------------------------------------------------------------
-# Refractive media
-# ----------------------------------------------------------------------------
-
-class Medium(Field):
-    """A refractive medium n(x, y, z, t): H = (|p|^2 - n^2)/2, separable.
-
-    On H = 0, |p| = n and dx/dtau = p, so a step of tau is about n times its length
-    in scene units. ``time`` is the scene time (s) at which the profile is frozen
-    (light crosses a scene in nanoseconds).
-    """
-
-    name = "medium"
-    separable = True
-    kinetic_form = "quadratic"
-    straight_beyond_scene = True
-
-    def __init__(self, profile, time=0.0, top=None):
-        self.profile = profile
-        self.time = _check_finite("time", time)
-        top = getattr(profile, "top", None) if top is None else _check_finite("top", top)
-        self.region = regions.Everywhere() if top is None else regions.BelowPlane(top)
-        self.default_step = getattr(profile, "default_step", 0.05)
-        self.default_max_steps = getattr(profile, "default_max_steps", 4000)
-
-    def index(self, x, y, z):
-        return self.profile(x, y, z, self.time)
-
-    def kinetic(self, p):
-        return 0.5 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
-
-    def potential(self, q):
-        n = self.index(q[0], q[1], q[2])
-        return -0.5 * n * n
-
-    def momentum(self, origins, directions):
-        o = np.asarray(origins, float)
-        n = np.asarray(value(self.index(o[:, 0], o[:, 1], o[:, 2])), float)
-        n = np.broadcast_to(n, (len(o),))
-        if not np.all(np.isfinite(n)) or np.any(n <= 0):
-            raise ValueError("refractive index must be finite and > 0 at the camera; "
-                             f"got n = {float(np.min(n)):g}")
-        return np.asarray(directions, float) * n[:, None]
-
-
-def medium(profile, time=0.0, top=None) -> Medium:
-    """A refractive medium from a profile (see :mod:`core.profiles`)."""
-    if not callable(profile):
-        raise ValueError(f"profile must be callable n(x, y, z, t), got {type(profile).__name__}")
-    return Medium(profile, time=time, top=top)
-
-
-@dataclass
-class Custom(Field):
-    """Any Hamiltonian written with dual arithmetic (for scripts and tests)."""
-
-    fn: object = None
-    separable_parts: tuple | None = None  # (T(p), V(q)) when separable
-    momentum_fn: object = None
-    H0_value: float = 0.0
-
-    def __post_init__(self):
-        self.region = regions.Everywhere()
-        self.separable = self.separable_parts is not None
-        self.H0 = self.H0_value
-        self.default_step = 0.05
-        self.default_max_steps = 4000
-
-    def hamiltonian(self, q, p):
-        if self.separable:
-            return self.separable_parts[0](p) + self.separable_parts[1](q)
-        return self.fn(q, p)
-
-    def kinetic(self, p):
-        return self.separable_parts[0](p)
-
-    def potential(self, q):
-        return self.separable_parts[1](q)
-
-    def momentum(self, origins, directions):
-        if self.momentum_fn is None:
-            return np.array(directions, float)
-        return self.momentum_fn(origins, directions)
-
-
-def custom(hamiltonian=None, kinetic=None, potential=None, momentum=None, H0=0.0) -> Custom:
-    """A field from Python callables: either ``hamiltonian(q, p)`` (non-separable)
-    or ``kinetic(p)`` and ``potential(q)`` (separable)."""
-    if (kinetic is None) != (potential is None):
-        raise ValueError("give both kinetic and potential, or neither")
-    if hamiltonian is None and kinetic is None:
-        raise ValueError("give hamiltonian, or kinetic and potential")
-    parts = (kinetic, potential) if kinetic is not None else None
-    return Custom(fn=hamiltonian, separable_parts=parts, momentum_fn=momentum, H0_value=H0)
+    _check_form(form)
+    cls = KerrSchild if form == "kerr_schild" else Isotropic
+    return cls(r_g, center, influence_radius, capture)
