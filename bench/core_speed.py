@@ -16,8 +16,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import core  # noqa: E402
-from core import integrators  # noqa: E402
+from symplectic_raytracing import core  # noqa: E402
+from symplectic_raytracing.core import integrators  # noqa: E402
 
 
 def fields():

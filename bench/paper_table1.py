@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-import core  # noqa: E402
-from core.camera import CameraModel  # noqa: E402
+from symplectic_raytracing import core  # noqa: E402
+from symplectic_raytracing.core.camera import CameraModel  # noqa: E402
 
 
 def cube_triangles(h=1.0):
@@ -37,7 +37,7 @@ def camera(n):
 
 
 def main():
-    from bridge.embree import EmbreeIntersector
+    from symplectic_raytracing.bridge.embree import EmbreeIntersector
     scene = EmbreeIntersector(cube_triangles())
     print(f"{'case':28s} {'time s':>8s} {'rays/s':>10s} {'mean steps':>10s}  paper (PC B, 1 CPU)")
     paper = {(0.0, 50): "0:38", (0.01, 50): "2:08", (0.0, 100): "2:42", (0.01, 100): "8:48"}

@@ -61,9 +61,9 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
-import core  # noqa: E402
-from core import Status, integrators  # noqa: E402
-from core.dual import value  # noqa: E402
+from symplectic_raytracing import core  # noqa: E402
+from symplectic_raytracing.core import Status, integrators  # noqa: E402
+from symplectic_raytracing.core.dual import value  # noqa: E402
 from schwarzschild_reference import (deflection, fan, impact_ray,  # noqa: E402
                                      measured_deflection, wrapped_error)
 
@@ -166,8 +166,8 @@ def install_counters():
     counted once, as a Hessian. Analytic drifts (dH/dp written out) cost nothing here.
     Idempotent; patches this process only.
     """
-    import core.dual as dual_mod
-    import core.fields as fields_mod
+    from symplectic_raytracing.core import dual as dual_mod
+    from symplectic_raytracing.core import fields as fields_mod
 
     if getattr(integrators, "_bench_counted", False):
         return

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import core_module
-
-Hits = core_module("intersect").Hits
+from ..core.intersect import Hits
 
 # Embree works in float32: an infinite tfar is replaced by this (finite) value and the
 # direction normalised, so that t * |direction| cannot overflow.

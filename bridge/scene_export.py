@@ -32,11 +32,8 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from . import core_module
-
-_shading = core_module("shading")
-Light, Material, ShadingScene, World = (_shading.Light, _shading.Material,
-                                         _shading.ShadingScene, _shading.World)
+from ..core.camera import CameraModel
+from ..core.shading import Light, Material, ShadingScene, World
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)
 DEFAULT_MATERIAL_NAME = "Default (no material)"
@@ -460,4 +457,4 @@ def camera_model(scene):
     if scene.camera is None:
         raise ValueError(f"scene '{scene.name}' has no camera: add one and set it as the "
                          "scene camera (Scene properties > Camera)")
-    return core_module("camera").CameraModel.from_blender(scene.camera, scene)
+    return CameraModel.from_blender(scene.camera, scene)

@@ -8,20 +8,15 @@ place only: the shipped preset file of the same name, read with ``ast`` by
 import bpy
 from bpy.props import EnumProperty
 
+from ..bridge import demo_scenes
 from . import settings as settings_mod
 
 _ITEMS = []   # Blender needs the enum items kept alive while the menu is open
 
 
-def _demo_scenes():
-    import importlib
-    parent = __package__.rpartition(".")[0]
-    return importlib.import_module(parent + ".bridge.demo_scenes" if parent else "bridge.demo_scenes")
-
-
 def demo_items(_self, _context):
     if not _ITEMS:
-        module = _demo_scenes()
+        module = demo_scenes
         titles = getattr(module, "TITLES", {})
         for name in module.DEMO_NAMES:
             label = titles.get(name, name.replace("_", " ").title())
@@ -56,7 +51,7 @@ class SYMPLECTIC_OT_add_demo_scene(bpy.types.Operator):
         except (OSError, SyntaxError, ValueError) as exc:
             self.report({'ERROR'}, "Demo '{}' has no usable preset: {}".format(name, exc))
             return {'CANCELLED'}
-        built = _demo_scenes().build_demo_scene(name)
+        built = demo_scenes.build_demo_scene(name)
         scene = built.get("scene")
         if scene is None:
             scene = built["camera"].users_scene[0]

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from .settings import _core
+from .. import core
 
 #: Rays traced per slice (rounded down to whole pixels).
 SLICE_RAYS = 8192 * 4
@@ -28,7 +28,6 @@ class RenderJob:
 
     def __init__(self, field, origins, directions, width, height, samples, trace_options,
                  intersect, shading_scene, diagnostics=False, slice_rays=None):
-        self.core = _core()
         self.field = field
         self.origins = np.asarray(origins, float)
         self.directions = np.asarray(directions, float)
@@ -71,9 +70,9 @@ class RenderJob:
         p0, p1 = self.bounds[self.done]
         s = self.samples
         rays = slice(p0 * s, p1 * s)
-        result = self.core.trace(self.field, self.origins[rays], self.directions[rays],
+        result = core.trace(self.field, self.origins[rays], self.directions[rays],
                                  intersect=self.intersect, **self.trace_options)
-        colour = self.core.shading.shade(result, self.shading_scene, self.intersect)
+        colour = core.shading.shade(result, self.shading_scene, self.intersect)
         self.rgba[p0:p1] = np.asarray(colour, np.float32).reshape(p1 - p0, s, 4).mean(axis=1)
         steps = np.asarray(result.steps)
         self.steps += int(steps.sum())
@@ -106,11 +105,11 @@ class RenderJob:
         from types import SimpleNamespace
         record = SimpleNamespace(steps=self.ray_steps, status=self.ray_status,
                                  hamiltonian_error=self.ray_h_error)
-        return self.core.diagnostics.diagnostic_images(record, self.width, self.height,
+        return core.diagnostics.diagnostic_images(record, self.width, self.height,
                                                        self.samples)
 
     def stats(self) -> dict:
-        status = self.core.Status
+        status = core.Status
         counts = self.status_counts
         rays = int(counts.sum())
         return {

@@ -13,18 +13,15 @@ from __future__ import annotations
 
 import bpy
 
+from .. import core
+from ..bridge import embree, scene_export
+from ..bridge import image as bridge_image
 from . import settings as settings_mod
+from .job import RenderJob, summary
 
 
 class RenderError(Exception):
     """A problem to report to the user (no traceback)."""
-
-
-def _package(name: str):
-    """Sibling package of the extension (``core``/``bridge``), imported on demand."""
-    import importlib
-    parent = __package__.rpartition(".")[0]
-    return importlib.import_module(parent + "." + name if parent else name)
 
 
 def prepare_job(context, slice_rays=None):
@@ -46,10 +43,6 @@ def prepare_job(context, slice_rays=None):
                                           camera_location=tuple(camera.matrix_world.translation))
     if problem:
         raise RenderError(problem)
-    core = _package("core")
-    scene_export = _package("bridge.scene_export")
-    embree = _package("bridge.embree")
-    bridge_image = _package("bridge.image")
     height_above_ground = float(camera.matrix_world.translation.z) - settings["ground_z"]
     try:
         bridge_image.check_image_name(settings["image_name"])
@@ -76,7 +69,6 @@ def prepare_job(context, slice_rays=None):
         # an air layer is unbounded, the scene is not: rays that have left the scene's
         # box for good are finished straight instead of running to max steps
         options = dict(options, bounds=settings_mod.padded_bounds(exported.triangles))
-    from .job import RenderJob
     job = RenderJob(field, origins, directions, camera_model.width, camera_model.height,
                     settings["samples"], options, intersect, exported.shading,
                     diagnostics=settings["diagnostics"], slice_rays=slice_rays)
@@ -95,7 +87,6 @@ def diagnostic_image_name(image_name: str, kind: str) -> str:
 
 def write_result(context, job):
     """Write the (possibly partial) image and the statistics; show it when there is a UI."""
-    bridge_image = _package("bridge.image")
     image = bridge_image.write_image(job.settings["image_name"], job.image())
     stats = job.stats()
     for key in [k for k in image.keys()            # statistics of an earlier render
@@ -141,7 +132,6 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
 
     def _finish(self, context, job):
         _image, stats = write_result(context, job)
-        from .job import summary
         self.report({'INFO'} if stats["complete"] else {'WARNING'}, summary(stats))
 
     # Synchronous: scripts, background mode.

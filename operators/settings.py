@@ -11,9 +11,10 @@ origin) and ``time`` (scene time in seconds).
 from __future__ import annotations
 
 import ast
-import importlib
 import math
 import os
+
+from .. import core
 
 #: Integrator enum identifier -> ``core.integrators.METHODS`` key.
 METHODS = {
@@ -48,15 +49,6 @@ PRESET_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file
 _SKIP = {"rna_type", "name", "bh_center", "expression_error"}
 
 
-def _core():
-    """The core package next to this one: ``<extension>.core`` inside Blender,
-    top-level ``core`` when the repository root is on ``sys.path`` (tests, scripts)."""
-    parent = (__package__ or "").rpartition(".")[0]
-    if parent:
-        return importlib.import_module(parent + ".core")
-    return importlib.import_module("core")
-
-
 # -----------------------------------------------------------------------------
 # Reading the scene
 
@@ -81,7 +73,7 @@ def settings_from_scene(scene) -> dict:
 def expression_error(text: str) -> str:
     """Why ``text`` is not a usable refractive-index expression ("" when it is)."""
     try:
-        _core().profiles.expression(text)
+        core.profiles.expression(text)
     except ValueError as exc:        # core.ExpressionError is a ValueError
         return str(exc)
     return ""
@@ -97,7 +89,6 @@ def build_field(settings: dict, camera_height: float | None = None):
     uses it when ``mirage_camera_height`` is 0. Raises ``ValueError`` with a message
     for the user when the settings make no sense.
     """
-    core = _core()
     phenomenon = settings.get("phenomenon", "NONE")
     if phenomenon == "NONE":
         return core.fields.flat()
@@ -120,7 +111,6 @@ def build_field(settings: dict, camera_height: float | None = None):
 
 def build_profile(settings: dict, camera_height: float | None = None):
     """The ``core.profiles`` refractive-index profile of a MEDIUM setting."""
-    core = _core()
     kind = settings.get("profile", "HEAT_SHIMMER")
     ground_z = float(settings.get("ground_z", 0.0))
     if kind == "HEAT_SHIMMER":

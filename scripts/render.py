@@ -107,9 +107,11 @@ class Extension:
         self.module = "bl_ext.{}.{}".format(REPO, EXTENSION_ID)
         addon_utils.enable(self.module, default_set=True, handle_error=None)
 
-    def submodule(self, name: str):
-        import importlib
-        return importlib.import_module(self.module + "." + name)
+    @property
+    def package(self):
+        """The enabled extension package; its modules are attributes
+        (``package.bridge.image``), imported when Blender registered it."""
+        return sys.modules[self.module]
 
     def close(self) -> None:
         if self.created_link is None:
@@ -148,7 +150,7 @@ def preset_file(preset: str, settings) -> str:
 def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
     """Render ``scene`` through the operator, save, print a summary; True on success."""
     import bpy
-    bridge_image = ext.submodule("bridge.image")
+    bridge_image = ext.package.bridge.image
     start = time.perf_counter()
     if bpy.context.window is not None:
         bpy.context.window.scene = scene
@@ -202,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
     ext = Extension()
     try:
-        settings = ext.submodule("operators.settings")
+        settings = ext.package.operators.settings
         ok = True
         if args.all_demos:
             for name in DEMOS:

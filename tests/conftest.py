@@ -4,7 +4,6 @@ Blender writes preferences, caches and extensions into the user's home unless to
 otherwise: point it at throw-away folders *before* anything imports bpy.
 """
 import os
-import sys
 import tempfile
 
 _TMP = tempfile.mkdtemp(prefix="symplectic-tests-")
@@ -15,14 +14,24 @@ os.makedirs(os.environ["BLENDER_USER_RESOURCES"], exist_ok=True)
 os.makedirs(os.environ["XDG_CACHE_HOME"], exist_ok=True)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-if ROOT not in sys.path:
-    sys.path.insert(0, ROOT)
+EXTENSION_ID = "symplectic_raytracing"
+
+# The repository root is the extension package. Tests import it under its extension id
+# (``from symplectic_raytracing import core``), so every relative import inside it is
+# the one Blender runs; scripts/setup.sh links the root into the venv under that name.
+try:
+    import symplectic_raytracing as _package
+except ImportError:
+    raise SystemExit("package 'symplectic_raytracing' not importable: run "
+                     "`bash scripts/setup.sh` and the tests with .venv/bin/python") from None
+if os.path.realpath(os.path.dirname(_package.__file__)) != os.path.realpath(ROOT):
+    raise SystemExit(f"'symplectic_raytracing' is {os.path.dirname(_package.__file__)}, not "
+                     f"this checkout ({ROOT}): run `bash scripts/setup.sh` here")
 
 
 # --------------------------------------------------------------------------- fixtures
 import pytest  # noqa: E402
 
-EXTENSION_ID = "symplectic_raytracing"
 EXTENSION_MODULE = "bl_ext.user_default." + EXTENSION_ID
 
 

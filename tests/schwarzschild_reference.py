@@ -6,7 +6,7 @@ import math
 import numpy as np
 from scipy import integrate
 
-import core
+from symplectic_raytracing import core
 
 
 def closest_approach(b, r_g=1.0):

@@ -6,7 +6,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from bridge import image as bridge_image  # noqa: E402
+from symplectic_raytracing.bridge import image as bridge_image  # noqa: E402
 
 pytestmark = pytest.mark.bpy
 

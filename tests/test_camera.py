@@ -11,7 +11,7 @@ import pytest
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="srt-blender-"))
 os.environ.setdefault("XDG_CACHE_HOME", tempfile.mkdtemp(prefix="srt-cache-"))
 
-from core.camera import CameraModel  # noqa: E402
+from symplectic_raytracing.core.camera import CameraModel  # noqa: E402
 
 
 def euler_matrix(rx, ry, rz, location=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0)):
@@ -260,7 +260,7 @@ def test_from_blender_reads_attributes_only():
 
 def test_module_imports_numpy_only():
     import ast
-    import core.camera as module
+    from symplectic_raytracing.core import camera as module
     tree = ast.parse(open(module.__file__, encoding="utf-8").read())
     imported = {alias.name.split(".")[0] for node in ast.walk(tree)
                 if isinstance(node, (ast.Import, ast.ImportFrom))

@@ -4,9 +4,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-import core
-from core import Status, diagnostics
-from core.diagnostics import STATUS_COLORS, diagnostic_images, pixel_statistics, strip_height
+from symplectic_raytracing import core
+from symplectic_raytracing.core import Status, diagnostics
+from symplectic_raytracing.core.diagnostics import STATUS_COLORS, diagnostic_images, pixel_statistics, strip_height
 
 
 def fake_result(status, steps=None, error=None):

@@ -3,8 +3,8 @@ derivatives; nested derivatives do not confuse their perturbations."""
 import numpy as np
 import pytest
 
-from core import dual
-from core.dual import RULES, Dual, variables, value
+from symplectic_raytracing.core import dual
+from symplectic_raytracing.core.dual import RULES, Dual, variables, value
 
 X = np.linspace(0.3, 0.9, 7)
 Y = np.linspace(1.1, 1.7, 7)

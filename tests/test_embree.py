@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from core.intersect import TriangleIntersector
+from symplectic_raytracing.core.intersect import TriangleIntersector
 
 pytest.importorskip("embreex")
-from bridge.embree import EmbreeIntersector  # noqa: E402
+from symplectic_raytracing.bridge.embree import EmbreeIntersector  # noqa: E402
 
 
 def _triangles(rng, n=6):

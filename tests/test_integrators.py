@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-import core
-from core import integrators
-from core.integrators import METHODS, NINESTAGE4, YOSHIDA4
+from symplectic_raytracing import core
+from symplectic_raytracing.core import integrators
+from symplectic_raytracing.core.integrators import METHODS, NINESTAGE4, YOSHIDA4
 
 N0, ELL = 1.2, 0.8
 OMEGA = N0 / ELL

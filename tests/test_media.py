@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-import core
-from core import Status
-from core.intersect import PlaneIntersector
+from symplectic_raytracing import core
+from symplectic_raytracing.core import Status
+from symplectic_raytracing.core.intersect import PlaneIntersector
 
 
 def test_heat_shimmer_index_follows_gladstone_dale():

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-import core
-from core.camera import CameraModel
-from core.intersect import PlaneIntersector
-from core.shading import Material, ShadingScene, World
-from operators.job import RenderJob, summary
+from symplectic_raytracing import core
+from symplectic_raytracing.core.camera import CameraModel
+from symplectic_raytracing.core.intersect import PlaneIntersector
+from symplectic_raytracing.core.shading import Material, ShadingScene, World
+from symplectic_raytracing.operators.job import RenderJob, summary
 
 
 def camera(width=8, height=6):

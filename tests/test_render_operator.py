@@ -3,9 +3,9 @@
 The extension is enabled from the source tree (conftest's ``symplectic_extension``);
 every test starts from an empty file. Renders are tiny (at most 64x48).
 """
-import importlib
 import math
 import os
+import sys
 
 import numpy as np
 import pytest
@@ -17,16 +17,22 @@ pytestmark = pytest.mark.bpy
 IMAGE = "Symplectic Render"
 
 
+class _Enabled:
+    """The enabled extension package as Blender imported it (``bl_ext.user_default.
+    symplectic_raytracing``): its modules are attributes, ``ext.operators.settings``.
+    Looked up in ``sys.modules`` on every access, so a disable/enable cycle that
+    re-imports the package is followed."""
+
+    def __init__(self, name):
+        self.module = name
+
+    def __getattr__(self, attr):
+        return getattr(sys.modules[self.module], attr)
+
+
 @pytest.fixture(scope="module")
 def ext(symplectic_extension):
-    """Access to the enabled extension's own modules."""
-    class Ext:
-        module = symplectic_extension
-
-        @staticmethod
-        def sub(name):
-            return importlib.import_module(symplectic_extension + "." + name)
-    return Ext
+    return _Enabled(symplectic_extension)
 
 
 @pytest.fixture(autouse=True)
@@ -108,8 +114,10 @@ def test_disable_and_enable_again_cleanly(ext):
     try:
         assert not hasattr(bpy.types.Scene, "symplectic")
         assert not hasattr(bpy.types, "SYMPLECTIC_PT_main")
-        assert not hasattr(bpy.ops.symplectic, "render") or "render" not in dir(bpy.ops.symplectic)
-        settings = ext.sub("operators.settings")
+        assert "render" not in dir(bpy.ops.symplectic)      # the operator is gone
+        with pytest.raises(KeyError):
+            bpy.ops.symplectic.render.get_rna_type()
+        settings = ext.operators.settings
         assert settings.PRESET_DIR not in bpy.utils.preset_paths(settings.PRESET_SUBDIR)
     finally:
         addon_utils.enable(ext.module, default_set=True, handle_error=None)
@@ -121,7 +129,7 @@ def test_disable_and_enable_again_cleanly(ext):
 
 @pytest.mark.parametrize("name", ["schwarzschild", "heat_shimmer", "paper_mirage"])
 def test_each_demo_renders_with_its_preset(ext, name):
-    settings = ext.sub("operators.settings")
+    settings = ext.operators.settings
     scene = demo(name, 32, 18)
     preset = settings.read_preset(settings.preset_path(name))
     for key, value in preset.items():
@@ -190,13 +198,13 @@ def test_black_hole_shadow_has_the_photon_sphere_radius(ext, form, size, method)
 
 
 def test_heat_shimmer_shows_the_sky_below_the_horizon(ext):
-    core = ext.sub("core")
+    core = ext.core
     w, h = 64, 36
     scene = demo("heat_shimmer", w, h)
     mirage, _ = render(scene)
     scene.symplectic.phenomenon = 'NONE'
     straight, _ = render(scene)
-    camera = ext.sub("bridge.scene_export").camera_model(scene)
+    camera = ext.bridge.scene_export.camera_model(scene)
     _origins, directions = camera.rays()
     depression = -np.degrees(np.arcsin(directions[:, 2])).reshape(h, w)   # > 0 below horizon
     # The sky just above the horizon, as the straight render sees it.
@@ -306,14 +314,14 @@ def test_expression_error_is_validated_live(ext):
 
 def test_cancelled_render_keeps_a_valid_partial_image(ext):
     """What ESC does in the modal operator: the traced slices stay, the rest is transparent."""
-    render_mod = ext.sub("operators.render")
+    render_mod = ext.operators.render
     scene = demo("schwarzschild", 32, 24, phenomenon='NONE')
     job, _warnings = render_mod.prepare_job(bpy.context, slice_rays=32 * 4)  # 4 rows a slice
     assert job.total == 6
     assert job.step() and job.step()
     image, stats = render_mod.write_result(bpy.context, job)
     assert not stats["complete"] and stats["slices_done"] == 2 and stats["rays"] == 32 * 8
-    assert "cancelled after 2/6 slices" in ext.sub("operators.job").summary(stats)
+    assert "cancelled after 2/6 slices" in ext.operators.job.summary(stats)
     pixels = np.empty(32 * 24 * 4, np.float32)
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(24, 32, 4)
@@ -324,7 +332,7 @@ def test_cancelled_render_keeps_a_valid_partial_image(ext):
 
 
 def test_diagnostics_images_come_with_the_render(ext):
-    core = ext.sub("core")
+    core = ext.core
     w, h = 32, 24
     scene = demo("schwarzschild", w, h, diagnostics=True)
     pixels, stats = render(scene)
@@ -364,7 +372,7 @@ def test_samples_are_averaged(ext):
 # ------------------------------------------------------------------------ presets
 
 def test_shipped_presets_are_found_and_load_like_the_demo(ext):
-    settings = ext.sub("operators.settings")
+    settings = ext.operators.settings
     paths = bpy.utils.preset_paths(settings.PRESET_SUBDIR)
     assert any(os.path.samefile(p, settings.PRESET_DIR) for p in paths)
     for name in settings.preset_names():
@@ -379,7 +387,7 @@ def test_shipped_presets_are_found_and_load_like_the_demo(ext):
 
 
 def test_add_preset_writes_what_read_preset_reads(ext):
-    settings = ext.sub("operators.settings")
+    settings = ext.operators.settings
     s = bpy.context.scene.symplectic
     s.phenomenon, s.integrator, s.step, s.wind, s.expression = \
         'MEDIUM', 'NINESTAGE4', 0.125, (2.0, -3.0), "1 + 0.001*z"

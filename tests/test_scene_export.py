@@ -4,7 +4,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from bridge import demo_scenes, scene_export  # noqa: E402
+from symplectic_raytracing.bridge import demo_scenes, scene_export  # noqa: E402
 
 pytestmark = pytest.mark.bpy
 
@@ -303,7 +303,7 @@ def _straight_render(scene, export, width=48, height=36):
     """Flat-space render of a demo: camera rays -> Embree -> shade (no tracer)."""
     from types import SimpleNamespace
 
-    from core.shading import ESCAPED, HIT, shade
+    from symplectic_raytracing.core.shading import ESCAPED, HIT, shade
     pytest.importorskip("embreex")
     scene.render.resolution_x, scene.render.resolution_y = width, height
     origins, directions = scene_export.camera_model(scene).rays(1, 0)

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-import core
-from core import Status
+from symplectic_raytracing import core
+from symplectic_raytracing.core import Status
 from schwarzschild_reference import deflection, fan, impact_ray, measured_deflection
 
 R_G = 1.0

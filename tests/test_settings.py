@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-import core
-from operators import settings as st
+from symplectic_raytracing import core
+from symplectic_raytracing.operators import settings as st
 
 
 def base(**changes):
@@ -150,7 +150,7 @@ def test_every_integrator_choice_is_a_core_method():
 # ----------------------------------------------------------------------------- presets
 
 def test_shipped_presets_are_the_demos():
-    from bridge.demo_scenes import DEMO_NAMES
+    from symplectic_raytracing.bridge.demo_scenes import DEMO_NAMES
     assert set(st.preset_names()) == set(DEMO_NAMES)
 
 

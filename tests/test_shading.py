@@ -4,9 +4,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from core.intersect import (Hits, PlaneIntersector, SphereIntersector,
+from symplectic_raytracing.core.intersect import (Hits, PlaneIntersector, SphereIntersector,
                             TriangleIntersector, no_intersector)
-from core.shading import (CAPTURED, ESCAPED, FAILED, HIT, MAX_STEPS, Light, Material,
+from symplectic_raytracing.core.shading import (CAPTURED, ESCAPED, FAILED, HIT, MAX_STEPS, Light, Material,
                           ShadingScene, World, equirectangular_uv, sample_texture, shade)
 
 BLACK_WORLD = World(color=(0, 0, 0), strength=0.0)

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial
 
-import core
-from core import Status, integrators
-from core.integrators import METHODS
+from symplectic_raytracing import core
+from symplectic_raytracing.core import Status, integrators
+from symplectic_raytracing.core.integrators import METHODS
 from schwarzschild_reference import fan
 from test_integrators import ELL, N0, OMEGA, oscillator_field
 
@@ -310,7 +310,7 @@ def test_absurd_steps_give_finite_flagged_results(form, method, step, must_fail)
     assert_all_finite(res)
     if must_fail:
         assert res.counts()["FAILED"] > 0, res.counts()
-    from core import diagnostics
+    from symplectic_raytracing.core import diagnostics
     for name, img in diagnostics.diagnostic_images(res, 12, 12).items():
         assert np.all(np.isfinite(img)), name
 

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-import core
-from core import Status
-from core.intersect import Hits, PlaneIntersector, SphereIntersector
+from symplectic_raytracing import core
+from symplectic_raytracing.core import Status
+from symplectic_raytracing.core.intersect import Hits, PlaneIntersector, SphereIntersector
 
 
 def test_flat_field_is_the_classical_ray_tracer():
