@@ -15,6 +15,8 @@ from bpy.props import (
     StringProperty,
 )
 
+from .core import integrators
+
 PHENOMENA = (
     ('NONE', "Straight Rays", "No curvature: ordinary straight rays (reference render)"),
     ('BLACK_HOLE', "Black Hole", "Schwarzschild black hole: rays follow null geodesics"),
@@ -38,15 +40,8 @@ PROFILES = (
     ('EXPRESSION', "Expression", "Refractive index n(x, y, z, t) typed as a formula"),
 )
 
-INTEGRATORS = (
-    ('EULER', "1st order", "Symplectic Euler: cheapest, first order"),
-    ('STRANG', "2nd order", "Strang splitting (leapfrog): symplectic, second order"),
-    ('YOSHIDA4', "4th order (triple jump)", "Yoshida's triple jump: symplectic, fourth order"),
-    ('NINESTAGE4', "4th order, 9 stages",
-     "Nine-stage symplectic method: fourth order with a smaller error constant"),
-    ('RK4', "RK4 reference (not symplectic)",
-     "Classical Runge-Kutta: accurate per step but the Hamiltonian drifts; for comparison"),
-)
+#: generated from the integrator registry (core.integrators.METHODS)
+INTEGRATORS = tuple(integrators.enum_items())
 
 
 def _expression_changed(self, _context):

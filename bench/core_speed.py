@@ -10,14 +10,12 @@ import argparse
 import cProfile
 import os
 import pstats
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from symplectic_raytracing import core  # noqa: E402
-from symplectic_raytracing.core import integrators  # noqa: E402
+from symplectic_raytracing import core
+from symplectic_raytracing.core import integrators
 
 
 def fields():

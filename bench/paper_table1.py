@@ -9,14 +9,12 @@ Scene: the cube [-1, 1]^3 (12 triangles, inward), camera at (0, -0.9, 0) looking
 (50 mm lens, 36 mm sensor), hole at the centre.
 """
 import os
-import sys
 import time
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-from symplectic_raytracing import core  # noqa: E402
-from symplectic_raytracing.core.camera import CameraModel  # noqa: E402
+from symplectic_raytracing import core
+from symplectic_raytracing.core.camera import CameraModel
 
 
 def cube_triangles(h=1.0):

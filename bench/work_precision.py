@@ -13,7 +13,7 @@ What is measured
 ----------------
 * Schwarzschild (both coordinate forms, default influence radius 40 r_g): a fan of
   rays with exactly known deflection (impact parameters 1.01 b_c ... 35 r_g, exact
-  canonical initial conditions from tests/schwarzschild_reference.impact_ray, started
+  canonical initial conditions from reference/schwarzschild.impact_ray, started
   just inside the influence radius), traced with ``core.trace_canonical`` at a sweep
   of steps. Error = |measured - exact deflection| (rad), max and median over the fan;
   a ray that should escape and did not counts as an error of pi.
@@ -33,7 +33,7 @@ What is measured
     vectorised tracer is built for big batches; timing the 9-ray fan itself would
     only measure numpy's per-call overhead (that number is in the JSON, ``fan_wall_s``).
 * Outside reference: scipy's solve_ivp(DOP853) with an rtol sweep on the same
-  Hamiltonian equations (``core.integrators._rhs``), one ray at a time (adaptive step
+  Hamiltonian equations (``core.integrators.derivatives``), one ray at a time (adaptive step
   control is per ray; that is how solve_ivp is used by pure-Python tracers), so its
   wall time is per ray, serial.
 * Fig. 4 of the paper: |H| along one long ray (photon-sphere grazing orbit
@@ -59,12 +59,11 @@ from types import SimpleNamespace
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
-sys.path.insert(0, os.path.join(ROOT, "tests"))
-from symplectic_raytracing import core  # noqa: E402
-from symplectic_raytracing.core import Status, integrators  # noqa: E402
-from symplectic_raytracing.core.dual import value  # noqa: E402
-from schwarzschild_reference import (deflection, fan, impact_ray,  # noqa: E402
+from symplectic_raytracing import core
+from symplectic_raytracing.core import Status, integrators
+from symplectic_raytracing.core import dual
+from symplectic_raytracing.core.dual import value
+from symplectic_raytracing.reference.schwarzschild import (deflection, fan, impact_ray,
                                      measured_deflection, wrapped_error)
 
 R_G = 1.0
@@ -140,59 +139,15 @@ def make_field(spec):
     return schwarzschild(arg) if kind == "schwarzschild" else shimmer(arg)
 
 
-class Tally:
-    """Per-ray counts of evaluations of H with dual numbers, process-wide."""
-
-    gradients = 0
-    hessians = 0
-    depth = 0
-
-    @classmethod
-    def reset(cls):
-        cls.gradients = cls.hessians = cls.depth = 0
-
-    @classmethod
-    def total(cls):
-        return cls.gradients + cls.hessians
+#: the supported counting hook of core (per-ray gradient and Hessian evaluations)
+Tally = dual.EVALUATIONS
 
 
 def install_counters():
-    """Count every derivative evaluation, per ray, where it happens.
-
-    Every dual-number evaluation starts by seeding variables (core.dual.variables,
-    imported by name into core.fields and core.integrators): each call outside a
-    Hessian is one gradient of n rays (a kick, a Newton iteration, an RK stage). The
-    nested-dual Hessian of the implicit steps (core.integrators._mixed, two seeds) is
-    counted once, as a Hessian. Analytic drifts (dH/dp written out) cost nothing here.
-    Idempotent; patches this process only.
-    """
-    from symplectic_raytracing.core import dual as dual_mod
-    from symplectic_raytracing.core import fields as fields_mod
-
-    if getattr(integrators, "_bench_counted", False):
-        return
-    seed = dual_mod.variables
-
-    def counted_variables(*arrays, tag=None):
-        if Tally.depth == 0:
-            Tally.gradients += int(np.size(value(arrays[0])))
-        return seed(*arrays, tag=tag)
-
-    for mod in (dual_mod, fields_mod, integrators):
-        if getattr(mod, "variables", None) is seed:
-            mod.variables = counted_variables
-    mixed = integrators._mixed
-
-    def counted_mixed(field, outer_first, outer, inner):
-        Tally.hessians += len(outer)
-        Tally.depth += 1
-        try:
-            return mixed(field, outer_first, outer, inner)
-        finally:
-            Tally.depth -= 1
-
-    integrators._mixed = counted_mixed
-    integrators._bench_counted = True
+    """Count every derivative evaluation, per ray, where it happens
+    (core.dual.EVALUATIONS: each seeding of dual variables outside a Hessian is one
+    gradient of n rays; a nested-dual Hessian is one Hessian)."""
+    Tally.enabled = True
 
 
 # --------------------------------------------------------------------------------
@@ -233,7 +188,7 @@ def run_schwarzschild(task):
                 counts=res.counts(), mean_steps=float(res.steps.mean()),
                 max_steps=int(res.steps.max()),
                 gradients_per_ray=Tally.gradients / n, hessians_per_ray=Tally.hessians / n,
-                evaluations_per_ray=Tally.total() / n,
+                evaluations_per_ray=Tally.total / n,
                 formula_evaluations_per_ray=float(
                     integrators.gradient_evaluations(method, field) * res.steps.mean()),
                 max_hamiltonian_error=float(res.hamiltonian_error.max()),
@@ -253,7 +208,7 @@ def dop853_schwarzschild(form, tol, impacts):
     errs, walls, evals, fails = [], [], [], 0
     for k in range(len(impacts)):
         def rhs(t, y):
-            dq, dp = integrators._rhs(field, y[None, :3], y[None, 3:])
+            dq, dp = integrators.derivatives(field, y[None, :3], y[None, 3:])
             return np.concatenate([dq[0], dp[0]])
 
         def leave(t, y):
@@ -279,7 +234,7 @@ def dop853_schwarzschild(form, tol, impacts):
             walls.append(time.perf_counter() - t)
             errs.append(LOST)
             fails += 1
-        evals.append(Tally.total())
+        evals.append(Tally.total)
     errs = np.array(errs)
     return dict(form=form, method="dop853", rtol=tol, max_error=float(errs.max()),
                 median_error=float(np.median(errs)), errors=errs.tolist(), lost=fails,
@@ -327,14 +282,14 @@ def dop853_medium(field, q0, p0, tau, tol):
     out, walls, evals = [], [], []
     for k in range(len(q0)):
         def rhs(t, y):
-            dq, dp = integrators._rhs(field, y[None, :3], y[None, 3:])
+            dq, dp = integrators.derivatives(field, y[None, :3], y[None, 3:])
             return np.concatenate([dq[0], dp[0]])
         Tally.reset()
         t = time.perf_counter()
         sol = solve_ivp(rhs, (0.0, tau), np.concatenate([q0[k], p0[k]]), method="DOP853",
                         rtol=tol, atol=tol)
         walls.append(time.perf_counter() - t)
-        evals.append(Tally.total())
+        evals.append(Tally.total)
         out.append(sol.y[:, -1])
     out = np.array(out)
     return out[:, :3], out[:, 3:], np.array(walls), np.array(evals)
@@ -372,7 +327,7 @@ def run_shimmer(task):
     return dict(variant=variant, method=method, step=h, steps=n,
                 q_end=np.where(ok_all[:, None], q, np.nan).tolist(),
                 gradients_per_ray=Tally.gradients / k,
-                evaluations_per_ray=Tally.total() / k,
+                evaluations_per_ray=Tally.total / k,
                 formula_evaluations_per_ray=float(integrators.gradient_evaluations(method, field) * n),
                 max_hamiltonian_error=float(np.abs(field.physical(q, p)).max()),
                 fan_wall_s=wall)
@@ -444,7 +399,7 @@ def run_fig4(task):
         hs = long_ray_h(field, q, p, method, h, 100000, stop)
         desc = f"1 K turbulence, 0.98 of the critical angle, until it leaves the layer, h = {h:g} m"
     else:   # graded-index duct: the exact oscillator medium of tests/test_integrators.py
-        from test_integrators import oscillator_field, OMEGA
+        from symplectic_raytracing.reference.exact_flows import oscillator_field, OMEGA
         field = oscillator_field()
         q = np.array([[0.0, 0.0, 0.3]])
         p = field.momentum(q, np.array([[0.8, 0.0, 0.6]]))

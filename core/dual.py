@@ -23,11 +23,13 @@ the larger.
 """
 from __future__ import annotations
 
+import contextlib
 import itertools
 
 import numpy as np
 
-__all__ = ["Dual", "variables", "value", "where", "gradient", "RULES", "new_tag"]
+__all__ = ["Dual", "variables", "value", "where", "gradient", "RULES", "new_tag",
+           "EVALUATIONS", "EvaluationCounter"]
 
 _tags = itertools.count(1)
 
@@ -149,11 +151,22 @@ class Dual:
             return np.exp(self * float(np.log(o)))
         return _apply(np.power, RULES[np.power], (o, self))
 
-    # comparisons act on values (the result is a plain boolean array)
+    # comparisons act on values, as ForwardDiff's do: the result is a plain boolean
+    # array per ray, so branches such as np.where(r == 0, a, b) select per ray
     def __lt__(self, o): return value(self) < value(o)
     def __le__(self, o): return value(self) <= value(o)
     def __gt__(self, o): return value(self) > value(o)
     def __ge__(self, o): return value(self) >= value(o)
+    def __eq__(self, o): return value(self) == value(o)
+    def __ne__(self, o): return value(self) != value(o)
+    __hash__ = None   # compared by value, so not usable as a dict key
+
+    def __array_function__(self, func, types, args, kwargs):
+        """``np.where`` selects duals per ray (:func:`where`); every other numpy
+        function keeps its plain behaviour."""
+        if func is np.where and len(args) == 3 and not kwargs:
+            return where(*args)
+        return func._implementation(*args, **kwargs)
 
     def __getitem__(self, index):
         """Index the ray axes of the value and of every partial."""
@@ -235,6 +248,43 @@ def _apply(ufunc, rule, inputs):
     return Dual(out, acc, tag)
 
 
+class EvaluationCounter:
+    """Process-wide count of dual-number evaluations per ray: the cost axis of the
+    work-precision charts (bench/). Off by default (one flag test per seeding).
+
+    Every seeding of variables outside a Hessian is one gradient of n rays (a kick, a
+    Newton iteration, an RK stage); the nested-dual Hessian of an implicit step is
+    counted once, as a Hessian. Written-out derivatives cost nothing here.
+    """
+
+    def __init__(self):
+        self.enabled = False
+        self.reset()
+
+    def reset(self):
+        self.gradients = 0
+        self.hessians = 0
+        self._depth = 0
+
+    @property
+    def total(self) -> int:
+        return self.gradients + self.hessians
+
+    @contextlib.contextmanager
+    def hessian(self, n: int):
+        """Scope of one nested-dual Hessian of ``n`` rays (its seedings are not gradients)."""
+        if self.enabled:
+            self.hessians += int(n)
+        self._depth += 1
+        try:
+            yield
+        finally:
+            self._depth -= 1
+
+
+EVALUATIONS = EvaluationCounter()
+
+
 def variables(*arrays, tag: int | None = None):
     """Seed independent variables: one dual per array, partials w.r.t. all of them.
 
@@ -243,6 +293,8 @@ def variables(*arrays, tag: int | None = None):
     a smaller tag (nesting, for second derivatives).
     """
     k = len(arrays)
+    if EVALUATIONS.enabled and EVALUATIONS._depth == 0 and k:
+        EVALUATIONS.gradients += int(np.size(value(arrays[0])))
     tag = new_tag() if tag is None else tag
     out = []
     for i, a in enumerate(arrays):

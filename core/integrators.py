@@ -24,7 +24,7 @@ from dataclasses import dataclass, field as dc_field
 
 import numpy as np
 
-from .dual import Dual, gradient, variables
+from .dual import EVALUATIONS, Dual, gradient, variables
 
 # --- composition weights, from closed forms ---------------------------------
 _CBRT2 = 2.0 ** (1.0 / 3.0)
@@ -43,18 +43,54 @@ NEWTON_TOL_FLOOR = 1e-11
 
 @dataclass(frozen=True)
 class Integrator:
+    """One method, declared by its facts; :func:`register` puts it in :data:`METHODS`.
+
+    ``kind`` says how a step is built: "composition" composes the symmetric Strang /
+    generalised-leapfrog step with ``weights`` (explicit kick/drift for separable H,
+    implicit Euler + adjoint solved by Newton otherwise); "euler" is symplectic Euler
+    (eq. 9); "rk4" the classical non-symplectic Runge-Kutta. ``name`` is what
+    ``core.trace(method=)`` and ``scripts/render.py --method`` take; the UI's enum
+    identifier is ``name.upper()`` and shows ``label``.
+    """
+
     name: str
+    label: str
     order: int
     symplectic: bool
     description: str
-    source: str
+    citation: str
     weights: tuple | None = None        # S2 composition weights (None: not a composition)
     kind: str = "composition"           # "euler" | "composition" | "rk4"
-    _program: tuple = dc_field(default=(), repr=False)
+    _program: tuple = dc_field(default=(), repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.kind not in ("euler", "composition", "rk4"):
+            raise ValueError(f"kind must be 'euler', 'composition' or 'rk4', got {self.kind!r}")
+        if not (self.name.isidentifier() and self.name == self.name.lower()):
+            raise ValueError(f"name must be a lower-case identifier, got {self.name!r}")
+        if self.kind == "composition":
+            if not self.weights:
+                raise ValueError(f"{self.name}: a composition needs its weights")
+            if abs(sum(self.weights) - 1.0) > 1e-14:
+                raise ValueError(f"{self.name}: composition weights must sum to 1, got "
+                                 f"{sum(self.weights)!r}")
+        object.__setattr__(self, "_program", _split_program(self.kind, self.weights)
+                           if self.kind != "rk4" else ())
 
     @property
     def stages(self) -> int:
         return len(self.weights) if self.weights else 1
+
+    @property
+    def implicit(self) -> bool:
+        """Whether a step is implicit (Newton) for a non-separable Hamiltonian; every
+        method is explicit for a separable one."""
+        return self.kind != "rk4"
+
+    @property
+    def identifier(self) -> str:
+        """The UI enum identifier (``scene.symplectic.integrator``)."""
+        return self.name.upper()
 
     def step(self, field, q, p, h):
         if self.kind == "rk4":
@@ -91,23 +127,41 @@ def _split_program(kind, weights):
     return tuple(seq)
 
 
-def _make(name, order, symplectic, description, source, weights=None, kind="composition"):
-    prog = _split_program(kind, weights) if kind != "rk4" else ()
-    return Integrator(name, order, symplectic, description, source, weights, kind, prog)
+#: The registry: name -> Integrator, in the order the UI lists them.
+METHODS: dict = {}
 
 
-METHODS = {
-    "euler": _make("euler", 1, True, "symplectic (semi-implicit) Euler",
-                   "paper eq. 9", kind="euler"),
-    "strang": _make("strang", 2, True, "Strang splitting / generalised leapfrog",
-                    "paper eq. 11; Hairer-Lubich-Wanner VI.3", weights=(1.0,)),
-    "yoshida4": _make("yoshida4", 4, True, "triple jump of the Strang step",
-                      "paper eq. 12-13; Yoshida 1990", weights=YOSHIDA4),
-    "ninestage4": _make("ninestage4", 4, True, "nine Strang stages (1/6 x4, -1/3, 1/6 x4)",
-                        "paper eq. 14-15", weights=NINESTAGE4),
-    "rk4": _make("rk4", 4, False, "classical Runge-Kutta (non-symplectic baseline)",
-                 "paper Fig. 4", kind="rk4"),
-}
+def register(method: Integrator) -> Integrator:
+    """Add a method to :data:`METHODS` (the UI enum, ``--method`` and the docs table
+    are generated from it); returns it."""
+    if not isinstance(method, Integrator):
+        raise TypeError(f"register() takes an Integrator, got {type(method).__name__}")
+    if method.name in METHODS:
+        raise ValueError(f"an integrator named {method.name!r} is already registered")
+    METHODS[method.name] = method
+    return method
+
+
+def unregister(name: str) -> None:
+    """Remove a registered method (tests, scripts that registered their own)."""
+    METHODS.pop(name)
+
+
+register(Integrator("euler", "1st order", 1, True,
+                    "Symplectic (semi-implicit) Euler: cheapest, first order",
+                    "Satoh, eq. 9", kind="euler"))
+register(Integrator("strang", "2nd order", 2, True,
+                    "Strang splitting / generalised leapfrog: symplectic, second order",
+                    "Satoh, eq. 11; Hairer, Lubich, Wanner, GNI VI.3", weights=(1.0,)))
+register(Integrator("yoshida4", "4th order (triple jump)", 4, True,
+                    "Yoshida's triple jump of the Strang step: symplectic, fourth order",
+                    "Satoh, eq. 12-13; Yoshida, Phys. Lett. A 150 (1990)", weights=YOSHIDA4))
+register(Integrator("ninestage4", "4th order, 9 stages", 4, True,
+                    "Nine Strang stages (1/6 x4, -1/3, 1/6 x4): fourth order, smaller "
+                    "error constant, wider stable step", "Satoh, eq. 14-15", weights=NINESTAGE4))
+register(Integrator("rk4", "RK4 reference (not symplectic)", 4, False,
+                    "Classical Runge-Kutta: accurate per step but the Hamiltonian drifts; "
+                    "the baseline of the paper's Fig. 4", "Satoh, Fig. 4", kind="rk4"))
 
 
 def get(method) -> Integrator:
@@ -116,7 +170,32 @@ def get(method) -> Integrator:
     try:
         return METHODS[method]
     except (KeyError, TypeError):
-        raise ValueError(f"method must be one of {sorted(METHODS)}, got {method!r}") from None
+        raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}") from None
+
+
+def from_identifier(identifier: str) -> Integrator:
+    """The method behind a UI enum identifier ('YOSHIDA4' -> yoshida4)."""
+    for m in METHODS.values():
+        if m.identifier == identifier:
+            return m
+    raise ValueError(f"Integrator must be one of {[m.identifier for m in METHODS.values()]}, "
+                     f"got {identifier!r}")
+
+
+def enum_items() -> list:
+    """(identifier, label, description) per method: the UI's Integrator menu."""
+    return [(m.identifier, m.label, m.description) for m in METHODS.values()]
+
+
+def markdown_table() -> str:
+    """The docs table of the registered methods (README, docs/design.md)."""
+    rows = ["| method | UI | order | symplectic | steps for non-separable H | stages | source |",
+            "|---|---|---|---|---|---|---|"]
+    for m in METHODS.values():
+        rows.append(f"| `{m.name}` | {m.label} | {m.order} | {'yes' if m.symplectic else 'no'} "
+                    f"| {'implicit (Newton)' if m.implicit else 'explicit'} | {m.stages} "
+                    f"| {m.citation} |")
+    return "\n".join(rows)
 
 
 def _finite(*arrays):
@@ -144,9 +223,10 @@ def _mixed(field, outer_first, outer, inner):
     ``outer_first`` says whether the outer variables are q (True) or p.
     """
     n = len(outer)
-    xi = variables(inner[:, 0], inner[:, 1], inner[:, 2])
-    xo = variables(outer[:, 0], outer[:, 1], outer[:, 2])  # newer tag: outer
-    h = field.hamiltonian(xo, xi) if outer_first else field.hamiltonian(xi, xo)
+    with EVALUATIONS.hessian(n):
+        xi = variables(inner[:, 0], inner[:, 1], inner[:, 2])
+        xo = variables(outer[:, 0], outer[:, 1], outer[:, 2])  # newer tag: outer
+        h = field.hamiltonian(xo, xi) if outer_first else field.hamiltonian(xi, xo)
     g_inner = np.zeros((n, 3))
     g_outer = np.zeros((n, 3))
     cross = np.zeros((n, 3, 3))
@@ -270,7 +350,9 @@ def _euler_implicit_q(field, q, p, h, jac):
 
 
 # --- RK4 ----------------------------------------------------------------------
-def _rhs(field, q, p):
+def derivatives(field, q, p):
+    """(dq/dl, dp/dl) = (dH/dp, -dH/dq) at (N, 3) arrays: the right-hand side of
+    Hamilton's equations (RK4 and the benchmarks' ODE references use it)."""
     if field.separable:
         return field.grad_p(q, p), -field.grad_q(q, p)
     gq, gp = _grad_both(field, q, p)
@@ -278,10 +360,10 @@ def _rhs(field, q, p):
 
 
 def _rk4(field, q, p, h):
-    k1q, k1p = _rhs(field, q, p)
-    k2q, k2p = _rhs(field, q + 0.5 * h * k1q, p + 0.5 * h * k1p)
-    k3q, k3p = _rhs(field, q + 0.5 * h * k2q, p + 0.5 * h * k2p)
-    k4q, k4p = _rhs(field, q + h * k3q, p + h * k3p)
+    k1q, k1p = derivatives(field, q, p)
+    k2q, k2p = derivatives(field, q + 0.5 * h * k1q, p + 0.5 * h * k1p)
+    k3q, k3p = derivatives(field, q + 0.5 * h * k2q, p + 0.5 * h * k2p)
+    k4q, k4p = derivatives(field, q + h * k3q, p + h * k3p)
     qn = q + (h / 6.0) * (k1q + 2 * k2q + 2 * k3q + k4q)
     pn = p + (h / 6.0) * (k1p + 2 * k2p + 2 * k3p + k4p)
     return qn, pn, _finite(qn, pn)

@@ -46,9 +46,10 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
-# Status values (core.Status); repeated here so this module has no import cycle
-# with the tracer. They are the contract of design.md.
-HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = 1, 2, 3, 4, 5
+from .result import Status
+
+HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = (Status.HIT, Status.ESCAPED, Status.CAPTURED,
+                                             Status.MAX_STEPS, Status.FAILED)
 
 LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
 INTERPOLATIONS = ("Linear", "Closest")

@@ -27,6 +27,14 @@ def _rays(name, a):
     return a
 
 
+def check_options(field, method="yoshida4", step=None, max_steps=None):
+    """The integrator, step and max steps ``trace`` would use for ``field``, validated:
+    ``ValueError`` naming the argument and its allowed range otherwise. Callers that
+    validate settings before any work (the render operator) use this, not a probe trace."""
+    integ, step, max_steps, _, _ = _check_common(field, method, step, max_steps, None, 1)
+    return integ, step, max_steps
+
+
 def _check_common(field, method, step, max_steps, intersect, chunk_size):
     integ = integrators.get(method)
     if step is None:

@@ -39,26 +39,21 @@ def prepare_job(context, slice_rays=None):
     width = int(render.resolution_x * pct / 100)
     height = int(render.resolution_y * pct / 100)
     settings = settings_mod.settings_from_scene(scene)
-    problem = settings_mod.check_settings(settings, resolution=(width, height),
-                                          camera_location=tuple(camera.matrix_world.translation))
-    if problem:
-        raise RenderError(problem)
-    height_above_ground = float(camera.matrix_world.translation.z) - settings["ground_z"]
+    location = tuple(camera.matrix_world.translation)
     try:
         bridge_image.check_image_name(settings["image_name"])
         if settings["diagnostics"]:
             for kind in DIAGNOSTIC_TITLES:
                 bridge_image.check_image_name(diagnostic_image_name(settings["image_name"], kind))
-        field = settings_mod.build_field(settings, camera_height=height_above_ground)
+        plan = settings_mod.plan_render(
+            settings, resolution=(width, height), camera_location=location,
+            camera_height=location[2] - float(settings.get("ground_z", 0.0)))
         camera_model = scene_export.camera_model(scene)
-        origins, directions = camera_model.rays(settings["samples"], settings["seed"])
-        field.check_observer(origins)
-        field.momentum(origins[:1], directions[:1])   # e.g. n <= 0 at the camera
-        options = settings_mod.trace_options(settings)
-        # Let core validate step/max_steps/method on a single ray before the real work.
-        core.trace(field, origins[:0], directions[:0], **options)
+        origins, directions = camera_model.rays(plan.samples, plan.seed)
+        plan.field.check_observer(origins)     # every ray's origin (orthographic cameras)
     except ValueError as exc:
         raise RenderError(str(exc)) from None
+    field, options = plan.field, plan.options
 
     exported = scene_export.export_scene(context.evaluated_depsgraph_get(), for_render=True)
     warnings = list(exported.warnings)
@@ -70,7 +65,7 @@ def prepare_job(context, slice_rays=None):
         # box for good are finished straight instead of running to max steps
         options = dict(options, bounds=settings_mod.padded_bounds(exported.triangles))
     job = RenderJob(field, origins, directions, camera_model.width, camera_model.height,
-                    settings["samples"], options, intersect, exported.shading,
+                    plan.samples, options, intersect, exported.shading,
                     diagnostics=settings["diagnostics"], slice_rays=slice_rays)
     job.settings = settings
     return job, warnings

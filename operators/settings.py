@@ -14,16 +14,9 @@ import ast
 import math
 import os
 
-from .. import core
+import numpy as np
 
-#: Integrator enum identifier -> ``core.integrators.METHODS`` key.
-METHODS = {
-    "EULER": "euler",
-    "STRANG": "strang",
-    "YOSHIDA4": "yoshida4",
-    "NINESTAGE4": "ninestage4",
-    "RK4": "rk4",
-}
+from .. import core
 
 #: Largest image side the operator accepts (Blender itself allows 65536).
 MAX_RESOLUTION = 16384
@@ -70,6 +63,45 @@ def settings_from_scene(scene) -> dict:
     return settings
 
 
+# -----------------------------------------------------------------------------
+# Meaning of the settings: the one validation layer
+
+class SettingsError(ValueError):
+    """A setting the render cannot use. The message names the setting as the UI shows
+    it, its value and the allowed range."""
+
+
+#: Numeric settings checked here, as the UI labels them: key -> (label, low, high, unit).
+#: (Physical profile parameters are checked by core.profiles, which names them.)
+LIMITS = {
+    "bh_radius": ("Black hole radius r_g", 0.0, None, " scene units"),
+    "step": ("Step", 0.0, None, " (0 = automatic)"),
+    "max_steps": ("Max steps", 0, 10_000_000, " (0 = automatic)"),
+    "samples": ("Samples", 1, 1 << 16, ""),
+    "seed": ("Seed", 0, 2 ** 31 - 1, ""),
+}
+
+
+def _number(settings, key, default=0.0):
+    label, low, high, unit = LIMITS[key]
+    raw = settings.get(key, default)
+    try:
+        v = float(raw)
+    except (TypeError, ValueError):
+        raise SettingsError(f"{label} must be a number, got {raw!r}") from None
+    rng = f">= {low:g}" if high is None else f">= {low:g} and <= {high}"
+    if not (math.isfinite(v) and v >= low and (high is None or v <= high)):
+        raise SettingsError(f"{label} must be {rng}{unit}, got {v:g}")
+    return v
+
+
+def _choice(settings, key, label, allowed, default):
+    v = settings.get(key, default)
+    if v not in allowed:
+        raise SettingsError(f"Unknown {label} {v!r}: choose one of {', '.join(allowed)}")
+    return v
+
+
 def expression_error(text: str) -> str:
     """Why ``text`` is not a usable refractive-index expression ("" when it is)."""
     try:
@@ -79,39 +111,37 @@ def expression_error(text: str) -> str:
     return ""
 
 
-# -----------------------------------------------------------------------------
-# Meaning of the settings
-
 def build_field(settings: dict, camera_height: float | None = None):
     """The ``core.fields`` Hamiltonian the settings describe.
 
     ``camera_height`` is the scene camera's height above ``ground_z``; the paper mirage
-    uses it when ``mirage_camera_height`` is 0. Raises ``ValueError`` with a message
-    for the user when the settings make no sense.
+    uses it when ``mirage_camera_height`` is 0. Raises ``ValueError`` (a
+    :class:`SettingsError` where the settings are to blame) with a message for the user.
     """
-    phenomenon = settings.get("phenomenon", "NONE")
+    phenomenon = _choice(settings, "phenomenon", "phenomenon",
+                         ("NONE", "BLACK_HOLE", "MEDIUM"), "NONE")
     if phenomenon == "NONE":
         return core.fields.flat()
     if phenomenon == "BLACK_HOLE":
-        r_g = float(settings["bh_radius"])
-        if r_g < 0:
-            raise ValueError("Black hole radius r_g must be >= 0, got {:g}".format(r_g))
-        influence = float(settings.get("bh_influence", 0.0))
-        if influence < 0:
-            raise ValueError("Influence radius must be >= 0 (0 = automatic), got {:g}".format(influence))
-        form = "isotropic" if settings.get("bh_form") == "ISOTROPIC" else "kerr_schild"
+        r_g = _number(settings, "bh_radius")
+        form = _choice(settings, "bh_form", "black hole form", ("KERR_SCHILD", "ISOTROPIC"),
+                       "KERR_SCHILD")
+        raw = settings.get("bh_influence", 0.0)
+        influence = float(raw) if isinstance(raw, (int, float)) else math.nan
+        if not (math.isfinite(influence) and (influence == 0 or influence >= 3.0)):
+            raise SettingsError(f"Influence radius (influence_radius) must be 0 (automatic) "
+                                f"or >= 3 (multiples of r_g), got {raw!r}")
         return core.fields.schwarzschild(
-            r_g, form=form, center=tuple(settings.get("center", (0.0, 0.0, 0.0))),
+            r_g, form=form.lower(), center=tuple(settings.get("center", (0.0, 0.0, 0.0))),
             influence_radius=influence * r_g if influence > 0 else None)
-    if phenomenon == "MEDIUM":
-        return core.fields.medium(build_profile(settings, camera_height),
-                                  time=float(settings.get("time", 0.0)))
-    raise ValueError("Unknown phenomenon {!r}".format(phenomenon))
+    return core.fields.medium(build_profile(settings, camera_height),
+                              time=float(settings.get("time", 0.0)))
 
 
 def build_profile(settings: dict, camera_height: float | None = None):
     """The ``core.profiles`` refractive-index profile of a MEDIUM setting."""
-    kind = settings.get("profile", "HEAT_SHIMMER")
+    kind = _choice(settings, "profile", "profile", ("HEAT_SHIMMER", "PAPER_MIRAGE", "EXPRESSION"),
+                   "HEAT_SHIMMER")
     ground_z = float(settings.get("ground_z", 0.0))
     if kind == "HEAT_SHIMMER":
         return core.profiles.heat_shimmer(
@@ -123,32 +153,36 @@ def build_profile(settings: dict, camera_height: float | None = None):
             turbulence_kelvin=float(settings["turbulence_kelvin"]),
             turbulence_scale=float(settings["turbulence_scale"]),
             wind=tuple(float(w) for w in settings["wind"]),
-            seed=int(settings.get("seed", 0)),
+            seed=int(_number(settings, "seed")),
         )
     if kind == "PAPER_MIRAGE":
         height = float(settings.get("mirage_camera_height", 0.0))
         if height <= 0:
             if camera_height is None or not camera_height > 0:
-                raise ValueError("Paper mirage: the camera must be above Ground Z "
-                                 "(or set Camera Height)")
+                raise SettingsError("Paper mirage: the camera must be above Ground Z "
+                                    "(or set Camera Height)")
             height = float(camera_height)
         return core.profiles.paper_mirage(camera_height=height, ground_z=ground_z)
-    if kind == "EXPRESSION":
-        message = expression_error(settings.get("expression", ""))
-        if message:
-            raise ValueError(message)
-        return core.profiles.expression(settings["expression"])
-    raise ValueError("Unknown profile {!r}".format(kind))
+    message = expression_error(settings.get("expression", ""))
+    if message:
+        raise SettingsError("Invalid refractive-index " + message)
+    return core.profiles.expression(settings["expression"])
 
 
 def method_name(settings: dict) -> str:
-    return METHODS[settings.get("integrator", "YOSHIDA4")]
+    """The ``core.integrators`` method of the Integrator setting."""
+    try:
+        return core.integrators.from_identifier(settings.get("integrator", "YOSHIDA4")).name
+    except ValueError:
+        raise SettingsError("Unknown integrator {!r}: choose one of {}".format(
+            settings.get("integrator"), ", ".join(m.identifier for m in
+                                                  core.integrators.METHODS.values()))) from None
 
 
 def trace_options(settings: dict) -> dict:
     """Keyword arguments of ``core.trace`` besides the field and the rays."""
-    step = float(settings.get("step", 0.0))
-    max_steps = int(settings.get("max_steps", 0))
+    step = _number(settings, "step")
+    max_steps = int(_number(settings, "max_steps", 0))
     return {
         "method": method_name(settings),
         "step": step if step > 0 else None,
@@ -158,51 +192,63 @@ def trace_options(settings: dict) -> dict:
 
 def padded_bounds(triangles, pad_fraction=1e-3):
     """Axis-aligned box around the scene's triangles, padded a little (scene units)."""
-    import numpy as np
     pts = np.asarray(triangles, float).reshape(-1, 3)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     pad = pad_fraction * float(np.linalg.norm(hi - lo)) + 1e-6
     return np.stack([lo - pad, hi + pad])
 
 
-def horizon_radius(settings: dict) -> float:
-    """Scene-space radius of the horizon: r_g (Kerr-Schild) or r_g/4 (isotropic)."""
-    r_g = float(settings.get("bh_radius", 0.0))
-    return r_g / 4.0 if settings.get("bh_form") == "ISOTROPIC" else r_g
+class RenderPlan:
+    """What a render needs from the settings, validated once: the field, the
+    ``core.trace`` options, samples and seed."""
+
+    def __init__(self, field, options, samples, seed):
+        self.field, self.options, self.samples, self.seed = field, options, samples, seed
 
 
-def check_settings(settings: dict, resolution=None, camera_location=None) -> str | None:
-    """First reason the settings cannot be rendered, or None. Cheap: run before any work.
+def plan_render(settings: dict, resolution=None, camera_location=None,
+                camera_height=None) -> RenderPlan:
+    """Check every setting and turn them into core objects, or raise ``ValueError``
+    (:class:`SettingsError` for the settings' own faults) with the message for the user.
 
     ``resolution`` is the effective (width, height) in pixels; ``camera_location`` the
-    camera's world position (a static observer cannot be inside the horizon). The field
-    checks the rest when it is built (``build_field``, ``field.check_observer``).
+    camera's world position (a static observer cannot be inside a horizon, nor stand
+    where n <= 0); ``camera_height`` its height above Ground Z (the paper mirage).
     """
     if resolution is not None:
         w, h = resolution
         if not (1 <= w <= MAX_RESOLUTION and 1 <= h <= MAX_RESOLUTION):
-            return ("Resolution {}x{} is out of range: each side must be 1 to {} pixels "
-                    "(check resolution and %)".format(w, h, MAX_RESOLUTION))
-    step = float(settings.get("step", 0.0))
-    if not (math.isfinite(step) and step >= 0):
-        return "Step must be >= 0 (0 = automatic), got {:g}".format(step)
-    if int(settings.get("max_steps", 0)) < 0:
-        return "Max steps must be >= 0 (0 = automatic), got {}".format(settings["max_steps"])
-    if int(settings.get("samples", 1)) < 1:
-        return "Samples must be >= 1, got {}".format(settings["samples"])
-    phenomenon = settings.get("phenomenon", "NONE")
-    if phenomenon == "MEDIUM" and settings.get("profile") == "EXPRESSION":
-        message = expression_error(settings.get("expression", ""))
-        if message:
-            return "Invalid refractive-index " + message
-    if phenomenon == "BLACK_HOLE" and camera_location is not None:
-        horizon = horizon_radius(settings)
-        distance = math.dist(tuple(camera_location), tuple(settings.get("center", (0, 0, 0))))
-        if horizon > 0 and distance <= horizon:
-            return ("The camera is inside the black hole's horizon ({:.3g} from the centre, "
-                    "horizon at {:.3g}): move it out or make r_g smaller".format(distance, horizon))
-    if settings.get("integrator", "YOSHIDA4") not in METHODS:
-        return "Unknown integrator {!r}".format(settings.get("integrator"))
+            raise SettingsError(
+                "Resolution {}x{} is out of range: each side must be 1 to {} pixels "
+                "(check resolution and %)".format(w, h, MAX_RESOLUTION))
+    samples = int(_number(settings, "samples", 1))
+    seed = int(_number(settings, "seed", 0))
+    options = trace_options(settings)
+    field = build_field(settings, camera_height=camera_height)
+    if camera_location is not None:
+        if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0:
+            distance = float(np.linalg.norm(np.subtract(camera_location, field.center)))
+            if distance <= field.horizon_radius:
+                raise SettingsError(
+                    "The camera is inside the black hole's horizon ({:.3g} from the centre, "
+                    "horizon at {:.3g}): move it out or make r_g smaller".format(
+                        distance, field.horizon_radius))
+        field.check_observer(np.asarray(camera_location, float)[None, :])
+    core.check_options(field, **options)
+    return RenderPlan(field, options, samples, seed)
+
+
+def check_settings(settings: dict, resolution=None, camera_location=None) -> str | None:
+    """First reason the settings cannot be rendered, or None (:func:`plan_render`'s
+    checks, for the panel and tests). The camera height is not known here, so a paper
+    mirage without its own Camera Height is checked at render time only."""
+    probe = dict(settings)
+    if probe.get("profile") == "PAPER_MIRAGE" and float(probe.get("mirage_camera_height", 0)) <= 0:
+        probe["mirage_camera_height"] = 1.0
+    try:
+        plan_render(probe, resolution=resolution, camera_location=camera_location)
+    except ValueError as exc:
+        return str(exc)
     return None
 
 

@@ -31,11 +31,11 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXTENSION_ID = "symplectic_raytracing"
 REPO = "user_default"
-METHODS = ("euler", "strang", "yoshida4", "ninestage4", "rk4")
 DEMOS = ("schwarzschild", "heat_shimmer", "paper_mirage")
 
 
-def parse_args(argv: list[str]) -> argparse.Namespace:
+def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
+    """``methods``: the integrator registry's names (core.integrators.METHODS)."""
     parser = argparse.ArgumentParser(
         prog="render.py", description="Render with curved rays (Symplectic Ray Tracing).")
     parser.add_argument("--preset", help="shipped preset name (%s) or a preset .py file"
@@ -45,7 +45,7 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"),
                         help="image size in pixels (resolution %% is set to 100)")
     parser.add_argument("--samples", type=int, help="rays per pixel")
-    parser.add_argument("--method", choices=METHODS, help="integrator")
+    parser.add_argument("--method", choices=list(methods) or None, help="integrator")
     parser.add_argument("--step", type=float, help="integration step (0 = automatic)")
     parser.add_argument("--max-steps", type=int, help="steps before a ray is given up")
     parser.add_argument("--output", help="output image, .png or .exr")
@@ -199,11 +199,12 @@ def build_demo(name: str):
 def main(argv: list[str] | None = None) -> int:
     isolate_user_folders()
     import bpy
-    args = parse_args(script_arguments() if argv is None else argv)
-    if args.blend:
-        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
-    ext = Extension()
+    ext = Extension()      # first: the --method choices come from its integrator registry
     try:
+        args = parse_args(script_arguments() if argv is None else argv,
+                          methods=ext.package.core.integrators.METHODS)
+        if args.blend:
+            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
         settings = ext.package.operators.settings
         ok = True
         if args.all_demos:

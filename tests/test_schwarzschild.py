@@ -6,7 +6,7 @@ import pytest
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
-from schwarzschild_reference import deflection, fan, impact_ray, measured_deflection
+from symplectic_raytracing.reference.schwarzschild import deflection, fan, impact_ray, measured_deflection
 
 R_G = 1.0
 B_C = 1.5 * math.sqrt(3) * R_G

@@ -144,7 +144,9 @@ def test_trace_options_zero_means_field_default():
 
 
 def test_every_integrator_choice_is_a_core_method():
-    assert set(st.METHODS.values()) <= set(core.integrators.METHODS)
+    identifiers = [item[0] for item in core.integrators.enum_items()]
+    assert identifiers == ["EULER", "STRANG", "YOSHIDA4", "NINESTAGE4", "RK4"]
+    assert [st.method_name({"integrator": i}) for i in identifiers] == list(core.integrators.METHODS)
 
 
 # ----------------------------------------------------------------------------- presets

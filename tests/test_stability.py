@@ -20,8 +20,8 @@ from numpy.polynomial import Polynomial
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status, integrators
 from symplectic_raytracing.core.integrators import METHODS
-from schwarzschild_reference import fan
-from test_integrators import ELL, N0, OMEGA, oscillator_field
+from symplectic_raytracing.reference.schwarzschild import fan
+from symplectic_raytracing.reference.exact_flows import ELL, N0, OMEGA, oscillator_field
 
 B_C = 1.5 * math.sqrt(3.0)
 X = Polynomial([0.0, 1.0])

@@ -39,13 +39,21 @@ class Medium(Field):
         n = self.index(q[0], q[1], q[2])
         return -0.5 * n * n
 
-    def momentum(self, origins, directions):
-        o = np.asarray(origins, float)
+    def _camera_index(self, origins):
+        o = np.atleast_2d(np.asarray(origins, float))
         n = np.asarray(value(self.index(o[:, 0], o[:, 1], o[:, 2])), float)
         n = np.broadcast_to(n, (len(o),))
-        if not np.all(np.isfinite(n)) or np.any(n <= 0):
+        if len(o) and (not np.all(np.isfinite(n)) or np.any(n <= 0)):
             raise ValueError("refractive index must be finite and > 0 at the camera; "
                              f"got n = {float(np.min(n)):g}")
+        return n
+
+    def check_observer(self, origins):
+        """A camera needs a finite index n > 0 where it stands."""
+        self._camera_index(origins)
+
+    def momentum(self, origins, directions):
+        n = self._camera_index(origins)
         return np.asarray(directions, float) * n[:, None]
 
 
