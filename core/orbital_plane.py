@@ -1,0 +1,643 @@
+"""Schwarzschild light rays traced in their orbital plane (issue 8).
+
+Around a non-rotating hole a light ray stays in the plane through the centre spanned
+by its start point and direction, and in that plane its path is fixed by the impact
+parameter b = |L| (E = 1) and its start point. This module traces every ray in that
+plane instead of in 3-D phase space:
+
+* **the orbit**: u = 1/r (r the areal radius) as a function of the swept angle phi obeys
+  the Binet equation u'' + u = (3/2) r_g u^2, the flow of the 1-D Hamiltonian
+  K(u, w) = (w^2 + u^2)/2 - r_g u^3/2 with phi as time and w = du/dphi; on a light ray
+  K = 1/(2 b^2). K is split as harmonic rotation (exact flow, straight lines) plus the
+  kick w += (3/2) r_g u^2 dphi (exact flow), composed with Yoshida's triple jump
+  (``core.integrators.YOSHIDA4`` weights): a Wisdom-Holman-type map, explicit and
+  symplectic, exact for r_g = 0 at any step, its error scaling with the strength
+  (3/2) r_g u of the relativistic term;
+* **the sky**: the direction at infinity of every escaping ray is the exact orbit
+  integral from the camera (:func:`core.fields.schwarzschild.swept_angle`, two pieces for
+  rays that pass their periapsis), independent of any integration: exact (~1e-11 rad)
+  for cameras at any distance;
+* **the scene**: chords are only made where there is geometry (inside the sphere around
+  the hole that holds ``bounds``; everywhere for ``bounds=None``); the part of a path
+  outside it is skipped with the exact integral. Chords are sized by a sagitta
+  tolerance tied to ``pixel_angle``; a chord hit is moved onto the integrated path (a
+  bracketing root solve against the hit's tangent plane, then a short chord around the
+  root is intersected again for the triangle, barycentrics and normal);
+* **3-D**: q = c + s(r) (cos phi e1 + sin phi e2), e1 = unit(q0 - c), e2 = the unit
+  start velocity's part orthogonal to e1; s(r) = r (Kerr-Schild) or the isotropic
+  radius rho(r) = (r - M + sqrt(r^2 - 2 M r))/2, M = r_g/2.
+
+Entry point: :func:`trace_plane`, with the contract of :func:`core.trace` (see its
+docstring and docs/orbital_plane.md).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .fields.schwarzschild import Isotropic, KerrSchild, swept_angle
+from .integrators import YOSHIDA4
+from .intersect import Hits, no_intersector
+from .result import Status, TraceResult
+
+__all__ = ["trace_plane", "ACCURACY", "Plane", "orbit_points", "binet_step"]
+
+# Gauss-Legendre nodes on [0, 1] for the exact angle between two radii (no turning point)
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(48)
+_GL_X = 0.5 * (_GL_X + 1.0)
+_GL_W = 0.5 * _GL_W
+
+#: settings per accuracy level (measured in docs/orbital_plane.md):
+#: ``step``: largest swept-angle step of the orbit integration (rad), divided by
+#: sqrt(1.5 r_g u) where the relativistic term is weak (capped at ``step_cap``);
+#: ``ratio``: largest relative change of u per step (radial and plunging rays);
+#: ``sagitta``: chord sagitta tolerance in pixels (angle seen from the camera);
+#: ``refine``: root-solve iterations moving a chord hit onto the path.
+ACCURACY = {
+    "default": dict(step=0.05, step_cap=0.6, ratio=0.25, sagitta=0.25, refine=8),
+    "high": dict(step=0.012, step_cap=0.3, ratio=0.08, sagitta=0.1, refine=12),
+}
+DEFAULT_PIXEL_ANGLE = 1e-3     # rad: a 1080p image with a ~60 degree field of view
+MAX_STEPS = 200_000
+_RADIAL_B = 1e-9               # b / r_g below this: a radial (straight) ray
+
+
+# ------------------------------------------------------------------- the orbit map
+
+def binet_step(u, w, h, r_g):
+    """One Yoshida-4 step of length ``h`` (per ray) of u'' = -u + 1.5 r_g u^2.
+
+    Composition of S2 = kick(h/2) rotate(h) kick(h/2) with the triple-jump weights; the
+    rotation is the exact harmonic flow, the kick the exact flow of -r_g u^3/2.
+    """
+    a = 1.5 * r_g
+    d1, d2, _ = YOSHIDA4
+    kicks = (0.5 * d1, 0.5 * (d1 + d2), 0.5 * (d1 + d2), 0.5 * d1)
+    rots = (d1, d2, d1)
+    for k in range(3):
+        w = w + (kicks[k] * a) * h * u * u
+        c, s = np.cos(rots[k] * h), np.sin(rots[k] * h)
+        u, w = u * c + w * s, w * c - u * s
+    w = w + (kicks[3] * a) * h * u * u
+    return u, w
+
+
+def binet_energy(u, w, r_g):
+    """K = (w^2 + u^2)/2 - r_g u^3/2; 1/(2 b^2) on a light ray of impact parameter b."""
+    return 0.5 * (w * w + u * u) - 0.5 * r_g * u * u * u
+
+
+def _periapsis_u(b, r_g):
+    """u0 = 1/r0, r0 the largest root of r^3 - b^2 r + r_g b^2 = 0 (b > b_c)."""
+    b_c = 1.5 * math.sqrt(3.0) * r_g
+    arg = np.clip(-b_c / b, -1.0, 1.0)
+    return 1.0 / (2.0 * b / math.sqrt(3.0) * np.cos(np.arccos(arg) / 3.0))
+
+
+def _angle_between(u_lo, u_hi, b, r_g):
+    """Angle swept between two radii u_lo < u_hi on a branch without a turning point:
+    int du / sqrt(1/b^2 - u^2 + r_g u^3), written as b (u_hi - u_lo) int ds / sqrt(G)."""
+    s = _GL_X[:, None]
+    uu = u_lo + (u_hi - u_lo) * s
+    g = 1.0 - (b * uu) ** 2 * (1.0 - r_g * uu)
+    return b * (u_hi - u_lo) * (_GL_W @ (1.0 / np.sqrt(np.maximum(g, 1e-300))))
+
+
+def _direct_angle(u, b, r_g):
+    """Angle swept from u to infinity moving outward with no turning point (any b)."""
+    return _angle_between(np.zeros_like(u), u, b, r_g)
+
+
+# ------------------------------------------------------------------- per-ray plane
+
+class Plane:
+    """Orbital planes and exact orbit data of a batch of rays.
+
+    ``b`` impact parameter, ``e1``, ``e2`` plane basis, ``u``, ``w`` start state,
+    ``outgoing`` start sense, ``escapes`` whether the exact orbit reaches infinity,
+    ``phi_inf`` its direction angle there (from e1 towards e2), ``radial`` b = 0 rays.
+    """
+
+    def __init__(self, field, origins, directions):
+        self.field = field
+        r_g = self.r_g = field.r_g
+        c = field.center
+        rel = origins - c
+        s = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+        self.e1 = rel / s[:, None]
+        p = field.momentum(origins, directions)
+        v = field.velocity(origins, p)
+        vr = np.einsum("ij,ij->i", v, self.e1)
+        vt = v - vr[:, None] * self.e1
+        vtn = np.sqrt(np.einsum("ij,ij->i", vt, vt))
+        self.b = field.impact_parameter(origins, p)
+        self.radial = self.b < _RADIAL_B * r_g
+        safe = np.where(vtn > 0, vtn, 1.0)
+        self.e2 = np.where(self.radial[:, None], 0.0, vt / safe[:, None])
+        self.r = field.areal_radius(rel)
+        self.u = 1.0 / self.r
+        self.outgoing = vr >= 0
+        bb = np.where(self.radial, 1.0, self.b)
+        wsq = 1.0 / (bb * bb) - self.u * self.u + r_g * self.u ** 3
+        self.w = np.where(self.outgoing, -1.0, 1.0) * np.sqrt(np.maximum(wsq, 0.0))
+        self.w[self.radial] = 0.0
+        self.p0 = p
+        self.dir0 = directions
+        self._exact()
+
+    def _exact(self):
+        """Which rays escape and the exact direction angle at infinity of those."""
+        r_g, b, u = self.r_g, self.b, self.u
+        b_c = 1.5 * math.sqrt(3.0) * r_g
+        u_ps = 2.0 / (3.0 * r_g)
+        above = b > b_c
+        outside = u <= u_ps
+        self.escapes = np.where(self.outgoing, outside | ~above, above & outside)
+        self.escapes |= self.radial & self.outgoing
+        phi = np.zeros(len(u))
+        norm = ~self.radial & self.escapes
+        # turning-point rays and outgoing rays that swept_angle handles (b u < 0.9 or b > b_c)
+        sw = norm & (above | (b * u < 0.9))
+        if np.any(sw):
+            phi[sw] = swept_angle(u[sw], b[sw], r_g, self.outgoing[sw])
+        dr = norm & ~sw                 # outgoing, b <= b_c, b u >= 0.9: no turning point
+        if np.any(dr):
+            phi[dr] = _direct_angle(u[dr], b[dr], r_g)
+        self.phi_inf = phi
+
+    def direction_at(self, k):
+        """Unit direction at infinity of rays ``k`` (escaping ones)."""
+        phi = self.phi_inf[k]
+        return np.cos(phi)[:, None] * self.e1[k] + np.sin(phi)[:, None] * self.e2[k]
+
+
+def _scene_radius(field, r):
+    """Scene radius of areal radius r: r (Kerr-Schild) or the isotropic rho(r)."""
+    if isinstance(field, Isotropic):
+        m = field.M
+        return 0.5 * (r - m + np.sqrt(np.maximum(r * r - 2.0 * m * r, 0.0)))
+    return r
+
+
+def _dscene_dr(field, r):
+    if isinstance(field, Isotropic):
+        m = field.M
+        rho = _scene_radius(field, r)
+        a = m / (2.0 * rho)
+        return 1.0 / ((1.0 + a) * (1.0 - a))
+    return np.ones_like(r)
+
+
+def _areal_of_scene(field, s):
+    if isinstance(field, Isotropic):
+        return s * (1.0 + field.M / (2.0 * s)) ** 2
+    return s
+
+
+def orbit_points(field, plane_e1, plane_e2, u, phi):
+    """Scene points of in-plane states (u, phi)."""
+    s = _scene_radius(field, 1.0 / u)
+    return field.center + s[:, None] * (np.cos(phi)[:, None] * plane_e1
+                                        + np.sin(phi)[:, None] * plane_e2)
+
+
+def _tangent(field, e1, e2, u, w, phi):
+    """Unit scene tangent of the orbit at (u, w, phi), pointing along increasing phi."""
+    r = 1.0 / u
+    s = _scene_radius(field, r)
+    dsdphi = _dscene_dr(field, r) * (-w * r * r)
+    c, sn = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    er = c * e1 + sn * e2
+    ep = -sn * e1 + c * e2
+    t = dsdphi[:, None] * er + s[:, None] * ep
+    return t / np.linalg.norm(t, axis=1)[:, None]
+
+
+def _momentum(field, q, tangent, u, w, b, ep):
+    """Canonical momentum (E = 1) of the light at q moving along the unit tangent."""
+    rel = q - field.center
+    if isinstance(field, Isotropic):
+        rho = np.linalg.norm(rel, axis=1)
+        return field.index_of_rho(rho)[:, None] * tangent
+    r = 1.0 / u
+    rhat = rel / r[:, None]
+    e = field.r_g / r
+    c = b * u
+    disc = np.sqrt(np.maximum(e * e - (1.0 - e) * (c * c - 1.0 - e), 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a_in = (c * c - 1.0 - e) / (e + disc)
+        a_out = (e + disc) / (1.0 - e)
+    a = np.where(w > 0, a_in, a_out)
+    return a[:, None] * rhat + c[:, None] * ep
+
+
+# ------------------------------------------------------------------- entry point
+
+def _rays(name, a):
+    a = np.asarray(a, dtype=float)
+    if a.ndim == 1 and a.shape == (3,):
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (N, 3), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite (found NaN or inf)")
+    return a
+
+
+def trace_plane(field, origins, directions, intersect=None, bounds=None, accuracy="default",
+                pixel_angle=None, progress=None, chunk_size=8192) -> TraceResult:
+    """Trace rays of a Schwarzschild field in their orbital planes.
+
+    Same contract as :func:`core.trace` (a :class:`TraceResult`, statuses HIT, ESCAPED,
+    CAPTURED; ESCAPED rays carry the exact direction at infinity, HIT rays the path's
+    tangent at the refined hit point), for ``field`` a ``core.fields.schwarzschild``
+    field of either form. ``bounds``: (2, 3) box holding every triangle of the scene
+    (chords are only made inside the sphere about the hole that holds it; None: the
+    geometry may be anywhere). ``accuracy``: "default" or "high" (:data:`ACCURACY`).
+    ``pixel_angle``: the angular pixel footprint (rad) that sizes the chords (default
+    :data:`DEFAULT_PIXEL_ANGLE`). ``progress(done, total)`` is called per chunk.
+    ``hamiltonian_error`` is the largest relative drift |2 b^2 K - 1| of the orbit
+    energy K along the integrated part (0 for rays that needed no integration).
+    """
+    if not isinstance(field, (KerrSchild, Isotropic)):
+        raise ValueError("trace_plane needs a core.fields.schwarzschild field, got "
+                         f"{type(field).__name__}")
+    if accuracy not in ACCURACY:
+        raise ValueError(f"accuracy must be one of {sorted(ACCURACY)}, got {accuracy!r}")
+    if pixel_angle is None:
+        pixel_angle = DEFAULT_PIXEL_ANGLE
+    pixel_angle = float(pixel_angle)
+    if not (math.isfinite(pixel_angle) and pixel_angle > 0):
+        raise ValueError(f"pixel_angle must be a finite angle > 0 (rad), got {pixel_angle}")
+    if intersect is not None and not callable(intersect):
+        raise ValueError("intersect must be a callable (origins, vectors, tmax) -> Hits")
+    origins = _rays("origins", origins)
+    directions = _rays("directions", directions)
+    if len(origins) != len(directions):
+        if len(origins) == 1:
+            origins = np.broadcast_to(origins, directions.shape)
+        else:
+            raise ValueError(f"origins and directions must have the same length, got "
+                             f"{len(origins)} and {len(directions)}")
+    nrm = np.linalg.norm(directions, axis=1)
+    if np.any(nrm == 0):
+        raise ValueError("directions must be non-zero vectors")
+    directions = directions / nrm[:, None]
+    field.check_observer(origins)
+    if bounds is not None:
+        bounds = np.asarray(bounds, dtype=float)
+        if bounds.shape != (2, 3) or not np.all(np.isfinite(bounds)) \
+                or np.any(bounds[0] > bounds[1]):
+            raise ValueError("bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with "
+                             f"finite min <= max, got {bounds!r}")
+    n = len(origins)
+    res = TraceResult.empty(n)
+    geometry = intersect is not None and intersect is not no_intersector
+    run = _PlaneRun(field, intersect if geometry else no_intersector, geometry, bounds,
+                    ACCURACY[accuracy], pixel_angle, res)
+    for start in range(0, n, chunk_size):
+        sl = slice(start, min(n, start + chunk_size))
+        run.chunk(np.arange(sl.start, sl.stop), origins[sl], directions[sl])
+        if progress is not None:
+            progress(sl.stop, n)
+    return res
+
+
+class _PlaneRun:
+    def __init__(self, field, intersect, geometry, bounds, acc, pixel_angle, res):
+        self.field, self.intersect, self.geometry = field, intersect, geometry
+        self.acc, self.res = acc, res
+        self.tol = acc["sagitta"] * pixel_angle        # angular sagitta tolerance
+        r_g = field.r_g
+        if bounds is None:
+            self.u_geom = 0.0                          # geometry anywhere
+        else:
+            corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1]
+                                for z in bounds[:, 2]]) - field.center
+            s_max = float(np.max(np.linalg.norm(corners, axis=1)))
+            r_max = float(_areal_of_scene(field, np.array([max(s_max, 1e-300)]))[0])
+            self.u_geom = 1.0 / (r_max * (1.0 + 1e-9) + 1e-12 * r_g)
+        # capture rules of the general tracer (_Schwarzschild.captured)
+        self.s_capture = field.horizon_radius * (1.0 + field._horizon_margin)
+        self.photon_sphere = field.capture == "photon_sphere"
+
+    # ------------------------------------------------------------ one chunk
+    def chunk(self, idx, origins, directions):
+        field, res = self.field, self.res
+        if field.r_g == 0:
+            self._straight(idx, origins, directions, field.momentum(origins, directions))
+            return
+        pl = Plane(field, origins, directions)
+        r_g = field.r_g
+        todo = np.ones(len(idx), bool)
+        # radial rays: straight lines through the centre
+        rad = pl.radial
+        if np.any(rad):
+            self._radial(idx[rad], origins[rad], directions[rad], pl.p0[rad])
+            todo &= ~rad
+        if not self.geometry:
+            self._analytic(idx, pl, todo)
+            return
+        # where does the path meet the sphere u = u_geom holding the geometry?
+        u0 = np.where(pl.b > 1.5 * math.sqrt(3.0) * r_g, _periapsis_u(pl.b, r_g), np.inf)
+        inside = pl.u >= self.u_geom
+        reaches = ~pl.outgoing & (u0 > self.u_geom)
+        integrate = todo & (inside | reaches)
+        self._analytic(idx, pl, todo & ~integrate)
+        if not np.any(integrate):
+            return
+        k = np.flatnonzero(integrate)
+        u = pl.u[k].copy()
+        w = pl.w[k].copy()
+        phi = np.zeros(len(k))
+        length = np.zeros(len(k))
+        skip = ~inside[k]
+        if np.any(skip):
+            # exact approach from the camera to the sphere holding the geometry
+            ks = k[skip]
+            ug = np.full(len(ks), self.u_geom)
+            bs = pl.b[ks]
+            phi[skip] = _angle_between(pl.u[ks], ug, bs, r_g)
+            u[skip] = ug
+            ws = 1.0 / (bs * bs) - ug * ug + r_g * ug ** 3
+            w[skip] = np.sqrt(np.maximum(ws, 0.0))
+            q_in = orbit_points(field, pl.e1[ks], pl.e2[ks], ug, phi[skip])
+            length[skip] = np.linalg.norm(q_in - origins[ks], axis=1)
+        self._integrate(idx[k], pl, k, u, w, phi, length, origins[k])
+
+    # ------------------------------------------------------------ no geometry
+    def _analytic(self, idx, pl, sel):
+        """Rays that meet no geometry: the exact sky direction, or the capture point."""
+        if not np.any(sel):
+            return
+        field, res, r_g = self.field, self.res, self.field.r_g
+        k = np.flatnonzero(sel)
+        esc = pl.escapes[k]
+        ke, kc = k[esc], k[~esc]
+        if len(ke):
+            res.status[idx[ke]] = Status.ESCAPED
+            res.direction[idx[ke]] = pl.direction_at(ke)
+            res.position[idx[ke]] = field.center + _scene_radius(
+                field, pl.r[ke])[:, None] * pl.e1[ke]
+            res.momentum[idx[ke]] = res.direction[idx[ke]]      # |p| -> 1 at infinity
+        if len(kc):
+            # the point where the falling ray meets the capture surface, exactly
+            if self.photon_sphere:
+                u_cap = np.full(len(kc), 2.0 / (3.0 * r_g))
+            else:
+                u_cap = np.full(len(kc), 1.0 / float(_areal_of_scene(
+                    field, np.array([self.s_capture]))[0]))
+            u_c = np.maximum(u_cap, pl.u[kc])
+            b = pl.b[kc]
+            phi = np.where(pl.outgoing[kc], 0.0, _angle_between(pl.u[kc], u_c, b, r_g))
+            out = pl.outgoing[kc]
+            # outgoing inside the photon sphere with b > b_c: it turns back there
+            # (reported at the camera)
+            u_c[out] = pl.u[kc][out]
+            ww = np.sqrt(np.maximum(1.0 / (b * b) - u_c ** 2 + r_g * u_c ** 3, 0.0))
+            q = orbit_points(field, pl.e1[kc], pl.e2[kc], u_c, phi)
+            ep = -np.sin(phi)[:, None] * pl.e1[kc] + np.cos(phi)[:, None] * pl.e2[kc]
+            t = _tangent(field, pl.e1[kc], pl.e2[kc], u_c, ww, phi)
+            res.status[idx[kc]] = Status.CAPTURED
+            res.position[idx[kc]] = q
+            res.direction[idx[kc]] = t
+            res.momentum[idx[kc]] = _momentum(field, q, t, u_c, ww, b, ep)
+
+    def _straight(self, idx, q, d, p):
+        res = self.res
+        hits = self.intersect(q, d, np.full(len(idx), np.inf))
+        hit = hits.hit
+        res.status[idx] = np.where(hit, Status.HIT, Status.ESCAPED)
+        t = np.where(hit, hits.t, 0.0)
+        res.position[idx] = q + t[:, None] * d
+        res.direction[idx] = d
+        res.momentum[idx] = p
+        res.path_length[idx] = t
+        if np.any(hit):
+            res.hit.put(idx[hit], hits.take(hit))
+
+    def _radial(self, idx, q, d, p):
+        """b = 0: straight in (to the capture surface) or straight out."""
+        field, res = self.field, self.res
+        rel = q - field.center
+        s = np.linalg.norm(rel, axis=1)
+        inward = np.einsum("ij,ij->i", rel, d) < 0
+        out = ~inward
+        if np.any(out):
+            self._straight(idx[out], q[out], d[out], p[out])
+        if np.any(inward):
+            ii = np.flatnonzero(inward)
+            s_cap = field.photon_sphere_radius if self.photon_sphere else self.s_capture
+            tmax = np.maximum(s[ii] - s_cap, 0.0)
+            hits = self.intersect(q[ii], d[ii], tmax)
+            hit = hits.hit
+            t = np.where(hit, hits.t, tmax)
+            j = idx[ii]
+            res.status[j] = np.where(hit, Status.HIT, Status.CAPTURED)
+            res.position[j] = q[ii] + t[:, None] * d[ii]
+            res.direction[j] = d[ii]
+            res.momentum[j] = p[ii]
+            res.path_length[j] = t
+            if np.any(hit):
+                res.hit.put(j[hit], hits.take(hit))
+
+    # ------------------------------------------------------------ integration
+    def _step_size(self, u, w, length):
+        """Largest step in phi allowed by accuracy, radial change and chord sagitta."""
+        acc, r_g = self.acc, self.field.r_g
+        strength = np.sqrt(1.5 * r_g * u)
+        h = np.minimum(acc["step"] / np.maximum(strength, 1e-300), acc["step_cap"])
+        aw = np.abs(w)
+        h = np.minimum(h, acc["ratio"] * u / np.maximum(aw, 1e-300))
+        # chord sagitta: curvature k = 1.5 r_g u^5 / (u^2 + w^2)^1.5, chord length l;
+        # seen from the camera at distance D: k l / 2 (first chord), k l^2 / (8 D)
+        g2 = u * u + w * w
+        kappa = 1.5 * r_g * u ** 5 / g2 ** 1.5
+        tol = self.tol
+        lmax = 2.0 * tol / kappa + np.sqrt(8.0 * tol * length / kappa)
+        dsdphi = np.sqrt(g2) / (u * u)
+        return np.minimum(h, lmax / dsdphi)
+
+    def _integrate(self, idx, pl, k, u, w, phi, length, origins):
+        field, res, acc = self.field, self.res, self.acc
+        r_g = field.r_g
+        b = pl.b[k]
+        e1, e2 = pl.e1[k], pl.e2[k]
+        phi_inf = pl.phi_inf[k]
+        escapes = pl.escapes[k]
+        q = orbit_points(field, e1, e2, u, phi)
+        # rays whose start is not the camera: the camera-to-entry segment was exact
+        k0 = 2.0 * b * b
+        herr = np.zeros(len(k))
+        kk0 = binet_energy(u, w, r_g) * k0
+        steps = np.zeros(len(k), np.int32)
+        live = np.arange(len(k))
+        while len(live):
+            h = self._step_size(u, w, length)
+            with np.errstate(over="ignore", invalid="ignore"):
+                un, wn = binet_step(u, w, h, r_g)
+            phin = phi + h
+            qn = orbit_points(field, e1, e2, un, phin)
+            steps += 1
+            herr = np.maximum(herr, np.abs(binet_energy(un, wn, r_g) * k0 - kk0))
+            chord = qn - q
+            hits = self.intersect(q, chord, np.ones(len(live)))
+            hit = hits.hit
+            clen = np.linalg.norm(chord, axis=1)
+            done = np.zeros(len(live), bool)
+            if np.any(hit):
+                self._refine(idx[live[hit]], hits.take(hit), u[hit], w[hit], phi[hit], h[hit],
+                             q[hit], qn[hit], e1[hit], e2[hit], b[hit],
+                             length[hit], clen[hit])
+                done |= hit
+            length = length + clen
+            rest = ~done
+            # capture (as core.fields.schwarzschild._Schwarzschild.captured)
+            s_n = _scene_radius(field, 1.0 / un)
+            cap = rest & (s_n < self.s_capture)
+            if self.photon_sphere:
+                cap |= rest & (un > 2.0 / (3.0 * r_g)) & (wn > 0)
+            if np.any(cap):
+                self._end(idx[live[cap]], Status.CAPTURED, un[cap], wn[cap], phin[cap],
+                          e1[cap], e2[cap], b[cap], qn[cap])
+                res.path_length[idx[live[cap]]] = length[cap]
+                done |= cap
+            rest = ~done
+            # leaving: outgoing beyond the geometry
+            leave = rest & (wn < 0) & (un < self.u_geom)
+            if self.u_geom == 0.0:
+                leave = rest & (wn < 0) & self._straight_enough(un, wn, b)
+            if np.any(leave):
+                self._leave(idx[live[leave]], un[leave], wn[leave], phin[leave], e1[leave],
+                            e2[leave], b[leave], qn[leave], phi_inf[leave], escapes[leave],
+                            length[leave])
+                done |= leave
+            limit = ~done & (steps >= MAX_STEPS)
+            if np.any(limit):
+                self._end(idx[live[limit]], Status.MAX_STEPS, un[limit], wn[limit],
+                          phin[limit], e1[limit], e2[limit], b[limit], qn[limit])
+                res.path_length[idx[live[limit]]] = length[limit]
+                done |= limit
+            if np.any(done):
+                gone = idx[live[done]]
+                res.steps[gone] = steps[done]
+                res.hamiltonian_error[gone] = herr[done]
+            keep = ~done
+            live = live[keep]
+            u, w, phi, q = un[keep], wn[keep], phin[keep], qn[keep]
+            e1, e2, b, phi_inf, escapes = e1[keep], e2[keep], b[keep], phi_inf[keep], \
+                escapes[keep]
+            length, steps, herr = length[keep], steps[keep], herr[keep]
+            k0, kk0 = k0[keep], kk0[keep]
+
+    def _straight_enough(self, u, w, b):
+        """Outgoing rays whose tangent is within a hundredth of the sagitta tolerance
+        of the asymptote. The weak-field bending left beyond a point at polar angle
+        psi = asin(b u) from the end of the path is (r_g / b)(1 - cos psi); it is
+        doubled for the bound, and doubled again for the isotropic scene curve (its
+        tangent differs from the areal one by ~ M b / r^2, the same order)."""
+        r_g = self.field.r_g
+        bu = np.minimum(b * u, 1.0)
+        left = (r_g / b) * (bu * bu) / (1.0 + np.sqrt(1.0 - bu * bu))
+        factor = 4.0 if isinstance(self.field, Isotropic) else 2.0
+        return (1.5 * r_g * u < 1e-2) & (factor * left < 0.01 * self.tol)
+
+    def _end(self, j, status, u, w, phi, e1, e2, b, q):
+        field, res = self.field, self.res
+        t = _tangent(field, e1, e2, u, w, phi)
+        ep = -np.sin(phi)[:, None] * e1 + np.cos(phi)[:, None] * e2
+        res.status[j] = status
+        res.position[j] = q
+        res.direction[j] = t
+        res.momentum[j] = _momentum(field, q, t, u, w, b, ep)
+
+    def _leave(self, j, u, w, phi, e1, e2, b, q, phi_inf, escapes, length):
+        """Rays past the geometry: the sky in the exact direction at infinity (or, for
+        ``bounds=None``, a last straight half-line along the tangent first)."""
+        field, res = self.field, self.res
+        if self.u_geom == 0.0:
+            t = _tangent(field, e1, e2, u, w, phi)
+            hits = self.intersect(q, t, np.full(len(j), np.inf))
+            hit = hits.hit
+            if np.any(hit):
+                th = hits.t[hit]
+                res.status[j[hit]] = Status.HIT
+                res.position[j[hit]] = q[hit] + th[:, None] * t[hit]
+                res.direction[j[hit]] = t[hit]
+                res.momentum[j[hit]] = field.index_of_rho(np.linalg.norm(
+                    q[hit] - field.center, axis=1))[:, None] * t[hit] \
+                    if isinstance(field, Isotropic) else t[hit]
+                res.hit.put(j[hit], hits.take(hit))
+                res.path_length[j[hit]] = length[hit] + th
+            keep = ~hit
+            j, phi_inf, q, length = j[keep], phi_inf[keep], q[keep], length[keep]
+            e1, e2 = e1[keep], e2[keep]
+        d = np.cos(phi_inf)[:, None] * e1 + np.sin(phi_inf)[:, None] * e2
+        res.status[j] = Status.ESCAPED
+        res.position[j] = q
+        res.direction[j] = d
+        res.momentum[j] = d
+        res.path_length[j] = length
+
+    def _refine(self, j, hits, u, w, phi, h, q0, q1, e1, e2, b, length, clen):
+        """Move chord hits onto the integrated path: Illinois root solve of
+        n . (X(phi) - x_hit) on [phi, phi + h], then a short chord about the root is
+        intersected again (triangle, barycentrics and normal at the refined point)."""
+        field, res, r_g = self.field, self.res, self.field.r_g
+        t = hits.t
+        nrm = hits.normal
+        xh = q0 + t[:, None] * (q1 - q0)
+
+        def g(delta):
+            uu, _ = binet_step(u, w, delta, r_g)
+            x = orbit_points(field, e1, e2, uu, phi + delta)
+            return np.einsum("ij,ij->i", nrm, x - xh)
+
+        a = np.zeros(len(j))
+        c = h.copy()
+        ga = np.einsum("ij,ij->i", nrm, q0 - xh)
+        gc = np.einsum("ij,ij->i", nrm, q1 - xh)
+        bracket = (ga * gc < 0)
+        d = t * h
+        side = np.zeros(len(j))
+        for _ in range(self.acc["refine"]):
+            # Illinois regula falsi inside the bracket
+            with np.errstate(invalid="ignore", divide="ignore"):
+                x = np.where(bracket, (a * gc - c * ga) / (gc - ga), d)
+            x = np.where(np.isfinite(x), np.clip(x, 0.0, h), d)
+            gx = g(x)
+            left = gx * ga > 0
+            a = np.where(bracket & left, x, a)
+            ga = np.where(bracket & left, gx, ga)
+            c = np.where(bracket & ~left, x, c)
+            gc = np.where(bracket & ~left, gx, gc)
+            ga = np.where(bracket & ~left & (side < 0), 0.5 * ga, ga)
+            gc = np.where(bracket & left & (side > 0), 0.5 * gc, gc)
+            side = np.where(left, 1.0, -1.0)
+            d = x
+        d = np.where(bracket, d, t * h)
+        # short chord around the root, intersected again
+        eps = np.maximum(1e-3 * h, 1e-12)
+        lo = np.clip(d - eps, 0.0, h)
+        hi = np.clip(d + eps, 0.0, h)
+        ul, _ = binet_step(u, w, lo, r_g)
+        uh, _ = binet_step(u, w, hi, r_g)
+        xl = orbit_points(field, e1, e2, ul, phi + lo)
+        xu = orbit_points(field, e1, e2, uh, phi + hi)
+        short = self.intersect(xl, xu - xl, np.ones(len(j)))
+        ok = short.hit
+        ud, wd = binet_step(u, w, d, r_g)
+        xd = orbit_points(field, e1, e2, ud, phi + d)
+        pos = np.where(ok[:, None], xl + np.where(ok, short.t, 0.0)[:, None] * (xu - xl), xd)
+        rec = hits.take(slice(None))
+        if np.any(ok):
+            rec.put(ok, short.take(ok))
+        tang = _tangent(field, e1, e2, ud, wd, phi + d)
+        ep = -np.sin(phi + d)[:, None] * e1 + np.cos(phi + d)[:, None] * e2
+        res.status[j] = Status.HIT
+        res.position[j] = pos
+        res.direction[j] = tang
+        res.momentum[j] = _momentum(field, pos, tang, ud, wd, b, ep)
+        res.hit.put(j, rec)
+        res.path_length[j] = length + np.linalg.norm(pos - q0, axis=1)
