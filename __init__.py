@@ -3,10 +3,12 @@
 Rays follow Hamilton's equations (black holes, mirages, heat shimmer), are integrated
 with symplectic methods, and their chords are intersected with the scene by Embree.
 
-This file is the package ``__init__`` only when Blender loads the folder as an
-extension (``bl_ext.<repo>.symplectic_raytracing``); from the repository root
-``import core`` never runs it. Importing it is cheap: the numerics (``core``) and the
-scene side (``bridge``) are imported only when an operator runs.
+The repository root is the package: Blender loads it as
+``bl_ext.<repo>.symplectic_raytracing``, the development venv as
+``symplectic_raytracing`` (scripts/setup.sh), and every module imports its siblings
+relatively. Importing this file is cheap; registration imports the operators, which
+import ``core`` (numpy) and ``bridge`` (whose bpy/embreex imports wait until used).
+From the repository root ``import core`` never runs this file.
 """
 import os
 

@@ -126,3 +126,77 @@ def test_unused_variables_are_structural_zeros():
     f = x * 2.0 + 1.0
     assert f.parts[1] is None and f.parts[2] is None
     np.testing.assert_array_equal(dual.gradient(f, len(X), 3)[:, 1:], 0.0)
+
+
+# --------------------------------------------------------------- comparisons (issue 7)
+def test_comparisons_act_on_values_per_ray():
+    x, y = variables(np.array([0.0, 2.0, -1.0]), np.array([1.0, 2.0, 3.0]))
+    np.testing.assert_array_equal(x == 0, [True, False, False])
+    np.testing.assert_array_equal(x != 0, [False, True, True])
+    np.testing.assert_array_equal(x == y, [False, True, False])
+    np.testing.assert_array_equal(x < y, [True, False, True])
+    np.testing.assert_array_equal(x >= 0.0, [True, True, False])
+    # nested duals compare by their plain value too
+    (inner,) = variables(np.array([1.0, 2.0]))
+    (outer,) = variables(inner * inner)
+    np.testing.assert_array_equal(outer == 4.0, [False, True])
+
+
+def test_np_where_selects_duals_per_ray_with_the_chosen_branch_derivative():
+    x, y = variables(np.array([0.0, 3.0]), np.array([2.0, 4.0]))
+    r = np.sqrt(x * x + y * y)
+    f = np.where(x == 0, y * y, x / r)            # ray 0: y^2, ray 1: x/r
+    assert isinstance(f, Dual)
+    np.testing.assert_allclose(f.val, [4.0, 0.6])
+    g = dual.gradient(f, 2, 2)
+    np.testing.assert_allclose(g[0], [0.0, 4.0])                    # d(y^2)
+    np.testing.assert_allclose(g[1], [16 / 125, -12 / 125])         # d(x/r) at (3, 4)
+    # plain arrays still take numpy's own where
+    np.testing.assert_array_equal(np.where(np.array([True, False]), 1.0, 2.0), [1.0, 2.0])
+
+
+def test_a_python_hamiltonian_with_a_per_ray_branch_traces():
+    """n = 1 + a r^2 sin(r)/r with the removable singularity at r = 0 branched by
+    np.where(r2 == 0, ...): one ray starts at the centre, one off it. (As in any
+    forward-mode AD, the branch taken at r = 0 must not differentiate sqrt there.)"""
+    from symplectic_raytracing import core
+
+    def index(x, y, z, t):
+        r2 = x * x + y * y + z * z
+        r = np.sqrt(np.where(r2 == 0, 1.0, r2))
+        return 1.0 + 0.01 * np.where(r2 == 0, 0.0, r2 * np.sin(r) / r)
+
+    field = core.fields.medium(core.profiles.from_callable(index))
+    res = core.trace(field, [[0.0, 0.0, 0.0], [0.5, 0.0, -1.0]], [[0, 0, 1.0], [0, 0, 1.0]],
+                     step=0.05, max_steps=40)
+    assert np.all(np.isfinite(res.position)) and np.all(res.status == core.Status.MAX_STEPS)
+    assert abs(res.position[0, 0]) < 1e-15          # the radial ray stays on its line
+    assert res.position[1, 0] > 0.5 + 1e-3          # the other bends toward higher n (outward)
+
+
+def test_the_evaluation_counter_counts_what_the_methods_declare():
+    """core.dual.EVALUATIONS (the benchmarks' cost axis) sees one gradient of n rays per
+    kick of a separable method and one Hessian per implicit step."""
+    from symplectic_raytracing import core
+    from symplectic_raytracing.core import integrators
+    counter = dual.EVALUATIONS
+    q = np.array([[0.0, -8.0, 0.5], [0.3, -7.0, 0.0]])
+    d = np.array([[0.0, 1.0, 0.0], [0.1, 1.0, 0.0]])
+    counter.enabled = True
+    try:
+        iso = core.fields.schwarzschild(1.0, form="isotropic")
+        p = iso.momentum(q, d)
+        counter.reset()
+        integrators.get("yoshida4").step(iso, q, p, 0.1)
+        assert counter.hessians == 0
+        assert counter.gradients == 2 * integrators.gradient_evaluations("yoshida4", iso) == 8
+        ks = core.fields.schwarzschild(1.0, form="kerr_schild")
+        counter.reset()
+        integrators.get("strang").step(ks, q, ks.momentum(q, d), 0.1)
+        assert counter.hessians == 2                 # one per ray per step
+        assert counter.gradients >= 2 * 2            # Newton residuals of both sub-steps
+    finally:
+        counter.enabled = False
+        counter.reset()
+    integrators.get("yoshida4").step(iso, q, p, 0.1)
+    assert counter.total == 0                        # off: nothing is counted

@@ -127,6 +127,7 @@ def test_disable_and_enable_again_cleanly(ext):
 
 # ---------------------------------------------------------------------- the demos
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["schwarzschild", "heat_shimmer", "paper_mirage"])
 def test_each_demo_renders_with_its_preset(ext, name):
     settings = ext.operators.settings
@@ -162,6 +163,7 @@ def test_massless_black_hole_equals_straight_rays(ext):
 
 @pytest.mark.parametrize("form, size, method", [("ISOTROPIC", (64, 48), "YOSHIDA4"),
                                                 ("KERR_SCHILD", (32, 24), "STRANG")])
+@pytest.mark.slow
 def test_black_hole_shadow_has_the_photon_sphere_radius(ext, form, size, method):
     """A static observer at areal radius r_o sees a shadow of angular radius theta,
     sin(theta) = (b_c / r_o) sqrt(1 - r_g / r_o), b_c = 3 sqrt(3) / 2 r_g."""

@@ -28,6 +28,7 @@ def test_deflection_matches_exact_integral_at_default_settings(form):
     assert np.abs(err).max() <= 1e-6, dict(zip(IMPACTS, err))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", ["isotropic", "kerr_schild"])
 def test_nine_stage_method_at_its_own_default_step_meets_the_same_target(form):
     # step=None gives ninestage4 its measured longer step (field.step_for)
@@ -60,6 +61,7 @@ def test_exact_tail_agrees_with_reference_for_rays_outside_the_region():
         assert abs(got - deflection(b)) < 1e-10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", ["isotropic", "kerr_schild"])
 def test_rays_below_critical_impact_parameter_are_captured(form):
     field = core.fields.schwarzschild(R_G, form=form)
@@ -69,6 +71,7 @@ def test_rays_below_critical_impact_parameter_are_captured(form):
     assert np.all(res.status == Status.CAPTURED), res.counts()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", ["isotropic", "kerr_schild"])
 def test_angular_momentum_is_conserved(form):
     field = core.fields.schwarzschild(R_G, form=form, influence_radius=12.0)
@@ -125,6 +128,7 @@ def test_bad_black_hole_arguments_name_the_field(kwargs, word):
         core.fields.schwarzschild(**kwargs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", ["isotropic", "kerr_schild"])
 def test_a_camera_outside_the_ball_keeps_its_impact_parameter(form):
     # straight to the influence ball, then integrated: E and L of the camera's photon

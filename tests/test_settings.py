@@ -227,3 +227,35 @@ def test_camera_inside_the_horizon_is_refused(form, inside, outside):
     assert st.check_settings(s, camera_location=(1.0, outside, 0.0)) is None
     assert st.check_settings(base(bh_radius=0.0), camera_location=(0.0, 0.0, 0.0)) is None
     assert st.check_settings(base(phenomenon="NONE"), camera_location=(0.0, 0.0, 0.0)) is None
+
+
+# ------------------------------------------------------ one validation layer (issue 7)
+@pytest.mark.parametrize("changes, fragment", [
+    ({"seed": -2}, "Seed must be >= 0 and <= 2147483647, got -2"),
+    ({"bh_form": "BOYER_LINDQUIST"}, "Unknown black hole form 'BOYER_LINDQUIST'"),
+    ({"bh_influence": math.nan}, "Influence radius"),
+    ({"bh_influence": 2.0}, "must be 0 (automatic) or >= 3 (multiples of r_g), got 2.0"),
+    ({"bh_radius": -1.0}, "Black hole radius r_g must be >= 0 scene units, got -1"),
+    ({"max_steps": 20_000_000}, "Max steps must be >= 0 and <= 10000000"),
+    ({"phenomenon": "WORMHOLE"}, "Unknown phenomenon 'WORMHOLE'"),
+])
+def test_plan_render_names_the_setting_its_value_and_range(changes, fragment):
+    with pytest.raises(st.SettingsError) as info:
+        st.plan_render(base(**changes))
+    assert fragment in str(info.value)
+    assert fragment in st.check_settings(base(**changes))
+
+
+def test_plan_render_gives_the_core_objects_once():
+    plan = st.plan_render(base(bh_form="ISOTROPIC", integrator="NINESTAGE4", samples=3, seed=7),
+                          resolution=(64, 48), camera_location=(0.0, -8.0, 0.0))
+    assert isinstance(plan.field, core.fields.Isotropic)
+    assert plan.options == {"method": "ninestage4", "step": None, "max_steps": None}
+    assert (plan.samples, plan.seed) == (3, 7)
+
+
+def test_a_camera_where_the_medium_has_no_index_is_refused_before_any_work():
+    s = base(phenomenon="MEDIUM", profile="EXPRESSION", expression="1 - z")
+    assert st.check_settings(s, camera_location=(0.0, 0.0, 0.5)) is None
+    assert "refractive index must be finite and > 0 at the camera" in st.check_settings(
+        s, camera_location=(0.0, 0.0, 2.0))

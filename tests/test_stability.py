@@ -188,6 +188,7 @@ def energy_history(method, h, steps=LONG_STEPS):
 H_LONG = 0.3 / OMEGA    # omega h = 0.3: ~21 steps per period, 4800 periods
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", ["euler", "strang", "yoshida4", "ninestage4"])
 def test_symplectic_energy_error_stays_bounded_over_1e5_steps(method):
     err = energy_history(method, H_LONG)
@@ -198,6 +199,7 @@ def test_symplectic_energy_error_stays_bounded_over_1e5_steps(method):
     assert np.all(late <= 1.5 * early) and np.all(late >= early / 1.5), (early, late)
 
 
+@pytest.mark.slow
 def test_rk4_energy_error_grows_over_1e5_steps():
     err = energy_history("rk4", H_LONG)
     e1k, e10k, e100k = err[999], err[9999], err[-1]
@@ -223,6 +225,7 @@ def assert_all_finite(res):
     assert not np.any(res.status == Status.RUNNING)
 
 
+@pytest.mark.slow
 def test_newton_failures_are_caught_per_ray_and_do_not_touch_other_rays():
     # Kerr-Schild with a step far too large for rays passing near the photon sphere
     field = core.fields.schwarzschild(1.0, form="kerr_schild")
@@ -245,6 +248,7 @@ def test_newton_failures_are_caught_per_ray_and_do_not_touch_other_rays():
         np.testing.assert_array_equal(alone.direction[0], res.direction[k])
 
 
+@pytest.mark.slow
 def test_kerr_schild_radial_infall_crosses_the_horizon_smoothly():
     field = core.fields.schwarzschild(1.0, form="kerr_schild", capture="horizon")
     res = core.trace(field, [[10.0, 0.0, 0.0]], [[-1.0, 0.0, 0.0]])
@@ -258,6 +262,7 @@ def test_kerr_schild_radial_infall_crosses_the_horizon_smoothly():
     assert_all_finite(res)
 
 
+@pytest.mark.slow
 def test_kerr_schild_oblique_infall_reaches_inside_the_horizon():
     field = core.fields.schwarzschild(1.0, form="kerr_schild", capture="horizon")
     q0, p0 = fan(field, [0.5, 1.5, 2.5])

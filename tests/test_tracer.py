@@ -115,12 +115,13 @@ def test_mismatched_and_malformed_arrays():
 
 
 def test_core_imports_with_numpy_only():
+    import os
     import subprocess
     import sys
     code = ("import sys; import core; "
             "bad = [m for m in ('bpy', 'embreex', 'scipy', 'matplotlib') if m in sys.modules]; "
             "assert not bad, bad")
-    root = __import__("os").path.dirname(__import__("os").path.dirname(__file__))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     subprocess.run([sys.executable, "-c", code], cwd=root, check=True)
 
 
