@@ -50,7 +50,7 @@ _GL_W = 0.5 * _GL_W
 
 #: settings per accuracy level (measured in docs/orbital_plane.md):
 #: ``step``: largest swept-angle step of the orbit integration (rad), divided by
-#: sqrt(1.5 r_g u) where the relativistic term is weak (capped at ``step_cap``);
+#: (1.5 r_g u)^(1/4) where the relativistic term is weak (capped at ``step_cap``);
 #: ``ratio``: largest relative change of u per step (radial and plunging rays);
 #: ``sagitta``: chord sagitta tolerance in pixels (angle seen from the camera);
 #: ``refine``: root-solve iterations moving a chord hit onto the path.
@@ -446,14 +446,17 @@ class _PlaneRun:
     def _step_size(self, u, w, length):
         """Largest step in phi allowed by accuracy, radial change and chord sagitta."""
         acc, r_g = self.acc, self.field.r_g
-        strength = np.sqrt(1.5 * r_g * u)
+        # the map's error per unit angle scales as eps h^4, eps = 1.5 r_g u the strength
+        # of the relativistic term: h = step / eps^(1/4) keeps it uniform
+        strength = np.sqrt(np.sqrt(1.5 * r_g * u))
         h = np.minimum(acc["step"] / np.maximum(strength, 1e-300), acc["step_cap"])
         aw = np.abs(w)
         h = np.minimum(h, acc["ratio"] * u / np.maximum(aw, 1e-300))
         # chord sagitta: curvature k = 1.5 r_g u^5 / (u^2 + w^2)^1.5, chord length l;
         # seen from the camera at distance D: k l / 2 (first chord), k l^2 / (8 D)
         g2 = u * u + w * w
-        kappa = 1.5 * r_g * u ** 5 / g2 ** 1.5
+        # (times 1.5: the curvature grows along the chord of an ingoing ray)
+        kappa = 2.25 * r_g * u ** 5 / g2 ** 1.5
         tol = self.tol
         lmax = 2.0 * tol / kappa + np.sqrt(8.0 * tol * length / kappa)
         dsdphi = np.sqrt(g2) / (u * u)
