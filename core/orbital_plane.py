@@ -65,22 +65,29 @@ _RADIAL_B = 1e-9               # b / r_g below this: a radial (straight) ray
 
 # ------------------------------------------------------------------- the orbit map
 
-def binet_step(u, w, h, r_g):
+def binet_step(u, w, h, r_g, rotation=False):
     """One Yoshida-4 step of length ``h`` (per ray) of u'' = -u + 1.5 r_g u^2.
 
     Composition of S2 = kick(h/2) rotate(h) kick(h/2) with the triple-jump weights; the
     rotation is the exact harmonic flow, the kick the exact flow of -r_g u^3/2.
+    ``rotation=True`` also returns (cos h, sin h), composed from the sub-rotations.
     """
     a = 1.5 * r_g
     d1, d2, _ = YOSHIDA4
-    kicks = (0.5 * d1, 0.5 * (d1 + d2), 0.5 * (d1 + d2), 0.5 * d1)
-    rots = (d1, d2, d1)
-    for k in range(3):
-        w = w + (kicks[k] * a) * h * u * u
-        c, s = np.cos(rots[k] * h), np.sin(rots[k] * h)
-        u, w = u * c + w * s, w * c - u * s
-    w = w + (kicks[3] * a) * h * u * u
-    return u, w
+    k1, k2 = 0.5 * d1 * a, 0.5 * (d1 + d2) * a
+    c1, s1 = np.cos(d1 * h), np.sin(d1 * h)
+    c2, s2 = np.cos(d2 * h), np.sin(d2 * h)
+    w = w + k1 * h * u * u
+    u, w = u * c1 + w * s1, w * c1 - u * s1
+    w = w + k2 * h * u * u
+    u, w = u * c2 + w * s2, w * c2 - u * s2
+    w = w + k2 * h * u * u
+    u, w = u * c1 + w * s1, w * c1 - u * s1
+    w = w + k1 * h * u * u
+    if not rotation:
+        return u, w
+    cc, ss = c1 * c1 - s1 * s1, 2.0 * s1 * c1          # rotation by 2 d1 h
+    return u, w, cc * c2 - ss * s2, ss * c2 + cc * s2  # ... then by d2 h
 
 
 def binet_energy(u, w, r_g):
@@ -115,8 +122,8 @@ class Plane:
     """Orbital planes and exact orbit data of a batch of rays.
 
     ``b`` impact parameter, ``e1``, ``e2`` plane basis, ``u``, ``w`` start state,
-    ``outgoing`` start sense, ``escapes`` whether the exact orbit reaches infinity,
-    ``phi_inf`` its direction angle there (from e1 towards e2), ``radial`` b = 0 rays.
+    ``outgoing`` start sense, ``escapes`` whether the exact orbit reaches infinity
+    (:meth:`sky_angle` its exact direction angle there), ``radial`` b = 0 rays.
     """
 
     def __init__(self, field, origins, directions):
@@ -147,7 +154,7 @@ class Plane:
         self._exact()
 
     def _exact(self):
-        """Which rays escape and the exact direction angle at infinity of those."""
+        """Which rays escape (the exact orbit reaches infinity)."""
         r_g, b, u = self.r_g, self.b, self.u
         b_c = 1.5 * math.sqrt(3.0) * r_g
         u_ps = 2.0 / (3.0 * r_g)
@@ -155,21 +162,29 @@ class Plane:
         outside = u <= u_ps
         self.escapes = np.where(self.outgoing, outside | ~above, above & outside)
         self.escapes |= self.radial & self.outgoing
-        phi = np.zeros(len(u))
-        norm = ~self.radial & self.escapes
-        # turning-point rays and outgoing rays that swept_angle handles (b u < 0.9 or b > b_c)
-        sw = norm & (above | (b * u < 0.9))
-        if np.any(sw):
-            phi[sw] = swept_angle(u[sw], b[sw], r_g, self.outgoing[sw])
-        dr = norm & ~sw                 # outgoing, b <= b_c, b u >= 0.9: no turning point
-        if np.any(dr):
-            phi[dr] = _direct_angle(u[dr], b[dr], r_g)
-        self.phi_inf = phi
+
+    def sky_angle(self, k):
+        """Exact direction angle at infinity (from e1 towards e2) of escaping rays k."""
+        return sky_angle(self.u[k], self.b[k], self.outgoing[k], self.r_g)
 
     def direction_at(self, k):
-        """Unit direction at infinity of rays ``k`` (escaping ones)."""
-        phi = self.phi_inf[k]
+        """Unit direction at infinity of escaping rays ``k``."""
+        phi = self.sky_angle(k)
         return np.cos(phi)[:, None] * self.e1[k] + np.sin(phi)[:, None] * self.e2[k]
+
+
+def sky_angle(u, b, outgoing, r_g):
+    """Polar angle swept from the camera state (u = 1/r, b, sense) to infinity, exactly:
+    ``swept_angle`` (two pieces past the periapsis) and, for outgoing rays with
+    b <= b_c and b u >= 0.9 (inside the photon sphere), the direct integral."""
+    b_c = 1.5 * math.sqrt(3.0) * r_g
+    phi = np.zeros(len(u))
+    sw = (b > b_c) | (b * u < 0.9)
+    if np.any(sw):
+        phi[sw] = swept_angle(u[sw], b[sw], r_g, outgoing[sw])
+    if np.any(~sw):
+        phi[~sw] = _direct_angle(u[~sw], b[~sw], r_g)
+    return phi
 
 
 def _scene_radius(field, r):
@@ -340,7 +355,9 @@ class _PlaneRun:
             self._analytic(idx, pl, todo)
             return
         # where does the path meet the sphere u = u_geom holding the geometry?
-        u0 = np.where(pl.b > 1.5 * math.sqrt(3.0) * r_g, _periapsis_u(pl.b, r_g), np.inf)
+        above = pl.b > 1.5 * math.sqrt(3.0) * r_g
+        u0 = np.full(len(idx), np.inf)
+        u0[above] = _periapsis_u(pl.b[above], r_g)
         inside = pl.u >= self.u_geom
         reaches = ~pl.outgoing & (u0 > self.u_geom)
         integrate = todo & (inside | reaches)
@@ -462,77 +479,89 @@ class _PlaneRun:
         dsdphi = np.sqrt(g2) / (u * u)
         return np.minimum(h, lmax / dsdphi)
 
+    # packed per-ray state of the integration (one array: cheap compaction)
+    _U, _W, _PHI, _LEN, _B, _HERR, _K0, _C, _S, _UC, _OUT, _J = range(12)
+    _E1, _E2, _Q = slice(12, 15), slice(15, 18), slice(18, 21)
+
     def _integrate(self, idx, pl, k, u, w, phi, length, origins):
-        field, res, acc = self.field, self.res, self.acc
+        field, res = self.field, self.res
         r_g = field.r_g
-        b = pl.b[k]
-        e1, e2 = pl.e1[k], pl.e2[k]
-        phi_inf = pl.phi_inf[k]
-        escapes = pl.escapes[k]
-        q = orbit_points(field, e1, e2, u, phi)
-        # rays whose start is not the camera: the camera-to-entry segment was exact
-        k0 = 2.0 * b * b
-        herr = np.zeros(len(k))
-        kk0 = binet_energy(u, w, r_g) * k0
-        steps = np.zeros(len(k), np.int32)
-        live = np.arange(len(k))
-        while len(live):
-            h = self._step_size(u, w, length)
+        n = len(k)
+        st = np.empty((n, 21))
+        st[:, self._U], st[:, self._W], st[:, self._PHI], st[:, self._LEN] = u, w, phi, length
+        st[:, self._B] = pl.b[k]
+        st[:, self._HERR] = 0.0
+        st[:, self._K0] = binet_energy(u, w, r_g) * 2.0 * pl.b[k] ** 2
+        st[:, self._C], st[:, self._S] = np.cos(phi), np.sin(phi)
+        st[:, self._UC], st[:, self._OUT] = pl.u[k], pl.outgoing[k]
+        st[:, self._J] = idx
+        st[:, self._E1], st[:, self._E2] = pl.e1[k], pl.e2[k]
+        st[:, self._Q] = self._points(st[:, self._U], st[:, self._C], st[:, self._S],
+                                      st[:, self._E1], st[:, self._E2])[0]
+        steps = np.zeros(n, np.int32)
+        alive = np.ones(n, bool)
+        pending = []          # chord hits, refined together at the end
+        u_ps = 2.0 / (3.0 * r_g)
+        while len(st):
+            u, w, b = st[:, self._U], st[:, self._W], st[:, self._B]
+            h = np.where(alive, self._step_size(u, w, st[:, self._LEN]), 0.0)  # dead: frozen
             with np.errstate(over="ignore", invalid="ignore"):
-                un, wn = binet_step(u, w, h, r_g)
-            phin = phi + h
-            qn = orbit_points(field, e1, e2, un, phin)
+                un, wn, ch, sh = binet_step(u, w, h, r_g, rotation=True)
+            c, s_ = st[:, self._C], st[:, self._S]
+            cn, sn = c * ch - s_ * sh, s_ * ch + c * sh
+            q = st[:, self._Q]
+            qn, s_n = self._points(un, cn, sn, st[:, self._E1], st[:, self._E2])
             steps += 1
-            herr = np.maximum(herr, np.abs(binet_energy(un, wn, r_g) * k0 - kk0))
+            b2 = 2.0 * b * b
+            st[:, self._HERR] = np.maximum(st[:, self._HERR],
+                                           np.abs(binet_energy(un, wn, r_g) * b2
+                                                  - st[:, self._K0]))
             chord = qn - q
-            hits = self.intersect(q, chord, np.ones(len(live)))
-            hit = hits.hit
-            clen = np.linalg.norm(chord, axis=1)
-            done = np.zeros(len(live), bool)
+            clen = np.sqrt(np.einsum("ij,ij->i", chord, chord))
+            hits = self.intersect(q, chord, np.ones(len(st)))
+            hit = hits.hit & alive
+            done = hit.copy()
             if np.any(hit):
-                self._refine(idx[live[hit]], hits.take(hit), u[hit], w[hit], phi[hit], h[hit],
-                             q[hit], qn[hit], e1[hit], e2[hit], b[hit],
-                             length[hit], clen[hit])
-                done |= hit
-            length = length + clen
-            rest = ~done
-            # capture (as core.fields.schwarzschild._Schwarzschild.captured)
-            s_n = _scene_radius(field, 1.0 / un)
+                pending.append((st[hit].copy(), h[hit], qn[hit], hits.take(hit)))
+                res.steps[st[hit, self._J].astype(np.int64)] = steps[hit]
+            st[:, self._LEN] += clen
+            rest = alive & ~done
             cap = rest & (s_n < self.s_capture)
             if self.photon_sphere:
-                cap |= rest & (un > 2.0 / (3.0 * r_g)) & (wn > 0)
+                cap |= rest & (un > u_ps) & (wn > 0)
+            # commit the step
+            st[:, self._U], st[:, self._W] = un, wn
+            st[:, self._PHI] += h
+            st[:, self._C], st[:, self._S] = cn, sn
+            st[:, self._Q] = qn
             if np.any(cap):
-                self._end(idx[live[cap]], Status.CAPTURED, un[cap], wn[cap], phin[cap],
-                          e1[cap], e2[cap], b[cap], qn[cap])
-                res.path_length[idx[live[cap]]] = length[cap]
+                self._end(st[cap], Status.CAPTURED, steps[cap])
                 done |= cap
-            rest = ~done
-            # leaving: outgoing beyond the geometry
-            leave = rest & (wn < 0) & (un < self.u_geom)
+            rest = alive & ~done
             if self.u_geom == 0.0:
                 leave = rest & (wn < 0) & self._straight_enough(un, wn, b)
+            else:
+                leave = rest & (wn < 0) & (un < self.u_geom)
             if np.any(leave):
-                self._leave(idx[live[leave]], un[leave], wn[leave], phin[leave], e1[leave],
-                            e2[leave], b[leave], qn[leave], phi_inf[leave], escapes[leave],
-                            length[leave])
+                self._leave(st[leave], steps[leave])
                 done |= leave
-            limit = ~done & (steps >= MAX_STEPS)
+            limit = alive & ~done & (steps >= MAX_STEPS)
             if np.any(limit):
-                self._end(idx[live[limit]], Status.MAX_STEPS, un[limit], wn[limit],
-                          phin[limit], e1[limit], e2[limit], b[limit], qn[limit])
-                res.path_length[idx[live[limit]]] = length[limit]
+                self._end(st[limit], Status.MAX_STEPS, steps[limit])
                 done |= limit
-            if np.any(done):
-                gone = idx[live[done]]
-                res.steps[gone] = steps[done]
-                res.hamiltonian_error[gone] = herr[done]
-            keep = ~done
-            live = live[keep]
-            u, w, phi, q = un[keep], wn[keep], phin[keep], qn[keep]
-            e1, e2, b, phi_inf, escapes = e1[keep], e2[keep], b[keep], phi_inf[keep], \
-                escapes[keep]
-            length, steps, herr = length[keep], steps[keep], herr[keep]
-            k0, kk0 = k0[keep], kk0[keep]
+            alive &= ~done
+            # compact once an eighth of the pool has finished
+            if np.count_nonzero(alive) <= 0.875 * len(st):
+                st, steps = st[alive], steps[alive]
+                alive = np.ones(len(st), bool)
+        if pending:
+            self._refine(*(np.concatenate([p[i] for p in pending]) for i in range(3)),
+                         _concat_hits([p[3] for p in pending]))
+
+    def _points(self, u, c, s, e1, e2):
+        """Scene points (and scene radii) of in-plane states (u, cos phi, sin phi)."""
+        sr = _scene_radius(self.field, 1.0 / u)
+        return (self.field.center + (sr * c)[:, None] * e1 + (sr * s)[:, None] * e2), sr
 
     def _straight_enough(self, u, w, b):
         """Outgoing rays whose tangent is within a hundredth of the sagitta tolerance
@@ -546,36 +575,51 @@ class _PlaneRun:
         factor = 4.0 if isinstance(self.field, Isotropic) else 2.0
         return (1.5 * r_g * u < 1e-2) & (factor * left < 0.01 * self.tol)
 
-    def _end(self, j, status, u, w, phi, e1, e2, b, q):
+    def _end(self, st, status, steps):
         field, res = self.field, self.res
+        j = st[:, self._J].astype(np.int64)
+        u, w, phi, b = st[:, self._U], st[:, self._W], st[:, self._PHI], st[:, self._B]
+        e1, e2, q = st[:, self._E1], st[:, self._E2], st[:, self._Q]
         t = _tangent(field, e1, e2, u, w, phi)
         ep = -np.sin(phi)[:, None] * e1 + np.cos(phi)[:, None] * e2
         res.status[j] = status
         res.position[j] = q
         res.direction[j] = t
         res.momentum[j] = _momentum(field, q, t, u, w, b, ep)
+        res.path_length[j] = st[:, self._LEN]
+        res.steps[j] = steps
+        res.hamiltonian_error[j] = st[:, self._HERR]
 
-    def _leave(self, j, u, w, phi, e1, e2, b, q, phi_inf, escapes, length):
+    def _leave(self, st, steps):
         """Rays past the geometry: the sky in the exact direction at infinity (or, for
         ``bounds=None``, a last straight half-line along the tangent first)."""
         field, res = self.field, self.res
+        j = st[:, self._J].astype(np.int64)
+        res.steps[j] = steps
+        res.hamiltonian_error[j] = st[:, self._HERR]
+        q, length = st[:, self._Q], st[:, self._LEN]
+        e1, e2 = st[:, self._E1], st[:, self._E2]
         if self.u_geom == 0.0:
+            u, w, phi = st[:, self._U], st[:, self._W], st[:, self._PHI]
             t = _tangent(field, e1, e2, u, w, phi)
             hits = self.intersect(q, t, np.full(len(j), np.inf))
             hit = hits.hit
             if np.any(hit):
                 th = hits.t[hit]
+                pos = q[hit] + th[:, None] * t[hit]
+                ep = -np.sin(phi[hit])[:, None] * e1[hit] + np.cos(phi[hit])[:, None] * e2[hit]
                 res.status[j[hit]] = Status.HIT
-                res.position[j[hit]] = q[hit] + th[:, None] * t[hit]
+                res.position[j[hit]] = pos
                 res.direction[j[hit]] = t[hit]
-                res.momentum[j[hit]] = field.index_of_rho(np.linalg.norm(
-                    q[hit] - field.center, axis=1))[:, None] * t[hit] \
-                    if isinstance(field, Isotropic) else t[hit]
+                res.momentum[j[hit]] = _momentum(field, pos, t[hit], u[hit], w[hit],
+                                                 st[hit, self._B], ep)
                 res.hit.put(j[hit], hits.take(hit))
                 res.path_length[j[hit]] = length[hit] + th
             keep = ~hit
-            j, phi_inf, q, length = j[keep], phi_inf[keep], q[keep], length[keep]
-            e1, e2 = e1[keep], e2[keep]
+            st, j, q, length, e1, e2 = st[keep], j[keep], q[keep], length[keep], e1[keep], \
+                e2[keep]
+        phi_inf = sky_angle(st[:, self._UC], st[:, self._B], st[:, self._OUT] > 0.5,
+                            field.r_g)
         d = np.cos(phi_inf)[:, None] * e1 + np.sin(phi_inf)[:, None] * e2
         res.status[j] = Status.ESCAPED
         res.position[j] = q
@@ -583,32 +627,39 @@ class _PlaneRun:
         res.momentum[j] = d
         res.path_length[j] = length
 
-    def _refine(self, j, hits, u, w, phi, h, q0, q1, e1, e2, b, length, clen):
+    def _refine(self, st, h, q1, hits):
         """Move chord hits onto the integrated path: Illinois root solve of
-        n . (X(phi) - x_hit) on [phi, phi + h], then a short chord about the root is
-        intersected again (triangle, barycentrics and normal at the refined point)."""
+        n . (X(phi) - x_hit) on [phi, phi + h] from the state at the chord's start, then
+        a short chord about the root is intersected again (triangle, barycentrics and
+        normal at the refined point)."""
         field, res, r_g = self.field, self.res, self.field.r_g
+        j = st[:, self._J].astype(np.int64)
+        u, w, phi, b = st[:, self._U], st[:, self._W], st[:, self._PHI], st[:, self._B]
+        e1, e2, q0 = st[:, self._E1], st[:, self._E2], st[:, self._Q]
         t = hits.t
         nrm = hits.normal
         xh = q0 + t[:, None] * (q1 - q0)
 
+        def point(delta):
+            uu, ww = binet_step(u, w, delta, r_g)
+            return orbit_points(field, e1, e2, uu, phi + delta), uu, ww
+
         def g(delta):
-            uu, _ = binet_step(u, w, delta, r_g)
-            x = orbit_points(field, e1, e2, uu, phi + delta)
-            return np.einsum("ij,ij->i", nrm, x - xh)
+            return np.einsum("ij,ij->i", nrm, point(delta)[0] - xh)
 
         a = np.zeros(len(j))
         c = h.copy()
         ga = np.einsum("ij,ij->i", nrm, q0 - xh)
         gc = np.einsum("ij,ij->i", nrm, q1 - xh)
-        bracket = (ga * gc < 0)
+        bracket = ga * gc < 0
         d = t * h
         side = np.zeros(len(j))
-        for _ in range(self.acc["refine"]):
+        for it in range(self.acc["refine"]):
             # Illinois regula falsi inside the bracket
             with np.errstate(invalid="ignore", divide="ignore"):
                 x = np.where(bracket, (a * gc - c * ga) / (gc - ga), d)
             x = np.where(np.isfinite(x), np.clip(x, 0.0, h), d)
+            moved = np.abs(x - d)
             gx = g(x)
             left = gx * ga > 0
             a = np.where(bracket & left, x, a)
@@ -619,19 +670,18 @@ class _PlaneRun:
             gc = np.where(bracket & left & (side > 0), 0.5 * gc, gc)
             side = np.where(left, 1.0, -1.0)
             d = x
+            if it > 0 and np.all(moved <= 1e-15 * np.maximum(h, 1e-300)):
+                break
         d = np.where(bracket, d, t * h)
         # short chord around the root, intersected again
         eps = np.maximum(1e-3 * h, 1e-12)
         lo = np.clip(d - eps, 0.0, h)
         hi = np.clip(d + eps, 0.0, h)
-        ul, _ = binet_step(u, w, lo, r_g)
-        uh, _ = binet_step(u, w, hi, r_g)
-        xl = orbit_points(field, e1, e2, ul, phi + lo)
-        xu = orbit_points(field, e1, e2, uh, phi + hi)
+        xl = point(lo)[0]
+        xu = point(hi)[0]
         short = self.intersect(xl, xu - xl, np.ones(len(j)))
         ok = short.hit
-        ud, wd = binet_step(u, w, d, r_g)
-        xd = orbit_points(field, e1, e2, ud, phi + d)
+        xd, ud, wd = point(d)
         pos = np.where(ok[:, None], xl + np.where(ok, short.t, 0.0)[:, None] * (xu - xl), xd)
         rec = hits.take(slice(None))
         if np.any(ok):
@@ -643,4 +693,10 @@ class _PlaneRun:
         res.direction[j] = tang
         res.momentum[j] = _momentum(field, pos, tang, ud, wd, b, ep)
         res.hit.put(j, rec)
-        res.path_length[j] = length + np.linalg.norm(pos - q0, axis=1)
+        res.path_length[j] = st[:, self._LEN] + np.linalg.norm(pos - q0, axis=1)
+        res.hamiltonian_error[j] = st[:, self._HERR]
+
+
+def _concat_hits(records):
+    return Hits(*(np.concatenate([getattr(r, f) for r in records])
+                  for f in ("t", "geometry", "primitive", "u", "v", "normal")))

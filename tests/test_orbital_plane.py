@@ -153,7 +153,7 @@ def test_shadow_and_einstein_rings_of_a_static_observer(form, r_o, outer, second
             res = orbital_plane.trace_plane(field, o, d)
             # angle of the direction at infinity from +x, unwrapped: the source is at -x
             plane = orbital_plane.Plane(field, o, d)
-            return plane.phi_inf[0] - (2 * n + 1) * math.pi if res.status[0] == ESC else 1.0
+            return plane.sky_angle([0])[0] - (2 * n + 1) * math.pi if res.status[0] == ESC else 1.0
         return f
 
     deg = math.radians
