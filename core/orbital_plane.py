@@ -9,10 +9,9 @@ plane instead of in 3-D phase space:
   the Binet equation u'' + u = (3/2) r_g u^2, the flow of the 1-D Hamiltonian
   K(u, w) = (w^2 + u^2)/2 - r_g u^3/2 with phi as time and w = du/dphi; on a light ray
   K = 1/(2 b^2). K is split as harmonic rotation (exact flow, straight lines) plus the
-  kick w += (3/2) r_g u^2 dphi (exact flow), composed with Yoshida's triple jump
-  (``core.integrators.YOSHIDA4`` weights): a Wisdom-Holman-type map, explicit and
-  symplectic, exact for r_g = 0 at any step, its error scaling with the strength
-  (3/2) r_g u of the relativistic term;
+  kick w += (3/2) r_g u^2 dphi (exact flow), composed to sixth order (Yoshida 1990,
+  solution A): a Wisdom-Holman-type map, explicit and symplectic, exact for r_g = 0 at
+  any step, its error scaling with the strength (3/2) r_g u of the relativistic term;
 * **the sky**: the direction at infinity of every escaping ray is the exact orbit
   integral from the camera (:func:`core.fields.schwarzschild.swept_angle`, two pieces for
   rays that pass their periapsis), independent of any integration: exact (~1e-11 rad)
@@ -37,7 +36,6 @@ import math
 import numpy as np
 
 from .fields.schwarzschild import Isotropic, KerrSchild, swept_angle
-from .integrators import YOSHIDA4
 from .intersect import Hits, no_intersector
 from .result import Status, TraceResult
 
@@ -50,13 +48,13 @@ _GL_W = 0.5 * _GL_W
 
 #: settings per accuracy level (measured in docs/orbital_plane.md):
 #: ``step``: largest swept-angle step of the orbit integration (rad), divided by
-#: (1.5 r_g u)^(1/4) where the relativistic term is weak (capped at ``step_cap``);
+#: (1.5 r_g u)^(1/ORDER) where the relativistic term is weak (capped at ``step_cap``);
 #: ``ratio``: largest relative change of u per step (radial and plunging rays);
 #: ``sagitta``: chord sagitta tolerance in pixels (angle seen from the camera);
 #: ``refine``: root-solve iterations moving a chord hit onto the path.
 ACCURACY = {
-    "default": dict(step=0.05, step_cap=0.6, ratio=0.25, sagitta=0.25, refine=8),
-    "high": dict(step=0.012, step_cap=0.3, ratio=0.08, sagitta=0.1, refine=12),
+    "default": dict(step=0.2, step_cap=0.6, ratio=0.25, sagitta=0.25, refine=8),
+    "high": dict(step=0.05, step_cap=0.3, ratio=0.08, sagitta=0.1, refine=12),
 }
 DEFAULT_PIXEL_ANGLE = 1e-3     # rad: a 1080p image with a ~60 degree field of view
 MAX_STEPS = 200_000
@@ -65,29 +63,46 @@ _RADIAL_B = 1e-9               # b / r_g below this: a radial (straight) ray
 
 # ------------------------------------------------------------------- the orbit map
 
-def binet_step(u, w, h, r_g, rotation=False):
-    """One Yoshida-4 step of length ``h`` (per ray) of u'' = -u + 1.5 r_g u^2.
+#: Yoshida (1990) sixth-order symmetric composition, "solution A" (7 stages of S2); the
+#: weights are the roots of the order conditions as published (no closed form exists),
+#: to 15 digits. On the Binet map it is 10^2-10^4 times more accurate than YOSHIDA4 for
+#: the same work (docs/orbital_plane.md), which is what sets the steps here.
+_Y6_W1, _Y6_W2, _Y6_W3 = -1.17767998417887, 0.235573213359357, 0.784513610477560
+YOSHIDA6A = (_Y6_W3, _Y6_W2, _Y6_W1, 1.0 - 2.0 * (_Y6_W1 + _Y6_W2 + _Y6_W3),
+             _Y6_W1, _Y6_W2, _Y6_W3)
+#: order of the map (sets how the step grows where the relativistic term is weak)
+ORDER = 6
 
-    Composition of S2 = kick(h/2) rotate(h) kick(h/2) with the triple-jump weights; the
-    rotation is the exact harmonic flow, the kick the exact flow of -r_g u^3/2.
+
+def binet_step(u, w, h, r_g, rotation=False, weights=YOSHIDA6A):
+    """One composed step of length ``h`` (per ray) of u'' = -u + 1.5 r_g u^2.
+
+    Composition of S2 = kick(h/2) rotate(h) kick(h/2) with ``weights`` (default Yoshida's
+    sixth-order solution A; ``core.integrators.YOSHIDA4`` gives the fourth-order triple
+    jump); the rotation is the exact harmonic flow, the kick the exact flow of
+    -r_g u^3 / 2, so the map is explicit, symplectic and exact for r_g = 0.
     ``rotation=True`` also returns (cos h, sin h), composed from the sub-rotations.
     """
     a = 1.5 * r_g
-    d1, d2, _ = YOSHIDA4
-    k1, k2 = 0.5 * d1 * a, 0.5 * (d1 + d2) * a
-    c1, s1 = np.cos(d1 * h), np.sin(d1 * h)
-    c2, s2 = np.cos(d2 * h), np.sin(d2 * h)
-    w = w + k1 * h * u * u
-    u, w = u * c1 + w * s1, w * c1 - u * s1
-    w = w + k2 * h * u * u
-    u, w = u * c2 + w * s2, w * c2 - u * s2
-    w = w + k2 * h * u * u
-    u, w = u * c1 + w * s1, w * c1 - u * s1
-    w = w + k1 * h * u * u
-    if not rotation:
-        return u, w
-    cc, ss = c1 * c1 - s1 * s1, 2.0 * s1 * c1          # rotation by 2 d1 h
-    return u, w, cc * c2 - ss * s2, ss * c2 + cc * s2  # ... then by d2 h
+    trig = {}
+    for c in set(weights):
+        trig[c] = (np.cos(c * h), np.sin(c * h))
+    cc = ss = None
+    kick = 0.5 * weights[0]
+    for i, c in enumerate(weights):
+        w = w + (kick * a) * h * u * u
+        co, si = trig[c]
+        u, w = u * co + w * si, w * co - u * si
+        if rotation:
+            if cc is None:
+                cc, ss = co, si
+            else:
+                cc, ss = cc * co - ss * si, ss * co + cc * si
+        kick = 0.5 * (c + (weights[i + 1] if i + 1 < len(weights) else 0.0))
+    w = w + (kick * a) * h * u * u
+    if rotation:
+        return u, w, cc, ss
+    return u, w
 
 
 def binet_energy(u, w, r_g):
@@ -463,9 +478,9 @@ class _PlaneRun:
     def _step_size(self, u, w, length):
         """Largest step in phi allowed by accuracy, radial change and chord sagitta."""
         acc, r_g = self.acc, self.field.r_g
-        # the map's error per unit angle scales as eps h^4, eps = 1.5 r_g u the strength
-        # of the relativistic term: h = step / eps^(1/4) keeps it uniform
-        strength = np.sqrt(np.sqrt(1.5 * r_g * u))
+        # the map's error per unit angle scales as eps h^ORDER, eps = 1.5 r_g u the
+        # strength of the relativistic term: h = step / eps^(1/ORDER) keeps it uniform
+        strength = (1.5 * r_g * u) ** (1.0 / ORDER)
         h = np.minimum(acc["step"] / np.maximum(strength, 1e-300), acc["step_cap"])
         aw = np.abs(w)
         h = np.minimum(h, acc["ratio"] * u / np.maximum(aw, 1e-300))

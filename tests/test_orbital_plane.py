@@ -234,7 +234,7 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic():
     ref = core.trace(field, o, d, method="yoshida4", step=field.default_step / 8,
                      intersect=scene)
     errors = {}
-    for acc, bound in (("default", 1.5e-3), ("high", 2e-5)):
+    for acc, bound in (("default", 1e-5), ("high", 2e-6)):   # (reference: ~6e-7)
         res = orbital_plane.trace_plane(field, o, d, intersect=_Scene(), bounds=scene.bounds,
                                         accuracy=acc)
         assert (res.status == ref.status).all()
@@ -255,8 +255,9 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic():
         uu, vv = res.hit.u[on_wall], res.hit.v[on_wall]
         p = (1 - uu - vv)[:, None] * tri[:, 0] + uu[:, None] * tri[:, 1] + vv[:, None] * tri[:, 2]
         assert np.abs(p - res.position[on_wall]).max() < 1e-9
-        # direction: the path's tangent at the hit, close to the tight chords'
-        assert angle_between(res.direction[h], ref.direction[h]).max() < 50 * bound
+        # direction: the path's tangent at the hit; the reference reports its chord's
+        # direction, which differs from the tangent by half the chord's turn (~1e-4)
+        assert angle_between(res.direction[h], ref.direction[h]).max() < 5e-4
     print("hit position errors vs the 3-D tracer (step/8):", errors)
 
 
@@ -270,7 +271,7 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_kerr_schild():
     assert (res.status == ref.status).all()
     h = res.status == HIT
     err = np.linalg.norm(res.position[h] - ref.position[h], axis=1)
-    assert err.max() < 1.5e-3, err.max()
+    assert err.max() < 1e-4, err.max()
 
 
 @pytest.mark.parametrize("form", [
@@ -316,7 +317,7 @@ def _exact_plane_hit(b, r_c, x_plane, r_g=1.0):
 
 
 @pytest.mark.parametrize("bounded", [True, False])
-@pytest.mark.parametrize("accuracy,tol", [("default", 2e-6), ("high", 1e-8)])
+@pytest.mark.parametrize("accuracy,tol", [("default", 5e-7), ("high", 1e-10)])
 def test_far_camera_and_far_objects_hit_the_exact_point(bounded, accuracy, tol):
     """Camera at 1000 r_g, a wall 300 r_g behind the hole (both far outside the 40 r_g
     ball): hit points against the exact orbit (scipy)."""
@@ -402,7 +403,8 @@ def test_radial_rays_and_flat_space():
 
 # ------------------------------------------------------------------ the orbit map
 
-def test_binet_map_is_fourth_order_and_exact_for_straight_rays():
+def test_binet_map_is_sixth_order_and_exact_for_straight_rays():
+    from symplectic_raytracing.core.integrators import YOSHIDA4
     u0, w0 = np.array([0.1]), np.array([0.2])
     # r_g = 0: the rotation is the straight line, exact at any step
     u, w = u0, w0
@@ -411,14 +413,21 @@ def test_binet_map_is_fourth_order_and_exact_for_straight_rays():
     assert abs(u[0] - (0.1 * math.cos(6.3) + 0.2 * math.sin(6.3))) < 1e-14
     ref = integrate.solve_ivp(lambda p, y: [y[1], -y[0] + 1.5 * y[0] ** 2], (0, 2.0),
                               [0.3, 0.1], rtol=1e-13, atol=1e-15).y[:, -1]
-    errs = []
-    for n in (10, 20, 40):
-        u, w = np.array([0.3]), np.array([0.1])
-        for _ in range(n):
-            u, w = orbital_plane.binet_step(u, w, np.full(1, 2.0 / n), 1.0)
-        errs.append(abs(u[0] - ref[0]) + abs(w[0] - ref[1]))
-    slope = np.polyfit(np.log([10, 20, 40]), np.log(errs), 1)[0]
-    assert -4.4 < slope < -3.6, errs
+    for weights, order, counts in ((orbital_plane.YOSHIDA6A, 6, (6, 9, 13)),
+                                   (YOSHIDA4, 4, (10, 20, 40))):
+        errs = []
+        for n in counts:
+            u, w = np.array([0.3]), np.array([0.1])
+            for _ in range(n):
+                u, w = orbital_plane.binet_step(u, w, np.full(1, 2.0 / n), 1.0,
+                                                weights=weights)
+            errs.append(abs(u[0] - ref[0]) + abs(w[0] - ref[1]))
+        slope = np.polyfit(np.log(counts), np.log(errs), 1)[0]
+        assert -order - 0.5 < slope < -order + 0.5, (order, errs)
+    # the composed total rotation is the rotation by h
+    h = np.array([0.37])
+    _, _, c, s = orbital_plane.binet_step(u0, w0, h, 1.0, rotation=True)
+    assert abs(c[0] - math.cos(0.37)) < 1e-15 and abs(s[0] - math.sin(0.37)) < 1e-15
     # the kick is the dual-number gradient of the potential -r_g u^3 / 2
     from symplectic_raytracing.core import dual
     (x,) = dual.variables(np.array([0.37]))
@@ -437,7 +446,7 @@ def test_hamiltonian_error_measures_the_orbit_integration():
         integrated = res.steps > 0
         assert integrated.all()
         err[acc] = res.hamiltonian_error.max()
-    assert 0 < err["high"] < 1e-2 * err["default"] and err["default"] < 1e-4, err
+    assert 0 < err["high"] < 0.05 * err["default"] and err["default"] < 1e-6, err
     sky = orbital_plane.trace_plane(field, o, d)       # no geometry: nothing integrated
     assert (sky.steps == 0).all() and (sky.hamiltonian_error == 0).all()
 
