@@ -70,7 +70,7 @@ _RADIAL_B = 1e-9               # b / r_g below this: a radial (straight) ray
 _Y6_W1, _Y6_W2, _Y6_W3 = -1.17767998417887, 0.235573213359357, 0.784513610477560
 YOSHIDA6A = (_Y6_W3, _Y6_W2, _Y6_W1, 1.0 - 2.0 * (_Y6_W1 + _Y6_W2 + _Y6_W3),
              _Y6_W1, _Y6_W2, _Y6_W3)
-#: order of the map (sets how the step grows where the relativistic term is weak)
+#: order of the map (the step grows as eps^(-1/ORDER) where the relativistic term is weak)
 ORDER = 6
 
 
@@ -250,15 +250,17 @@ def _momentum(field, q, tangent, u, w, b, ep):
     if isinstance(field, Isotropic):
         rho = np.linalg.norm(rel, axis=1)
         return field.index_of_rho(rho)[:, None] * tangent
-    r = 1.0 / u
+    r = np.linalg.norm(rel, axis=1)         # of q itself: H = 0 holds there exactly
     rhat = rel / r[:, None]
     e = field.r_g / r
-    c = b * u
+    c = b / r
     disc = np.sqrt(np.maximum(e * e - (1.0 - e) * (c * c - 1.0 - e), 0.0))
     with np.errstate(divide="ignore", invalid="ignore"):
         a_in = (c * c - 1.0 - e) / (e + disc)
         a_out = (e + disc) / (1.0 - e)
     a = np.where(w > 0, a_in, a_out)
+    ep = ep - np.einsum("ij,ij->i", ep, rhat)[:, None] * rhat       # exactly tangential
+    ep = ep / np.linalg.norm(ep, axis=1)[:, None]
     return a[:, None] * rhat + c[:, None] * ep
 
 
@@ -480,18 +482,29 @@ class _PlaneRun:
         acc, r_g = self.acc, self.field.r_g
         # the map's error per unit angle scales as eps h^ORDER, eps = 1.5 r_g u the
         # strength of the relativistic term: h = step / eps^(1/ORDER) keeps it uniform
-        strength = (1.5 * r_g * u) ** (1.0 / ORDER)
+        strength = np.cbrt(np.sqrt(1.5 * r_g * u))            # eps^(1/6)
         h = np.minimum(acc["step"] / np.maximum(strength, 1e-300), acc["step_cap"])
         aw = np.abs(w)
         h = np.minimum(h, acc["ratio"] * u / np.maximum(aw, 1e-300))
-        # chord sagitta: curvature k = 1.5 r_g u^5 / (u^2 + w^2)^1.5, chord length l;
-        # seen from the camera at distance D: k l / 2 (first chord), k l^2 / (8 D)
+        # chord sagitta: curvature k of the scene curve, chord length l; seen from the
+        # camera at distance D: k l / 2 (first chord), k l^2 / (8 D) (later ones).
+        # Kerr-Schild (areal): the polar curve u(phi), k = 1.5 r_g u^5 / (u^2 + w^2)^1.5;
+        # isotropic: light in the medium n(rho), k = |d ln n / d rho| sin(ray, radial).
         g2 = u * u + w * w
-        # (times 1.5: the curvature grows along the chord of an ingoing ray)
-        kappa = 2.25 * r_g * u ** 5 / g2 ** 1.5
+        r = 1.0 / u
+        if isinstance(self.field, Isotropic):
+            sr = _scene_radius(self.field, r)
+            ds = _dscene_dr(self.field, r) * np.abs(w) * r * r        # |d rho / d phi|
+            a = self.field.M / (2.0 * sr)
+            kappa = (a / sr) * (3.0 / (1.0 + a) + 1.0 / (1.0 - a)) * sr / np.sqrt(
+                sr * sr + ds * ds)
+            dsdphi = np.sqrt(sr * sr + ds * ds)
+        else:
+            kappa = 1.5 * r_g * u ** 5 / g2 ** 1.5
+            dsdphi = np.sqrt(g2) / (u * u)
+        kappa = 1.5 * kappa       # the curvature grows along the chord of an ingoing ray
         tol = self.tol
         lmax = 2.0 * tol / kappa + np.sqrt(8.0 * tol * length / kappa)
-        dsdphi = np.sqrt(g2) / (u * u)
         return np.minimum(h, lmax / dsdphi)
 
     # packed per-ray state of the integration (one array: cheap compaction)

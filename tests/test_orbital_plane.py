@@ -255,6 +255,11 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic():
         uu, vv = res.hit.u[on_wall], res.hit.v[on_wall]
         p = (1 - uu - vv)[:, None] * tri[:, 0] + uu[:, None] * tri[:, 1] + vv[:, None] * tri[:, 2]
         assert np.abs(p - res.position[on_wall]).max() < 1e-9
+        # the momentum at the hit is a light-like momentum of the same orbit
+        assert np.abs(field.physical(res.position[h], res.momentum[h])).max() < 1e-12
+        b0 = field.impact_parameter(o, field.momentum(o, d))
+        assert np.allclose(field.impact_parameter(res.position[h], res.momentum[h]), b0[h],
+                           rtol=1e-6)
         # direction: the path's tangent at the hit; the reference reports its chord's
         # direction, which differs from the tangent by half the chord's turn (~1e-4)
         assert angle_between(res.direction[h], ref.direction[h]).max() < 5e-4
@@ -272,6 +277,11 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_kerr_schild():
     h = res.status == HIT
     err = np.linalg.norm(res.position[h] - ref.position[h], axis=1)
     assert err.max() < 1e-4, err.max()
+    # Kerr-Schild momenta at the hits: H = 0 and the same L
+    assert np.abs(field.physical(res.position[h], res.momentum[h])).max() < 1e-10
+    b0 = field.impact_parameter(o, field.momentum(o, d))
+    assert np.allclose(field.impact_parameter(res.position[h], res.momentum[h]), b0[h],
+                       rtol=1e-6)
 
 
 @pytest.mark.parametrize("form", [
@@ -339,10 +349,12 @@ def test_far_camera_and_far_objects_hit_the_exact_point(bounded, accuracy, tol):
         assert err / dist < tol, (b, err, dist)
 
 
-def test_chords_follow_the_curve_within_the_sagitta_tolerance():
+@pytest.mark.parametrize("form", FORMS)
+def test_chords_follow_the_curve_within_the_sagitta_tolerance(form):
     """Every chord handed to the scene stays within the tolerance of the true orbit, as
     seen from the camera (quarter of a pixel at the default)."""
-    field = core.fields.schwarzschild(1.0, form="kerr_schild")
+    field = core.fields.schwarzschild(1.0, form=form)
+    rho = np.vectorize(lambda r: scene_radius(field, r))
     pixel = 2e-3
     th = np.radians([20.0, 25.0, 35.0, 60.0, 100.0])
     r_o = 7.0
@@ -371,10 +383,10 @@ def test_chords_follow_the_curve_within_the_sagitta_tolerance():
             f0 = np.unwrap([0.0, math.atan2(p0[1], p0[0])])[1] % (2 * math.pi)
             f1 = f0 + (math.atan2(p1[1], p1[0]) - math.atan2(p0[1], p0[0]) + math.pi) \
                 % (2 * math.pi) - math.pi
-            if np.linalg.norm(p1) < 1.02 or np.linalg.norm(p0) < 1.02:
+            if min(np.linalg.norm(p1), np.linalg.norm(p0)) < 1.02 * field.horizon_radius:
                 continue                               # inside the horizon (captured)
             ph = np.linspace(f0, f1, 33)
-            pts = np.stack([np.cos(ph), np.sin(ph)], 1) / sol.sol(ph)[0][:, None]
+            pts = np.stack([np.cos(ph), np.sin(ph)], 1) * rho(1 / sol.sol(ph)[0])[:, None]
             assert np.linalg.norm(pts[0] - p0[:2]) < 1e-4 * np.linalg.norm(p0)   # on the orbit
             dv = (p1 - p0)[:2]
             rel = pts - p0[:2]
