@@ -32,6 +32,15 @@ FORMS = (
      "directions"),
 )
 
+TRACERS = (
+    ('ORBITAL_PLANE', "Orbital Plane",
+     "Each ray in its orbital plane: the exact Binet orbit (6th-order symplectic map) and the "
+     "exact sky at any distance; fastest. Integrator, Step and Influence do not apply"),
+    ('GENERAL', "General 3-D",
+     "The general dual-number tracer in 3-D phase space with the Integrator and Step below "
+     "(the reference the orbital-plane tracer is tested against)"),
+)
+
 PROFILES = (
     ('HEAT_SHIMMER', "Heat Shimmer",
      "Hot road: physical refractive index of air from temperature and pressure, optional turbulence"),
@@ -70,6 +79,10 @@ class SymplecticSettings(bpy.types.PropertyGroup):
     bh_form: EnumProperty(
         name="Coordinates", items=FORMS, default='ISOTROPIC',
         description="How scene coordinates map to the curved space-time",
+    )
+    bh_tracer: EnumProperty(
+        name="Tracer", items=TRACERS, default='ORBITAL_PLANE',
+        description="How rays around the hole are traced",
     )
     bh_influence: FloatProperty(
         name="Influence Radius", default=0.0, min=0.0, soft_max=200.0, max=1.0e6,

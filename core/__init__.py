@@ -11,13 +11,14 @@ passed in by the caller (Embree inside Blender, exact shapes in tests).
     res.status, res.direction        # escaped rays: direction at infinity
 """
 from . import (camera, diagnostics, dual, expression, fields,  # noqa: F401
-               integrators, intersect, profiles, regions, result, shading)
+               integrators, intersect, orbital_plane, profiles, regions, result, shading)
 from .expression import ExpressionError  # noqa: F401
 from .intersect import Hits  # noqa: F401
 from .result import Status, TraceResult  # noqa: F401
 from .tracer import check_options, trace, trace_canonical  # noqa: F401
+from .orbital_plane import trace_plane  # noqa: F401
 
 __all__ = ["camera", "diagnostics", "dual", "expression", "fields", "profiles", "integrators", "intersect",
-           "regions", "result", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical", "check_options",
+           "orbital_plane", "regions", "result", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical", "check_options", "trace_plane",
            "ExpressionError"]
 

@@ -196,6 +196,12 @@ class CameraModel:
             pix = sensor / self.lens / viewfac
         return pix, ycor, self.shift_x * viewfac, self.shift_y * viewfac
 
+    def pixel_angle(self) -> float:
+        """Angular size of one pixel at the image centre (rad); for orthographic cameras
+        the pixel size over the orthographic scale (a footprint for chord tolerances)."""
+        pix = self._plane()[0]
+        return float(pix if self.type != "ORTHO" else pix / self.ortho_scale)
+
     def view_plane(self) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of the view plane in camera space.
 

@@ -27,7 +27,7 @@ class RenderJob:
     """
 
     def __init__(self, field, origins, directions, width, height, samples, trace_options,
-                 intersect, shading_scene, diagnostics=False, slice_rays=None):
+                 intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None):
         self.field = field
         self.origins = np.asarray(origins, float)
         self.directions = np.asarray(directions, float)
@@ -37,6 +37,7 @@ class RenderJob:
             raise ValueError("expected {} rays for {}x{} pixels x {} samples, got {}".format(
                 pixels * self.samples, width, height, samples, len(self.origins)))
         self.trace_options = dict(trace_options)
+        self.trace = core.trace if trace is None else trace     # the tracer the plan chose
         self.intersect = intersect
         self.shading_scene = shading_scene
         per_slice = max(1, (SLICE_RAYS if slice_rays is None else slice_rays) // self.samples)
@@ -70,8 +71,8 @@ class RenderJob:
         p0, p1 = self.bounds[self.done]
         s = self.samples
         rays = slice(p0 * s, p1 * s)
-        result = core.trace(self.field, self.origins[rays], self.directions[rays],
-                                 intersect=self.intersect, **self.trace_options)
+        result = self.trace(self.field, self.origins[rays], self.directions[rays],
+                            intersect=self.intersect, **self.trace_options)
         colour = core.shading.shade(result, self.shading_scene, self.intersect)
         self.rgba[p0:p1] = np.asarray(colour, np.float32).reshape(p1 - p0, s, 4).mean(axis=1)
         steps = np.asarray(result.steps)

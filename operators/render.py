@@ -56,7 +56,7 @@ def prepare_job(context, slice_rays=None):
     field, options = plan.field, plan.options
 
     exported = scene_export.export_scene(context.evaluated_depsgraph_get(), for_render=True)
-    warnings = list(exported.warnings)
+    warnings = list(exported.warnings) + plan.warnings
     if len(exported.triangles) == 0:
         warnings.append("The scene has no visible geometry: rendering only the world")
     intersect = embree.EmbreeIntersector(exported.triangles, exported.triangle_geometry)
@@ -64,9 +64,14 @@ def prepare_job(context, slice_rays=None):
         # an air layer is unbounded, the scene is not: rays that have left the scene's
         # box for good are finished straight instead of running to max steps
         options = dict(options, bounds=settings_mod.padded_bounds(exported.triangles))
+    if plan.orbital_plane:
+        # chords only where there is geometry, sized by the pixel footprint
+        options = dict(options, pixel_angle=camera_model.pixel_angle())
+        if len(exported.triangles):
+            options["bounds"] = settings_mod.padded_bounds(exported.triangles)
     job = RenderJob(field, origins, directions, camera_model.width, camera_model.height,
                     plan.samples, options, intersect, exported.shading,
-                    diagnostics=settings["diagnostics"], slice_rays=slice_rays)
+                    diagnostics=settings["diagnostics"], slice_rays=slice_rays, trace=plan.trace)
     job.settings = settings
     return job, warnings
 
@@ -90,7 +95,7 @@ def write_result(context, job):
     for key, value in stats.items():
         image["symplectic_" + key] = value
     image["symplectic_phenomenon"] = job.settings["phenomenon"]
-    image["symplectic_method"] = job.trace_options["method"]
+    image["symplectic_method"] = job.trace_options.get("method", "orbital_plane")
     for kind, pixels in job.diagnostic_images().items():
         diag = bridge_image.write_image(diagnostic_image_name(job.settings["image_name"], kind),
                                         pixels)

@@ -25,7 +25,7 @@ MAX_RESOLUTION = 16384
 #: (image name, diagnostics, seed) nor the centre object (a pointer to scene data).
 PRESET_PROPERTIES = (
     "phenomenon",
-    "bh_radius", "bh_form", "bh_influence",
+    "bh_radius", "bh_form", "bh_tracer", "bh_influence",
     "profile",
     "ground_celsius", "air_celsius", "layer_height", "pressure_hpa", "ground_z",
     "turbulence_kelvin", "turbulence_scale", "wind",
@@ -199,11 +199,18 @@ def padded_bounds(triangles, pad_fraction=1e-3):
 
 
 class RenderPlan:
-    """What a render needs from the settings, validated once: the field, the
-    ``core.trace`` options, samples and seed."""
+    """What a render needs from the settings, validated once: the field, the tracer
+    (``core.trace``, or ``core.orbital_plane.trace_plane`` for a black hole), its keyword
+    options, samples, seed, and one warning per setting that does not apply."""
 
-    def __init__(self, field, options, samples, seed):
+    def __init__(self, field, options, samples, seed, trace=None, warnings=()):
         self.field, self.options, self.samples, self.seed = field, options, samples, seed
+        self.trace = core.trace if trace is None else trace
+        self.warnings = list(warnings)
+
+    @property
+    def orbital_plane(self) -> bool:
+        return self.trace is core.orbital_plane.trace_plane
 
 
 def plan_render(settings: dict, resolution=None, camera_location=None,
@@ -235,6 +242,18 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                         distance, field.horizon_radius))
         field.check_observer(np.asarray(camera_location, float)[None, :])
     core.check_options(field, **options)
+    tracer = settings.get("bh_tracer", "ORBITAL_PLANE")
+    if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":
+        _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")
+        unused = [label for key, label, default in (
+            ("integrator", "Integrator", "YOSHIDA4"), ("step", "Step", 0.0),
+            ("max_steps", "Max Steps", 0), ("bh_influence", "Influence Radius", 0.0))
+            if settings.get(key, default) != default]
+        warnings = ([f"{', '.join(unused)}: not used by the Orbital Plane tracer (exact at any "
+                     "distance, its own 6th-order Binet map); pick Tracer: General 3-D to use "
+                     "them"] if unused else [])
+        return RenderPlan(field, {}, samples, seed, trace=core.orbital_plane.trace_plane,
+                          warnings=warnings)
     return RenderPlan(field, options, samples, seed)
 
 

@@ -247,11 +247,26 @@ def test_plan_render_names_the_setting_its_value_and_range(changes, fragment):
 
 
 def test_plan_render_gives_the_core_objects_once():
-    plan = st.plan_render(base(bh_form="ISOTROPIC", integrator="NINESTAGE4", samples=3, seed=7),
+    plan = st.plan_render(base(bh_form="ISOTROPIC", integrator="NINESTAGE4", samples=3, seed=7,
+                               bh_tracer="GENERAL"),
                           resolution=(64, 48), camera_location=(0.0, -8.0, 0.0))
     assert isinstance(plan.field, core.fields.Isotropic)
     assert plan.options == {"method": "ninestage4", "step": None, "max_steps": None}
     assert (plan.samples, plan.seed) == (3, 7)
+    assert plan.trace is core.trace and plan.warnings == []
+
+
+def test_a_black_hole_takes_the_orbital_plane_tracer_and_names_what_it_does_not_use():
+    plan = st.plan_render(base(bh_form="ISOTROPIC"))
+    assert plan.trace is core.orbital_plane.trace_plane and plan.orbital_plane
+    assert plan.warnings == []
+    plan = st.plan_render(base(integrator="RK4", step=0.1, bh_influence=10.0))
+    assert len(plan.warnings) == 1
+    assert plan.warnings[0].startswith("Integrator, Step, Influence Radius: not used by the "
+                                       "Orbital Plane tracer")
+    assert "Unknown tracer 'FAST'" in st.check_settings(base(bh_tracer="FAST"))
+    # media and straight rays keep the general tracer
+    assert st.plan_render(base(phenomenon="MEDIUM")).trace is core.trace
 
 
 def test_a_camera_where_the_medium_has_no_index_is_refused_before_any_work():

@@ -83,7 +83,10 @@ class SYMPLECTIC_PT_phenomenon(_SidebarPanel, bpy.types.Panel):
             col.prop(s, "bh_radius")
             col.prop(s, "bh_center")
             col.prop(s, "bh_form")
-            col.prop(s, "bh_influence")
+            col.prop(s, "bh_tracer")
+            sub = col.column()
+            sub.active = s.bh_tracer == 'GENERAL'
+            sub.prop(s, "bh_influence")
         elif s.phenomenon == 'MEDIUM':
             layout.prop(s, "profile")
             col = layout.column()
