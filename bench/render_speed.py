@@ -183,7 +183,7 @@ def table1_case():
     for form in ("kerr_schild", "isotropic"):
         field = core.fields.schwarzschild(0.01, form=form)
         t, res = timed(orbital_plane.trace_plane, field, o, d, intersect=scene,
-                       bounds=bounds, pixel_angle=pixel_angle(cam), repeat=3)
+                       bounds=bounds, pixel_angle=pixel_angle(cam), repeat=5)
         out[form] = {"s": t, "rays_per_s": len(o) / t, "mean_steps": float(res.steps.mean()),
                      "counts": res.counts()}
     field = core.fields.schwarzschild(0.01, form="isotropic")

@@ -19,8 +19,8 @@ plane instead of in 3-D phase space:
 * **the scene**: chords are only made where there is geometry (inside the sphere around
   the hole that holds ``bounds``; everywhere for ``bounds=None``); the part of a path
   outside it is skipped with the exact integral. Chords are sized by a sagitta
-  tolerance tied to ``pixel_angle``; a chord hit is moved onto the integrated path (a
-  bracketing root solve against the hit's tangent plane, then a short chord around the
+  tolerance tied to ``pixel_angle``; a chord hit is moved onto the integrated path
+  (Newton's method against the hit's tangent plane, then a short chord around the
   root is intersected again for the triangle, barycentrics and normal);
 * **3-D**: q = c + s(r) (cos phi e1 + sin phi e2), e1 = unit(q0 - c), e2 = the unit
   start velocity's part orthogonal to e1; s(r) = r (Kerr-Schild) or the isotropic
@@ -51,10 +51,10 @@ _GL_W = 0.5 * _GL_W
 #: (1.5 r_g u)^(1/ORDER) where the relativistic term is weak (capped at ``step_cap``);
 #: ``ratio``: largest relative change of u per step (radial and plunging rays);
 #: ``sagitta``: chord sagitta tolerance in pixels (angle seen from the camera);
-#: ``refine``: root-solve iterations moving a chord hit onto the path.
+#: ``refine``: Newton iterations moving a chord hit onto the path.
 ACCURACY = {
-    "default": dict(step=0.2, step_cap=0.6, ratio=0.25, sagitta=0.25, refine=8),
-    "high": dict(step=0.05, step_cap=0.3, ratio=0.08, sagitta=0.1, refine=12),
+    "default": dict(step=0.2, step_cap=0.6, ratio=0.25, sagitta=0.25, refine=3),
+    "high": dict(step=0.05, step_cap=0.3, ratio=0.08, sagitta=0.1, refine=4),
 }
 DEFAULT_PIXEL_ANGLE = 1e-3     # rad: a 1080p image with a ~60 degree field of view
 MAX_STEPS = 200_000
@@ -656,10 +656,11 @@ class _PlaneRun:
         res.path_length[j] = length
 
     def _refine(self, st, h, q1, hits):
-        """Move chord hits onto the integrated path: Illinois root solve of
-        n . (X(phi) - x_hit) on [phi, phi + h] from the state at the chord's start, then
-        a short chord about the root is intersected again (triangle, barycentrics and
-        normal at the refined point)."""
+        """Move chord hits onto the integrated path: Newton's method on
+        g(delta) = n . (X(phi + delta) - x_hit) (n the hit's normal, X the orbit from
+        the state at the chord's start, g' = n . dX/dphi exactly), kept inside the
+        chord's step; then a short chord along the path's tangent about the root is
+        intersected again for the triangle, barycentrics and normal there."""
         field, res, r_g = self.field, self.res, self.field.r_g
         j = st[:, self._J].astype(np.int64)
         u, w, phi, b = st[:, self._U], st[:, self._W], st[:, self._PHI], st[:, self._B]
@@ -669,52 +670,37 @@ class _PlaneRun:
         xh = q0 + t[:, None] * (q1 - q0)
 
         def point(delta):
+            """X, dX/dphi and the state (u, w) at phi + delta."""
             uu, ww = binet_step(u, w, delta, r_g)
-            return orbit_points(field, e1, e2, uu, phi + delta), uu, ww
+            ph = phi + delta
+            r = 1.0 / uu
+            sr = _scene_radius(field, r)
+            c, sn = np.cos(ph)[:, None], np.sin(ph)[:, None]
+            er, ep = c * e1 + sn * e2, -sn * e1 + c * e2
+            ds = _dscene_dr(field, r) * (-ww * r * r)
+            return field.center + sr[:, None] * er, ds[:, None] * er + sr[:, None] * ep, \
+                uu, ww
 
-        def g(delta):
-            return np.einsum("ij,ij->i", nrm, point(delta)[0] - xh)
-
-        a = np.zeros(len(j))
-        c = h.copy()
-        ga = np.einsum("ij,ij->i", nrm, q0 - xh)
-        gc = np.einsum("ij,ij->i", nrm, q1 - xh)
-        bracket = ga * gc < 0
-        d = t * h
-        side = np.zeros(len(j))
-        for it in range(self.acc["refine"]):
-            # Illinois regula falsi inside the bracket
+        d = t * h                                 # the chord's guess
+        for _ in range(self.acc["refine"]):
+            x, dx, uu, ww = point(d)
+            g = np.einsum("ij,ij->i", nrm, x - xh)
+            gp = np.einsum("ij,ij->i", nrm, dx)
             with np.errstate(invalid="ignore", divide="ignore"):
-                x = np.where(bracket, (a * gc - c * ga) / (gc - ga), d)
-            x = np.where(np.isfinite(x), np.clip(x, 0.0, h), d)
-            moved = np.abs(x - d)
-            gx = g(x)
-            left = gx * ga > 0
-            a = np.where(bracket & left, x, a)
-            ga = np.where(bracket & left, gx, ga)
-            c = np.where(bracket & ~left, x, c)
-            gc = np.where(bracket & ~left, gx, gc)
-            ga = np.where(bracket & ~left & (side < 0), 0.5 * ga, ga)
-            gc = np.where(bracket & left & (side > 0), 0.5 * gc, gc)
-            side = np.where(left, 1.0, -1.0)
-            d = x
-            if it > 0 and np.all(moved <= 1e-15 * np.maximum(h, 1e-300)):
-                break
-        d = np.where(bracket, d, t * h)
-        # short chord around the root, intersected again
-        eps = np.maximum(1e-3 * h, 1e-12)
-        lo = np.clip(d - eps, 0.0, h)
-        hi = np.clip(d + eps, 0.0, h)
-        xl = point(lo)[0]
-        xu = point(hi)[0]
-        short = self.intersect(xl, xu - xl, np.ones(len(j)))
+                step = np.where(gp != 0, g / gp, 0.0)
+            d = np.clip(d - np.where(np.isfinite(step), step, 0.0), 0.0, h)
+        xd, dx, ud, wd = point(d)
+        # short chord along the tangent about the root, intersected again
+        half = (1e-3 * np.maximum(h, 1e-12))[:, None] * dx
+        xl = xd - half
+        short = self.intersect(xl, 2.0 * half, np.ones(len(j)))
         ok = short.hit
-        xd, ud, wd = point(d)
-        pos = np.where(ok[:, None], xl + np.where(ok, short.t, 0.0)[:, None] * (xu - xl), xd)
+        pos = np.where(ok[:, None], xl + np.where(ok, short.t, 0.0)[:, None] * (2.0 * half),
+                       xd)
         rec = hits.take(slice(None))
         if np.any(ok):
             rec.put(ok, short.take(ok))
-        tang = _tangent(field, e1, e2, ud, wd, phi + d)
+        tang = dx / np.linalg.norm(dx, axis=1)[:, None]
         ep = -np.sin(phi + d)[:, None] * e1 + np.cos(phi + d)[:, None] * e2
         res.status[j] = Status.HIT
         res.position[j] = pos
