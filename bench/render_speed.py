@@ -247,12 +247,14 @@ def chart(data, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
-    res = data["vs_resolution"]
+    from matplotlib.ticker import NullFormatter
+    res = list(data["vs_resolution"]) + ([data["demo_1080p"]] if "demo_1080p" in data else [])
     px = [r["rays"] for r in res]
     ax[0].loglog(px, [r["trace_s"] for r in res], "o-", label="demo room, orbital plane")
     ax[0].loglog(px, [p / data["sky"]["yardstick_rays_per_s"] for p in px], "k--",
                  label="yardstick sky rays (RK4)")
-    ax[0].set_xlabel("rays (1 sample per pixel)")
+    ax[0].xaxis.set_minor_formatter(NullFormatter())
+    ax[0].set_xlabel("rays (1 sample per pixel; 1920x1080 = 2.07M)")
     ax[0].set_ylabel("core time (s)")
     ax[0].set_title("time vs resolution")
     ax[0].legend(fontsize=8)
