@@ -477,3 +477,21 @@ def test_arguments_are_checked():
         orbital_plane.trace_plane(field, o, d, pixel_angle=0)
     with pytest.raises(ValueError, match="horizon"):
         orbital_plane.trace_plane(field, [[0.5, 0, 0]], d)
+
+
+def test_camera_inside_the_photon_sphere_with_horizon_capture_agrees_with_the_3d_tracer():
+    """A camera at r = 1.3 r_g (isotropic), rays followed to the horizon, a ball inside
+    the photon sphere: statuses, hits and sky directions against the 3-D tracer."""
+    field = core.fields.schwarzschild(1.0, form="isotropic", capture="horizon")
+    rng = np.random.default_rng(6)
+    d = rng.normal(size=(60, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    o = np.tile([scene_radius(field, 1.3), 0.0, 0.0], (60, 1))
+    ball = SphereIntersector([0.0, 0.0, 0.0], 0.55)
+    res = orbital_plane.trace_plane(field, o, d, intersect=ball)
+    ref = core.trace(field, o, d, intersect=ball, step=field.default_step / 4)
+    assert (res.status == ref.status).all()
+    h, e = res.status == HIT, res.status == ESC
+    assert h.sum() > 10 and e.sum() > 10
+    assert np.linalg.norm(res.position[h] - ref.position[h], axis=1).max() < 1e-6
+    assert angle_between(res.direction[e], ref.direction[e]).max() < 1e-6
