@@ -1,20 +1,42 @@
-"""One render as a list of slices of whole pixels, traced one at a time (no bpy).
+"""One render as a list of slices of whole pixels, traced on every core (no bpy).
 
-The operator builds a :class:`RenderJob` from the scene and calls :meth:`RenderJob.step`
-until it returns False (synchronously, or once per timer tick in the modal UI, which is
-how it shows progress and lets ESC stop it). Untraced pixels stay transparent black, so
-the image of a cancelled job is valid.
+The operator builds a :class:`RenderJob` from the scene. :meth:`RenderJob.step` traces
+the next slice in the calling thread (tests, the simplest use); a :class:`ParallelRun`
+traces the slices in worker processes (forked: they share the job's rays, field and
+Embree scene without copying or pickling; threads where a platform cannot fork) while
+the caller only collects finished slices, which is how the UI stays responsive (the
+modal timer polls, ESC terminates the workers at once) and scripts use every core.
+Each slice is computed by the same code on the same data wherever it runs, so a
+parallel render is bit-identical to a single-core one (tested). Untraced pixels stay
+transparent black, so the image of a cancelled job is valid.
 """
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import core
 
-#: Rays traced per slice (rounded down to whole pixels).
-SLICE_RAYS = 8192 * 4
+#: Rays traced per slice (rounded down to whole pixels): one tracer pool of 8k rays,
+#: about a second of work for the demo scenes, so progress and the ETA move smoothly.
+SLICE_RAYS = 8192
+
+
+@dataclass
+class SliceResult:
+    """What one slice sends back: pixel colours and the per-ray records."""
+
+    index: int
+    rgba: np.ndarray          # (pixels, 4) float32, samples averaged
+    steps: np.ndarray         # (rays,) int32
+    status: np.ndarray        # (rays,) uint8
+    hamiltonian_error: np.ndarray
+    seconds: float            # compute time of the slice
 
 
 class RenderJob:
@@ -42,12 +64,15 @@ class RenderJob:
         self.shading_scene = shading_scene
         per_slice = max(1, (SLICE_RAYS if slice_rays is None else slice_rays) // self.samples)
         self.bounds = [(p, min(p + per_slice, pixels)) for p in range(0, pixels, per_slice)]
-        self.done = 0                                        # slices traced
+        self.done = 0                                        # slices stored
+        self.stored = np.zeros(len(self.bounds), bool)
+        self.next_slice = 0                                  # next one step() traces
         self.rgba = np.zeros((pixels, 4), np.float32)        # untraced: transparent black
         self.steps = 0
         self.status_counts = np.zeros(8, np.int64)
         self.max_h_error = 0.0
-        self.seconds = 0.0
+        self.seconds = 0.0          # wall time spent rendering
+        self.cpu_seconds = 0.0      # compute time summed over slices (all workers)
         self.diagnostics = bool(diagnostics)
         if self.diagnostics:   # per-ray records for core.diagnostics (the error maps)
             n = pixels * self.samples
@@ -63,36 +88,61 @@ class RenderJob:
     def finished(self) -> bool:
         return self.done >= self.total
 
-    def step(self) -> bool:
-        """Trace and shade the next slice; return True while slices remain."""
-        if self.finished:
-            return False
+    def trace_slice(self, k: int) -> SliceResult:
+        """Trace and shade slice ``k`` (pure: reads the job, writes nothing)."""
         start = time.perf_counter()
-        p0, p1 = self.bounds[self.done]
+        p0, p1 = self.bounds[k]
         s = self.samples
         rays = slice(p0 * s, p1 * s)
         result = self.trace(self.field, self.origins[rays], self.directions[rays],
                             intersect=self.intersect, **self.trace_options)
         colour = core.shading.shade(result, self.shading_scene, self.intersect)
-        self.rgba[p0:p1] = np.asarray(colour, np.float32).reshape(p1 - p0, s, 4).mean(axis=1)
-        steps = np.asarray(result.steps)
-        self.steps += int(steps.sum())
-        self.status_counts += np.bincount(np.asarray(result.status, np.int64), minlength=8)[:8]
-        h_error = np.asarray(result.hamiltonian_error, float)
-        finite = h_error[np.isfinite(h_error)]
+        rgba = np.asarray(colour, np.float32).reshape(p1 - p0, s, 4).mean(axis=1)
+        return SliceResult(k, rgba, np.asarray(result.steps, np.int32),
+                           np.asarray(result.status, np.uint8),
+                           np.asarray(result.hamiltonian_error, float),
+                           time.perf_counter() - start)
+
+    def store(self, r: SliceResult) -> None:
+        """Write a traced slice into the image and the statistics (once per slice)."""
+        if self.stored[r.index]:
+            return
+        p0, p1 = self.bounds[r.index]
+        s = self.samples
+        rays = slice(p0 * s, p1 * s)
+        self.rgba[p0:p1] = r.rgba
+        self.steps += int(r.steps.sum())
+        self.status_counts += np.bincount(r.status.astype(np.int64), minlength=8)[:8]
+        finite = r.hamiltonian_error[np.isfinite(r.hamiltonian_error)]
         if finite.size:
             self.max_h_error = max(self.max_h_error, float(finite.max()))
         if self.diagnostics:
-            self.ray_steps[rays] = steps
-            self.ray_status[rays] = result.status
-            self.ray_h_error[rays] = h_error
+            self.ray_steps[rays] = r.steps
+            self.ray_status[rays] = r.status
+            self.ray_h_error[rays] = r.hamiltonian_error
+        self.stored[r.index] = True
         self.done += 1
+        self.cpu_seconds += r.seconds
+
+    def step(self) -> bool:
+        """Trace and shade the next slice here; return True while slices remain."""
+        while self.next_slice < self.total and self.stored[self.next_slice]:
+            self.next_slice += 1
+        if self.next_slice >= self.total:
+            return False
+        start = time.perf_counter()
+        self.store(self.trace_slice(self.next_slice))
         self.seconds += time.perf_counter() - start
         return not self.finished
 
-    def run(self) -> None:
-        while self.step():
-            pass
+    def run(self, workers: int | None = 1) -> None:
+        """Trace every remaining slice: here (``workers=1``) or on ``workers`` processes
+        (None: every core)."""
+        if workers == 1:
+            while self.step():
+                pass
+        else:
+            ParallelRun(self, workers).start().wait()
 
     def image(self) -> np.ndarray:
         """(H, W, 4) float32 linear RGBA, row 0 = bottom."""
@@ -119,6 +169,7 @@ class RenderJob:
             "samples": self.samples,
             "rays": rays,
             "seconds": round(self.seconds, 3),
+            "cpu_seconds": round(self.cpu_seconds, 3),
             "mean_steps": self.steps / rays if rays else 0.0,
             "hit_rays": int(counts[status.HIT]),
             "escaped_rays": int(counts[status.ESCAPED]),
@@ -130,6 +181,108 @@ class RenderJob:
             "slices_total": self.total,
             "complete": self.finished,
         }
+
+
+# --------------------------------------------------------------------------- workers
+_FORKED_JOB = None     # the job a forked worker inherits (set just before the fork)
+
+
+def _trace_in_worker(k):
+    return _FORKED_JOB.trace_slice(k)
+
+
+def default_workers() -> int:
+    """Every core this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:          # macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+class ParallelRun:
+    """Trace a job's remaining slices on ``workers`` processes; the caller polls.
+
+    ``start()`` forks the workers (where the platform can fork; threads otherwise, which
+    still keep the caller free), ``poll()`` stores the slices that have finished and
+    returns True while any remain, ``cancel()`` stops at once (processes are
+    terminated; what was stored stays), ``wait()`` polls to the end. One worker traces
+    in the calling thread's place: ``poll`` then traces one slice per call.
+    """
+
+    def __init__(self, job: RenderJob, workers: int | None = None):
+        self.job = job
+        self.workers = default_workers() if workers is None else int(workers)
+        if self.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers!r}")
+        self.mode = None
+        self.pending = {}
+        self.started = None
+
+    def start(self) -> "ParallelRun":
+        global _FORKED_JOB
+        self.started = time.perf_counter()
+        todo = [k for k in range(self.job.total) if not self.job.stored[k]]
+        if self.workers == 1 or len(todo) <= 1:
+            self.mode = "inline"
+            return self
+        workers = min(self.workers, len(todo))
+        if "fork" in multiprocessing.get_all_start_methods():
+            self.mode = "processes"
+            _FORKED_JOB = self.job
+            try:
+                self.pool = multiprocessing.get_context("fork").Pool(workers)
+            finally:
+                _FORKED_JOB = None
+            self.pending = {k: self.pool.apply_async(_trace_in_worker, (k,)) for k in todo}
+            self.pool.close()
+        else:
+            self.mode = "threads"
+            self.pool = ThreadPoolExecutor(workers, thread_name_prefix="symplectic")
+            self.pending = {k: self.pool.submit(self.job.trace_slice, k) for k in todo}
+        return self
+
+    def poll(self) -> bool:
+        """Store finished slices (raises a worker's exception); True while slices remain."""
+        job = self.job
+        if self.mode == "inline":
+            more = job.step()
+        else:
+            for k in [k for k, r in self.pending.items()
+                      if (r.ready() if self.mode == "processes" else r.done())]:
+                r = self.pending.pop(k)
+                job.store(r.get() if self.mode == "processes" else r.result())
+            more = bool(self.pending)
+            if not more:
+                self._close()
+        job.seconds = time.perf_counter() - self.started
+        return more
+
+    def wait(self, interval: float = 0.02) -> None:
+        while self.poll():
+            if self.mode != "inline":
+                time.sleep(interval)
+
+    def cancel(self) -> None:
+        """Stop now; slices already traced stay in the image."""
+        if self.mode == "processes":
+            for k in [k for k, r in self.pending.items() if r.ready() and r.successful()]:
+                self.job.store(self.pending.pop(k).get())
+            self.pool.terminate()
+            self.pool.join()
+        elif self.mode == "threads":
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            for k, f in list(self.pending.items()):
+                if f.done() and not f.cancelled() and f.exception() is None:
+                    self.job.store(f.result())
+        self.pending = {}
+        if self.started is not None:
+            self.job.seconds = time.perf_counter() - self.started
+
+    def _close(self):
+        if self.mode == "processes":
+            self.pool.join()
+        elif self.mode == "threads":
+            self.pool.shutdown(wait=True)
 
 
 def summary(stats: dict) -> str:

@@ -17,7 +17,7 @@ from .. import core
 from ..bridge import embree, scene_export
 from ..bridge import image as bridge_image
 from . import settings as settings_mod
-from .job import RenderJob, summary
+from .job import ParallelRun, RenderJob, default_workers, summary
 
 
 class RenderError(Exception):
@@ -73,6 +73,9 @@ def prepare_job(context, slice_rays=None):
                     plan.samples, options, intersect, exported.shading,
                     diagnostics=settings["diagnostics"], slice_rays=slice_rays, trace=plan.trace)
     job.settings = settings
+    # Blender's own Render > Performance > Threads decides how many cores we take
+    job.workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
+                   else default_workers())
     return job, warnings
 
 
@@ -106,6 +109,16 @@ def write_result(context, job):
     return image, stats
 
 
+def progress_text(job) -> str:
+    """Header line while rendering: slices done and the time left at the rate so far."""
+    text = "Symplectic: {}/{} slices".format(job.done, job.total)
+    if 0 < job.done < job.total and job.seconds > 0:
+        left = job.seconds / job.done * (job.total - job.done)
+        text += ", about {:.0f} s left".format(left) if left < 120 else \
+            ", about {:.0f} min left".format(left / 60)
+    return text
+
+
 class SYMPLECTIC_OT_render(bpy.types.Operator):
     """Render the active camera's view with curved rays into an image"""
     bl_idname = "symplectic.render"
@@ -113,6 +126,7 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
     bl_options = {'REGISTER'}
 
     _job = None
+    _run = None
     _timer = None
     _area = None
 
@@ -139,16 +153,19 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         job = self._prepare(context)
         if job is None:
             return {'CANCELLED'}
+        run = ParallelRun(job, job.workers)
         try:
-            job.run()
+            run.start().wait()
         except Exception as exc:   # a bug in the numerics: report it, keep what was traced
+            run.cancel()
             self.report({'ERROR'}, "Render failed: {}".format(exc))
             self._finish(context, job)
             return {'CANCELLED'}
         self._finish(context, job)
         return {'FINISHED'}
 
-    # Interactive: one slice per timer tick.
+    # Interactive: workers trace, the timer only collects finished slices (the UI stays
+    # responsive; ESC terminates the workers at once).
     def invoke(self, context, event):
         if bpy.app.background or context.window is None:
             return self.execute(context)
@@ -156,11 +173,12 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         if job is None:
             return {'CANCELLED'}
         self._job = job
+        self._run = ParallelRun(job, job.workers).start()
         wm = context.window_manager
         wm.progress_begin(0, job.total)
         self._area = context.area
         self._header("Symplectic: 0/{} slices".format(job.total))
-        self._timer = wm.event_timer_add(0.01, window=context.window)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
         return {'RUNNING_MODAL'}
 
@@ -182,20 +200,22 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
     def modal(self, context, event):
         job = self._job
         if event.type == 'ESC' and event.value == 'PRESS':
+            self._run.cancel()
             self._end(context)
             self._finish(context, job)
             return {'CANCELLED'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
         try:
-            more = job.step()
+            more = self._run.poll()
         except Exception as exc:
+            self._run.cancel()
             self._end(context)
             self.report({'ERROR'}, "Render failed: {}".format(exc))
             self._finish(context, job)
             return {'CANCELLED'}
         context.window_manager.progress_update(job.done)
-        self._header("Symplectic: {}/{} slices".format(job.done, job.total))
+        self._header(progress_text(job))
         if more:
             return {'RUNNING_MODAL'}
         self._end(context)
@@ -203,6 +223,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         return {'FINISHED'}
 
     def cancel(self, context):   # window closed / file loaded while running
+        if self._run is not None:
+            self._run.cancel()
         self._end(context)
 
 

@@ -83,3 +83,79 @@ def test_wrong_number_of_rays_is_refused():
     origins, directions = cam.rays(1)
     with pytest.raises(ValueError, match="expected 96 rays"):
         RenderJob(core.fields.flat(), origins, directions, 8, 6, 2, {}, None, plane_scene())
+
+
+# ------------------------------------------------------------ every core (issue 9)
+from symplectic_raytracing.operators.job import ParallelRun  # noqa: E402
+
+
+def bent_job(slice_rays=12, width=8, height=6, samples=2):
+    """A medium that bends the rays, so every slice does real integration steps."""
+    field = core.fields.medium(core.profiles.expression("1 + 0.05*z*z"))
+    return job(field, samples=samples, slice_rays=slice_rays, width=width, height=height,
+               step=0.05, max_steps=400)
+
+
+@pytest.mark.parametrize("mode", ["processes", "threads"])
+def test_parallel_render_is_bit_identical_to_a_single_core_one(mode, monkeypatch):
+    single = bent_job()
+    single.run()
+    if mode == "threads":      # what a platform without fork gets
+        monkeypatch.setattr("multiprocessing.get_all_start_methods", lambda: ["spawn"])
+    parallel = bent_job()
+    run = ParallelRun(parallel, workers=2).start()
+    assert run.mode == mode
+    run.wait()
+    assert parallel.finished and parallel.stats()["slices_done"] == parallel.total == 8
+    np.testing.assert_array_equal(parallel.image(), single.image())
+    assert parallel.stats()["rays"] == single.stats()["rays"]
+    assert parallel.steps == single.steps and parallel.max_h_error == single.max_h_error
+
+
+def test_one_worker_traces_inline_one_slice_per_poll():
+    j = bent_job()
+    run = ParallelRun(j, workers=1).start()
+    assert run.mode == "inline"
+    assert run.poll() and j.done == 1
+
+
+class _Slow:
+    """An intersector that takes ``delay`` seconds per call (a slow field or scene)."""
+
+    def __init__(self, delay):
+        self.delay = delay
+        self.inner = PlaneIntersector((0, 0, 1), 0.0)
+
+    def __call__(self, o, v, t):
+        import time
+        time.sleep(self.delay)
+        return self.inner(o, v, t)
+
+
+def test_cancel_answers_at_once_and_keeps_what_was_traced():
+    import time
+    j = job(slice_rays=16)
+    j.intersect = _Slow(0.0)
+    j.step()                                     # one slice traced before the workers
+    j.intersect = _Slow(30.0)                    # every further slice would take 30 s
+    run = ParallelRun(j, workers=2).start()
+    time.sleep(0.3)
+    assert run.poll()                            # polling never waits for a slice
+    t0 = time.perf_counter()
+    run.cancel()
+    assert time.perf_counter() - t0 < 0.5
+    assert j.done == 1 and not j.finished
+    img = j.image()
+    assert np.all(img[:2, :, 3] == 1.0) and np.all(img[2:] == 0.0)
+
+
+def test_a_worker_error_reaches_the_caller():
+    j = job(slice_rays=16)
+
+    def broken(*_args, **_kwargs):
+        raise RuntimeError("numerics bug")
+    j.trace = broken
+    run = ParallelRun(j, workers=2).start()
+    with pytest.raises(RuntimeError, match="numerics bug"):
+        run.wait()
+    run.cancel()
