@@ -34,6 +34,7 @@ class EmbreeIntersector:
             raise ValueError(f"geometry must have one entry per triangle "
                              f"({self.triangle_count}), got {len(self.geometry_of)}")
         self._scene = None
+        self._ones = {}              # tfar = 1 per chord, per batch size (reused)
         if self.triangle_count:
             from embreex import rtcore_scene
             from embreex.mesh_construction import TriangleMesh
@@ -45,9 +46,12 @@ class EmbreeIntersector:
         origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)
         vectors = np.asarray(vectors, dtype=np.float64).reshape(-1, 3)
         m = len(origins)
-        tmax = np.broadcast_to(np.asarray(tmax, dtype=np.float64), (m,))
         if m == 0 or self._scene is None:
             return Hits.misses(m)
+        tmax = np.asarray(tmax, dtype=np.float64)
+        if tmax.ndim == 1 and len(tmax) == m and tmax.min() == 1.0 and tmax.max() == 1.0:
+            return self._chords(origins, vectors)
+        tmax = np.broadcast_to(tmax, (m,))
         length = np.linalg.norm(vectors, axis=1)
         usable = (length > 0) & np.isfinite(length) & (tmax >= 0)
         # Rays to infinity (or very far) travel along the unit direction with a large
@@ -58,13 +62,33 @@ class EmbreeIntersector:
         tfar = np.where(far, FAR, np.where(usable, tmax, 0.0)).astype(np.float32)
         out = self._scene.run(np.ascontiguousarray(origins, dtype=np.float32), direction,
                               dists=tfar, output=1)
+        return self._hits(out, usable, scale)
+
+    def _chords(self, origins, vectors) -> Hits:
+        """The tracer's common case: chords q_k -> q_k+1 (tmax = 1 for all): no
+        normalisation, one cast per array, no masks unless a chord is unusable."""
+        o32 = origins.astype(np.float32)
+        v32 = vectors.astype(np.float32)
+        ones = self._ones.get(len(o32))
+        if ones is None:
+            ones = self._ones[len(o32)] = np.ones(len(o32), np.float32)
+        out = self._scene.run(o32, v32, dists=ones, output=1)
+        return self._hits(out, None, None)
+
+    def _hits(self, out, usable, scale) -> Hits:
         prim = np.asarray(out["primID"], dtype=np.int32)
-        ok = usable & (prim >= 0)
-        hits = Hits.misses(m)
-        hits.t[ok] = out["tfar"][ok].astype(np.float64) * scale[ok]
-        hits.primitive[ok] = prim[ok]
-        hits.geometry[ok] = self.geometry_of[prim[ok]]
-        hits.u[ok] = out["u"][ok]
-        hits.v[ok] = out["v"][ok]
-        hits.normal[ok] = out["Ng"][ok]
-        return hits
+        ok = prim >= 0
+        if usable is not None:
+            ok &= usable
+        m = len(prim)
+        if not ok.any():
+            return Hits.misses(m)
+        t = out["tfar"].astype(np.float64)
+        if scale is not None:
+            t *= scale
+        return Hits(t=np.where(ok, t, np.inf),
+                    geometry=np.where(ok, self.geometry_of[np.where(ok, prim, 0)], -1).astype(np.int32),
+                    primitive=np.where(ok, prim, -1).astype(np.int32),
+                    u=np.where(ok, out["u"].astype(np.float64), 0.0),
+                    v=np.where(ok, out["v"].astype(np.float64), 0.0),
+                    normal=np.where(ok[:, None], out["Ng"].astype(np.float64), 0.0))

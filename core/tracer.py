@@ -16,6 +16,10 @@ from .intersect import no_intersector
 from .result import Status, TraceResult
 
 
+#: the Hamiltonian error is sampled every this many steps (and at each ray's end)
+H_EVERY = 4
+
+
 def _rays(name, a):
     a = np.asarray(a, dtype=float)
     if a.ndim == 1 and a.shape == (3,):
@@ -219,7 +223,14 @@ class _Run:
         return idx[keep], q[keep], p[keep]
 
     def integrate(self, ready, pool_size):
-        """Phase 2: integrate chord by chord, refilling the pool from ``ready``."""
+        """Phase 2: integrate chord by chord, refilling the pool from ``ready``.
+
+        The per-step work is kept lean (issue 9): step counts, path lengths and H errors
+        live in pool arrays written back once per finished ray; the Hamiltonian error is
+        sampled every ``H_EVERY`` steps and at each ray's end (a symplectic method's
+        error oscillates step to step, so the sampled maximum is its envelope); chords
+        of a pool with no failed ray go to the intersector without copies.
+        """
         field, integ, h, res = self.field, self.integ, self.h, self.res
         queue = [r for r in ready if len(r[0])]
         live = np.zeros(0, np.int64)
@@ -227,6 +238,11 @@ class _Run:
         p = np.zeros((0, 3))
         herr = np.zeros(0)
         h0 = np.zeros(0)          # each ray's H where it starts integrating
+        nst = np.zeros(0, np.int32)   # steps of each live ray
+        plen = np.zeros(0)            # path length of each live ray
+        ones = np.ones(pool_size)
+        tick = 0
+        boxed = self.bounds is not None and field.straight_beyond_scene
         while len(live) or queue:
             # top up the pool when it has drained to half
             if queue and len(live) <= pool_size // 2:
@@ -243,60 +259,90 @@ class _Run:
                         queue.pop(0)
                     else:
                         queue[0] = (i[take:], qq[take:], pp[take:])
-                herr = np.concatenate([herr, np.zeros(sum(len(x) for x in add_i[1:]))])
+                new = np.concatenate(add_i[1:])
+                herr = np.concatenate([herr, np.zeros(len(new))])
                 h0 = np.concatenate([h0] + [field.physical(qq, pp)
                                             for qq, pp in zip(add_q[1:], add_p[1:])])
+                nst = np.concatenate([nst, res.steps[new]])
+                plen = np.concatenate([plen, res.path_length[new]])
                 live, q, p = np.concatenate(add_i), np.concatenate(add_q), np.concatenate(add_p)
+            n = len(live)
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
                 qn, pn, ok = integ.step(field, q, p, h)  # failures are values, not warnings
-                hn = np.abs(field.physical(qn, pn) - h0)
-            res.steps[live] += 1
-            ok &= np.isfinite(hn)
-            failed = ~ok
-            if np.any(failed):
-                self.finish(live[failed], Status.FAILED, q[failed],
-                            _unit(field.velocity(q[failed], p[failed])), p[failed])
-            herr = np.where(ok, np.maximum(herr, hn), herr)
-            with np.errstate(invalid="ignore", over="ignore"):
+                tick += 1
+                if tick % H_EVERY == 0:
+                    hn = np.abs(field.physical(qn, pn) - h0)
+                    ok &= np.isfinite(hn)
+                    herr = np.where(ok, np.maximum(herr, hn), herr)
                 chord = qn - q
-                length = np.linalg.norm(chord, axis=1)
-            ig = np.flatnonzero(ok)
-            hits = self.intersect(q[ig], chord[ig], np.ones(len(ig)))
-            hit = np.zeros(len(live), bool)
-            hit[ig[hits.hit]] = True
-            if np.any(hit):
+                length = np.sqrt(np.einsum("ij,ij->i", chord, chord))
+            nst += 1
+            all_ok = bool(ok.all())
+            hit = np.zeros(n, bool)
+            if all_ok:
+                hits = self.intersect(q, chord, ones[:n])
+                hit = hits.hit
+                sel = hit
+            else:
+                ig = np.flatnonzero(ok)
+                hits = self.intersect(q[ig], chord[ig], ones[:len(ig)])
                 sel = hits.hit
+                hit[ig[sel]] = True
+            any_hit = bool(hit.any())
+            if any_hit:
                 t = hits.t[sel]
-                c = chord[hit]
-                self.finish(live[hit], Status.HIT, q[hit] + t[:, None] * c, _unit(c), pn[hit],
-                            hits.take(sel))
-                res.path_length[live[hit]] += t * length[hit]
-            moving = ok & ~hit
-            res.path_length[live[moving]] += length[moving]
+                plen[hit] += t * length[hit]
+            moving = ok & ~hit if (any_hit or not all_ok) else ok
+            plen[moving] += length[moving]
+            qa, pa = q, p                 # the state before the step (failed rays, hits)
             q, p = qn, pn
             cap = moving & field.captured(q, p)
-            if np.any(cap):
+            rest = moving & ~cap
+            whole = bool(rest.all())
+            ir = None if whole else np.flatnonzero(rest)
+            qi, pi = (q, p) if whole else (q[ir], p[ir])
+            v = field.velocity(qi, pi)
+            away = field.region.leaving(qi, v)
+            if boxed:
+                lo, hi = self.bounds
+                away |= np.any(((qi < lo) & (v < 0)) | ((qi > hi) & (v > 0)), axis=1)
+            if whole:
+                out = away
+            else:
+                out = np.zeros(n, bool)
+                out[ir[away]] = True
+            limit = rest & ~out & (nst >= self.max_steps)
+            ended = ~(rest & ~out & ~limit)
+            if not ended.any():
+                continue
+            # write back the finished rays' records, then finish them
+            ie = live[ended]
+            res.steps[ie] = nst[ended]
+            res.path_length[ie] = plen[ended]
+            with np.errstate(invalid="ignore", over="ignore"):
+                fin = ended & ok
+                hend = np.abs(field.physical(q[fin], p[fin]) - h0[fin])
+                herr_end = herr.copy()
+                herr_end[fin] = np.where(np.isfinite(hend), np.maximum(herr[fin], hend),
+                                         herr[fin])
+            res.hamiltonian_error[ie] = herr_end[ended]
+            failed = ~ok
+            if not all_ok:
+                self.finish(live[failed], Status.FAILED, qa[failed],
+                            _unit(field.velocity(qa[failed], pa[failed])), pa[failed])
+            if any_hit:
+                c = chord[hit]
+                self.finish(live[hit], Status.HIT, qa[hit] + t[:, None] * c, _unit(c),
+                            pn[hit], hits.take(sel))
+            if cap.any():
                 self.finish(live[cap], Status.CAPTURED, q[cap],
                             _unit(field.velocity(q[cap], p[cap])), p[cap])
-            rest = moving & ~cap
-            ir = np.flatnonzero(rest)
-            out = np.zeros(len(live), bool)
-            v = field.velocity(q[ir], p[ir])
-            away = field.region.leaving(q[ir], v)
-            if self.bounds is not None and field.straight_beyond_scene:
-                lo, hi = self.bounds
-                qi = q[ir]
-                away |= np.any(((qi < lo) & (v < 0)) | ((qi > hi) & (v > 0)), axis=1)
-            out[ir[away]] = True
-            if np.any(out):
+            if out.any():
                 self.leave_straight(live[out], q[out], p[out])
-            limit = rest & ~out & (res.steps[live] >= self.max_steps)
-            if np.any(limit):
+            if limit.any():
                 self.finish(live[limit], Status.MAX_STEPS, q[limit],
                             _unit(field.velocity(q[limit], p[limit])), p[limit])
-            ended = ~(rest & ~out & ~limit)
-            if np.any(ended):
-                res.hamiltonian_error[live[ended]] = herr[ended]
-                keep = ~ended
-                live, q, p, herr, h0 = live[keep], q[keep], p[keep], herr[keep], h0[keep]
-                self.report()
+            keep = ~ended
+            live, q, p, herr, h0 = live[keep], q[keep], p[keep], herr[keep], h0[keep]
+            nst, plen = nst[keep], plen[keep]
+            self.report()
