@@ -546,7 +546,12 @@ class _PlaneRun:
                                                   - st[:, self._K0]))
             chord = qn - q
             clen = np.sqrt(np.einsum("ij,ij->i", chord, chord))
-            hits = self.intersect(q, chord, np.ones(len(st)))
+            if alive.all():
+                hits = self.intersect(q, chord, np.ones(len(st)))
+            else:                 # finished rows wait for compaction: not intersected
+                ia = np.flatnonzero(alive)
+                hits = Hits.misses(len(st))
+                hits.put(ia, self.intersect(q[ia], chord[ia], np.ones(len(ia))))
             hit = hits.hit & alive
             done = hit.copy()
             if np.any(hit):

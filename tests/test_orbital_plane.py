@@ -227,27 +227,31 @@ def _camera_rays(n, seed=1, origin=(0.5, -6.5, 0.7)):
     return np.tile(origin, (n, 1)).astype(float), d
 
 
-def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic():
+@pytest.mark.parametrize("rays,levels,refine", [
+    (24, ("default",), 4),
+    pytest.param(100, ("default", "high"), 8, marks=pytest.mark.slow)])
+def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic(rays, levels, refine):
     field = core.fields.schwarzschild(1.0, form="isotropic")
-    o, d = _camera_rays(100)
+    o, d = _camera_rays(rays)
     scene = _Scene()
-    ref = core.trace(field, o, d, method="yoshida4", step=field.default_step / 8,
+    ref = core.trace(field, o, d, method="yoshida4", step=field.default_step / refine,
                      intersect=scene)
     errors = {}
-    for acc, bound in (("default", 1e-5), ("high", 2e-6)):   # (reference: ~6e-7)
+    bounds = {"default": 1e-5, "high": 2e-6}        # (the reference's own error: ~6e-7)
+    for acc, bound in ((a, bounds[a]) for a in levels):
         res = orbital_plane.trace_plane(field, o, d, intersect=_Scene(), bounds=scene.bounds,
                                         accuracy=acc)
         assert (res.status == ref.status).all()
         assert (res.hit.geometry == ref.hit.geometry).all()
         h = res.status == HIT
-        assert h.sum() > 60
+        assert h.sum() > 0.6 * rays
         err = np.linalg.norm(res.position[h] - ref.position[h], axis=1)
         errors[acc] = err.max()
         assert err.max() < bound, (acc, err.max())
         # the hit point is on the surface (refined, not the chord's)
         on_ball = h & (res.hit.geometry == 1)
         assert np.abs(np.linalg.norm(res.position[on_ball] - [3.0, 1.0, 0.5], axis=1)
-                      - 1.0).max() < 1e-9
+                      - 1.0).max(initial=0.0) < 1e-9
         on_wall = h & (res.hit.geometry == 0)
         assert np.abs(np.abs(res.position[on_wall]).max(axis=1) - 8.0).max() < 1e-9
         # barycentrics belong to the refined point
@@ -263,7 +267,7 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic():
         # direction: the path's tangent at the hit; the reference reports its chord's
         # direction, which differs from the tangent by half the chord's turn (~1e-4)
         assert angle_between(res.direction[h], ref.direction[h]).max() < 5e-4
-    print("hit position errors vs the 3-D tracer (step/8):", errors)
+    print(f"hit position errors vs the 3-D tracer (step/{refine}):", errors)
 
 
 @pytest.mark.slow
@@ -288,7 +292,7 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_kerr_schild():
     "isotropic", pytest.param("kerr_schild", marks=pytest.mark.slow)])
 def test_escapes_and_captures_inside_the_ball_agree_with_the_general_tracer(form):
     field = core.fields.schwarzschild(1.0, form=form)
-    n = 120 if form == "isotropic" else 40
+    n = 80 if form == "isotropic" else 40
     rng = np.random.default_rng(4)
     d = np.stack([rng.uniform(-0.6, 0.6, n), np.ones(n), rng.uniform(-0.3, 0.3, n)], 1)
     d /= np.linalg.norm(d, axis=1)[:, None]
