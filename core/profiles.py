@@ -10,10 +10,12 @@ import math
 
 import numpy as np
 
+from .dual import Dual, value
 from .fields.base import check_number as _check_finite
 
 # Air at 0 degC and 1013.25 hPa (visible light): n - 1 = 2.93e-4 (references.md).
 N0_MINUS_1 = 2.93e-4
+_TWO_PI = 2.0 * math.pi
 T0_KELVIN = 273.15
 P0_HPA = 1013.25
 
@@ -34,20 +36,46 @@ class Profile:
 
 
 class HeatShimmer(Profile):
-    """Hot ground under cooler air: a physical mirage and heat-haze profile.
+    """Hot ground under cooler air: a physical mirage and heat-shimmer profile.
 
-    Temperature decays exponentially with height over the ground,
-    T(h) = T_air + (T_ground - T_air) exp(-h / layer_height), plus optional smooth
-    turbulence (a sum of drifting sinusoids of wavelength ~``turbulence_scale`` and
-    amplitude ``turbulence_kelvin``, fading with height like the hot layer). The
-    index follows Gladstone-Dale: n - 1 = (n0 - 1) (P / P0) (T0 / T).
+    Mean temperature: T(h) = T_air + (T_ground - T_air) exp(-h / layer_height) over the
+    ground plane (h = z - ground_z). The index follows Gladstone-Dale:
+    n - 1 = (n0 - 1) (P / P0) (T0 / T).
+
+    Turbulence (``turbulence_kelvin`` > 0): temperature fluctuations
+    T' = sigma(h) S(x - wx t, y - wy t, h), frozen and carried by the ``wind``
+    (Taylor's hypothesis; ``t`` in seconds). ``S`` is a sum of ``waves`` plane waves of
+    unit variance, ``sigma(h) = turbulence_kelvin E(h) / E(0)`` follows the mean
+    excess profile (E(h) = exp(-h/L) less a linear tail that takes it to zero, with
+    zero slope, at 8 L: above that the modes are not evaluated), so
+    ``turbulence_kelvin`` is the rms fluctuation at the ground. The waves are
+    "pancakes" as near a hot wall: horizontal wavelengths log-spaced from
+    ``turbulence_scale`` to 8 ``turbulence_scale`` in evenly spread directions,
+    vertical wavelengths from L/4 to 2 L (centimetres for a 15 cm layer), variance per
+    wave ~ |k|^(-2/3) (a Kolmogorov-like spectrum on logarithmic spacing). Rays are
+    nearly horizontal, so the integration step has to resolve only the horizontal
+    wavelengths: ``default_step`` is a third of ``turbulence_scale``. docs/physics.md
+    ("Heat shimmer") derives the angular jitter this gives a distant edge.
+
+    The index and its gradient are written out (``index_and_gradient``); dual-number
+    inputs of one level get them through the chain rule, nested duals go through the
+    generic dual arithmetic of the same formulas (``index_generic``).
     """
 
     label = "heat shimmer"
+    #: vertical wavelengths span [VERTICAL_MIN, VERTICAL_MAX] layer heights
+    VERTICAL_MIN, VERTICAL_MAX = 0.25, 2.0
+    #: horizontal wavelengths span [1, HORIZONTAL_SPAN] turbulence scales
+    HORIZONTAL_SPAN = 32.0
+    #: the fluctuations end (value and slope zero) at this many layer heights
+    CUTOFF_LAYERS = 12.0
+    #: the rms fluctuation decays over this many layer heights (its variance follows
+    #: the mean excess temperature)
+    ENVELOPE_LAYERS = 2.0
 
     def __init__(self, ground_celsius=55.0, air_celsius=25.0, layer_height=0.15,
                  pressure_hpa=1013.25, ground_z=0.0, turbulence_kelvin=0.0,
-                 turbulence_scale=0.5, wind=(1.0, 0.0), seed=0, waves=6):
+                 turbulence_scale=0.5, wind=(1.0, 0.0), seed=0, waves=12):
         self.ground_celsius = _check_finite("ground_celsius", ground_celsius, -80.0, 400.0)
         self.air_celsius = _check_finite("air_celsius", air_celsius, -80.0, 100.0)
         self.layer_height = _check_finite("layer_height", layer_height, 0.0, 100.0, low_open=True)
@@ -59,44 +87,165 @@ class HeatShimmer(Profile):
         if wind.shape != (2,) or not np.all(np.isfinite(wind)):
             raise ValueError(f"wind must be two finite numbers (m/s along x, y), got {wind!r}")
         self.wind = wind
+        waves = int(waves)
+        if waves < 1:
+            raise ValueError(f"waves must be >= 1, got {waves}")
         self.t_air = self.air_celsius + T0_KELVIN
         self.dt_ground = self.ground_celsius - self.air_celsius
         self.k = N0_MINUS_1 * (self.pressure_hpa / P0_HPA) * T0_KELVIN
+        L = self.layer_height
         # above 12 layer heights the hot layer adds < 1e-5 of its ground excess
-        self.top = self.ground_z + 12.0 * self.layer_height
+        self.top = self.ground_z + 12.0 * L
         # grazing rays (the ones that show a mirage) cross the layer over L/angle, so
         # 6 L per step leaves hit points within ~1 cm at 300 m (bench/accuracy notes);
-        # turbulence needs its wavelength resolved
-        step = min(2.0, 6.0 * self.layer_height)
+        # turbulence needs its shortest horizontal wavelength resolved (k h <= 2.1)
+        step = min(2.0, 6.0 * L)
         if self.turbulence_kelvin > 0:
-            step = min(step, 0.25 * self.turbulence_scale)
+            step = min(step, self.turbulence_scale / 3.0)
         self.default_step = max(0.02, step)
         self.default_max_steps = 20000
+        self.cutoff = self.CUTOFF_LAYERS * L
+        self._lt = self.ENVELOPE_LAYERS * L
+        self._tail = math.exp(-self.cutoff / self._lt)
         rng = np.random.default_rng(seed)
-        n = int(waves) if self.turbulence_kelvin > 0 else 0
-        ang = rng.uniform(0, 2 * np.pi, n)
-        tilt = rng.uniform(-0.5, 0.5, n)
-        lam = self.turbulence_scale * rng.uniform(0.6, 1.6, n)
-        kk = 2 * np.pi / lam
-        self.wave_k = np.stack([kk * np.cos(ang), kk * np.sin(ang), kk * tilt], axis=1)
+        n = waves if self.turbulence_kelvin > 0 else 0
+        frac = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
+        lam_h = self.turbulence_scale * self.HORIZONTAL_SPAN ** frac
+        lam_z = L * self.VERTICAL_MIN * (self.VERTICAL_MAX / self.VERTICAL_MIN) ** frac
+        # evenly spread horizontal directions (half a turn: the phases are random),
+        # handed to the wavelengths in random order; vertical sense random
+        ang = np.pi * (rng.permutation(n) + rng.uniform(0, 1, n)) / max(n, 1)
+        kh = 2 * np.pi / lam_h
+        kz = 2 * np.pi / lam_z * rng.choice([-1.0, 1.0], n)
+        self.wave_k = np.stack([kh * np.cos(ang), kh * np.sin(ang), kz], axis=1)
         self.wave_phase = rng.uniform(0, 2 * np.pi, n)
-        self.wave_amp = self.turbulence_kelvin / math.sqrt(max(n, 1)) * np.ones(n)
+        kmag = np.linalg.norm(self.wave_k, axis=1)
+        var = kmag ** (-2.0 / 3.0)
+        # unit variance of S (each wave a sin: variance a^2 / 2), times the rms at h = 0
+        self.wave_unit = np.sqrt(2.0 * var / var.sum()) if n else np.zeros(0)
+        self.sigma_ground = self.turbulence_kelvin / self._envelope_value(0.0)
+        self.wave_amp = self.sigma_ground * self.wave_unit     # kelvin at the ground
+        self._k_t = np.ascontiguousarray(self.wave_k.T)
+        self._unit32 = self.wave_unit.astype(np.float32)
+        self._unit_k32 = (self.wave_unit[:, None] * self.wave_k).astype(np.float32)
+        self.sin_evaluations = 0      # count of sinusoid values computed (bench/tests)
 
-    def temperature(self, x, y, z, t):
+    # -- the pieces, plain numpy --------------------------------------------------
+    def _envelope_value(self, h):
+        """E(h) = exp(-h/L) - e^-8 (1 + (8L - h)/L) below 8 L, 0 above (C1 at 8 L)."""
+        lt = self._lt
+        e = np.exp(-h / lt)
+        return np.where(h < self.cutoff, e - self._tail * (1.0 + (self.cutoff - h) / lt), 0.0)
+
+    def _frozen(self, x, y, t):
+        wx, wy = self.wind
+        return x - wx * t, y - wy * t
+
+    def index_and_gradient(self, x, y, z, t=0.0, gradient=True):
+        """n and (dn/dx, dn/dy, dn/dz) at plain arrays, derivatives written out.
+
+        The waves are summed only where h < 8 L; returns ``n`` and, with ``gradient``,
+        a tuple of three arrays (None without).
+        """
+        x, y, z = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float),
+                                      np.asarray(z, float))
+        shape = x.shape
+        x, y, z = x.ravel(), y.ravel(), z.ravel()
+        L = self.layer_height
         h = z - self.ground_z
-        decay = np.exp(-h / self.layer_height)
-        temp = self.t_air + self.dt_ground * decay
+        e = np.exp(-h / L)
+        temp = self.t_air + self.dt_ground * e
+        if gradient:
+            gx = np.zeros_like(h)
+            gy = np.zeros_like(h)
+            gz = (-self.dt_ground / L) * e
         if len(self.wave_amp):
-            wx, wy = self.wind
-            xs, ys = x - wx * t, y - wy * t
+            inside = h < self.cutoff
+            idx = None if inside.all() else np.flatnonzero(inside)
+            if idx is None or len(idx):
+                xs, ys = self._frozen(x, y, t)
+                hs = h if idx is None else h[idx]
+                if idx is not None:
+                    xs, ys = xs[idx], ys[idx]
+                lt = self._lt
+                es = np.exp(-hs / lt)
+                env = self.sigma_ground * (es - self._tail * (1.0 + (self.cutoff - hs) / lt))
+                q = np.stack([xs, ys, hs], axis=1)
+                phase = q @ self._k_t
+                phase += self.wave_phase
+                # reduced to [0, 2 pi) in float64, then float32 sinusoids (SIMD, ~30x
+                # numpy's float64 ones): the turbulent part of n to ~1e-7 of itself
+                # (< 1e-12 in n), value and gradient from the same phases
+                phase -= _TWO_PI * np.floor(phase * (1.0 / _TWO_PI))
+                phase = phase.astype(np.float32)
+                s = np.sin(phase)
+                self.sin_evaluations += s.size
+                turb = s @ self._unit32
+                dtemp = env * turb
+                if gradient:
+                    c = np.cos(phase)
+                    self.sin_evaluations += c.size
+                    g = c @ self._unit_k32                          # (m, 3)
+                    denv = self.sigma_ground * (self._tail - es) / lt
+                    tx, ty, tz = env * g[:, 0], env * g[:, 1], env * g[:, 2] + denv * turb
+                if idx is None:
+                    temp = temp + dtemp
+                    if gradient:
+                        gx, gy, gz = tx, ty, gz + tz
+                else:
+                    temp[idx] += dtemp
+                    if gradient:
+                        gx[idx] = tx
+                        gy[idx] = ty
+                        gz[idx] += tz
+        n = 1.0 + self.k / temp
+        if not gradient:
+            return n.reshape(shape), None
+        f = -self.k / (temp * temp)
+        return n.reshape(shape), ((f * gx).reshape(shape), (f * gy).reshape(shape),
+                                  (f * gz).reshape(shape))
+
+    def temperature(self, x, y, z, t=0.0):
+        """T in kelvin (plain arrays or duals, through the generic formulas)."""
+        h = z - self.ground_z
+        e = np.exp(-h / self.layer_height)
+        temp = self.t_air + self.dt_ground * e
+        if len(self.wave_amp):
+            xs, ys = self._frozen(x, y, t)
+            lt = self._lt
+            et = np.exp(-h / lt)
+            env = self.sigma_ground * np.where(
+                value(h) < self.cutoff, et - self._tail * (1.0 + (self.cutoff - h) / lt), 0.0)
             turb = 0.0
-            for (kx, ky, kz), ph, a in zip(self.wave_k, self.wave_phase, self.wave_amp):
+            for (kx, ky, kz), ph, a in zip(self.wave_k, self.wave_phase, self.wave_unit):
                 turb = turb + a * np.sin(kx * xs + ky * ys + kz * h + ph)
-            temp = temp + turb * decay
+            temp = temp + env * turb
         return temp
 
-    def __call__(self, x, y, z, t=0.0):
+    def index_generic(self, x, y, z, t=0.0):
+        """n through generic dual arithmetic (any nesting): the reference for the
+        written-out derivatives."""
         return 1.0 + self.k / self.temperature(x, y, z, t)
+
+    def __call__(self, x, y, z, t=0.0):
+        duals = [a for a in (x, y, z) if isinstance(a, Dual)]
+        if isinstance(t, Dual) or any(isinstance(a.val, Dual) for a in duals) or \
+                len({a.tag for a in duals}) > 1:
+            return self.index_generic(x, y, z, t)
+        if not duals:
+            return self.index_and_gradient(x, y, z, t, gradient=False)[0]
+        n, grad = self.index_and_gradient(value(x), value(y), value(z), t)
+        k = len(duals[0].parts)
+        parts = [None] * k
+        for a, g in zip((x, y, z), grad):
+            if not isinstance(a, Dual):
+                continue
+            for j, c in enumerate(a.parts):
+                if c is None:
+                    continue
+                term = g if (np.ndim(c) == 0 and c == 1.0) else g * c
+                parts[j] = term if parts[j] is None else parts[j] + term
+        return Dual(n, tuple(parts), duals[0].tag)
 
     @property
     def critical_angle(self):
@@ -108,10 +257,11 @@ class HeatShimmer(Profile):
 
 def heat_shimmer(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15,
                  pressure_hpa=1013.25, ground_z=0.0, turbulence_kelvin=0.0,
-                 turbulence_scale=0.5, wind=(1.0, 0.0), seed=0) -> HeatShimmer:
-    """Physical heat-shimmer profile over a hot ground plane at height ``ground_z``."""
+                 turbulence_scale=0.5, wind=(1.0, 0.0), seed=0, waves=12) -> HeatShimmer:
+    """Physical heat-shimmer profile over a hot ground plane at height ``ground_z``
+    (turbulence: see :class:`HeatShimmer`)."""
     return HeatShimmer(ground_celsius, air_celsius, layer_height, pressure_hpa, ground_z,
-                       turbulence_kelvin, turbulence_scale, wind, seed)
+                       turbulence_kelvin, turbulence_scale, wind, seed, waves)
 
 
 class PaperMirage(Profile):

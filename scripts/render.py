@@ -9,6 +9,9 @@ or with the ``bpy`` module (Blender as a Python module)::
 
     .venv/bin/python scripts/render.py --preset heat_shimmer --resolution 480 270 --output hs.exr
     .venv/bin/python scripts/render.py --all-demos --output-dir renders --resolution 480 270
+    .venv/bin/python scripts/render.py --preset heat_shimmer --frames 1 12 --output hs.png
+        # -> hs_0001.png ... hs_0012.png (scene.frame_current follows, so does the
+        #    medium's time: frame / fps seconds)
 
 Without a .blend file (Blender's default startup file) the demo scene matching
 ``--preset`` is built; with one (``blender file.blend`` or ``--blend file.blend``) its
@@ -58,7 +61,20 @@ def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
     parser.add_argument("--diagnostics", action="store_true",
                         help="also write per-pixel diagnostics next to the output: "
                              "<name>_steps, <name>_hamiltonian_error, <name>_status")
+    parser.add_argument("--frames", type=int, nargs=2, metavar=("A", "B"),
+                        help="render frames A to B (inclusive) of the scene into a numbered "
+                             "sequence <output stem>_0001<ext> ...; each sets "
+                             "scene.frame_current, so time-dependent media move")
+    parser.add_argument("--frame-step", type=int, default=1, metavar="N",
+                        help="with --frames: every N-th frame (default 1)")
     args = parser.parse_args(argv)
+    if args.frames:
+        if not args.output:
+            parser.error("--frames needs --output (the stem of the numbered files)")
+        if args.frames[1] < args.frames[0]:
+            parser.error("--frames A B needs A <= B")
+        if args.frame_step < 1:
+            parser.error("--frame-step must be >= 1")
     if args.output and os.path.splitext(args.output)[1].lower() not in (".png", ".exr"):
         parser.error("--output must end in .png or .exr")
     if args.all_demos and args.output:
@@ -190,6 +206,23 @@ def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
     return True
 
 
+def frame_path(output: str, frame: int) -> str:
+    """``renders/hs.png``, frame 7 -> ``renders/hs_0007.png``."""
+    stem, ext = os.path.splitext(output)
+    return "{}_{:04d}{}".format(stem, frame, ext)
+
+
+def render_frames(ext: Extension, scene, args, label: str) -> bool:
+    """Render frames A..B (every --frame-step) with scene.frame_current set."""
+    ok = True
+    first, last = args.frames
+    for frame in range(first, last + 1, args.frame_step):
+        scene.frame_set(frame)
+        ok &= render_one(ext, scene, frame_path(args.output, frame),
+                         "{} frame {}".format(label, frame))
+    return ok
+
+
 def build_demo(name: str):
     import bpy
     bpy.ops.symplectic.add_demo_scene(demo=name)
@@ -226,7 +259,11 @@ def main(argv: list[str] | None = None) -> int:
                 settings.apply_values(scene.symplectic,
                                       settings.read_preset(preset_file(args.preset, settings)))
         apply_options(scene, args, ext)
-        ok = render_one(ext, scene, args.output, args.preset or os.path.basename(bpy.data.filepath))
+        label = args.preset or os.path.basename(bpy.data.filepath)
+        if args.frames:
+            ok = render_frames(ext, scene, args, label)
+        else:
+            ok = render_one(ext, scene, args.output, label)
         return 0 if ok else 1
     finally:
         ext.close()
