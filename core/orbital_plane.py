@@ -325,7 +325,10 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
                              f"finite min <= max, got {bounds!r}")
     n = len(origins)
     res = TraceResult.empty(n)
-    geometry = intersect is not None and intersect is not no_intersector
+    # an empty scene (no intersector, or one that reports no triangles, as the Embree
+    # intersector of a scene without geometry does) needs no path at all
+    geometry = (intersect is not None and intersect is not no_intersector
+                and getattr(intersect, "triangle_count", 1) != 0)
     run = _PlaneRun(field, intersect if geometry else no_intersector, geometry, bounds,
                     ACCURACY[accuracy], pixel_angle, res)
     for start in range(0, n, chunk_size):

@@ -467,6 +467,20 @@ def test_hamiltonian_error_measures_the_orbit_integration():
     assert (sky.steps == 0).all() and (sky.hamiltonian_error == 0).all()
 
 
+def test_an_empty_scene_needs_no_path():
+    class Empty:
+        triangle_count = 0
+
+        def __call__(self, o, v, tmax):
+            raise AssertionError("an empty scene is never intersected")
+    field = core.fields.schwarzschild(1.0, form="isotropic")
+    o, d = _camera_rays(50)
+    res = orbital_plane.trace_plane(field, o, d, intersect=Empty())
+    sky = orbital_plane.trace_plane(field, o, d)
+    assert (res.steps == 0).all() and (res.status == sky.status).all()
+    assert np.array_equal(res.direction, sky.direction)
+
+
 def test_arguments_are_checked():
     field = core.fields.schwarzschild(1.0)
     o, d = np.array([[0.0, -10, 0]]), np.array([[0.0, 1, 0]])
