@@ -3,6 +3,9 @@
 Every region is convex, so a straight ray that leaves it never comes back, and a
 straight ray from outside enters it at most once: the tracer replaces the outside
 parts of a path by single straight segments (the classical ray tracer).
+
+``excess(q)`` is a signed distance that is < 0 inside and >= 0 outside: the tracer
+finds where a step crossed the boundary (its root) to the integrator's order.
 """
 from __future__ import annotations
 
@@ -19,6 +22,9 @@ class Nowhere:
     def leaving(self, q, v):
         return np.ones(len(q), bool)
 
+    def excess(self, q):
+        return np.ones(len(q))
+
 
 class Everywhere:
     """The field bends light everywhere (rays end by a hit or max_steps)."""
@@ -29,6 +35,9 @@ class Everywhere:
 
     def leaving(self, q, v):
         return np.zeros(len(q), bool)
+
+    def excess(self, q):
+        return np.full(len(q), -1.0)
 
 
 class Ball:
@@ -59,6 +68,10 @@ class Ball:
         return (np.einsum("ij,ij->i", d, d) >= self.radius ** 2) & \
             (np.einsum("ij,ij->i", d, v) >= 0)
 
+    def excess(self, q):
+        d = q - self.center
+        return np.sqrt(np.einsum("ij,ij->i", d, d)) - self.radius
+
 
 class BelowPlane:
     """z < top: a layer of air over the ground (heat haze, mirages)."""
@@ -77,3 +90,6 @@ class BelowPlane:
 
     def leaving(self, q, v):
         return (q[:, 2] >= self.top) & (v[:, 2] >= 0)
+
+    def excess(self, q):
+        return q[:, 2] - self.top

@@ -18,6 +18,8 @@ from .result import Status, TraceResult
 
 #: the Hamiltonian error is sampled every this many steps (and at each ray's end)
 H_EVERY = 4
+#: regula-falsi iterations that put a ray leaving the region on its boundary
+EXIT_ITERATIONS = 6
 
 
 def _rays(name, a):
@@ -222,6 +224,46 @@ class _Run:
         self.report()
         return idx[keep], q[keep], p[keep]
 
+    def exit_point(self, qa, pa, qn, pn, iterations=EXIT_ITERATIONS):
+        """Where the step qa -> qn left the region: the state one integrator step of
+        length tau from (qa, pa) with region.excess = 0, found per ray by the Illinois
+        variant of regula falsi on tau (explicit methods take per-ray steps). Rays that
+        started outside (their step did not cross the boundary) are returned as they
+        are. Locates the exit to the method's order instead of to a whole step."""
+        region, field, integ = self.field.region, self.field, self.integ
+        fa = region.excess(qa)
+        fb = region.excess(qn)
+        cross = (fa < 0) & (fb >= 0)
+        if not cross.any():
+            return qn, pn
+        ic = np.flatnonzero(cross)
+        q0, p0 = qa[ic], pa[ic]
+        lo, hi = np.zeros(len(ic)), np.full(len(ic), self.h)
+        flo, fhi = fa[ic], fb[ic]
+        qb, pb = qn[ic].copy(), pn[ic].copy()
+        side = np.zeros(len(ic), np.int8)
+        for _ in range(iterations):
+            tau = hi - fhi * (hi - lo) / (fhi - flo)
+            tau = np.where(np.isfinite(tau), np.clip(tau, lo, hi), 0.5 * (lo + hi))
+            with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+                qt, pt, ok = integ.step(field, q0, p0, tau[:, None])
+            ft = region.excess(qt)
+            ok &= np.isfinite(ft)
+            if not ok.all():
+                break
+            above = ft >= 0
+            # Illinois: halve the value kept on the side that did not move
+            flo = np.where(above & (side == -1), 0.5 * flo, flo)
+            fhi = np.where(~above & (side == 1), 0.5 * fhi, fhi)
+            hi, fhi = np.where(above, tau, hi), np.where(above, ft, fhi)
+            lo, flo = np.where(above, lo, tau), np.where(above, flo, ft)
+            side = np.where(above, -1, 1).astype(np.int8)
+            qb = np.where(above[:, None], qt, qb)
+            pb = np.where(above[:, None], pt, pb)
+        qn, pn = qn.copy(), pn.copy()
+        qn[ic], pn[ic] = qb, pb
+        return qn, pn
+
     def integrate(self, ready, pool_size):
         """Phase 2: integrate chord by chord, refilling the pool from ``ready``.
 
@@ -338,7 +380,10 @@ class _Run:
                 self.finish(live[cap], Status.CAPTURED, q[cap],
                             _unit(field.velocity(q[cap], p[cap])), p[cap])
             if out.any():
-                self.leave_straight(live[out], q[out], p[out])
+                qo, po = q[out], p[out]
+                if field.separable:
+                    qo, po = self.exit_point(qa[out], pa[out], qo, po)
+                self.leave_straight(live[out], qo, po)
             if limit.any():
                 self.finish(live[limit], Status.MAX_STEPS, q[limit],
                             _unit(field.velocity(q[limit], p[limit])), p[limit])

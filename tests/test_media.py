@@ -98,3 +98,35 @@ def test_camera_in_a_nonsense_medium_is_refused():
     field = core.fields.medium(core.profiles.expression("-1 + 0*z"))
     with pytest.raises(ValueError, match="refractive index must be finite and > 0"):
         core.trace(field, [[0.0, 0, 0]], [[1.0, 0, 0]])
+
+
+# ------------------------------------------- region exits to the method's order (issue 9)
+def _snell_exit_error(step, method="yoshida4", n=lambda z: np.sqrt(1 + 0.02 * z),
+                      text="sqrt(1 + 0.02*z)"):
+    """Stratified n(z) below top = 1: n cos(elevation) is conserved (references.md), so a
+    ray leaving through the top has an exact direction whatever the profile."""
+    top = 1.0
+    field = core.fields.medium(core.profiles.expression(text), top=top)
+    elev0 = np.radians([2.0, 5.0, 10.0, 20.0])
+    d = np.stack([np.cos(elev0), np.zeros(4), np.sin(elev0)], axis=1)
+    res = core.trace(field, np.zeros((4, 3)), d, method=method, step=step, max_steps=4000)
+    assert (res.status == Status.ESCAPED).all()
+    assert np.abs(res.position[:, 2] - top).max() < 1e-12       # exits on the boundary
+    cos_top = n(0.0) * np.cos(elev0) / n(top)
+    exact = np.stack([cos_top, np.zeros(4), np.sqrt(1 - cos_top ** 2)], axis=1)
+    return np.max(np.linalg.norm(res.direction - exact, axis=1))   # = angle, no arccos floor
+
+
+def test_a_ray_leaving_through_the_top_gets_the_exact_snell_direction():
+    # n^2 linear in z: the force is constant and every splitting of order >= 2 is exact,
+    # so what is left is the exit itself (a whole-step exit was off by 3.6e-3 rad at 0.4)
+    for method in ("strang", "yoshida4", "ninestage4"):
+        assert max(_snell_exit_error(h, method) for h in (0.4, 0.2, 0.1)) < 1e-12, method
+
+
+@pytest.mark.parametrize("method, order", [("strang", 2), ("yoshida4", 4)])
+def test_exit_directions_converge_at_the_methods_order(method, order):
+    n = lambda z: 1 + 0.05 * z * z  # noqa: E731
+    errs = [_snell_exit_error(h, method, n, "1 + 0.05*z*z") for h in (0.4, 0.2, 0.1)]
+    slope = np.polyfit(np.log([0.4, 0.2, 0.1]), np.log(errs), 1)[0]
+    assert abs(slope - order) < 0.35, (slope, errs)
