@@ -15,6 +15,11 @@ Yoshida's triple jump and the paper's nine-stage method. A base step that is not
 symmetric (plain Euler) would not reach order 4, so compositions always use Strang.
 RK4 is the non-symplectic baseline of the paper's Fig. 4.
 
+Kind "split" composes the same symmetric step from a field's *exact* sub-flows
+(``field.exact_flows()``: two closed-form Hamiltonian flows whose sum is the field's
+split Hamiltonian). It is explicit and symplectic for a non-separable H without Newton
+or any derivative of H; for a separable field it is the explicit kick/drift program.
+
 Each ``step`` returns (q, p, ok); ``ok`` is False for rays whose Newton iteration
 did not converge or whose state stopped being finite: failures are values.
 """
@@ -60,15 +65,16 @@ class Integrator:
     description: str
     citation: str
     weights: tuple | None = None        # S2 composition weights (None: not a composition)
-    kind: str = "composition"           # "euler" | "composition" | "rk4"
+    kind: str = "composition"           # "euler" | "composition" | "split" | "rk4"
     _program: tuple = dc_field(default=(), repr=False, compare=False)
 
     def __post_init__(self):
-        if self.kind not in ("euler", "composition", "rk4"):
-            raise ValueError(f"kind must be 'euler', 'composition' or 'rk4', got {self.kind!r}")
+        if self.kind not in ("euler", "composition", "split", "rk4"):
+            raise ValueError(f"kind must be 'euler', 'composition', 'split' or 'rk4', got "
+                             f"{self.kind!r}")
         if not (self.name.isidentifier() and self.name == self.name.lower()):
             raise ValueError(f"name must be a lower-case identifier, got {self.name!r}")
-        if self.kind == "composition":
+        if self.kind in ("composition", "split"):
             if not self.weights:
                 raise ValueError(f"{self.name}: a composition needs its weights")
             if abs(sum(self.weights) - 1.0) > 1e-14:
@@ -85,7 +91,7 @@ class Integrator:
     def implicit(self) -> bool:
         """Whether a step is implicit (Newton) for a non-separable Hamiltonian; every
         method is explicit for a separable one."""
-        return self.kind != "rk4"
+        return self.kind not in ("rk4", "split")
 
     @property
     def identifier(self) -> str:
@@ -97,6 +103,8 @@ class Integrator:
             return _rk4(field, q, p, h)
         if field.separable:
             return _run_split(field, q, p, h, self._program)
+        if self.kind == "split":
+            return _run_exact_flows(self, field, q, p, h)
         # one Hessian per step serves the Newton iterations of every sub-step; its
         # gradients are the first Newton residual of the first sub-step
         gq, gp, cross = _mixed(field, False, p, q)
@@ -117,6 +125,7 @@ def _split_program(kind, weights):
     """Kick/drift coefficients of a separable method, adjacent kicks merged."""
     if kind == "euler":
         return (("kick", 1.0), ("drift", 1.0))
+    # "composition" and "split": S2 = outer(w/2) inner(w) outer(w/2) per weight
     seq = []
     for w in weights:
         for op in (("kick", 0.5 * w), ("drift", w), ("kick", 0.5 * w)):
@@ -164,6 +173,26 @@ register(Integrator("rk4", "RK4 reference (not symplectic)", 4, False,
                     "the baseline of the paper's Fig. 4", "Satoh, Fig. 4", kind="rk4"))
 
 
+#: Explicit symplectic nine-stage method for the Kerr-Schild black hole (the paper's
+#: eq. 14-15 weights over the field's exact sub-flows, no Newton). Declared, not yet
+#: in the registry (UI menu): ``register(SPLIT9)`` adds it; ``core.trace(method=SPLIT9)``
+#: works as it is. docs/accuracy.md, "Kerr-Schild without Newton".
+SPLIT9 = Integrator("split9", "4th order, 9 stages, exact sub-flows", 4, True,
+                    "Nine stages (1/6 x4, -1/3, 1/6 x4) of a Strang step made of the field's "
+                    "exact sub-flows: explicit and symplectic for the Kerr-Schild black hole, "
+                    "no Newton; for separable fields the same as ninestage4; refused for other "
+                    "non-separable fields", "Satoh, eq. 14-15; McLachlan & Quispel, Acta "
+                    "Numerica 11 (2002), splitting into integrable parts",
+                    weights=NINESTAGE4, kind="split")
+#: The triple jump over the same sub-flows (compared in bench/kerr_schild_methods.py).
+SPLIT4 = Integrator("split4", "4th order (triple jump), exact sub-flows", 4, True,
+                    "Yoshida's triple jump of a Strang step made of the field's exact "
+                    "sub-flows: explicit and symplectic for the Kerr-Schild black hole; for "
+                    "separable fields the same as yoshida4", "Yoshida, Phys. Lett. A 150 "
+                    "(1990); McLachlan & Quispel, Acta Numerica 11 (2002)",
+                    weights=YOSHIDA4, kind="split")
+
+
 def get(method) -> Integrator:
     if isinstance(method, Integrator):
         return method
@@ -192,8 +221,10 @@ def markdown_table() -> str:
     rows = ["| method | UI | order | symplectic | steps for non-separable H | stages | source |",
             "|---|---|---|---|---|---|---|"]
     for m in METHODS.values():
+        steps = ("implicit (Newton)" if m.implicit else
+                 "explicit (the field's exact sub-flows)" if m.kind == "split" else "explicit")
         rows.append(f"| `{m.name}` | {m.label} | {m.order} | {'yes' if m.symplectic else 'no'} "
-                    f"| {'implicit (Newton)' if m.implicit else 'explicit'} | {m.stages} "
+                    f"| {steps} | {m.stages} "
                     f"| {m.citation} |")
     return "\n".join(rows)
 
@@ -212,6 +243,21 @@ def _run_split(field, q, p, h, program):
             p = p - (c * h) * field.grad_q(q, p)
         else:
             q = q + (c * h) * field.grad_p(q, p)
+    return q, p, _finite(q, p)
+
+
+# --- non-separable with exact sub-flows: explicit, symplectic ----------------------
+def _run_exact_flows(method, field, q, p, h):
+    """The kick/drift program with the field's two exact flows in the roles of kick
+    (outer) and drift (inner); a field without them is refused."""
+    flows = getattr(field, "exact_flows", None)
+    if flows is None:
+        raise ValueError(f"method {method.name!r} needs a separable field or one with exact "
+                         f"sub-flows (field.exact_flows, e.g. the Kerr-Schild black hole); "
+                         f"{type(field).__name__} has neither: use an implicit method")
+    outer, inner = flows()
+    for op, c in method._program:
+        q, p = (outer if op == "kick" else inner)(q, p, c * h)
     return q, p, _finite(q, p)
 
 
@@ -377,4 +423,6 @@ def gradient_evaluations(method, field) -> int:
         return 4
     if field.separable:
         return sum(1 for op, _ in m._program if op == "kick")
+    if m.kind == "split":
+        return 0        # closed-form sub-flows: no derivative of H
     return 2 * m.stages if m.kind != "euler" else 1

@@ -209,8 +209,10 @@ class KerrSchild(_Schwarzschild):
         self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
         self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000 \
             if self.r_g > 0 else 10
-        # nine stages take steps 5x longer for the same deflection error (docs/accuracy.md)
-        self.step_scale = {"ninestage4": 5.0}
+        # nine stages take steps 5x longer for the same deflection error; the explicit
+        # exact-sub-flow methods (core.integrators.SPLIT9 / SPLIT4, re-timed by r/r_g):
+        # split9 at 0.03 r_g gives 2.6e-8 rad, split4 at 0.01 r_g 1.1e-8 (docs/accuracy.md)
+        self.step_scale = {"ninestage4": 5.0, "split9": 1.5, "split4": 0.5}
 
     def hamiltonian(self, q, p):
         """Poincare-transformed K = g(r) H with g = r^3 / (r_g (r + r_g)^2): fixed
@@ -225,6 +227,61 @@ class KerrSchild(_Schwarzschild):
 
     def physical(self, q, p):
         return self._h_and_r(tuple(q.T), tuple(p.T))[0]
+
+    # -- explicit symplectic steps without Newton (core.integrators kind "split") --
+    def split_hamiltonian(self, q, p):
+        """K_s = (r / r_g) H, the re-timing under which H splits into two parts with
+        closed-form flows (:meth:`exact_flows`); dual-aware like :meth:`hamiltonian`.
+        K_s = 0 where H = 0: the same rays, with path per unit of the new time r/r_g
+        (1.5 at the photon sphere, 1 at the horizon)."""
+        h, r = self._h_and_r(q, p)
+        return (r / self.r_g) * h if self.r_g > 0 else h
+
+    def exact_flows(self):
+        """(outer, inner): the exact flows of K_s = K_radial + K_angular, each
+        ``flow(q, p, t) -> (q, p)`` on (N, 3) arrays.
+
+        With p_r = rhat.p, L = |x x p|, r_g u = p_r t/2 and p_t = -1,
+        (r/r_g) H = [p_r^2 (r - r_g)/(2 r_g) + p_t p_r - p_t^2/2]          (radial)
+                  + [L^2 / (2 r r_g) - r p_t^2 / (2 r_g)]                  (angular)
+        Both conserve the vector L (functions of r, p_r and L^2 only). Radial: rhat is
+        fixed, p_r(t) = p_r / D, r(t) = r_g + D^2 (r - r_g) + p_t t D with
+        D = 1 + p_r t / (2 r_g), the tangential momentum scales as r / r(t). Angular:
+        r is fixed, rhat and p turn about L by L t / (r r_g) and p_r grows by
+        t (L^2 / r^2 + p_t^2) / (2 r_g). A radial flow through D <= 0 or r <= 0 (only
+        for negative sub-steps of outgoing rays within ~|t| of the horizon) is NaN:
+        the step fails (a value, like a Newton failure)."""
+        if self.r_g == 0:
+            return (lambda q, p, t: (q, p)), (lambda q, p, t: (q + t * p, p))
+        return self._radial_flow, self._angular_flow
+
+    def _polar(self, q, p):
+        rel = q - self.center
+        r = np.sqrt(np.einsum("ij,ij->i", rel, rel))
+        rhat = rel / r[:, None]
+        pr = np.einsum("ij,ij->i", rhat, p)
+        return r, rhat, pr, p - pr[:, None] * rhat
+
+    def _radial_flow(self, q, p, t):
+        r, rhat, pr, perp = self._polar(q, p)
+        rg = self.r_g
+        d = 1.0 + pr * (0.5 * t / rg)
+        r1 = rg + d * d * (r - rg) + (self.p_t * t) * d
+        r1 = np.where((d > 0) & (r1 > 0), r1, np.nan)
+        return (self.center + r1[:, None] * rhat,
+                (pr / d)[:, None] * rhat + (r / r1)[:, None] * perp)
+
+    def _angular_flow(self, q, p, t):
+        r, rhat, pr, perp = self._polar(q, p)
+        rg = self.r_g
+        pn = np.sqrt(np.einsum("ij,ij->i", perp, perp))      # = L / r
+        e = perp / np.where(pn > 0, pn, 1.0)[:, None]
+        theta = pn * (t / rg)                                  # L t / (r r_g)
+        pr1 = pr + (0.5 * t / rg) * (pn * pn + self.p_t * self.p_t)
+        c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        rhat1 = c * rhat + s * e
+        e1 = c * e - s * rhat
+        return self.center + r[:, None] * rhat1, pr1[:, None] * rhat1 + pn[:, None] * e1
 
     def _h_and_r(self, q, p):
         x = q[0] - self.center[0]
