@@ -49,8 +49,8 @@ PROFILES = (
     ('EXPRESSION', "Expression", "Refractive index n(x, y, z, t) typed as a formula"),
 )
 
-#: generated from the integrator registry (core.integrators.METHODS)
-INTEGRATORS = tuple(integrators.enum_items())
+#: generated from the integrator registry (core.integrators.METHODS), led by Automatic
+INTEGRATORS = tuple(integrators.enum_items(automatic=True))
 
 
 def _expression_changed(self, _context):
@@ -145,7 +145,7 @@ class SymplecticSettings(bpy.types.PropertyGroup):
 
     # Integration --------------------------------------------------------------------
     integrator: EnumProperty(
-        name="Integrator", items=INTEGRATORS, default='YOSHIDA4',
+        name="Integrator", items=INTEGRATORS, default='AUTO',
         description="Method that advances each ray along Hamilton's equations",
     )
     step: FloatProperty(

@@ -174,9 +174,8 @@ register(Integrator("rk4", "RK4 reference (not symplectic)", 4, False,
 
 
 #: Explicit symplectic nine-stage method for the Kerr-Schild black hole (the paper's
-#: eq. 14-15 weights over the field's exact sub-flows, no Newton). Declared, not yet
-#: in the registry (UI menu): ``register(SPLIT9)`` adds it; ``core.trace(method=SPLIT9)``
-#: works as it is. docs/accuracy.md, "Kerr-Schild without Newton".
+#: eq. 14-15 weights over the field's exact sub-flows, no Newton); docs/accuracy.md,
+#: "Kerr-Schild without Newton": 33x faster than yoshida4 with Newton at half the error.
 SPLIT9 = Integrator("split9", "4th order, 9 stages, exact sub-flows", 4, True,
                     "Nine stages (1/6 x4, -1/3, 1/6 x4) of a Strang step made of the field's "
                     "exact sub-flows: explicit and symplectic for the Kerr-Schild black hole, "
@@ -191,6 +190,13 @@ SPLIT4 = Integrator("split4", "4th order (triple jump), exact sub-flows", 4, Tru
                     "separable fields the same as yoshida4", "Yoshida, Phys. Lett. A 150 "
                     "(1990); McLachlan & Quispel, Acta Numerica 11 (2002)",
                     weights=YOSHIDA4, kind="split")
+register(SPLIT9)
+register(SPLIT4)
+
+#: The UI's "Automatic" choice: each field's ``preferred_method`` (measured best).
+AUTOMATIC = ("AUTO", "Automatic",
+             "The method measured best for the field: ninestage4 for the isotropic black "
+             "hole, split9 (explicit, no Newton) for Kerr-Schild, yoshida4 for media")
 
 
 def get(method) -> Integrator:
@@ -211,9 +217,11 @@ def from_identifier(identifier: str) -> Integrator:
                      f"got {identifier!r}")
 
 
-def enum_items() -> list:
-    """(identifier, label, description) per method: the UI's Integrator menu."""
-    return [(m.identifier, m.label, m.description) for m in METHODS.values()]
+def enum_items(automatic: bool = False) -> list:
+    """(identifier, label, description) per method: the UI's Integrator menu
+    (``automatic``: led by the "Automatic" choice, :data:`AUTOMATIC`)."""
+    items = [(m.identifier, m.label, m.description) for m in METHODS.values()]
+    return [AUTOMATIC] + items if automatic else items
 
 
 def markdown_table() -> str:

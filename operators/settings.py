@@ -169,22 +169,26 @@ def build_profile(settings: dict, camera_height: float | None = None):
     return core.profiles.expression(settings["expression"])
 
 
-def method_name(settings: dict) -> str:
-    """The ``core.integrators`` method of the Integrator setting."""
+def method_name(settings: dict, field=None) -> str:
+    """The ``core.integrators`` method of the Integrator setting ("AUTO": the field's
+    ``preferred_method``, yoshida4 without a field)."""
+    identifier = settings.get("integrator", "AUTO")
+    if identifier == core.integrators.AUTOMATIC[0]:
+        return field.preferred_method if field is not None else "yoshida4"
     try:
-        return core.integrators.from_identifier(settings.get("integrator", "YOSHIDA4")).name
+        return core.integrators.from_identifier(identifier).name
     except ValueError:
         raise SettingsError("Unknown integrator {!r}: choose one of {}".format(
-            settings.get("integrator"), ", ".join(m.identifier for m in
-                                                  core.integrators.METHODS.values()))) from None
+            settings.get("integrator"), ", ".join(i[0] for i in core.integrators.enum_items(
+                automatic=True)))) from None
 
 
-def trace_options(settings: dict) -> dict:
+def trace_options(settings: dict, field=None) -> dict:
     """Keyword arguments of ``core.trace`` besides the field and the rays."""
     step = _number(settings, "step")
     max_steps = int(_number(settings, "max_steps", 0))
     return {
-        "method": method_name(settings),
+        "method": method_name(settings, field),
         "step": step if step > 0 else None,
         "max_steps": max_steps if max_steps > 0 else None,
     }
@@ -230,8 +234,9 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                 "(check resolution and %)".format(w, h, MAX_RESOLUTION))
     samples = int(_number(settings, "samples", 1))
     seed = int(_number(settings, "seed", 0))
-    options = trace_options(settings)
+    trace_options(settings)                 # the integration settings first
     field = build_field(settings, camera_height=camera_height)
+    options = trace_options(settings, field)
     if camera_location is not None:
         if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0:
             distance = float(np.linalg.norm(np.subtract(camera_location, field.center)))
@@ -246,7 +251,7 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
     if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":
         _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")
         unused = [label for key, label, default in (
-            ("integrator", "Integrator", "YOSHIDA4"), ("step", "Step", 0.0),
+            ("integrator", "Integrator", "AUTO"), ("step", "Step", 0.0),
             ("max_steps", "Max Steps", 0), ("bh_influence", "Influence Radius", 0.0))
             if settings.get(key, default) != default]
         warnings = ([f"{', '.join(unused)}: not used by the Orbital Plane tracer (exact at any "

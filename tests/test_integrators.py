@@ -38,7 +38,7 @@ P0 = np.array([[0.6, 0.2, 0.5], [0.3, 0.1, -0.4]])
 def test_empirical_order_separable(method):
     m = METHODS[method]
     counts = {1: [40, 80, 160, 320], 2: [20, 40, 80, 160], 4: [10, 20, 40, 80]}[m.order]
-    if method == "ninestage4":
+    if m.weights == NINESTAGE4:
         counts = [4, 8, 16, 32]
     slope, errs = fitted_order(oscillator_field(), oscillator_exact, method, Q0, P0, 4.0, counts)
     assert abs(slope - m.order) <= 0.15, (slope, errs)
@@ -47,6 +47,10 @@ def test_empirical_order_separable(method):
 @pytest.mark.parametrize("method", list(METHODS))
 def test_empirical_order_non_separable(method):
     m = METHODS[method]
+    if m.kind == "split":   # exact sub-flows exist for Kerr-Schild only (test_kerr_schild_explicit)
+        with pytest.raises(ValueError):
+            m.step(rotor_field(), Q0, P0, 0.1)
+        return
     q0, p0 = 0.5 * Q0 + 0.3, 0.5 * P0
     counts = {1: [40, 80, 160, 320], 2: [20, 40, 80, 160], 4: [10, 20, 40, 80]}[m.order]
     if method == "ninestage4":
@@ -96,7 +100,7 @@ def test_composition_coefficients_from_closed_forms():
 def test_methods_declare_order_and_symplecticity():
     assert {m: (METHODS[m].order, METHODS[m].symplectic) for m in METHODS} == {
         "euler": (1, True), "strang": (2, True), "yoshida4": (4, True),
-        "ninestage4": (4, True), "rk4": (4, False)}
+        "ninestage4": (4, True), "rk4": (4, False), "split9": (4, True), "split4": (4, True)}
     with pytest.raises(ValueError, match="method must be one of"):
         integrators.get("leapfrog8")
 

@@ -105,7 +105,7 @@ def test_operators_panels_and_properties_are_registered(ext):
     s = bpy.context.scene.symplectic
     assert s.image_name == IMAGE and s.step == 0.0 and s.bh_center is None
     assert [i.identifier for i in s.bl_rna.properties["integrator"].enum_items] == [
-        "EULER", "STRANG", "YOSHIDA4", "NINESTAGE4", "RK4"]
+        "AUTO", "EULER", "STRANG", "YOSHIDA4", "NINESTAGE4", "RK4", "SPLIT9", "SPLIT4"]
 
 
 def test_disable_and_enable_again_cleanly(ext):

@@ -16,7 +16,7 @@ def base(**changes):
         "air_celsius": 25.0, "layer_height": 0.15, "pressure_hpa": 1013.25, "ground_z": 0.0,
         "turbulence_kelvin": 0.0, "turbulence_scale": 0.5, "wind": (1.0, 0.0),
         "mirage_camera_height": 0.0, "expression": "1 + 0.01*exp(-z)",
-        "integrator": "YOSHIDA4", "step": 0.0, "max_steps": 0, "samples": 1, "seed": 0,
+        "integrator": "AUTO", "step": 0.0, "max_steps": 0, "samples": 1, "seed": 0,
         "image_name": "Symplectic Render", "diagnostics": False,
         "center": (0.0, 0.0, 0.0), "time": 0.0,
     }
@@ -145,8 +145,14 @@ def test_trace_options_zero_means_field_default():
 
 def test_every_integrator_choice_is_a_core_method():
     identifiers = [item[0] for item in core.integrators.enum_items()]
-    assert identifiers == ["EULER", "STRANG", "YOSHIDA4", "NINESTAGE4", "RK4"]
+    assert identifiers == ["EULER", "STRANG", "YOSHIDA4", "NINESTAGE4", "RK4", "SPLIT9", "SPLIT4"]
     assert [st.method_name({"integrator": i}) for i in identifiers] == list(core.integrators.METHODS)
+    # Automatic: the field's measured best method
+    assert core.integrators.enum_items(automatic=True)[0][0] == "AUTO"
+    for form, method in (("KERR_SCHILD", "split9"), ("ISOTROPIC", "ninestage4")):
+        s = base(bh_form=form, integrator="AUTO", bh_tracer="GENERAL")
+        assert st.plan_render(s).options["method"] == method
+    assert st.plan_render(base(phenomenon="MEDIUM", integrator="AUTO")).options["method"] == "yoshida4"
 
 
 # ----------------------------------------------------------------------------- presets

@@ -107,6 +107,8 @@ class Field(abc.ABC):
     step_scale: dict = {}
     #: rays outside the scene's box and moving away never come back (see trace(bounds=))
     straight_beyond_scene = False
+    #: the integrator measured best for this field (the UI's "Automatic")
+    preferred_method = "yoshida4"
 
     def __init__(self):
         self.region = regions.Everywhere()

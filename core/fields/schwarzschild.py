@@ -198,6 +198,7 @@ class KerrSchild(_Schwarzschild):
 
     name = "schwarzschild_kerr_schild"
     separable = False
+    preferred_method = "split9"     # explicit, no Newton (docs/accuracy.md)
     _horizon_margin = -0.05  # with capture="horizon", stop a little inside r_g
 
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
@@ -355,6 +356,7 @@ class Isotropic(_Schwarzschild):
 
     name = "schwarzschild_isotropic"
     separable = True
+    preferred_method = "ninestage4"  # 15x smaller error than yoshida4 in 0.6x the time
 
     def __init__(self, r_g, center=(0, 0, 0), influence_radius=None, capture="photon_sphere"):
         super().__init__(r_g, center, influence_radius, capture)
