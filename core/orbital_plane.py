@@ -664,50 +664,61 @@ class _PlaneRun:
         res.path_length[j] = length
 
     def _refine(self, st, h, q1, hits):
-        """Move chord hits onto the integrated path: Newton's method on
-        g(delta) = n . (X(phi + delta) - x_hit) (n the hit's normal, X the orbit from
-        the state at the chord's start, g' = n . dX/dphi exactly), kept inside the
-        chord's step; then a short chord along the path's tangent about the root is
-        intersected again for the triangle, barycentrics and normal there."""
-        field, res, r_g = self.field, self.res, self.field.r_g
+        """Move chord hits onto the integrated path.
+
+        Newton's method on g(delta) = n . (X(phi + delta) - x_hit) (n the hit's normal,
+        X the orbit from the state at the chord's start, g' = n . dX/dphi exactly), kept
+        inside the chord's step; then a short chord along the path's tangent about the
+        root is intersected again for the triangle, barycentrics and normal there. Where
+        that misses (the path crosses the plane off the triangle: near an edge, the
+        chord and the path meet different faces), the step is split into 8 sub-chords on
+        the path and the first one that hits is refined the same way; a ray whose
+        sub-chords all miss keeps the chord's hit (it grazes the surface within the
+        chord tolerance). Every reported point is on a surface."""
+        field, res = self.field, self.res
         j = st[:, self._J].astype(np.int64)
         u, w, phi, b = st[:, self._U], st[:, self._W], st[:, self._PHI], st[:, self._B]
         e1, e2, q0 = st[:, self._E1], st[:, self._E2], st[:, self._Q]
-        t = hits.t
-        nrm = hits.normal
-        xh = q0 + t[:, None] * (q1 - q0)
-
-        def point(delta):
-            """X, dX/dphi and the state (u, w) at phi + delta."""
-            uu, ww = binet_step(u, w, delta, r_g)
-            ph = phi + delta
-            r = 1.0 / uu
-            sr = _scene_radius(field, r)
-            c, sn = np.cos(ph)[:, None], np.sin(ph)[:, None]
-            er, ep = c * e1 + sn * e2, -sn * e1 + c * e2
-            ds = _dscene_dr(field, r) * (-ww * r * r)
-            return field.center + sr[:, None] * er, ds[:, None] * er + sr[:, None] * ep, \
-                uu, ww
-
-        d = t * h                                 # the chord's guess
-        for _ in range(self.acc["refine"]):
-            x, dx, uu, ww = point(d)
-            g = np.einsum("ij,ij->i", nrm, x - xh)
-            gp = np.einsum("ij,ij->i", nrm, dx)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                step = np.where(gp != 0, g / gp, 0.0)
-            d = np.clip(d - np.where(np.isfinite(step), step, 0.0), 0.0, h)
-        xd, dx, ud, wd = point(d)
-        # short chord along the tangent about the root, intersected again
-        half = (1e-3 * np.maximum(h, 1e-12))[:, None] * dx
-        xl = xd - half
-        short = self.intersect(xl, 2.0 * half, np.ones(len(j)))
-        ok = short.hit
-        pos = np.where(ok[:, None], xl + np.where(ok, short.t, 0.0)[:, None] * (2.0 * half),
-                       xd)
-        rec = hits.take(slice(None))
-        if np.any(ok):
-            rec.put(ok, short.take(ok))
+        xh = q0 + hits.t[:, None] * (q1 - q0)
+        lo, hi = np.zeros(len(j)), h
+        d, pos, rec, ok = self._newton_short(u, w, phi, e1, e2, lo, hi, hits.t * h,
+                                             hits.normal, xh, hits)
+        miss = np.flatnonzero(~ok)
+        if len(miss):
+            m = miss
+            parts = 8
+            nodes = [q0[m]] + [self._path(u[m], w[m], phi[m], e1[m], e2[m],
+                                          h[m] * (k / parts))[0] for k in range(1, parts + 1)]
+            found = np.zeros(len(m), bool)
+            for k in range(parts):
+                todo = np.flatnonzero(~found)
+                if not len(todo):
+                    break
+                seg = self.intersect(nodes[k][todo], nodes[k + 1][todo] - nodes[k][todo],
+                                     np.ones(len(todo)))
+                hk = seg.hit
+                if not np.any(hk):
+                    continue
+                i = m[todo[hk]]
+                a = h[i] * (k / parts)
+                c = h[i] * ((k + 1) / parts)
+                sub = seg.take(hk)
+                xs = nodes[k][todo[hk]] + sub.t[:, None] * (nodes[k + 1][todo[hk]]
+                                                           - nodes[k][todo[hk]])
+                dd, pp, rr, kk = self._newton_short(u[i], w[i], phi[i], e1[i], e2[i], a, c,
+                                                    a + sub.t * (c - a), sub.normal, xs, sub)
+                # the sub-chord's own hit is on the surface: keep it where the short
+                # chord misses again
+                pp = np.where(kk[:, None], pp, xs)
+                d[i], pos[i] = dd, pp
+                rec.put(i, rr)
+                found[todo[hk]] = True
+            # all sub-chords missed: the chord's hit (on the surface) stands
+            left = m[~found]
+            d[left] = hits.t[left] * h[left]
+            pos[left] = xh[left]
+            rec.put(left, hits.take(left))
+        xd, dx, ud, wd = self._path(u, w, phi, e1, e2, d)
         tang = dx / np.linalg.norm(dx, axis=1)[:, None]
         ep = -np.sin(phi + d)[:, None] * e1 + np.cos(phi + d)[:, None] * e2
         res.status[j] = Status.HIT
@@ -717,6 +728,40 @@ class _PlaneRun:
         res.hit.put(j, rec)
         res.path_length[j] = st[:, self._LEN] + np.linalg.norm(pos - q0, axis=1)
         res.hamiltonian_error[j] = st[:, self._HERR]
+
+    def _path(self, u, w, phi, e1, e2, delta):
+        """Scene point X, dX/dphi and the state (u, w) at phi + delta on the orbit."""
+        field = self.field
+        uu, ww = binet_step(u, w, delta, field.r_g)
+        ph = phi + delta
+        r = 1.0 / uu
+        sr = _scene_radius(field, r)
+        c, sn = np.cos(ph)[:, None], np.sin(ph)[:, None]
+        er, ep = c * e1 + sn * e2, -sn * e1 + c * e2
+        ds = _dscene_dr(field, r) * (-ww * r * r)
+        return field.center + sr[:, None] * er, ds[:, None] * er + sr[:, None] * ep, uu, ww
+
+    def _newton_short(self, u, w, phi, e1, e2, lo, hi, d, nrm, xh, hits):
+        """Newton on the hit's plane inside [lo, hi], then the short chord along the
+        tangent: (delta, position, Hits record, short chord hit?)."""
+        for _ in range(self.acc["refine"]):
+            x, dx, _, _ = self._path(u, w, phi, e1, e2, d)
+            g = np.einsum("ij,ij->i", nrm, x - xh)
+            gp = np.einsum("ij,ij->i", nrm, dx)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                step = np.where(gp != 0, g / gp, 0.0)
+            d = np.clip(d - np.where(np.isfinite(step), step, 0.0), lo, hi)
+        xd, dx, _, _ = self._path(u, w, phi, e1, e2, d)
+        half = (1e-3 * np.maximum(hi - lo, 1e-12))[:, None] * dx
+        xl = xd - half
+        short = self.intersect(xl, 2.0 * half, np.ones(len(d)))
+        ok = short.hit
+        pos = np.where(ok[:, None], xl + np.where(ok, short.t, 0.0)[:, None] * (2.0 * half),
+                       xd)
+        rec = hits.take(slice(None))
+        if np.any(ok):
+            rec.put(ok, short.take(ok))
+        return d, pos, rec, ok
 
 
 def _concat_hits(records):

@@ -467,6 +467,60 @@ def test_hamiltonian_error_measures_the_orbit_integration():
     assert (sky.steps == 0).all() and (sky.hamiltonian_error == 0).all()
 
 
+def _demo_room_rays(w, h):
+    """The Schwarzschild demo's camera (bridge/demo_scenes.py): at (1.3, -4.3, 0.9)
+    looking at (-0.6, 0, 0.2), 16 mm lens, 36 mm sensor, +Z up."""
+    loc = np.array([1.3, -4.3, 0.9])
+    f = np.array([-0.6, 0.0, 0.2]) - loc
+    f /= np.linalg.norm(f)
+    y = np.array([0.0, 0.0, 1.0]) - f[2] * f
+    y /= np.linalg.norm(y)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = np.cross(y, -f), y, -f, loc
+    cam = core.camera.CameraModel(matrix_world=m, resolution_x=w, resolution_y=h, lens=16.0)
+    o, d = cam.rays()
+    return o, d, 36.0 / 16.0 / w
+
+
+def _closed_room_checks(res, tris, tol):
+    h = res.status == HIT
+    assert not (res.status == ESC).any(), res.counts()       # the room is closed
+    assert h.sum() > 0.8 * len(res.status)
+    assert np.abs(np.abs(res.position[h]).max(axis=1) - 5.0).max() < tol
+    t = tris[res.hit.primitive[h]]
+    uu, vv = res.hit.u[h], res.hit.v[h]
+    p = (1 - uu - vv)[:, None] * t[:, 0] + uu[:, None] * t[:, 1] + vv[:, None] * t[:, 2]
+    assert np.linalg.norm(p - res.position[h], axis=1).max() < 10 * tol
+
+
+def test_the_demo_room_every_hit_on_a_wall_even_at_edges_and_corners():
+    """The demo's closed 10 m room around an r_g = 0.7 m hole: no ray leaves it, and
+    every hit point lies on its wall with matching barycentrics, also where the chord
+    and the path meet different walls (edges and corners of the room)."""
+    field = core.fields.schwarzschild(0.7, form="isotropic")
+    tris = _room(5.0)
+    o, d, pixel = _demo_room_rays(120, 68)
+    res = orbital_plane.trace_plane(field, o, d, intersect=TriangleIntersector(tris),
+                                    bounds=[[-5.0] * 3, [5.0] * 3], pixel_angle=pixel)
+    _closed_room_checks(res, tris, 1e-9)
+
+
+def test_the_demo_room_through_embree():
+    """The same through the Embree intersector the renderer uses (float32).
+
+    (Fails while bridge/embree.py's chord fast path hands embreex its cached float32
+    ``ones`` as ``dists``: embreex writes each hit's tfar into that array, so later
+    chords of the same count are cut short and rays leak through the walls.)"""
+    embree = pytest.importorskip("symplectic_raytracing.bridge.embree")
+    pytest.importorskip("embreex")
+    field = core.fields.schwarzschild(0.7, form="isotropic")
+    tris = _room(5.0)
+    o, d, pixel = _demo_room_rays(192, 108)
+    res = orbital_plane.trace_plane(field, o, d, intersect=embree.EmbreeIntersector(tris),
+                                    bounds=[[-5.0] * 3, [5.0] * 3], pixel_angle=pixel)
+    _closed_room_checks(res, tris, 1e-5)
+
+
 def test_an_empty_scene_needs_no_path():
     class Empty:
         triangle_count = 0
