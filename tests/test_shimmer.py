@@ -1,0 +1,252 @@
+"""Heat shimmer that shimmers: the turbulence model, its jitter against the physics
+estimate, its cost (issue 9, item 7; docs/physics.md "Heat shimmer")."""
+import math
+
+import numpy as np
+import pytest
+
+from symplectic_raytracing import core
+from symplectic_raytracing.core.dual import value, variables
+from symplectic_raytracing.core.fields.base import gradient
+from symplectic_raytracing.core.intersect import PlaneIntersector
+
+# the heat_shimmer preset (presets/symplectic_raytracing/heat_shimmer.py)
+PRESET = dict(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15,
+              turbulence_kelvin=2.0, turbulence_scale=2.7, wind=(3.0, 0.0))
+EYE = np.array([1.5, 0.0, 1.0])            # the demo camera, 1 m above the road
+PIXEL_480 = 36.0 / 600.0 / 480             # rad per pixel: 600 mm lens, 36 mm sensor, 480 px
+
+
+def _rng_points(n, seed=0, top=1.5):
+    rng = np.random.default_rng(seed)
+    return np.c_[rng.uniform(-40, 40, n), rng.uniform(0, 400, n), rng.uniform(-0.05, top, n)]
+
+
+def test_no_turbulence_is_exactly_the_mean_profile():
+    prof = core.profiles.heat_shimmer()
+    assert prof.turbulence_kelvin == 0 and len(prof.wave_k) == 0
+    assert prof.default_step == pytest.approx(0.9)
+    q = _rng_points(200)
+    h = q[:, 2]
+    t_mean = prof.t_air + prof.dt_ground * np.exp(-h / prof.layer_height)
+    np.testing.assert_array_equal(prof(q[:, 0], q[:, 1], q[:, 2], 7.0), 1.0 + prof.k / t_mean)
+    assert prof.sin_evaluations == 0
+
+
+def test_written_out_gradient_matches_generic_dual_arithmetic():
+    prof = core.profiles.heat_shimmer(**PRESET)
+    q = _rng_points(3000, seed=1)
+    for t in (0.0, 1.7, 40.0):
+        v1, g1 = gradient(lambda d: prof(*d, t), q)
+        v2, g2 = gradient(lambda d: prof.index_generic(*d, t), q)
+        # float32 sinusoids: the turbulent part to ~1e-7 of itself
+        np.testing.assert_allclose(v1, v2, rtol=0, atol=2e-12)
+        scale = np.abs(g2).max()
+        assert scale > 1e-5                      # the turbulence is there
+        np.testing.assert_allclose(g1, g2, rtol=0, atol=1e-6 * scale)
+    # nested duals (second derivatives) take the generic path: its first partials are
+    # the written-out gradient's
+    inner = variables(q[:5, 0], q[:5, 1], q[:5, 2])
+    outer = variables(*inner)
+    n = prof(*outer, 0.5)
+    first = np.array([value(c) for c in n.parts]).T
+    _, g = gradient(lambda d: prof(*d, 0.5), q[:5])
+    np.testing.assert_allclose(first, g, rtol=0, atol=1e-6 * np.abs(g).max())
+
+
+def test_fluctuations_have_the_stated_rms_envelope_and_cutoff():
+    prof = core.profiles.heat_shimmer(**PRESET)
+    rng = np.random.default_rng(3)
+    n = 40000
+    xy = np.c_[rng.uniform(-500, 500, n), rng.uniform(-500, 500, n)]
+    L = prof.layer_height
+    for h, expect in ((0.0, 2.0), (2 * L, 2.0 * prof._envelope_value(2 * L) / prof._envelope_value(0.0))):
+        z = np.full(n, h)
+        dT = prof.temperature(xy[:, 0], xy[:, 1], z, 0.0) - (prof.t_air + prof.dt_ground * np.exp(-h / L))
+        assert np.std(dT) == pytest.approx(expect, rel=0.06)
+    assert prof._envelope_value(2 * L) / prof._envelope_value(0.0) == pytest.approx(math.exp(-1), rel=0.03)
+    # above 12 layer heights (the medium's top) nothing is evaluated and n is the mean
+    before = prof.sin_evaluations
+    z = np.full(100, prof.cutoff + 0.01)
+    mean = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    np.testing.assert_array_equal(prof(xy[:100, 0], xy[:100, 1], z, 3.0), mean(xy[:100, 0], xy[:100, 1], z, 3.0))
+    assert prof.sin_evaluations == before
+    assert prof.cutoff <= prof.top - prof.ground_z
+
+
+def test_spectrum_spans_the_stated_sizes_with_kolmogorov_weights():
+    prof = core.profiles.heat_shimmer(**PRESET)
+    k = prof.wave_k
+    lam_h = 2 * np.pi / np.hypot(k[:, 0], k[:, 1])
+    lam_z = 2 * np.pi / np.abs(k[:, 2])
+    np.testing.assert_allclose([lam_h.min(), lam_h.max()], [2.7, 2.7 * 32], rtol=1e-12)
+    np.testing.assert_allclose([lam_z.min(), lam_z.max()], [0.15 / 4, 0.3], rtol=1e-12)
+    var = prof.wave_unit ** 2 / 2
+    assert var.sum() == pytest.approx(1.0)
+    kmag = np.linalg.norm(k, axis=1)
+    np.testing.assert_allclose(var / var[0], (kmag / kmag[0]) ** (-2 / 3), rtol=1e-12)
+    # directions spread over half a turn, one per sector
+    ang = np.sort(np.mod(np.arctan2(k[:, 1], k[:, 0]), np.pi))
+    assert np.all(np.floor(ang / (np.pi / len(k))) == np.arange(len(k)))
+    # the step resolves the shortest horizontal wavelength (k h = 2 pi / 3)
+    assert prof.default_step == pytest.approx(0.9)
+    assert core.profiles.heat_shimmer(turbulence_kelvin=1.0, turbulence_scale=0.6).default_step == pytest.approx(0.2)
+
+
+def test_pattern_is_frozen_and_carried_by_the_wind():
+    prof = core.profiles.heat_shimmer(**{**PRESET, "wind": (3.0, -1.0)})
+    q = _rng_points(500, seed=4, top=0.6)
+    t = 2.5
+    a = prof(q[:, 0], q[:, 1], q[:, 2], t)
+    b = prof(q[:, 0] - 3.0 * t, q[:, 1] + 1.0 * t, q[:, 2], 0.0)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-15)
+    assert np.abs(a - prof(q[:, 0], q[:, 1], q[:, 2], 0.0)).max() > 1e-7
+
+
+# ---------------------------------------------------------------- jitter of an edge
+
+def _union(*its):
+    def intersect(o, v, tmax):
+        hits = its[0](o, v, tmax)
+        for it in its[1:]:
+            hits = hits.nearest(it(o, v, tmax))
+        return hits
+    return intersect
+
+
+def _fan_at_times(prof, elevations, times, wall_y):
+    """Hit heights on a wall at y = wall_y for a vertical fan from the camera, at each
+    time. Taylor's hypothesis with a crosswind along x and a mean profile uniform in x:
+    the field at time t seen from x0 is the field at time 0 seen from x0 - wx t, so all
+    times go in one trace (checked against a trace at the time itself below)."""
+    assert prof.wind[1] == 0
+    d = np.stack([np.zeros_like(elevations), np.cos(elevations), np.sin(elevations)], 1)
+    o = np.repeat(EYE[None], len(d), 0)
+    O = np.concatenate([o - [prof.wind[0] * t, 0, 0] for t in times])
+    Dd = np.tile(d, (len(times), 1))
+    scene = _union(PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], wall_y, 1))
+    r = core.trace(core.fields.medium(prof, time=0.0), O, Dd, method="strang", intersect=scene)
+    z = np.where(r.hit.geometry == 1, r.position[:, 2], np.nan)
+    return z.reshape(len(times), len(d)), r, scene
+
+
+def _mean_path(prof, a, y_end, dtau=0.05):
+    q = EYE.astype(float).copy()
+    p = prof(q[0:1], q[1:2], q[2:3], 0.0)[0] * np.array([0, math.cos(a), math.sin(a)])
+    pts = [q.copy()]
+    while q[1] < y_end:
+        for half in (0, 1):
+            if half:
+                q = q + dtau * p
+            n, g = prof.index_and_gradient(q[0:1], q[1:2], q[2:3])
+            p = p + 0.5 * dtau * n[0] * np.array([g[0][0], g[1][0], g[2][0]])
+        pts.append(q.copy())
+    return np.array(pts)
+
+
+def _predicted(mean, turb, path, y_end, times):
+    """First-order displacement on the wall: the Jacobi equation along the unperturbed
+    ray, dz'' = n0''(z) dz + d(n - n0)/dz (the path integral of the transverse index
+    gradient, with the mean layer's lensing)."""
+    x, y, z = path.T
+    ds = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    _, g0 = mean.index_and_gradient(x, y, z)
+    e = np.exp(-(z - mean.ground_z) / mean.layer_height)
+    T = mean.t_air + mean.dt_ground * e
+    T1 = -mean.dt_ground * e / mean.layer_height
+    T2 = mean.dt_ground * e / mean.layer_height ** 2
+    n_zz = -mean.k * (T2 / T ** 2 - 2 * T1 ** 2 / T ** 3)
+    src = np.array([turb.index_and_gradient(x, y, z, t)[1][2] - g0[2] for t in times])
+    dz = np.zeros(len(times))
+    v = np.zeros(len(times))
+    for k in range(len(ds)):                 # semi-implicit Euler, all times at once
+        v += (n_zz[k] * dz + src[:, k]) * ds[k]
+        dz += v * ds[k]
+    return dz - v * (y[-1] - y_end)          # back onto the plane y = y_end
+
+
+def test_time_shift_trick_equals_tracing_at_the_time():
+    turb = core.profiles.heat_shimmer(**PRESET)
+    elev = np.radians([-0.15, -0.1])
+    z, _, scene = _fan_at_times(turb, elev, [0.0, 4.0], 300.0)
+    d = np.stack([0 * elev, np.cos(elev), np.sin(elev)], 1)
+    r = core.trace(core.fields.medium(turb, time=4.0), np.repeat(EYE[None], 2, 0), d,
+                   method="strang", intersect=scene)
+    np.testing.assert_allclose(r.position[:, 2], z[1], rtol=0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_distant_edge_jitters_as_the_path_integral_predicts():
+    """A fan of rays grazing over the hot road to a wall (a distant edge) 300 m away,
+    traced at 80 times over 240 s, against the first-order estimate (Jacobi equation
+    along the unperturbed ray). Where the ray stays above 4 L (weak fluctuations) the
+    two time series agree (correlation > 0.85, rms within 25 %); lower, the ray is
+    displaced by more than the shortest vertical wavelength (3.75 cm) inside the layer,
+    the first-order estimate keeps only the size (rms within 2.5x per ray, 1.5x over
+    the fan). The rms is more than half a pixel of the demo's 480-pixel image."""
+    mean = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    turb = core.profiles.heat_shimmer(**PRESET)
+    wall = 300.0
+    elev = np.radians(np.linspace(-0.2, -0.05, 7))
+    times = np.linspace(0.0, 240.0, 80)
+    z0 = _fan_at_times(mean, elev, [0.0], wall)[0][0]
+    zt = _fan_at_times(turb, elev, times, wall)[0]
+    assert np.all(np.isfinite(zt))
+    meas, pred, weak = [], [], []
+    for i, a in enumerate(elev):
+        path = _mean_path(mean, a, wall)
+        assert abs(path[-1, 2] - z0[i]) < 2e-3          # the same unperturbed ray
+        p = _predicted(mean, turb, path, wall, times)
+        m = zt[:, i] - z0[i]
+        meas.append(np.std(m) / wall)
+        pred.append(np.std(p) / wall)
+        if path[:, 2].min() > 4 * mean.layer_height:
+            weak.append(i)
+            assert np.corrcoef(m, p)[0, 1] > 0.85, (i, np.corrcoef(m, p)[0, 1])
+    meas, pred = np.array(meas), np.array(pred)
+    ratio = meas / pred
+    assert len(weak) >= 2
+    assert np.all(np.abs(np.log(ratio[weak])) < np.log(1.25)), ratio
+    assert np.all(np.abs(np.log(ratio)) < np.log(2.5)), ratio
+    assert 1 / 1.5 < np.sqrt(np.mean(meas ** 2) / np.mean(pred ** 2)) < 1.5
+    assert np.mean(meas) > 0.6 * PIXEL_480 and np.all(meas > 0.3 * PIXEL_480), meas / PIXEL_480
+
+
+def _cost_rays():
+    a = np.radians(np.linspace(-1.2, 0.6, 40))
+    b = np.radians(np.linspace(-1.7, 1.7, 60))
+    A, B = np.meshgrid(a, b)
+    d = np.stack([np.sin(B.ravel()), np.cos(A.ravel()), np.sin(A.ravel())], 1)
+    scene = _union(PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], 800.0, 1))
+    return np.repeat(EYE[None], len(d), 0), d, scene
+
+
+def test_turbulence_costs_no_extra_steps_and_few_sinusoids():
+    """At the preset the step still resolves the shortest wave (2.7 m): the same steps
+    as still air; 12 waves give 12 float32 sines per value and 12 sines + 12 cosines per
+    gradient, only below 12 L: counted here, at most 60 per ray-step (strang)."""
+    still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    turb = core.profiles.heat_shimmer(**PRESET)
+    assert turb.default_step == still.default_step
+    o, d, scene = _cost_rays()
+    r0 = core.trace(core.fields.medium(still, time=1.0), o, d, method="strang", intersect=scene)
+    r = core.trace(core.fields.medium(turb, time=1.0), o, d, method="strang", intersect=scene)
+    assert abs(r.steps.mean() / r0.steps.mean() - 1) < 0.05
+    per_ray_step = turb.sin_evaluations / r.steps.sum()
+    assert 12 <= per_ray_step <= 60, per_ray_step
+
+
+@pytest.mark.slow
+def test_turbulence_time_is_within_3x_of_still_air():
+    """Wall time on the same rays, best of three interleaved runs each (shared machine)."""
+    import time
+    still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    turb = core.profiles.heat_shimmer(**PRESET)
+    o, d, scene = _cost_rays()
+    best = {"still": np.inf, "turb": np.inf}
+    for _ in range(3):
+        for name, prof in (("still", still), ("turb", turb)):
+            t0 = time.perf_counter()
+            core.trace(core.fields.medium(prof, time=1.0), o, d, method="strang", intersect=scene)
+            best[name] = min(best[name], time.perf_counter() - t0)
+    assert best["turb"] < 3.0 * best["still"], best
