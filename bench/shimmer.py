@@ -167,10 +167,59 @@ def cost(quick=False):
     return dict(rays=len(d), runs=out, ratio=ratio)
 
 
+def frame_motion(paths, box):
+    """Per-frame vertical and horizontal shift (pixels) of the picture inside ``box`` =
+    (x0, x1, y0, y1) (image rows from the top) against the first frame, from the peak of
+    the cross-correlation of its edge profiles (parabolic sub-pixel peak)."""
+    from PIL import Image
+    x0, x1, y0, y1 = box
+    imgs = [np.asarray(Image.open(p).convert("L"), float)[y0:y1, x0:x1] for p in paths]
+
+    def shift(a, b, axis):
+        pa = np.abs(np.diff(a, axis=axis)).sum(axis=1 - axis)
+        pb = np.abs(np.diff(b, axis=axis)).sum(axis=1 - axis)
+        pa, pb = pa - pa.mean(), pb - pb.mean()
+        c = np.correlate(pb, pa, mode="full")
+        k = int(np.argmax(c))
+        off = 0.0
+        if 0 < k < len(c) - 1:
+            den = c[k - 1] - 2 * c[k] + c[k + 1]
+            off = 0.5 * (c[k - 1] - c[k + 1]) / den if den else 0.0
+        return k - (len(pa) - 1) + off
+
+    return np.array([[shift(imgs[0], im, 0), shift(imgs[0], im, 1)] for im in imgs])
+
+
+def make_gif(frame_dir, out, fps):
+    from PIL import Image
+    paths = sorted(os.path.join(frame_dir, f) for f in os.listdir(frame_dir)
+                   if f.endswith(".png"))
+    frames = [Image.open(p).convert("RGB") for p in paths]
+    pal = [f.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+           for f in frames]
+    pal[0].save(out, save_all=True, append_images=pal[1:], duration=int(1000 / fps), loop=0,
+                optimize=False)
+    return paths
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--gif", nargs=2, metavar=("FRAME_DIR", "OUT"),
+                    help="assemble the numbered PNGs of FRAME_DIR into an animated GIF and "
+                         "measure the frame-to-frame motion of the red car (300 m)")
+    ap.add_argument("--gif-fps", type=float, default=4.0)
     args = ap.parse_args()
+    if args.gif:
+        paths = make_gif(*args.gif, args.gif_fps)
+        for name, box in (("red car, 300 m", (215, 280, 60, 160)),
+                          ("blue car, 480 m", (165, 210, 70, 160))):
+            m = frame_motion(paths, box)
+            steps = np.diff(m, axis=0)
+            print(f"{name}: shift vs first frame (rows, columns) px:",
+                  np.round(m[:, 0], 2).tolist(), "median |step| between frames (rows, columns):",
+                  np.round(np.median(np.abs(steps), axis=0), 2).tolist())
+        return
     c = cost(args.quick)
     print(f"cost, {c['rays']} demo-camera rays, strang, default steps:")
     for k, v in c["runs"].items():

@@ -7,6 +7,7 @@ A profile is a callable in dual arithmetic plus two hints for the tracer: ``top`
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -125,10 +126,11 @@ class HeatShimmer(Profile):
         self.wave_unit = np.sqrt(2.0 * var / var.sum()) if n else np.zeros(0)
         self.sigma_ground = self.turbulence_kelvin / self._envelope_value(0.0)
         self.wave_amp = self.sigma_ground * self.wave_unit     # kelvin at the ground
-        self._k_t = np.ascontiguousarray(self.wave_k.T)
+        self._k_t = np.ascontiguousarray(np.vstack([self.wave_k.T, self.wave_phase]))
         self._unit32 = self.wave_unit.astype(np.float32)
         self._unit_k32 = (self.wave_unit[:, None] * self.wave_k).astype(np.float32)
         self.sin_evaluations = 0      # count of sinusoid values computed (bench/tests)
+        self._local = threading.local()
 
     # -- the pieces, plain numpy --------------------------------------------------
     def _envelope_value(self, h):
@@ -140,6 +142,18 @@ class HeatShimmer(Profile):
     def _frozen(self, x, y, t):
         wx, wy = self.wind
         return x - wx * t, y - wy * t
+
+    def _buffers(self, m):
+        """Work arrays for ``m`` points (per thread; grown, never shrunk): phases, their
+        reduction, float32 phases and sinusoids."""
+        local = self._local
+        n = len(self.wave_k)
+        if getattr(local, "size", 0) < m:
+            local.size = max(m, 2 * getattr(local, "size", 0))
+            local.arrays = (np.empty((local.size, n)), np.empty((local.size, n)),
+                            np.empty((local.size, n), np.float32),
+                            np.empty((local.size, n), np.float32))
+        return tuple(a[:m] for a in local.arrays)
 
     def index_and_gradient(self, x, y, z, t=0.0, gradient=True):
         """n and (dn/dx, dn/dy, dn/dz) at plain arrays, derivatives written out.
@@ -170,24 +184,29 @@ class HeatShimmer(Profile):
                 lt = self._lt
                 es = np.exp(-hs / lt)
                 env = self.sigma_ground * (es - self._tail * (1.0 + (self.cutoff - hs) / lt))
-                q = np.stack([xs, ys, hs], axis=1)
-                phase = q @ self._k_t
-                phase += self.wave_phase
-                # reduced to [0, 2 pi) in float64, then float32 sinusoids (SIMD, ~30x
-                # numpy's float64 ones): the turbulent part of n to ~1e-7 of itself
-                # (< 1e-12 in n), value and gradient from the same phases
-                phase -= _TWO_PI * np.floor(phase * (1.0 / _TWO_PI))
-                phase = phase.astype(np.float32)
-                s = np.sin(phase)
+                q = np.stack([xs, ys, hs, np.ones_like(hs)], axis=1)
+                phase, red, p32, sc32 = self._buffers(len(hs))
+                np.matmul(q, self._k_t, out=phase)          # k . xi + phase
+                # reduced to [-pi, pi] in float64 (in place: fresh large arrays cost
+                # more than the arithmetic), then float32 sinusoids (SIMD, ~30x numpy's
+                # float64 ones): the turbulent part of n to ~1e-7 of itself (< 1e-12
+                # in n), value and gradient from the same phases
+                np.multiply(phase, 1.0 / _TWO_PI, out=red)
+                np.rint(red, out=red)
+                red *= -_TWO_PI
+                red += phase
+                np.copyto(p32, red, casting="same_kind")
+                s = np.sin(p32, out=sc32)
                 self.sin_evaluations += s.size
                 turb = s @ self._unit32
                 dtemp = env * turb
                 if gradient:
-                    c = np.cos(phase)
+                    c = np.cos(p32, out=sc32)
                     self.sin_evaluations += c.size
-                    g = c @ self._unit_k32                          # (m, 3)
+                    g = (c @ self._unit_k32).astype(float)           # (m, 3)
+                    g *= env[:, None]
                     denv = self.sigma_ground * (self._tail - es) / lt
-                    tx, ty, tz = env * g[:, 0], env * g[:, 1], env * g[:, 2] + denv * turb
+                    tx, ty, tz = g[:, 0], g[:, 1], g[:, 2] + denv * turb
                 if idx is None:
                     temp = temp + dtemp
                     if gradient:

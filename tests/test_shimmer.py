@@ -172,7 +172,8 @@ def test_time_shift_trick_equals_tracing_at_the_time():
     d = np.stack([0 * elev, np.cos(elev), np.sin(elev)], 1)
     r = core.trace(core.fields.medium(turb, time=4.0), np.repeat(EYE[None], 2, 0), d,
                    method="strang", intersect=scene)
-    np.testing.assert_allclose(r.position[:, 2], z[1], rtol=0, atol=1e-9)
+    # equal up to the float32 rounding of the phases (1e-7 of the turbulent index)
+    np.testing.assert_allclose(r.position[:, 2], z[1], rtol=0, atol=1e-7)
 
 
 @pytest.mark.slow
