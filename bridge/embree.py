@@ -34,7 +34,6 @@ class EmbreeIntersector:
             raise ValueError(f"geometry must have one entry per triangle "
                              f"({self.triangle_count}), got {len(self.geometry_of)}")
         self._scene = None
-        self._ones = {}              # tfar = 1 per chord, per batch size (reused)
         if self.triangle_count:
             from embreex import rtcore_scene
             from embreex.mesh_construction import TriangleMesh
@@ -69,10 +68,8 @@ class EmbreeIntersector:
         normalisation, one cast per array, no masks unless a chord is unusable."""
         o32 = origins.astype(np.float32)
         v32 = vectors.astype(np.float32)
-        ones = self._ones.get(len(o32))
-        if ones is None:
-            ones = self._ones[len(o32)] = np.ones(len(o32), np.float32)
-        out = self._scene.run(o32, v32, dists=ones, output=1)
+        # a fresh array each call: Embree writes each hit's distance back into it
+        out = self._scene.run(o32, v32, dists=np.ones(len(o32), np.float32), output=1)
         return self._hits(out, None, None)
 
     def _hits(self, out, usable, scale) -> Hits:

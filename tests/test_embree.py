@@ -96,3 +96,16 @@ def test_degenerate_vectors_miss():
 def test_geometry_length_is_checked():
     with pytest.raises(ValueError, match="geometry"):
         EmbreeIntersector(np.zeros((2, 3, 3), np.float32), np.zeros(3, np.int32))
+
+
+def test_repeated_chord_batches_are_independent():
+    """Embree writes hit distances into the tfar array it is given: a batch must not
+    see the distances of an earlier one (a reused array cut later chords short)."""
+    tri = np.array([[[-1.0, -1.0, 1.0], [1.0, -1.0, 1.0], [0.0, 1.0, 1.0]]])
+    e = EmbreeIntersector(tri)
+    o = np.array([[0.0, 0.0, 0.0], [5.0, 5.0, 0.0]])
+    first = e(o, np.array([[0.0, 0.0, 2.0], [0.0, 0.0, 2.0]]), np.ones(2))
+    assert first.t[0] == pytest.approx(0.5) and not first.hit[1]
+    second = e(np.array([[0.0, 0.0, -0.25], [5.0, 5.0, 0.0]]),
+               np.array([[0.0, 0.0, 2.0], [0.0, 0.0, 2.0]]), np.ones(2))
+    assert second.hit[0] and second.t[0] == pytest.approx(0.625)
