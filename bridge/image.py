@@ -75,6 +75,32 @@ def write_image(name: str, rgba, overwrite_policy: str = REUSE_OWN):
     return image
 
 
+def persist(image) -> None:
+    """Pack ``image`` into the .blend as a 32-bit linear OpenEXR, so the render survives
+    save and reopen (a generated image's pixels are not saved). The image becomes a
+    packed FILE image named ``//<name>.exr`` (what *Image > Unpack* would write);
+    writing it again later repacks. It keeps a fake user, so an image no editor shows
+    is still saved. Exact for the alpha 0 / 1 the tracer writes (EXR stores
+    premultiplied colours)."""
+    import os
+    import tempfile
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in image.name) or "render"
+    with tempfile.TemporaryDirectory(prefix="symplectic-pack-") as folder:
+        path = os.path.join(folder, safe + ".exr")
+        save_exr(image, path)
+        if image.packed_file is not None:
+            image.unpack(method='REMOVE')
+        image.source = 'FILE'
+        image.filepath_raw = path
+        image.file_format = 'OPEN_EXR'
+        image.colorspace_settings.name = "Linear Rec.709"
+        image.reload()
+        image.pack()
+        image.filepath_raw = "//" + safe + ".exr"
+    image.use_fake_user = True
+    image.use_view_as_render = True       # the Image Editor applies the scene's view
+
+
 def show_in_image_editor(image, context) -> int:
     """Show ``image`` in every open Image Editor; returns how many were set."""
     count = 0

@@ -55,6 +55,10 @@ class SceneExport:
     object_names: List[str]
     shading: ShadingScene
     warnings: List[str] = field(default_factory=list)
+    #: per mesh instance: its object's Pass Index (Object Properties > Relations)
+    object_pass_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    #: per triangle: its material's Pass Index (0 without a material)
+    triangle_material_pass: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
 
     @property
     def triangle_count(self) -> int:
@@ -366,11 +370,14 @@ class _Collector:
     def __init__(self):
         self.warnings: List[str] = []
         self.converter = _Converter(self.warnings)
-        self.parts = {"tris": [], "normals": [], "uvs": [], "mats": [], "geoms": []}
+        self.parts = {"tris": [], "normals": [], "uvs": [], "mats": [], "geoms": [],
+                      "mat_pass": []}
         self.names: List[str] = []
+        self.pass_index: List[int] = []
         self.lights: List[Light] = []
 
-    def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str) -> None:
+    def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
+             pass_index: int = 0) -> None:
         """Add one mesh instance: world-space corners, slot -> global material index."""
         if arrays is None or len(arrays.positions) == 0:
             return
@@ -382,7 +389,11 @@ class _Collector:
         self.parts["uvs"].append(arrays.uv)
         self.parts["mats"].append(table[np.clip(arrays.slot, 0, len(table) - 1)])
         self.parts["geoms"].append(np.full(len(corners), len(self.names), np.int32))
+        passes = np.array([getattr(m, "pass_index", 0) if m is not None else 0 for m in slots],
+                          np.int32)
+        self.parts["mat_pass"].append(passes[np.clip(arrays.slot, 0, len(passes) - 1)])
         self.names.append(name)
+        self.pass_index.append(int(pass_index))
 
     def light(self, ob, matrix) -> None:
         light = _light(ob, matrix)
@@ -409,7 +420,9 @@ class _Collector:
                            triangle_geometry=join("geoms", (0,), np.int32),
                            triangle_material=triangle_material, triangle_uv=triangle_uv,
                            object_names=self.names, shading=shading,
-                           warnings=self.warnings)
+                           warnings=self.warnings,
+                           object_pass_index=np.array(self.pass_index, np.int32),
+                           triangle_material_pass=join("mat_pass", (0,), np.int32))
 
 
 def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
@@ -440,7 +453,8 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
             key = (me.as_pointer(), len(me.vertices), len(me.loops), len(me.loop_triangles))
             if key not in cache:
                 cache[key] = _mesh_arrays(me)
-            out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst))
+            out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst),
+                     ob.pass_index)
         elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
             convertible[ob.original.as_pointer()] = (ob, np.array(inst.matrix_world))
         elif ob.type in UNSUPPORTED_TYPES:
@@ -448,13 +462,14 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
                                "and is left out")
     for key, (ob, matrix) in convertible.items():
         if key not in meshed:
-            out.mesh(_converted_mesh(ob), matrix, ob.material_slots, ob.name)
+            out.mesh(_converted_mesh(ob), matrix, ob.material_slots, ob.name, ob.pass_index)
     return out.finish(depsgraph.scene.world)
 
 
-def camera_model(scene):
-    """The scene camera as a ``core.camera.CameraModel`` (Blender-exact pixel rays)."""
+def camera_model(scene, camera=None):
+    """The scene camera (or ``camera``, e.g. the depsgraph-evaluated one, which carries
+    the animated transform) as a ``core.camera.CameraModel`` (Blender-exact pixel rays)."""
     if scene.camera is None:
         raise ValueError(f"scene '{scene.name}' has no camera: add one and set it as the "
                          "scene camera (Scene properties > Camera)")
-    return CameraModel.from_blender(scene.camera, scene)
+    return CameraModel.from_blender(scene.camera if camera is None else camera, scene)

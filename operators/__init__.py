@@ -1,13 +1,14 @@
 """Operators: thin classes that gather settings, call core/bridge and write results.
 
-``settings`` is bpy-free (unit-tested without Blender); ``render`` and ``demo`` hold the
-Blender operators and are imported only on registration.
+``settings`` and ``job`` are bpy-free (unit-tested without Blender); ``render`` and
+``demo`` hold the Blender operators, ``engine`` the "Symplectic" render engine; they are
+imported on registration.
 """
 
 
 def _modules():
-    from . import demo, render
-    return (render, demo)
+    from . import demo, engine, render
+    return (render, demo, engine)
 
 
 def register():

@@ -37,6 +37,14 @@ class SliceResult:
     status: np.ndarray        # (rays,) uint8
     hamiltonian_error: np.ndarray
     seconds: float            # compute time of the slice
+    passes: dict | None = None   # per-pixel render passes (RenderJob.passes), else None
+
+
+#: Depth of pixels whose rays hit nothing (Blender's Z pass convention)
+NO_DEPTH = 1.0e10
+#: the passes a job can fill per pixel: name -> channels
+PASS_CHANNELS = {"Depth": 1, "Normal": 3, "IndexOB": 1, "IndexMA": 1,
+                 "Steps": 1, "Hamiltonian Error": 1, "Termination": 1}
 
 
 class RenderJob:
@@ -49,7 +57,14 @@ class RenderJob:
     """
 
     def __init__(self, field, origins, directions, width, height, samples, trace_options,
-                 intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None):
+                 intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None,
+                 passes=False, transparent=False, object_pass_index=None,
+                 triangle_material_pass=None, row_aligned=False):
+        """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
+        object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
+        ``transparent``: Film Transparent, samples that escape to the world get alpha 0
+        (colours premultiplied, as Blender's Combined pass); ``row_aligned``: slices are
+        whole image rows (the render engine writes each as a tile)."""
         self.field = field
         self.origins = np.asarray(origins, float)
         self.directions = np.asarray(directions, float)
@@ -63,6 +78,18 @@ class RenderJob:
         self.intersect = intersect
         self.shading_scene = shading_scene
         per_slice = max(1, (SLICE_RAYS if slice_rays is None else slice_rays) // self.samples)
+        if row_aligned:
+            per_slice = max(self.width, per_slice // self.width * self.width)
+        self.passes = bool(passes)
+        self.transparent = bool(transparent)
+        self.object_pass_index = (np.zeros(0, np.int32) if object_pass_index is None
+                                  else np.asarray(object_pass_index, np.int32))
+        self.triangle_material_pass = (np.zeros(0, np.int32) if triangle_material_pass is None
+                                       else np.asarray(triangle_material_pass, np.int32))
+        if self.passes:
+            self.pass_buffers = {name: np.zeros((pixels, c), np.float32)
+                                 for name, c in PASS_CHANNELS.items()}
+            self.pass_buffers["Depth"][:] = NO_DEPTH
         self.bounds = [(p, min(p + per_slice, pixels)) for p in range(0, pixels, per_slice)]
         self.done = 0                                        # slices stored
         self.stored = np.zeros(len(self.bounds), bool)
@@ -96,12 +123,54 @@ class RenderJob:
         rays = slice(p0 * s, p1 * s)
         result = self.trace(self.field, self.origins[rays], self.directions[rays],
                             intersect=self.intersect, **self.trace_options)
-        colour = core.shading.shade(result, self.shading_scene, self.intersect)
-        rgba = np.asarray(colour, np.float32).reshape(p1 - p0, s, 4).mean(axis=1)
+        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.intersect),
+                            np.float32)
+        if self.transparent:      # the world is seen through: premultiplied alpha 0
+            colour[np.asarray(result.status) == core.Status.ESCAPED] = 0.0
+        rgba = colour.reshape(p1 - p0, s, 4).mean(axis=1)
+        passes = self._pixel_passes(result, p1 - p0) if self.passes else None
         return SliceResult(k, rgba, np.asarray(result.steps, np.int32),
                            np.asarray(result.status, np.uint8),
                            np.asarray(result.hamiltonian_error, float),
-                           time.perf_counter() - start)
+                           time.perf_counter() - start, passes)
+
+    def _pixel_passes(self, result, pixels: int) -> dict:
+        """Per-pixel passes of one slice from its rays (``samples`` per pixel): depth and
+        normal averaged over the samples that hit, indices of the first sample that hit,
+        mean steps, largest Hamiltonian error, the first sample's termination status."""
+        s = self.samples
+        hit = (np.asarray(result.status) == core.Status.HIT).reshape(pixels, s)
+        nhit = hit.sum(axis=1)
+        any_hit = nhit > 0
+        length = np.where(hit, np.asarray(result.path_length).reshape(pixels, s), 0.0)
+        depth = np.where(any_hit, length.sum(axis=1) / np.maximum(nhit, 1), NO_DEPTH)
+        n = np.asarray(result.hit.normal, float)
+        d = np.asarray(result.direction, float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.where((np.einsum("ij,ij->i", n, d) > 0)[:, None], -n, n)   # facing the ray
+        n = np.where(hit.reshape(-1)[:, None] & np.isfinite(n), n, 0.0).reshape(pixels, s, 3)
+        normal = n.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            size = np.linalg.norm(normal, axis=1, keepdims=True)
+            normal = np.where(size > 0, normal / np.where(size > 0, size, 1.0), 0.0)
+        first = np.argmax(hit, axis=1)
+        rows = np.arange(pixels) * s + first
+        geom = np.asarray(result.hit.geometry)[rows]
+        prim = np.asarray(result.hit.primitive)[rows]
+        ob = np.where(any_hit & (geom >= 0) & (geom < len(self.object_pass_index)),
+                      self.object_pass_index[np.clip(geom, 0, max(len(self.object_pass_index) - 1, 0))]
+                      if len(self.object_pass_index) else 0, 0)
+        ma = np.where(any_hit & (prim >= 0) & (prim < len(self.triangle_material_pass)),
+                      self.triangle_material_pass[np.clip(prim, 0, max(len(self.triangle_material_pass) - 1, 0))]
+                      if len(self.triangle_material_pass) else 0, 0)
+        steps = np.asarray(result.steps, float).reshape(pixels, s).mean(axis=1)
+        herr = np.asarray(result.hamiltonian_error, float).reshape(pixels, s).max(axis=1)
+        status = np.asarray(result.status, float).reshape(pixels, s)[:, 0]
+        col = lambda a: np.asarray(a, np.float32).reshape(pixels, -1)  # noqa: E731
+        return {"Depth": col(depth), "Normal": col(normal), "IndexOB": col(ob),
+                "IndexMA": col(ma), "Steps": col(steps), "Hamiltonian Error": col(herr),
+                "Termination": col(status)}
 
     def store(self, r: SliceResult) -> None:
         """Write a traced slice into the image and the statistics (once per slice)."""
@@ -111,6 +180,9 @@ class RenderJob:
         s = self.samples
         rays = slice(p0 * s, p1 * s)
         self.rgba[p0:p1] = r.rgba
+        if self.passes and r.passes is not None:
+            for name, values in r.passes.items():
+                self.pass_buffers[name][p0:p1] = values
         self.steps += int(r.steps.sum())
         self.status_counts += np.bincount(r.status.astype(np.int64), minlength=8)[:8]
         finite = r.hamiltonian_error[np.isfinite(r.hamiltonian_error)]

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import bpy
 
+import numpy as np
+
 from .. import core
 from ..bridge import embree, scene_export
 from ..bridge import image as bridge_image
@@ -25,38 +27,66 @@ class RenderError(Exception):
 
 
 def prepare_job(context, slice_rays=None):
-    """Check everything, then build the ``RenderJob``; return it and warnings.
+    """Check everything, then build the ``RenderJob`` of the sidebar render (into the
+    named Image); return it and warnings. Raises RenderError (with the message for the
+    user) and then has changed nothing."""
+    return build_job(context.scene, context.evaluated_depsgraph_get(), slice_rays=slice_rays)
 
-    Raises RenderError (with the message for the user) and then has changed nothing.
+
+def build_job(scene, depsgraph, slice_rays=None, engine=False):
+    """The ``RenderJob`` of ``scene`` as ``depsgraph`` evaluates it (the evaluated camera
+    and centre object: animation moves them), and the warnings to report.
+
+    ``engine``: for the Render Engine: no Image datablock is involved, slices are whole
+    rows (tiles), the passes and Film Transparent are filled, the border is honoured.
+    Raises RenderError, having changed nothing.
     """
-    scene = context.scene
     camera = scene.camera
     if camera is None or camera.type != 'CAMERA':
         raise RenderError("The scene has no active camera: add one (Shift A > Camera) "
                           "and make it active")
+    camera_eval = camera.evaluated_get(depsgraph)
     render = scene.render
     pct = render.resolution_percentage
     width = int(render.resolution_x * pct / 100)
     height = int(render.resolution_y * pct / 100)
     settings = settings_mod.settings_from_scene(scene)
-    location = tuple(camera.matrix_world.translation)
+    center = scene.symplectic.bh_center
+    if center is not None:
+        settings["center"] = tuple(center.evaluated_get(depsgraph).matrix_world.translation)
+    location = tuple(camera_eval.matrix_world.translation)
     try:
-        bridge_image.check_image_name(settings["image_name"])
-        if settings["diagnostics"]:
-            for kind in DIAGNOSTIC_TITLES:
-                bridge_image.check_image_name(diagnostic_image_name(settings["image_name"], kind))
+        if not engine:
+            bridge_image.check_image_name(settings["image_name"])
+            if settings["diagnostics"]:
+                for kind in DIAGNOSTIC_TITLES:
+                    bridge_image.check_image_name(
+                        diagnostic_image_name(settings["image_name"], kind))
         plan = settings_mod.plan_render(
             settings, resolution=(width, height), camera_location=location,
             camera_height=location[2] - float(settings.get("ground_z", 0.0)))
-        camera_model = scene_export.camera_model(scene)
+        camera_model = scene_export.camera_model(scene, camera_eval)
         origins, directions = camera_model.rays(plan.samples, plan.seed)
         plan.field.check_observer(origins)     # every ray's origin (orthographic cameras)
     except ValueError as exc:
         raise RenderError(str(exc)) from None
     field, options = plan.field, plan.options
+    box = None
+    if engine and render.use_border:
+        x0, x1 = int(render.border_min_x * width), int(np.ceil(render.border_max_x * width))
+        y0, y1 = int(render.border_min_y * height), int(np.ceil(render.border_max_y * height))
+        x0, y0 = min(max(x0, 0), width - 1), min(max(y0, 0), height - 1)
+        x1, y1 = max(min(x1, width), x0 + 1), max(min(y1, height), y0 + 1)
+        box = (x0, y0, x1, y1)
+        s = plan.samples
+        pix = (np.arange(y0, y1)[:, None] * width + np.arange(x0, x1)[None, :]).ravel()
+        rays = (pix[:, None] * s + np.arange(s)[None, :]).ravel()
+        origins, directions = origins[rays], directions[rays]
 
-    exported = scene_export.export_scene(context.evaluated_depsgraph_get(), for_render=True)
+    exported = scene_export.export_scene(depsgraph, for_render=True)
     warnings = list(exported.warnings) + plan.warnings
+    if engine:
+        warnings += engine_warnings(scene, camera_eval)
     if len(exported.triangles) == 0:
         warnings.append("The scene has no visible geometry: rendering only the world")
     intersect = embree.EmbreeIntersector(exported.triangles, exported.triangle_geometry)
@@ -69,14 +99,32 @@ def prepare_job(context, slice_rays=None):
         options = dict(options, pixel_angle=camera_model.pixel_angle())
         if len(exported.triangles):
             options["bounds"] = settings_mod.padded_bounds(exported.triangles)
-    job = RenderJob(field, origins, directions, camera_model.width, camera_model.height,
-                    plan.samples, options, intersect, exported.shading,
-                    diagnostics=settings["diagnostics"], slice_rays=slice_rays, trace=plan.trace)
+    jw, jh = (box[2] - box[0], box[3] - box[1]) if box else (camera_model.width,
+                                                             camera_model.height)
+    job = RenderJob(field, origins, directions, jw, jh, plan.samples, options, intersect,
+                    exported.shading, diagnostics=settings["diagnostics"] and not engine,
+                    slice_rays=slice_rays, trace=plan.trace, passes=engine,
+                    transparent=engine and render.film_transparent,
+                    object_pass_index=exported.object_pass_index,
+                    triangle_material_pass=exported.triangle_material_pass,
+                    row_aligned=engine)
     job.settings = settings
+    job.box = box or (0, 0, jw, jh)          # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take
     job.workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
                    else default_workers())
     return job, warnings
+
+
+def engine_warnings(scene, camera) -> list:
+    """One line per scene setting the engine does not honour (never silently ignored)."""
+    out = []
+    render = scene.render
+    if render.use_motion_blur:
+        out.append("Motion blur is not supported by the Symplectic engine: rendered without it")
+    if getattr(camera.data, "type", "PERSP") == "PANO":
+        out.append("Panoramic cameras are not supported: rendered as perspective")
+    return out
 
 
 DIAGNOSTIC_TITLES = {"steps": "Steps", "hamiltonian_error": "Hamiltonian Error",
@@ -89,7 +137,8 @@ def diagnostic_image_name(image_name: str, kind: str) -> str:
 
 
 def write_result(context, job):
-    """Write the (possibly partial) image and the statistics; show it when there is a UI."""
+    """Write the (possibly partial) image and the statistics, pack them into the .blend
+    (they survive save and reopen); show the image when there is a UI."""
     image = bridge_image.write_image(job.settings["image_name"], job.image())
     stats = job.stats()
     for key in [k for k in image.keys()            # statistics of an earlier render
@@ -104,6 +153,8 @@ def write_result(context, job):
                                         pixels)
         diag["symplectic_diagnostic"] = kind
         image["symplectic_diagnostics_" + kind] = diag.name
+        bridge_image.persist(diag)
+    bridge_image.persist(image)
     if not bpy.app.background:
         bridge_image.show_in_image_editor(image, context)
     return image, stats
@@ -156,10 +207,9 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         run = ParallelRun(job, job.workers)
         try:
             run.start().wait()
-        except Exception as exc:   # a bug in the numerics: report it, keep what was traced
+        except Exception as exc:   # a bug in the numerics: report it; the previous image stays
             run.cancel()
-            self.report({'ERROR'}, "Render failed: {}".format(exc))
-            self._finish(context, job)
+            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(exc))
             return {'CANCELLED'}
         self._finish(context, job)
         return {'FINISHED'}
@@ -211,8 +261,7 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         except Exception as exc:
             self._run.cancel()
             self._end(context)
-            self.report({'ERROR'}, "Render failed: {}".format(exc))
-            self._finish(context, job)
+            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(exc))
             return {'CANCELLED'}
         context.window_manager.progress_update(job.done)
         self._header(progress_text(job))

@@ -1,11 +1,17 @@
-"""User interface: the "Symplectic" tab of the 3D View sidebar."""
+"""User interface: the "Symplectic" tab of the 3D View sidebar and the render engine's
+panels in the Render Properties."""
+
+
+def _modules():
+    from . import panel, render_properties
+    return (panel, render_properties)
 
 
 def register():
-    from . import panel
-    panel.register()
+    for module in _modules():
+        module.register()
 
 
 def unregister():
-    from . import panel
-    panel.unregister()
+    for module in reversed(_modules()):
+        module.unregister()

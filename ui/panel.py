@@ -70,49 +70,65 @@ class SYMPLECTIC_PT_main(_SidebarPanel, bpy.types.Panel):
         layout.menu(SYMPLECTIC_MT_demo_scenes.__name__, icon='SCENE_DATA')
 
 
+def draw_phenomenon(layout, scene):
+    """The Phenomenon settings (sidebar and Render Properties)."""
+    s = scene.symplectic
+    layout = _form(layout)
+    layout.prop(s, "phenomenon")
+    if s.phenomenon == 'BLACK_HOLE':
+        col = layout.column()
+        col.prop(s, "bh_radius")
+        col.prop(s, "bh_center")
+        col.prop(s, "bh_form")
+        col.prop(s, "bh_tracer")
+        sub = col.column()
+        sub.active = s.bh_tracer == 'GENERAL'
+        sub.prop(s, "bh_influence")
+    elif s.phenomenon == 'MEDIUM':
+        layout.prop(s, "profile")
+        col = layout.column()
+        if s.profile == 'HEAT_SHIMMER':
+            sub = col.column(align=True)
+            sub.prop(s, "ground_celsius", text="Ground °C")
+            sub.prop(s, "air_celsius", text="Air °C")
+            col.prop(s, "layer_height")
+            col.prop(s, "pressure_hpa", text="Pressure hPa")
+            col.prop(s, "ground_z")
+            sub = col.column(align=True)
+            sub.prop(s, "turbulence_kelvin", text="Turbulence K")
+            sub.prop(s, "turbulence_scale", text="Scale")
+            col.prop(s, "wind", text="Wind m/s")
+        elif s.profile == 'PAPER_MIRAGE':
+            col.prop(s, "mirage_camera_height")
+            col.prop(s, "ground_z")
+        else:
+            col.prop(s, "expression", text="n")
+            if s.expression_error:
+                box = layout.box()
+                box.alert = True
+                lines = textwrap.wrap(s.expression_error, 40) or [""]
+                box.label(text=lines[0], icon='ERROR')
+                for line in lines[1:]:
+                    box.label(text=line)
+
+
 class SYMPLECTIC_PT_phenomenon(_SidebarPanel, bpy.types.Panel):
     bl_label = "Phenomenon"
     bl_parent_id = SYMPLECTIC_PT_main.__name__
 
     def draw(self, context):
-        s = context.scene.symplectic
-        layout = _form(self.layout)
-        layout.prop(s, "phenomenon")
-        if s.phenomenon == 'BLACK_HOLE':
-            col = layout.column()
-            col.prop(s, "bh_radius")
-            col.prop(s, "bh_center")
-            col.prop(s, "bh_form")
-            col.prop(s, "bh_tracer")
-            sub = col.column()
-            sub.active = s.bh_tracer == 'GENERAL'
-            sub.prop(s, "bh_influence")
-        elif s.phenomenon == 'MEDIUM':
-            layout.prop(s, "profile")
-            col = layout.column()
-            if s.profile == 'HEAT_SHIMMER':
-                sub = col.column(align=True)
-                sub.prop(s, "ground_celsius", text="Ground °C")
-                sub.prop(s, "air_celsius", text="Air °C")
-                col.prop(s, "layer_height")
-                col.prop(s, "pressure_hpa", text="Pressure hPa")
-                col.prop(s, "ground_z")
-                sub = col.column(align=True)
-                sub.prop(s, "turbulence_kelvin", text="Turbulence K")
-                sub.prop(s, "turbulence_scale", text="Scale")
-                col.prop(s, "wind", text="Wind m/s")
-            elif s.profile == 'PAPER_MIRAGE':
-                col.prop(s, "mirage_camera_height")
-                col.prop(s, "ground_z")
-            else:
-                col.prop(s, "expression", text="n")
-                if s.expression_error:
-                    box = layout.box()
-                    box.alert = True
-                    lines = textwrap.wrap(s.expression_error, 40) or [""]
-                    box.label(text=lines[0], icon='ERROR')
-                    for line in lines[1:]:
-                        box.label(text=line)
+        draw_phenomenon(self.layout, context.scene)
+
+
+def draw_integrator(layout, scene):
+    """The Integrator settings (sidebar and Render Properties); greyed out where the
+    orbital-plane tracer does not use them."""
+    s = scene.symplectic
+    layout = _form(layout)
+    layout.active = not (s.phenomenon == 'BLACK_HOLE' and s.bh_tracer == 'ORBITAL_PLANE')
+    layout.prop(s, "integrator", text="Method")
+    layout.prop(s, "step")
+    layout.prop(s, "max_steps")
 
 
 class SYMPLECTIC_PT_integrator(_SidebarPanel, bpy.types.Panel):
@@ -120,11 +136,7 @@ class SYMPLECTIC_PT_integrator(_SidebarPanel, bpy.types.Panel):
     bl_parent_id = SYMPLECTIC_PT_main.__name__
 
     def draw(self, context):
-        s = context.scene.symplectic
-        layout = _form(self.layout)
-        layout.prop(s, "integrator", text="Method")
-        layout.prop(s, "step")
-        layout.prop(s, "max_steps")
+        draw_integrator(self.layout, context.scene)
 
 
 class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):

@@ -1,0 +1,157 @@
+"""The "Symplectic" render engine: F12, animations, passes, the Render Result.
+
+A ``bpy.types.RenderEngine`` that renders the scene's active camera with curved rays,
+as Cycles would be used: F12 / Ctrl F12 / ``blender -b file.blend -f N`` or ``-a``
+write the Output properties' format and path, Blender applies the scene's colour
+management to the linear scene-referred values handed to it, tiles (whole rows) appear
+as they finish, ESC stops, and the passes (Depth, Normal, object and material index,
+and the diagnostics Steps / Hamiltonian Error / Termination) go to the compositor.
+
+The work is the same ``RenderJob`` as the sidebar's Render button, traced on every core
+(``ParallelRun``); this class only hands settings in and pixels out.
+"""
+from __future__ import annotations
+
+import time
+
+import bpy
+
+from .job import ParallelRun, summary
+from .render import RenderError, build_job, progress_text
+
+#: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
+STANDARD_PASSES = {
+    "Depth": ("use_pass_z", 1, "Z", 'VALUE'),
+    "Normal": ("use_pass_normal", 3, "XYZ", 'VECTOR'),
+    "IndexOB": ("use_pass_object_index", 1, "X", 'VALUE'),
+    "IndexMA": ("use_pass_material_index", 1, "X", 'VALUE'),
+}
+#: the engine's own passes, on when Output > Diagnostics is on
+DIAGNOSTIC_PASSES = ("Steps", "Hamiltonian Error", "Termination")
+
+#: what the last render did, for scripts and tests (Blender reports an exception inside
+#: render() only on the console and still returns FINISHED): ok, frame, stats, summary,
+#: warnings, error; with KEEP_BUFFERS also the pixels handed to Blender ("rgba", "passes",
+#: "box": the job's (x0, y0, x1, y1) in the frame)
+LAST_RENDER = {}
+KEEP_BUFFERS = False
+
+
+def enabled_passes(scene, view_layer) -> list:
+    names = [name for name, (toggle, *_rest) in STANDARD_PASSES.items()
+             if getattr(view_layer, toggle, False)]
+    if scene.symplectic.diagnostics:
+        names += list(DIAGNOSTIC_PASSES)
+    return names
+
+
+class SymplecticRenderEngine(bpy.types.RenderEngine):
+    """Curved light: black holes, mirages and heat shimmer"""
+    bl_idname = "SYMPLECTIC"
+    bl_label = "Symplectic"
+    bl_use_preview = False            # material previews stay with EEVEE
+    bl_use_postprocess = True         # compositor and sequencer after the render
+    bl_use_eevee_viewport = True      # Material Preview shading in the viewport uses EEVEE
+    bl_use_shading_nodes_custom = False   # materials are edited with Blender's own nodes
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", 'COLOR')
+        for name in enabled_passes(scene, renderlayer):
+            if name in STANDARD_PASSES:
+                _toggle, channels, ids, kind = STANDARD_PASSES[name]
+                self.register_pass(scene, renderlayer, name, channels, ids, kind)
+            else:
+                self.register_pass(scene, renderlayer, name, 1, "X", 'VALUE')
+
+    def render(self, depsgraph):
+        scene = depsgraph.scene
+        LAST_RENDER.clear()
+        LAST_RENDER.update(frame=scene.frame_current, ok=False)
+        try:
+            job, warnings = build_job(scene, depsgraph, engine=True)
+        except RenderError as exc:
+            LAST_RENDER["error"] = str(exc)
+            self.report({'ERROR'}, str(exc))
+            self.error_set(str(exc))
+            return
+        for warning in warnings:
+            self.report({'WARNING'}, warning)
+        LAST_RENDER["warnings"] = list(warnings)
+        view_layer = depsgraph.view_layer
+        passes = ["Combined"] + enabled_passes(scene, view_layer)
+        run = ParallelRun(job, job.workers).start()
+        written = set()
+        cancelled = False
+        try:
+            while True:
+                more = run.poll()
+                self._write_tiles(job, view_layer.name, passes, written)
+                self.update_progress(job.done / max(job.total, 1))
+                self.update_stats("", progress_text(job))
+                if not more:
+                    break
+                if self.test_break():
+                    run.cancel()
+                    cancelled = True
+                    break
+                time.sleep(0.02)
+        except Exception as exc:          # a numerics bug: report it, keep what was traced
+            run.cancel()
+            LAST_RENDER["error"] = "Render failed: {}".format(exc)
+            self.report({'ERROR'}, LAST_RENDER["error"])
+            self.error_set(LAST_RENDER["error"])
+            return
+        stats = job.stats()
+        LAST_RENDER.update(ok=not cancelled and stats["complete"], stats=stats,
+                           summary=summary(stats))
+        if KEEP_BUFFERS:
+            LAST_RENDER.update(rgba=job.image(), box=job.box, passes={
+                name: buf.reshape(job.height, job.width, -1)
+                for name, buf in job.pass_buffers.items()})
+        self.report({'INFO'} if LAST_RENDER["ok"] else {'WARNING'}, summary(stats))
+
+    def _write_tiles(self, job, layer, passes, written):
+        """Hand every newly stored slice (whole rows of the job's box) to Blender; with
+        a border the Render Result is the border itself, so tiles sit relative to it."""
+        w = job.width
+        for k in range(job.total):
+            if k in written or not job.stored[k]:
+                continue
+            p0, p1 = job.bounds[k]
+            r0, r1 = p0 // w, (p1 + w - 1) // w
+            result = self.begin_result(0, r0, w, r1 - r0, layer=layer)
+            target = result.layers[0].passes
+            target["Combined"].rect.foreach_set(job.rgba[r0 * w:r1 * w].ravel())
+            for name in passes[1:]:
+                p = target.get(name)
+                if p is not None:
+                    p.rect.foreach_set(job.pass_buffers[name][r0 * w:r1 * w].ravel())
+            self.end_result(result)
+            written.add(k)
+
+
+def _compatible_panels():
+    """Blender's own panels that apply to this engine as they are (colour management,
+    output, camera depth of field, lights, world and material surface)."""
+    names = ("RENDER_PT_color_management", "RENDER_PT_color_management_curves",
+             "RENDER_PT_color_management_display_settings",
+             "RENDER_PT_color_management_white_balance",
+             "DATA_PT_camera_dof", "DATA_PT_camera_dof_aperture", "DATA_PT_light",
+             "DATA_PT_EEVEE_light", "EEVEE_WORLD_PT_surface", "EEVEE_MATERIAL_PT_surface",
+             "EEVEE_MATERIAL_PT_context_material", "MATERIAL_PT_preview",
+             "RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output")
+    return [getattr(bpy.types, n) for n in names if hasattr(bpy.types, n)]
+
+
+def register():
+    bpy.utils.register_class(SymplecticRenderEngine)
+    for panel in _compatible_panels():
+        if hasattr(panel, "COMPAT_ENGINES"):
+            panel.COMPAT_ENGINES.add(SymplecticRenderEngine.bl_idname)
+
+
+def unregister():
+    for panel in _compatible_panels():
+        if hasattr(panel, "COMPAT_ENGINES"):
+            panel.COMPAT_ENGINES.discard(SymplecticRenderEngine.bl_idname)
+    bpy.utils.unregister_class(SymplecticRenderEngine)

@@ -1,0 +1,260 @@
+"""The "Symplectic" render engine through bpy: F12, animations, passes, the scene's
+settings, and the sidebar image that survives save and reopen (issue 10)."""
+import math
+import os
+import sys
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+pytestmark = pytest.mark.bpy
+
+
+class _Enabled:
+    def __init__(self, name):
+        self.module = name
+
+    def __getattr__(self, attr):
+        return getattr(sys.modules[self.module], attr)
+
+
+@pytest.fixture(scope="module")
+def ext(symplectic_extension):
+    e = _Enabled(symplectic_extension)
+    e.operators.engine.KEEP_BUFFERS = True
+    yield e
+    e.operators.engine.KEEP_BUFFERS = False
+
+
+@pytest.fixture(autouse=True)
+def empty_file(ext):
+    bpy.ops.wm.read_homefile(use_empty=True)
+    yield
+
+
+def floor_scene(width=40, height=30, height_above=4.0, pass_index=7):
+    """A grey floor (z = 0) seen straight down from ``height_above``, under a sky."""
+    scene = bpy.context.scene
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    bpy.ops.mesh.primitive_plane_add(size=2.0, location=(0.0, 0.0, 0.0))
+    floor = bpy.context.active_object
+    floor.pass_index = pass_index
+    red = bpy.data.materials.new("Red")
+    red.use_nodes = True
+    red.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (1, 0, 0, 1)
+    floor.data.materials.append(red)
+    cam_data = bpy.data.cameras.new("Cam")
+    cam = bpy.data.objects.new("Cam", cam_data)
+    scene.collection.objects.link(cam)
+    cam.location = (0.0, 0.0, height_above)
+    scene.camera = cam
+    world = bpy.data.worlds.new("Sky")
+    world.color = (0.2, 0.3, 0.5)
+    scene.world = world
+    scene.symplectic.phenomenon = 'NONE'
+    return scene, floor, cam
+
+
+def f12(scene, ext, tmp_path=None, name="still.png"):
+    if tmp_path is not None:
+        scene.render.filepath = str(tmp_path / name)
+    result = bpy.ops.render.render(write_still=tmp_path is not None)
+    assert result == {'FINISHED'}
+    last = ext.operators.engine.LAST_RENDER
+    assert last.get("ok"), last.get("error")
+    return last
+
+
+def load_pixels(path):
+    image = bpy.data.images.load(str(path), check_existing=False)
+    w, h = image.size
+    buf = np.empty(w * h * image.channels, np.float32)
+    image.pixels.foreach_get(buf)
+    bpy.data.images.remove(image)
+    return buf.reshape(h, w, -1)
+
+
+def test_the_engine_is_in_the_render_engine_menu(ext):
+    scene = bpy.context.scene
+    scene.render.engine = "SYMPLECTIC"          # a TypeError if Blender did not list it
+    assert scene.render.engine == "SYMPLECTIC"
+    assert bpy.types.RenderEngine.bl_rna_get_subclass_py("SYMPLECTIC") is not None
+    for panel in ("SYMPLECTIC_RENDER_PT_phenomenon", "SYMPLECTIC_RENDER_PT_integrator",
+                  "SYMPLECTIC_RENDER_PT_sampling", "SYMPLECTIC_RENDER_PT_film"):
+        assert hasattr(bpy.types, panel), panel
+    assert "SYMPLECTIC" in bpy.types.RENDER_PT_color_management.COMPAT_ENGINES
+
+
+def test_f12_writes_the_output_file(ext, tmp_path):
+    scene, _floor, _cam = floor_scene()
+    scene.render.image_settings.file_format = 'PNG'
+    last = f12(scene, ext, tmp_path)
+    assert os.path.exists(tmp_path / "still.png")
+    pixels = load_pixels(tmp_path / "still.png")
+    assert pixels.shape[:2] == (30, 40)
+    assert last["stats"]["rays"] == 40 * 30 and last["stats"]["complete"]
+
+
+def test_depth_normal_and_index_passes(ext):
+    scene, floor, cam = floor_scene(height_above=4.0, pass_index=7)
+    layer = scene.view_layers[0]
+    layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
+    last = f12(scene, ext)
+    passes = last["passes"]
+    model = ext.core.camera.CameraModel.from_blender(cam, scene)
+    _o, d = model.rays(1, 0)
+    d = d.reshape(30, 40, 3)
+    t = 4.0 / -d[..., 2]
+    hit = (np.abs(t * d[..., 0]) < 0.999) & (np.abs(t * d[..., 1]) < 0.999)
+    edge = (np.abs(t * d[..., 0]) < 1.001) & (np.abs(t * d[..., 1]) < 1.001) & ~hit
+    assert 0.3 < hit.mean() < 1.0
+    hit_pass = passes["Depth"][..., 0] != ext.operators.job.NO_DEPTH
+    assert np.all(hit_pass[hit]) and not np.any(hit_pass[~hit & ~edge])
+    # straight rays: depth is the distance along the ray to the floor
+    np.testing.assert_allclose(passes["Depth"][..., 0][hit], t[hit], rtol=1e-5)
+    np.testing.assert_allclose(passes["Normal"][hit], np.broadcast_to([0, 0, 1], (hit.sum(), 3)),
+                               atol=1e-6)
+    assert np.all(passes["IndexOB"][..., 0][hit] == 7)
+    assert np.all(passes["IndexOB"][..., 0][~hit & ~edge] == 0)
+
+
+def test_the_compositor_sees_the_diagnostic_passes(ext):
+    scene, _floor, _cam = floor_scene()
+    scene.symplectic.diagnostics = True
+    scene.view_layers[0].use_pass_z = True
+    tree = bpy.data.node_groups.new("Compositing", "CompositorNodeTree")
+    scene.compositing_node_group = tree
+    layers = tree.nodes.new("CompositorNodeRLayers")
+    layers.scene = scene
+    names = [o.name for o in layers.outputs if o.enabled]
+    for name in ("Image", "Depth", "Steps", "Hamiltonian Error", "Termination"):
+        assert name in names, names
+
+
+def test_film_transparent_gives_alpha_zero_where_rays_escape(ext):
+    scene, _floor, _cam = floor_scene()
+    last = f12(scene, ext)
+    opaque = last["rgba"]
+    assert np.all(opaque[..., 3] == 1.0)
+    scene.render.film_transparent = True
+    last = f12(scene, ext)
+    rgba = last["rgba"]
+    sky = last["passes"]["Depth"][..., 0] == ext.operators.job.NO_DEPTH
+    assert sky.any() and (~sky).any()
+    assert np.all(rgba[sky] == 0.0)
+    np.testing.assert_array_equal(rgba[~sky], opaque[~sky])
+
+
+def test_view_transform_changes_the_png_but_not_the_exr(ext, tmp_path):
+    scene, _floor, _cam = floor_scene()
+    files = {}
+    for view in ("Standard", "AgX"):
+        scene.view_settings.view_transform = view
+        scene.view_settings.exposure = 0.0 if view == "Standard" else 1.5
+        for fmt, ext_ in (("PNG", "png"), ("OPEN_EXR", "exr")):
+            scene.render.image_settings.file_format = fmt
+            scene.render.image_settings.color_depth = "32" if fmt == "OPEN_EXR" else "16"
+            name = f"{view}.{ext_}"
+            f12(scene, ext, tmp_path, name)
+            files[name] = load_pixels(tmp_path / name)
+    assert np.abs(files["Standard.png"] - files["AgX.png"]).max() > 0.02
+    np.testing.assert_allclose(files["Standard.exr"], files["AgX.exr"], atol=1e-6)
+
+
+def test_animation_writes_a_frame_per_file_that_follow_the_scene(ext, tmp_path):
+    scene, floor, _cam = floor_scene()
+    scene.frame_start, scene.frame_end = 1, 3
+    for frame, x in ((1, -0.6), (3, 0.6)):
+        floor.location.x = x
+        floor.keyframe_insert("location", index=0, frame=frame)
+    scene.render.image_settings.file_format = 'PNG'
+    scene.render.filepath = str(tmp_path / "frame_")
+    assert bpy.ops.render.render(animation=True) == {'FINISHED'}
+    frames = [load_pixels(tmp_path / f"frame_{f:04d}.png") for f in (1, 2, 3)]
+    assert np.abs(frames[0] - frames[1]).max() > 0.02
+    assert np.abs(frames[1] - frames[2]).max() > 0.02
+    # the floor moved +x: its red pixels move right in the image
+    def centre(img):
+        red = img[..., 0] > img[..., 2] + 0.01
+        return np.nonzero(red)[1].mean()
+    assert centre(frames[0]) + 2 < centre(frames[1]) < centre(frames[2]) - 2
+
+
+def test_unsupported_settings_are_named_in_a_warning(ext):
+    scene, _floor, _cam = floor_scene()
+    scene.render.use_motion_blur = True
+    last = f12(scene, ext)
+    assert any("Motion blur is not supported" in w for w in last["warnings"])
+
+
+def test_border_renders_only_the_border(ext):
+    scene, _floor, _cam = floor_scene()
+    scene.render.use_border = True
+    scene.render.border_min_x, scene.render.border_max_x = 0.25, 0.75
+    scene.render.border_min_y, scene.render.border_max_y = 0.5, 1.0
+    last = f12(scene, ext)
+    assert last["box"] == (10, 15, 30, 30)
+    assert last["rgba"].shape == (15, 20, 4) and last["stats"]["rays"] == 300
+
+
+def test_a_settings_error_is_reported_and_flagged(ext):
+    scene, _floor, _cam = floor_scene()
+    scene.symplectic.phenomenon = 'BLACK_HOLE'
+    scene.symplectic.bh_form = 'KERR_SCHILD'
+    scene.symplectic.bh_radius = 5.0              # the camera (4 from it) is inside the horizon
+    with pytest.raises(RuntimeError, match="inside the black hole's horizon"):
+        bpy.ops.render.render()             # the engine's error_set is the operator's error
+    last = ext.operators.engine.LAST_RENDER
+    assert not last["ok"] and "inside the black hole's horizon" in last["error"]
+
+
+# ------------------------------------------------------ the sidebar image persists
+def test_the_sidebar_image_survives_save_and_reopen(ext, tmp_path):
+    scene, _floor, _cam = floor_scene(16, 12)
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+    image = bpy.data.images[scene.symplectic.image_name]
+    before = np.empty(16 * 12 * 4, np.float32)
+    image.pixels.foreach_get(before)
+    assert image.packed_file is not None and image.use_view_as_render
+    path = str(tmp_path / "kept.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    image = bpy.data.images[bpy.context.scene.symplectic.image_name]
+    after = np.empty(16 * 12 * 4, np.float32)
+    image.pixels.foreach_get(after)
+    np.testing.assert_array_equal(after, before)
+    assert image["symplectic_rays"] == 16 * 12
+    # rendering again into the reopened (packed) image works and repacks
+    bpy.context.scene.symplectic.samples = 2
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+    assert bpy.data.images[bpy.context.scene.symplectic.image_name]["symplectic_rays"] == 16 * 12 * 2
+
+
+def test_a_failed_render_keeps_the_previous_image(ext, monkeypatch):
+    scene, _floor, _cam = floor_scene(16, 12)
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+    image = bpy.data.images[scene.symplectic.image_name]
+    good = np.empty(16 * 12 * 4, np.float32)
+    image.pixels.foreach_get(good)
+
+    def broken(*_args, **_kwargs):
+        raise RuntimeError("numerics bug")
+    monkeypatch.setattr(ext.operators.job.RenderJob, "trace_slice", broken)
+    with pytest.raises(RuntimeError, match="previous image is kept"):
+        bpy.ops.symplectic.render()
+    now = np.empty(16 * 12 * 4, np.float32)
+    bpy.data.images[scene.symplectic.image_name].pixels.foreach_get(now)
+    np.testing.assert_array_equal(now, good)
+
+
+def test_clip_and_lens_settings_reach_the_camera_model(ext):
+    scene, _floor, cam = floor_scene()
+    cam.data.lens = 35.0
+    model = ext.bridge.scene_export.camera_model(scene)
+    assert model.lens == 35.0
+    assert math.isclose(model.clip_start, cam.data.clip_start)
