@@ -26,6 +26,39 @@ Cycles and EEVEE use it). ``Camera.view_frame(scene=...)`` and
 ``world_to_camera_view`` compute the frame's aspect from the full resolution instead,
 so for a percentage that does not divide the resolution exactly they differ from the
 render (and from these rays) by a fraction of a pixel.
+
+Depth of field follows Cycles (``intern/cycles/blender/camera.cpp``
+``blender_camera_from_object`` / ``blender_camera_focal_distance``,
+``intern/cycles/scene/camera.cpp`` ``Camera::update`` and
+``intern/cycles/kernel/camera/camera.h`` ``camera_sample_aperture`` /
+``camera_sample_perspective`` / ``camera_sample_orthographic``):
+
+- aperture radius (scene units) ``A = (lens * 1e-3) / (2 * max(fstop, 1e-5))`` for
+  perspective cameras and ``A = 1 / (2 * max(fstop, 1e-5))`` for orthographic ones.
+  Cycles applies no unit scale (``scene.unit_settings.scale_length``) here: the lens in
+  millimetres times 1e-3 is used directly as scene units, and so is it here;
+- the focus distance is ``focus_distance``, or with a ``focus_object`` the distance from
+  the camera to that object's world location projected on the view axis,
+  ``|dot(normalize(camera z axis), camera location - object location)|`` (with a
+  ``focus_subtarget`` bone, the bone's head in world space); at least 1e-5;
+- a lens sample ``(u, v)`` in ``[0, 1)^2`` becomes a point of the unit disk by the
+  concentric mapping (``sample_uniform_disk``) or, with ``aperture_blades >= 3``, of the
+  regular polygon with its corners on the unit circle at angles
+  ``aperture_rotation + (2k + 1) pi / blades`` (``regular_polygon_sample``); its x is
+  divided by ``aperture_ratio`` (anamorphic bokeh) and the point is scaled by ``A``;
+- perspective: the ray starts at the lens point ``(lx, ly, 0)`` in camera space and goes
+  through the pixel's point on the focal plane, ``f * (x, y, -1)`` (the plane at depth
+  ``f`` perpendicular to the view axis);
+- orthographic: the ray leaves the lens point ``(x + lx, y + ly, 0)`` toward
+  ``(x, y, -f)`` and starts where it crosses the near clipping plane ``z = -clip_start``
+  (with DOF off it starts at ``(x, y, -clip_start)``, as above).
+
+The blur this gives: a point at depth ``d`` is spread over a disk (or polygon) of radius
+``A * |1/d - 1/f|`` on the view plane at distance 1 (tangent units), i.e.
+``A * |1/d - 1/f| / pixel_angle()`` pixels for a perspective camera, and ``A * |d - f|
+/ f`` scene units for an orthographic one (``circle_of_confusion``). This is the thin
+lens with the image distance taken equal to the focal length: a real thin lens has an
+extra factor ``f / (f - lens)``, below 3 % for ``f > 35 lens``.
 """
 from __future__ import annotations
 
@@ -34,12 +67,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["CameraModel", "CAMERA_TYPES", "SENSOR_FITS", "MAX_RESOLUTION"]
+__all__ = ["CameraModel", "CAMERA_TYPES", "SENSOR_FITS", "MAX_RESOLUTION", "LENS_STREAM"]
 
 CAMERA_TYPES = ("PERSP", "ORTHO")
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 MAX_RESOLUTION = 65536
 MAX_PERCENTAGE = 32767        # Blender's limit for resolution_percentage
+MAX_BLADES = 16               # Blender's limit for aperture_blades
+# Cycles' clamps (intern/cycles/blender/camera.cpp, intern/cycles/scene/camera.cpp)
+MIN_FSTOP = 1e-5
+MIN_FOCAL_DISTANCE = 1e-5
+# The lens samples come from their own random stream, independent of the pixel jitter:
+# np.random.SeedSequence(seed, spawn_key=(LENS_STREAM,)).
+LENS_STREAM = 0x1E45
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def _identity():
@@ -84,6 +125,23 @@ def _integer(name: str, value, low: int, high: int) -> int:
     return number
 
 
+def _non_negative(name: str, value, allow_inf: bool = False) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"CameraModel.{name} must be a number, got {value!r}") from None
+    if math.isnan(number) or number < 0.0 or (math.isinf(number) and not allow_inf):
+        raise ValueError(f"CameraModel.{name} = {value!r} is out of range; allowed: "
+                         f"[0, inf{']' if allow_inf else ')'}")
+    return number
+
+
+def _boolean(name: str, value) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"CameraModel.{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
 def _choice(name: str, value, allowed: tuple) -> str:
     if value not in allowed:
         raise ValueError(f"CameraModel.{name} = {value!r} is not supported; allowed: "
@@ -110,6 +168,14 @@ class CameraModel:
     pixel_aspect_x: float = 1.0
     pixel_aspect_y: float = 1.0
     clip_start: float = 0.1
+    # depth of field (Blender's camera.data.dof; Cycles' meaning, see the module notes)
+    use_dof: bool = False
+    aperture_fstop: float = 2.8
+    aperture_blades: int = 0
+    aperture_rotation: float = 0.0      # radians
+    aperture_ratio: float = 1.0
+    focus_distance: float = 10.0        # scene units along the view axis (focus object
+                                        # already resolved by from_blender)
 
     def __post_init__(self):
         matrix = np.array(self.matrix_world, dtype=float)
@@ -141,6 +207,14 @@ class CameraModel:
         self.pixel_aspect_x = _positive("pixel_aspect_x", self.pixel_aspect_x)
         self.pixel_aspect_y = _positive("pixel_aspect_y", self.pixel_aspect_y)
         self.clip_start = _positive("clip_start", self.clip_start)
+        self.use_dof = _boolean("use_dof", self.use_dof)
+        self.aperture_fstop = _non_negative("aperture_fstop", self.aperture_fstop,
+                                            allow_inf=True)
+        self.aperture_blades = _integer("aperture_blades", self.aperture_blades, 0,
+                                        MAX_BLADES)
+        self.aperture_rotation = _finite("aperture_rotation", self.aperture_rotation)
+        self.aperture_ratio = _positive("aperture_ratio", self.aperture_ratio)
+        self.focus_distance = _non_negative("focus_distance", self.focus_distance)
         self.resolution_x = _integer("resolution_x", self.resolution_x, 1, MAX_RESOLUTION)
         self.resolution_y = _integer("resolution_y", self.resolution_y, 1, MAX_RESOLUTION)
         self.resolution_percentage = _integer(
@@ -202,6 +276,102 @@ class CameraModel:
         pix = self._plane()[0]
         return float(pix if self.type != "ORTHO" else pix / self.ortho_scale)
 
+    # ----------------------------------------------------------------- depth of field
+
+    @property
+    def aperture_size(self) -> float:
+        """Aperture radius in scene units (Cycles' ``aperturesize``); 0 without DOF.
+
+        ``lens * 1e-3 / (2 * max(fstop, 1e-5))`` (perspective) or
+        ``1 / (2 * max(fstop, 1e-5))`` (orthographic); an infinite f-stop gives 0.
+        """
+        if not self.use_dof:
+            return 0.0
+        fstop = max(self.aperture_fstop, MIN_FSTOP)
+        if self.type == "ORTHO":
+            return 1.0 / (2.0 * fstop)
+        return (self.lens * 1e-3) / (2.0 * fstop)
+
+    @property
+    def focal_distance(self) -> float:
+        """Distance of the plane in focus along the view axis (at least 1e-5)."""
+        return max(self.focus_distance, MIN_FOCAL_DISTANCE)
+
+    @property
+    def has_dof(self) -> bool:
+        """True when the rays sample a lens (Cycles: ``aperturesize > 0``)."""
+        return self.aperture_size > 0.0
+
+    @property
+    def aperture_polygon(self) -> bool:
+        """True for polygonal bokeh (Cycles samples a disk below 3 blades)."""
+        return self.aperture_blades >= 3
+
+    def circle_of_confusion(self, depth) -> np.ndarray:
+        """Blur radius, in pixel widths, of a point at ``depth`` along the view axis.
+
+        The radius of the aperture's image along the camera's y axis (its x extent is
+        this divided by ``aperture_ratio``; for polygonal bokeh it is the circumradius):
+        ``A * |1/d - 1/f| / pix`` (perspective, ``pix`` = the pixel size on the view
+        plane at distance 1) or ``A * |d - f| / f / pix`` (orthographic, ``pix`` in
+        scene units; ``d`` from the camera plane).
+        """
+        d = np.asarray(depth, dtype=float)
+        pix = self._plane()[0]
+        a, f = self.aperture_size, self.focal_distance
+        if self.type == "ORTHO":
+            return a * np.abs(d - f) / f / pix
+        return a * np.abs(1.0 / d - 1.0 / f) / pix
+
+    def aperture_points(self, lens_uv) -> np.ndarray:
+        """Camera-space lens offsets ``(N, 2)`` in scene units of lens samples.
+
+        ``lens_uv`` is ``(N, 2)`` in ``[0, 1)^2``; the mapping is Cycles'
+        ``camera_sample_aperture``: concentric disk or regular polygon, x divided by
+        ``aperture_ratio``, times ``aperture_size``.
+        """
+        uv = np.asarray(lens_uv, dtype=float).reshape(-1, 2)
+        if self.aperture_polygon:
+            bokeh = _polygon_sample(self.aperture_blades, self.aperture_rotation,
+                                    uv[:, 0], uv[:, 1])
+        else:
+            bokeh = _concentric_disk(uv[:, 0], uv[:, 1])
+        bokeh[:, 0] /= self.aperture_ratio
+        return bokeh * self.aperture_size
+
+    def lens_samples(self, samples: int = 1, seed: int = 0) -> np.ndarray:
+        """Lens samples ``(H*W*S, 2)`` in ``[0, 1)^2``, ordered like ``raster_positions``.
+
+        Per pixel, the ``S`` points are a rank-1 lattice ``((s + 1/2) / S, s * g)``
+        (``g`` the golden ratio's fractional part: stratified in u, evenly spread in 2-D)
+        shifted toroidally by a random offset and handed to the pixel's samples in a
+        random order, so a sample's lens point is independent of its position in the
+        pixel. The random numbers come from ``np.random.SeedSequence(seed,
+        spawn_key=(LENS_STREAM,))``, a stream independent of the pixel jitter
+        (``raster_positions`` is the same with and without DOF).
+        """
+        s = _integer_argument("samples", samples, 1, 1 << 16)
+        n = self.width * self.height
+        if n * s > 1 << 31:
+            raise ValueError(f"samples = {samples} gives {n * s} rays for a "
+                             f"{self.width}x{self.height} image; allowed: at most "
+                             f"{1 << 31} rays")
+        try:
+            sequence = np.random.SeedSequence(seed, spawn_key=(LENS_STREAM,))
+        except (TypeError, ValueError):
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}") from None
+        rng = np.random.default_rng(sequence)
+        k = np.arange(s, dtype=float)
+        base_u = (k + 0.5) / s
+        base_v = np.mod(k * _GOLDEN, 1.0)
+        shift = rng.random((n, 2))
+        order = np.argsort(rng.random((n, s)), axis=1)
+        u = np.mod(base_u[order] + shift[:, :1], 1.0)
+        v = np.mod(base_v[order] + shift[:, 1:], 1.0)
+        return np.stack([u.ravel(), v.ravel()], axis=1)
+
+    # ----------------------------------------------------------------- view plane
+
     def view_plane(self) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of the view plane in camera space.
 
@@ -226,11 +396,22 @@ class CameraModel:
         y = (ycor * (py - self.height / 2) + dy) * pix
         return x, y
 
-    def rays_at(self, px, py) -> tuple[np.ndarray, np.ndarray]:
-        """World-space ray origins and unit directions through raster positions."""
+    def rays_at(self, px, py, lens_uv=None) -> tuple[np.ndarray, np.ndarray]:
+        """World-space ray origins and unit directions through raster positions.
+
+        ``lens_uv`` (``(N, 2)`` in ``[0, 1)^2``, see ``lens_samples``) samples the lens
+        when the camera has depth of field (``has_dof``); without it, or without DOF,
+        the rays are the pinhole ones.
+        """
         x, y = self.camera_points(np.ravel(px), np.ravel(py))
         n = x.shape[0]
         rotation = self.rotation
+        if lens_uv is not None and self.has_dof:
+            lens = self.aperture_points(lens_uv)
+            if lens.shape[0] != n:
+                raise ValueError(f"lens_uv has {lens.shape[0]} samples for {n} raster "
+                                 "positions; allowed: one per position")
+            return self._lens_rays(x, y, lens, rotation)
         if self.type == "ORTHO":
             local = np.stack([x, y, np.full(n, -self.clip_start)], axis=1)
             origins = local @ rotation.T + self.matrix_world[:3, 3]
@@ -242,6 +423,25 @@ class CameraModel:
             directions = local @ rotation.T
             directions /= np.linalg.norm(directions, axis=1, keepdims=True)
             origins = np.broadcast_to(self.matrix_world[:3, 3], (n, 3)).copy()
+        return origins, directions
+
+    def _lens_rays(self, x, y, lens, rotation):
+        """Thin-lens rays (Cycles' camera_sample_perspective / _orthographic)."""
+        n = x.shape[0]
+        f = self.focal_distance
+        if self.type == "ORTHO":
+            start = np.stack([x + lens[:, 0], y + lens[:, 1], np.zeros(n)], axis=1)
+            local = np.stack([-lens[:, 0], -lens[:, 1], np.full(n, -f)], axis=1)
+            local /= np.linalg.norm(local, axis=1, keepdims=True)
+            # to the near clipping plane along the ray (z = -clip_start)
+            start += local * (self.clip_start / -local[:, 2:3])
+        else:
+            start = np.stack([lens[:, 0], lens[:, 1], np.zeros(n)], axis=1)
+            local = np.stack([x * f - lens[:, 0], y * f - lens[:, 1], np.full(n, -f)],
+                             axis=1)
+        directions = local @ rotation.T
+        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+        origins = start @ rotation.T + self.matrix_world[:3, 3]
         return origins, directions
 
     def raster_positions(self, samples: int = 1, seed: int = 0
@@ -275,10 +475,13 @@ class CameraModel:
         """All primary rays: ``origins (H*W*S, 3)``, unit ``directions (H*W*S, 3)``.
 
         Ray ``(j*W + i)*S + s`` is sample ``s`` of pixel column ``i``, row ``j``
-        (row 0 = bottom).
+        (row 0 = bottom). With depth of field (``has_dof``) each sample also gets a
+        lens point (``lens_samples(samples, seed)``); otherwise the rays are pinhole rays.
         """
         px, py = self.raster_positions(samples, seed)
-        return self.rays_at(px, py)
+        if not self.has_dof:
+            return self.rays_at(px, py)
+        return self.rays_at(px, py, self.lens_samples(samples, seed))
 
     # ----------------------------------------------------------------- Blender
 
@@ -286,13 +489,29 @@ class CameraModel:
     def from_blender(cls, cam_object, scene) -> "CameraModel":
         """Read a Blender camera object and its scene's render settings.
 
-        Only reads attributes of the passed objects (no ``import bpy``).
+        Only reads attributes of the passed objects (no ``import bpy``). Depth of field
+        comes from ``cam_object.data.dof`` (none when the data has no ``dof``); a focus
+        object is resolved to its distance along the view axis here, from the
+        ``matrix_world`` of the objects passed (the original objects after
+        ``view_layer.update()``, or the depsgraph-evaluated camera, whose ``dof``
+        points at the evaluated focus object).
         """
         if getattr(cam_object, "type", None) != "CAMERA":
             raise ValueError(f"cam_object must be a camera object, got type "
                              f"{getattr(cam_object, 'type', None)!r}")
         data = cam_object.data
         render = scene.render
+        dof = getattr(data, "dof", None)
+        lens_settings = {}
+        if dof is not None:
+            lens_settings = dict(
+                use_dof=bool(dof.use_dof),
+                aperture_fstop=dof.aperture_fstop,
+                aperture_blades=dof.aperture_blades,
+                aperture_rotation=dof.aperture_rotation,
+                aperture_ratio=dof.aperture_ratio,
+                focus_distance=_focus_distance(cam_object, dof),
+            )
         return cls(
             matrix_world=np.array(cam_object.matrix_world, dtype=float),
             type=data.type,
@@ -309,7 +528,62 @@ class CameraModel:
             pixel_aspect_x=render.pixel_aspect_x,
             pixel_aspect_y=render.pixel_aspect_y,
             clip_start=data.clip_start,
+            **lens_settings,
         )
+
+
+def _focus_distance(cam_object, dof) -> float:
+    """Cycles' ``blender_camera_focal_distance``: ``focus_distance``, or the focus
+    object's (or its ``focus_subtarget`` bone's) world location projected on the
+    camera's view axis, ``|dot(normalize(z axis), camera - target)|``."""
+    target = getattr(dof, "focus_object", None)
+    if target is None:
+        return float(dof.focus_distance)
+    matrix = np.array(target.matrix_world, dtype=float)
+    bone_name = getattr(dof, "focus_subtarget", "") or ""
+    pose = getattr(target, "pose", None)
+    if pose is not None and bone_name:
+        bone = pose.bones.get(bone_name)
+        if bone is not None:
+            matrix = matrix @ np.array(bone.matrix, dtype=float)
+    camera = np.array(cam_object.matrix_world, dtype=float)
+    axis = camera[:3, 2]
+    norm = np.linalg.norm(axis)
+    if not norm > 0.0:
+        raise ValueError("the camera's matrix_world has a zero-length z axis (object "
+                         "scale 0); allowed: non-zero scale on every axis")
+    return float(abs((axis / norm) @ (camera[:3, 3] - matrix[:3, 3])))
+
+
+def _concentric_disk(u, v) -> np.ndarray:
+    """Cycles' ``sample_uniform_disk``: the concentric map of [0,1)^2 onto the unit disk."""
+    a = 2.0 * np.asarray(u, dtype=float) - 1.0
+    b = 2.0 * np.asarray(v, dtype=float) - 1.0
+    first = a * a > b * b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(first, a, b)
+        phi = np.where(first, (np.pi / 4) * (b / a), np.pi / 2 - (np.pi / 4) * (a / b))
+    centre = (a == 0.0) & (b == 0.0)
+    r = np.where(centre, 0.0, r)
+    phi = np.where(centre, 0.0, phi)
+    return np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+
+
+def _polygon_sample(corners: int, rotation: float, u, v) -> np.ndarray:
+    """Cycles' ``regular_polygon_sample``: a point of the regular polygon whose corners
+    lie on the unit circle at ``rotation + (2k + 1) pi / corners``."""
+    u = np.asarray(u, dtype=float) * corners
+    v = np.asarray(v, dtype=float)
+    corner = np.minimum(np.floor(u), corners - 1)
+    u = np.sqrt(u - corner)
+    v = v * u
+    u = 1.0 - u
+    angle = np.pi / corners
+    px = (u + v) * np.cos(angle)
+    py = (u - v) * np.sin(angle)
+    turn = rotation + corner * 2.0 * angle
+    cr, sr = np.cos(turn), np.sin(turn)
+    return np.stack([cr * px - sr * py, sr * px + cr * py], axis=1)
 
 
 def _integer_argument(name: str, value, low: int, high: int) -> int:
