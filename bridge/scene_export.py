@@ -243,6 +243,10 @@ class _Converter:
         if surface.type == "BSDF_PRINCIPLED":
             emission = (np.array(surface.inputs["Emission Color"].default_value[:3])
                         * surface.inputs["Emission Strength"].default_value)
+            ignored = _unread_principled_inputs(surface)
+            if ignored:
+                self.warn(f"material '{name}': {', '.join(ignored)} not supported yet "
+                          "(shaded as diffuse base colour + emission)")
             return self._colour(name, surface.inputs["Base Color"], emission)
         if surface.type == "BSDF_DIFFUSE":
             return self._colour(name, surface.inputs["Color"], np.zeros(3))
@@ -272,6 +276,26 @@ class _Converter:
 
 
 # -------------------------------------------------------------------- lights, world
+
+#: Principled BSDF inputs the shading does not read, with the value at which they change
+#: nothing (a warning names every one that is set otherwise, or linked)
+_PRINCIPLED_NEUTRAL = {"Metallic": 0.0, "Transmission Weight": 0.0, "Alpha": 1.0,
+                       "Coat Weight": 0.0, "Sheen Weight": 0.0, "Subsurface Weight": 0.0}
+
+
+def _unread_principled_inputs(node) -> list:
+    out = []
+    for key, neutral in _PRINCIPLED_NEUTRAL.items():
+        socket = node.inputs.get(key)
+        if socket is None:
+            continue
+        if socket.is_linked or abs(float(socket.default_value) - neutral) > 1e-6:
+            out.append(key)
+    normal = node.inputs.get("Normal")
+    if normal is not None and normal.is_linked:
+        out.append("Normal map")
+    return out
+
 
 def _light(ob, matrix) -> Optional[Light]:
     """A core Light from an evaluated light object and its instance matrix."""

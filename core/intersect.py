@@ -64,6 +64,46 @@ def no_intersector(origins, vectors, tmax) -> Hits:
     return Hits.misses(len(origins))
 
 
+class NearClip:
+    """An intersector that ignores surfaces closer than ``near`` to ``eye``: the camera's
+    Clip Start (Blender starts camera rays there). Within ``near`` of the camera a path
+    is straight for every field here, so the distance to the eye is the path length.
+    A dropped hit is looked past: the rest of the segment is intersected again.
+    ``triangle_count`` passes through (an empty scene stays empty)."""
+
+    def __init__(self, intersect, eye, near: float, passes: int = 4):
+        self.intersect = intersect
+        self.eye = np.asarray(eye, float).reshape(3)
+        self.near = float(near)
+        self.passes = int(passes)
+        self.triangle_count = getattr(intersect, "triangle_count", None)
+
+    def __call__(self, origins, vectors, tmax) -> Hits:
+        origins = np.asarray(origins, float)
+        vectors = np.asarray(vectors, float)
+        tmax = np.broadcast_to(np.asarray(tmax, float), (len(origins),)).copy()
+        out = self.intersect(origins, vectors, tmax)
+        if self.near <= 0:
+            return out
+        for _ in range(self.passes):
+            point = origins + out.t[:, None] * vectors
+            with np.errstate(invalid="ignore"):
+                close = out.hit & (np.linalg.norm(point - self.eye, axis=1) < self.near)
+            if not close.any():
+                return out
+            idx = np.flatnonzero(close)
+            nudge = out.t[idx] + 1e-6 * np.maximum(1.0, out.t[idx])
+            again = self.intersect(origins[idx] + nudge[:, None] * vectors[idx], vectors[idx],
+                                   tmax[idx] - nudge)
+            again.t = np.where(again.hit, again.t + nudge, np.inf)
+            out.put(idx, again)
+        point = origins + out.t[:, None] * vectors
+        with np.errstate(invalid="ignore"):
+            close = out.hit & (np.linalg.norm(point - self.eye, axis=1) < self.near)
+        out.put(np.flatnonzero(close), Hits.misses(int(close.sum())))
+        return out
+
+
 class PlaneIntersector:
     """Exact intersection with an infinite plane n·x = offset (geometry id ``geometry``)."""
 

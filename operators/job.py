@@ -59,12 +59,13 @@ class RenderJob:
     def __init__(self, field, origins, directions, width, height, samples, trace_options,
                  intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None,
                  passes=False, transparent=False, object_pass_index=None,
-                 triangle_material_pass=None, row_aligned=False):
+                 triangle_material_pass=None, row_aligned=False, clip_end=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
         (colours premultiplied, as Blender's Combined pass); ``row_aligned``: slices are
-        whole image rows (the render engine writes each as a tile)."""
+        whole image rows (the render engine writes each as a tile); ``clip_end``: the
+        camera's Clip End, surfaces farther along the path show the world."""
         self.field = field
         self.origins = np.asarray(origins, float)
         self.directions = np.asarray(directions, float)
@@ -80,6 +81,7 @@ class RenderJob:
         per_slice = max(1, (SLICE_RAYS if slice_rays is None else slice_rays) // self.samples)
         if row_aligned:
             per_slice = max(self.width, per_slice // self.width * self.width)
+        self.clip_end = None if clip_end is None else float(clip_end)
         self.passes = bool(passes)
         self.transparent = bool(transparent)
         self.object_pass_index = (np.zeros(0, np.int32) if object_pass_index is None
@@ -123,6 +125,9 @@ class RenderJob:
         rays = slice(p0 * s, p1 * s)
         result = self.trace(self.field, self.origins[rays], self.directions[rays],
                             intersect=self.intersect, **self.trace_options)
+        if self.clip_end is not None:      # beyond Clip End: the world along the ray
+            far = (result.status == core.Status.HIT) & (result.path_length > self.clip_end)
+            result.status[far] = core.Status.ESCAPED
         colour = np.asarray(core.shading.shade(result, self.shading_scene, self.intersect),
                             np.float32)
         if self.transparent:      # the world is seen through: premultiplied alpha 0

@@ -90,6 +90,11 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     if len(exported.triangles) == 0:
         warnings.append("The scene has no visible geometry: rendering only the world")
     intersect = embree.EmbreeIntersector(exported.triangles, exported.triangle_geometry)
+    if camera_model.type != "ORTHO" and camera_model.clip_start > 0:
+        # Clip Start: surfaces nearer the camera are not seen (orthographic cameras start
+        # their rays on the clip plane already)
+        intersect = core.intersect.NearClip(intersect, camera_model.location,
+                                            camera_model.clip_start)
     if settings["phenomenon"] == "MEDIUM" and len(exported.triangles):
         # an air layer is unbounded, the scene is not: rays that have left the scene's
         # box for good are finished straight instead of running to max steps
@@ -107,7 +112,7 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     transparent=engine and render.film_transparent,
                     object_pass_index=exported.object_pass_index,
                     triangle_material_pass=exported.triangle_material_pass,
-                    row_aligned=engine)
+                    row_aligned=engine, clip_end=camera_eval.data.clip_end)
     job.settings = settings
     job.box = box or (0, 0, jw, jh)          # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

@@ -258,3 +258,28 @@ def test_clip_and_lens_settings_reach_the_camera_model(ext):
     model = ext.bridge.scene_export.camera_model(scene)
     assert model.lens == 35.0
     assert math.isclose(model.clip_start, cam.data.clip_start)
+
+
+def test_clip_start_and_end_hide_what_cycles_hides(ext):
+    scene, floor, cam = floor_scene()
+    last = f12(scene, ext)
+    seen = last["passes"]["Depth"][..., 0] != ext.operators.job.NO_DEPTH
+    assert seen.any()
+    cam.data.clip_end = 3.5                       # the floor is 4 below: beyond Clip End
+    last = f12(scene, ext)
+    assert not np.any(last["passes"]["Depth"][..., 0] != ext.operators.job.NO_DEPTH)
+    cam.data.clip_end = 100.0
+    cam.data.clip_start = 4.5                     # nearer than Clip Start: not seen either
+    last = f12(scene, ext)
+    depth = last["passes"]["Depth"][..., 0]
+    assert np.all(depth[seen] == ext.operators.job.NO_DEPTH)
+
+
+def test_unread_material_inputs_are_named(ext):
+    scene, floor, _cam = floor_scene()
+    bsdf = floor.data.materials[0].node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Metallic"].default_value = 1.0
+    bsdf.inputs["Transmission Weight"].default_value = 0.5
+    last = f12(scene, ext)
+    line = next(w for w in last["warnings"] if "material 'Red'" in w)
+    assert "Metallic" in line and "Transmission Weight" in line

@@ -232,3 +232,19 @@ def test_invalid_arguments_raise():
         Material(texture=np.zeros((4, 4)))
     with pytest.raises(ValueError, match="interpolation"):
         Material(texture_interpolation="Cubic")
+
+
+def test_near_clip_looks_past_surfaces_nearer_than_clip_start():
+    from symplectic_raytracing.core.intersect import NearClip
+    planes = [PlaneIntersector((0, 0, 1), 0.5, geometry=0), PlaneIntersector((0, 0, 1), 2.0, geometry=1)]
+
+    def both(o, v, t):
+        a, b = planes[0](o, v, t), planes[1](o, v, t)
+        return a.nearest(b)
+    clip = NearClip(both, eye=(0, 0, 0), near=1.0)
+    o = np.zeros((2, 3))
+    v = np.array([[0.0, 0.0, 3.0], [0.0, 0.0, 0.4]])
+    hits = clip(o, v, np.ones(2))
+    assert hits.geometry[0] == 1 and hits.t[0] == pytest.approx(2.0 / 3.0)
+    assert not hits.hit[1]                    # only the near plane on that segment: dropped
+    assert both(o, v, np.ones(2)).geometry[0] == 0
