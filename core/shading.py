@@ -12,9 +12,11 @@ render of a Blender scene looks familiar:
 * ESCAPED: the world along ``result.direction``, which for an escaped ray is the
   asymptotic direction at infinity (a black hole bends the whole sky).
 * CAPTURED: black, opaque.
-* MAX_STEPS, FAILED (and a stray RUNNING): the world along the last direction the
-  ray had. This keeps the image readable instead of punching holes in it; these rays
-  are *not* correct, and the diagnostics pass flags them separately.
+* MAX_STEPS, FAILED: rays that did not finish are never drawn as if they were right:
+  :data:`UNFINISHED_COLOURS`, orange for MAX_STEPS (raise Max Steps), magenta for
+  FAILED (a step did not converge or went non-finite: Blender's "missing" pink), opaque;
+  the diagnostics Termination image and pass name them too. A stray RUNNING ray (never
+  traced) shows the world along its start direction.
 
 Radiometry (Cycles conventions, Blender's light units):
 
@@ -50,6 +52,9 @@ from .result import Status
 
 HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = (Status.HIT, Status.ESCAPED, Status.CAPTURED,
                                              Status.MAX_STEPS, Status.FAILED)
+
+#: linear RGB of rays that did not finish (documented in the README)
+UNFINISHED_COLOURS = {MAX_STEPS: (1.0, 0.35, 0.0), FAILED: (1.0, 0.0, 1.0)}
 
 LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
 INTERPOLATIONS = ("Linear", "Closest")
@@ -397,9 +402,12 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
         rgb[hit_rows] = shade_hits(position, direction[hit_rows], hits, scene,
                                    intersect, shadows)
 
-    sky_rows = np.nonzero((status != HIT) & (status != CAPTURED))[0]
+    sky_rows = np.nonzero((status != HIT) & (status != CAPTURED)
+                          & (status != MAX_STEPS) & (status != FAILED))[0]
     if len(sky_rows):
         rgb[sky_rows] = scene.world.radiance(direction[sky_rows])
+    for code, colour in UNFINISHED_COLOURS.items():
+        rgb[status == code] = colour
 
     out = np.ones((n, 4), dtype=np.float32)
     out[:, :3] = rgb

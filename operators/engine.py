@@ -16,7 +16,7 @@ import time
 
 import bpy
 
-from .job import ParallelRun, summary
+from .job import UNFINISHED_HINT, ParallelRun, report_level, summary
 from .render import RenderError, build_job, progress_text
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
@@ -108,7 +108,11 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
             LAST_RENDER.update(rgba=job.image(), box=job.box, passes={
                 name: buf.reshape(job.height, job.width, -1)
                 for name, buf in job.pass_buffers.items()})
-        self.report({'INFO'} if LAST_RENDER["ok"] else {'WARNING'}, summary(stats))
+        level = report_level(stats)
+        if level != 'INFO':
+            self.report({'WARNING'}, UNFINISHED_HINT)
+        self.report({'WARNING' if level == 'INFO' and not LAST_RENDER["ok"] else level},
+                    summary(stats))
 
     def _write_tiles(self, job, layer, passes, written):
         """Hand every newly stored slice (whole rows of the job's box) to Blender; with

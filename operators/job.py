@@ -362,13 +362,29 @@ class ParallelRun:
             self.pool.shutdown(wait=True)
 
 
+def report_level(stats: dict) -> str:
+    """'INFO' when every traced ray finished, 'WARNING' when some did not (they show as
+    orange / magenta pixels), 'ERROR' when most of them did not."""
+    bad = stats["max_steps_rays"] + stats["failed_rays"]
+    if bad == 0:
+        return 'INFO'
+    return 'ERROR' if bad * 2 > max(stats["rays"], 1) else 'WARNING'
+
+
+#: the report line that follows a summary with unfinished rays
+UNFINISHED_HINT = ("Rays that did not finish show orange (they ran out of steps: raise Max "
+                   "Steps) or magenta (a step failed: try a smaller Step or another "
+                   "Integrator)")
+
+
 def summary(stats: dict) -> str:
     """The operator's closing report line."""
     text = ("Rendered {width}x{height}, {rays} rays in {seconds:.2f} s, "
             "mean {mean_steps:.1f} steps/ray".format(**stats))
+    bad = stats["max_steps_rays"] + stats["failed_rays"]
     text += "; {} rays did not finish ({} max steps, {} failed)".format(
-        stats["max_steps_rays"] + stats["failed_rays"], stats["max_steps_rays"],
-        stats["failed_rays"])
+        bad, stats["max_steps_rays"], stats["failed_rays"])
+
     if not stats["complete"]:
         text += " (cancelled after {slices_done}/{slices_total} slices)".format(**stats)
     return text

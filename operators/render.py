@@ -19,7 +19,8 @@ from .. import core
 from ..bridge import embree, scene_export
 from ..bridge import image as bridge_image
 from . import settings as settings_mod
-from .job import ParallelRun, RenderJob, default_workers, summary
+from .job import (UNFINISHED_HINT, ParallelRun, RenderJob, default_workers, report_level,
+                  summary)
 
 
 class RenderError(Exception):
@@ -202,7 +203,12 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
 
     def _finish(self, context, job):
         _image, stats = write_result(context, job)
-        self.report({'INFO'} if stats["complete"] else {'WARNING'}, summary(stats))
+        level = report_level(stats)
+        if level != 'INFO':
+            self.report({'WARNING'}, UNFINISHED_HINT)
+        if level == 'INFO' and not stats["complete"]:
+            level = 'WARNING'
+        self.report({level}, summary(stats))
 
     # Synchronous: scripts, background mode.
     def execute(self, context):

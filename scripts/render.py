@@ -21,7 +21,8 @@ symlinked into the user extension repository (and removed again afterwards if th
 put it there). With the bpy module, Blender's user folders go to a temporary directory
 unless ``BLENDER_USER_RESOURCES`` is set. Outputs are PNG (16-bit, view transform
 Standard) or OpenEXR (32-bit linear), chosen by the file extension.
-Exit status: 0 when every render finished, 1 otherwise.
+Exit status: 0 when every render finished with every ray, 1 otherwise (--allow-unfinished
+accepts rays that ran out of steps or failed).
 """
 from __future__ import annotations
 
@@ -58,6 +59,8 @@ def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
     parser.add_argument("--straight", action="store_true",
                         help="trace straight rays (phenomenon None): the classical render "
                              "of the same scene, for comparison")
+    parser.add_argument("--allow-unfinished", action="store_true",
+                        help="exit 0 even when some rays did not finish (MAX_STEPS, FAILED)")
     parser.add_argument("--diagnostics", action="store_true",
                         help="also write per-pixel diagnostics next to the output: "
                              "<name>_steps, <name>_hamiltonian_error, <name>_status")
@@ -163,7 +166,8 @@ def preset_file(preset: str, settings) -> str:
     return settings.preset_path(preset)
 
 
-def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
+def render_one(ext: Extension, scene, output: str | None, label: str,
+               allow_unfinished: bool = False) -> bool:
     """Render ``scene`` through the operator, save, print a summary; True on success."""
     import bpy
     bridge_image = ext.package.bridge.image
@@ -173,8 +177,10 @@ def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
     try:
         result = bpy.ops.symplectic.render()
     except RuntimeError as exc:   # the operator's ERROR report
-        print("{}: FAILED: {}".format(label, str(exc).strip()), file=sys.stderr)
-        return False
+        if "did not finish" not in str(exc):     # refused or failed: nothing rendered
+            print("{}: FAILED: {}".format(label, str(exc).strip()), file=sys.stderr)
+            return False
+        result = {'FINISHED'}     # most rays did not finish: the image is there, saved below
     image = bpy.data.images.get(scene.symplectic.image_name)
     if 'FINISHED' not in result or image is None:
         print("{}: render did not finish".format(label), file=sys.stderr)
@@ -203,6 +209,12 @@ def render_one(ext: Extension, scene, output: str | None, label: str) -> bool:
                     diag, path)
                 line += ", " + path
     print(line, flush=True)
+    unfinished = stats["max_steps_rays"] + stats["failed_rays"]
+    if unfinished and not allow_unfinished:
+        print("{}: {} of {} rays did not finish (orange/magenta pixels); exit status 1 "
+              "(--allow-unfinished accepts them)".format(label, unfinished, stats["rays"]),
+              file=sys.stderr)
+        return False
     return True
 
 
@@ -219,7 +231,8 @@ def render_frames(ext: Extension, scene, args, label: str) -> bool:
     for frame in range(first, last + 1, args.frame_step):
         scene.frame_set(frame)
         ok &= render_one(ext, scene, frame_path(args.output, frame),
-                         "{} frame {}".format(label, frame))
+                         "{} frame {}".format(label, frame),
+                         allow_unfinished=args.allow_unfinished)
     return ok
 
 
@@ -245,7 +258,8 @@ def main(argv: list[str] | None = None) -> int:
                 scene = build_demo(name)
                 apply_options(scene, args, ext)
                 output = os.path.join(args.output_dir, name + ".png")
-                ok &= render_one(ext, scene, output, name)
+                ok &= render_one(ext, scene, output, name,
+                                 allow_unfinished=args.allow_unfinished)
             return 0 if ok else 1
         if not bpy.data.filepath:           # startup file: build the preset's demo
             if args.preset not in DEMOS:
@@ -263,7 +277,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.frames:
             ok = render_frames(ext, scene, args, label)
         else:
-            ok = render_one(ext, scene, args.output, label)
+            ok = render_one(ext, scene, args.output, label,
+                            allow_unfinished=args.allow_unfinished)
         return 0 if ok else 1
     finally:
         ext.close()

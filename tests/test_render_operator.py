@@ -509,3 +509,35 @@ def test_render_script_reports_bad_settings_and_fails(tmp_path):
     assert not (tmp_path / "bad.png").exists()
     proc = _run_script(tmp_path, "--resolution", "8", "6")
     assert proc.returncode == 1 and "--preset must name a demo" in proc.stderr
+
+
+# ------------------------------------------------ failures are visible (issue 11)
+def test_unfinished_rays_are_coloured_and_reported(ext):
+    scene = demo("heat_shimmer", 16, 9, max_steps=3)       # far too few steps
+    with pytest.raises(RuntimeError, match="did not finish"):   # ERROR: most rays
+        bpy.ops.symplectic.render()
+    image = bpy.data.images[scene.symplectic.image_name]
+    pixels = np.empty(16 * 9 * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    rgb = pixels.reshape(-1, 4)[:, :3]
+    orange = np.all(np.abs(rgb - [1.0, 0.35, 0.0]) < 1e-6, axis=1)
+    assert image["symplectic_max_steps_rays"] > 16 * 9 // 2 and orange.mean() > 0.5
+
+
+def test_report_levels_follow_how_many_rays_did_not_finish(ext):
+    level = ext.operators.job.report_level
+    base = {"rays": 100, "max_steps_rays": 0, "failed_rays": 0}
+    assert level(base) == 'INFO'
+    assert level(dict(base, failed_rays=1)) == 'WARNING'
+    assert level(dict(base, max_steps_rays=30, failed_rays=21)) == 'ERROR'
+
+
+@pytest.mark.slow
+def test_render_script_exits_non_zero_when_rays_did_not_finish(tmp_path):
+    proc = _run_script(tmp_path, "--preset", "heat_shimmer", "--resolution", "8", "6",
+                       "--max-steps", "3", "--output", "short.png")
+    assert proc.returncode == 1 and "did not finish" in proc.stderr
+    assert (tmp_path / "short.png").exists()                 # the image is still written
+    proc = _run_script(tmp_path, "--preset", "heat_shimmer", "--resolution", "8", "6",
+                       "--max-steps", "3", "--allow-unfinished", "--output", "ok.png")
+    assert proc.returncode == 0, proc.stderr

@@ -206,7 +206,10 @@ def test_status_colours():
     rgba = shade(res, scene, no_intersector)
     assert rgba.dtype == np.float32 and rgba.shape == (5, 4)
     np.testing.assert_array_equal(rgba[0], [0, 0, 0, 1])
-    np.testing.assert_allclose(rgba[1:, :3], np.tile([0.1, 0.2, 0.3], (4, 1)), rtol=1e-6)
+    np.testing.assert_allclose(rgba[1, :3], [0.1, 0.2, 0.3], rtol=1e-6)
+    # rays that did not finish are never drawn as sky (issue 11): orange / magenta
+    np.testing.assert_allclose(rgba[2, :3], [1.0, 0.35, 0.0], rtol=1e-7)
+    np.testing.assert_array_equal(rgba[3:, :3], [[1.0, 0.0, 1.0]] * 2)
     assert np.all(rgba[:, 3] == 1) and np.all(np.isfinite(rgba))
 
 
