@@ -4,8 +4,9 @@
 
 1. Cost: the heat-shimmer demo camera (600 mm lens, 1 m above the road, 0.3 deg down)
    at 192x108 over a ground plane and a wall 800 m away, the preset's method (strang)
-   and default steps, without turbulence and with 2 K (turbulence_scale 1.5 m, the
-   preset): wall time of each in the same run (shared machine: the ratio is the number)
+   and default steps, without turbulence and with 2 K (turbulence_scale 2.7 m, wind
+   3 m/s: the preset): best wall time of three interleaved runs each (shared machine:
+   the ratio is the number)
    and the sinusoids evaluated per ray.
 2. Jitter: a vertical fan of rays from the camera to a wall at 300 m (a distant edge),
    traced at many times; the rms vertical displacement of the hit points against the
@@ -108,44 +109,50 @@ def predicted_displacement(mean_profile, turb_profile, path, y_end, times, lensi
 
 
 def trace_fan(profile, elevations, wall_y, times, method="strang"):
+    """Hit heights on the wall for a vertical fan from the camera at each time. With a
+    crosswind along x and a mean profile uniform in x, the field at time t seen from x0
+    is the field at time 0 seen from x0 - wx t (Taylor), so all times go in one trace
+    (tests/test_shimmer.py checks this against tracing at the time itself)."""
+    assert profile.wind[1] == 0
     d = np.stack([np.zeros_like(elevations), np.cos(elevations), np.sin(elevations)], 1)
     o = np.repeat(EYE[None], len(d), 0)
+    O = np.concatenate([o - [profile.wind[0] * t, 0, 0] for t in times])
     scene = union(PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], wall_y, 1))
-    zs = []
-    for t in times:
-        r = core.trace(core.fields.medium(profile, time=t), o, d, method=method, intersect=scene)
-        zs.append(np.where(r.hit.geometry == 1, r.position[:, 2], np.nan))
-    return np.array(zs)
+    r = core.trace(core.fields.medium(profile, time=0.0), O, np.tile(d, (len(times), 1)),
+                   method=method, intersect=scene)
+    z = np.where(r.hit.geometry == 1, r.position[:, 2], np.nan)
+    return z.reshape(len(times), len(d))
 
 
 def jitter(quick=False):
     wall = 300.0
-    elev = np.radians(np.linspace(-0.18, -0.07, 4 if quick else 8))
-    mean = core.profiles.heat_shimmer(**{k: v for k, v in PRESET.items()})
+    elev = np.radians(np.linspace(-0.2, -0.05, 4 if quick else 7))
+    mean = core.profiles.heat_shimmer(**PRESET)
     turb = core.profiles.heat_shimmer(turbulence_kelvin=2.0, **PRESET)
-    times = np.arange(0, 48 if quick else 120, 3) / FPS * 10     # spread over 0-50 s
+    times = np.linspace(0.0, 240.0, 80)
     z0 = trace_fan(mean, elev, wall, [0.0])[0]
     zt = trace_fan(turb, elev, wall, times)
-    frames = np.arange(25) / FPS
-    zf = trace_fan(turb, elev, wall, frames)
+    zf = trace_fan(turb, elev, wall, np.arange(49) / FPS)        # 2 s at 24 fps
+    zg = trace_fan(turb, elev, wall, np.arange(12) * 6 / FPS)    # the GIF's 0.25 s
     rows = []
     for i, a in enumerate(elev):
         path = mean_path(mean, EYE, [0, np.cos(a), np.sin(a)], wall)
         pred = predicted_displacement(mean, turb, path, wall, times)
         pred_line = predicted_displacement(mean, turb, path, wall, times, lensing=False)
-        long_t = np.linspace(0, 600, 400)
-        pred_long = predicted_displacement(mean, turb, path, wall, long_t)
+        pred_long = predicted_displacement(mean, turb, path, wall, np.linspace(0, 1200, 400))
         meas = zt[:, i] - z0[i]
+        px = wall * pixel_angle(480)
         rows.append(dict(
             elevation_deg=float(np.degrees(a)), z_wall=float(z0[i]),
+            lowest=float(path[:, 2].min()),
             rms_measured_urad=float(np.std(meas) / wall * 1e6),
             rms_predicted_urad=float(np.std(pred) / wall * 1e6),
             rms_predicted_no_lensing_urad=float(np.std(pred_line) / wall * 1e6),
-            rms_expected_600s_urad=float(np.std(pred_long) / wall * 1e6),
-            worst_time_mismatch_urad=float(np.max(np.abs(meas - pred)) / wall * 1e6),
-            frame_to_frame_px480=float(np.sqrt(np.mean(np.diff(zf[:, i]) ** 2)) / wall
-                                       / pixel_angle(480)),
-            rms_px480=float(np.std(meas) / wall / pixel_angle(480))))
+            rms_expected_1200s_urad=float(np.std(pred_long) / wall * 1e6),
+            correlation=float(np.corrcoef(meas, pred)[0, 1]),
+            rms_px480=float(np.std(meas) / px),
+            frame_to_frame_px480=float(np.sqrt(np.mean(np.diff(zf[:, i]) ** 2)) / px),
+            gif_step_px480=float(np.sqrt(np.mean(np.diff(zg[:, i]) ** 2)) / px)))
     return rows
 
 
@@ -155,15 +162,18 @@ def cost(quick=False):
     o = np.repeat(EYE[None], len(d), 0)
     scene = union(PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], 800.0, 1))
     out = {}
-    for name, kelvin in (("none", 0.0), ("2K", 2.0), ("none_again", 0.0), ("2K_again", 2.0)):
-        prof = core.profiles.heat_shimmer(turbulence_kelvin=kelvin, **PRESET)
-        field = core.fields.medium(prof, time=1.0)
-        t0 = time.perf_counter()
-        r = core.trace(field, o, d, method="strang", intersect=scene)
-        out[name] = dict(seconds=time.perf_counter() - t0, mean_steps=float(r.steps.mean()),
-                         sin_per_ray=prof.sin_evaluations / len(d), step=prof.default_step)
-    ratio = (out["2K"]["seconds"] + out["2K_again"]["seconds"]) / (
-        out["none"]["seconds"] + out["none_again"]["seconds"])
+    for rnd in range(3):                    # interleaved; the best of three counts
+        for name, kelvin in (("none", 0.0), ("2K", 2.0)):
+            prof = core.profiles.heat_shimmer(turbulence_kelvin=kelvin, **PRESET)
+            field = core.fields.medium(prof, time=1.0)
+            t0 = time.perf_counter()
+            r = core.trace(field, o, d, method="strang", intersect=scene)
+            sec = time.perf_counter() - t0
+            if name not in out or sec < out[name]["seconds"]:
+                out[name] = dict(seconds=sec, mean_steps=float(r.steps.mean()),
+                                 sin_per_ray=prof.sin_evaluations / len(d),
+                                 step=prof.default_step)
+    ratio = out["2K"]["seconds"] / out["none"]["seconds"]
     return dict(rays=len(d), runs=out, ratio=ratio)
 
 
@@ -221,19 +231,25 @@ def main():
                   np.round(np.median(np.abs(steps), axis=0), 2).tolist())
         return
     c = cost(args.quick)
-    print(f"cost, {c['rays']} demo-camera rays, strang, default steps:")
+    print(f"cost, {c['rays']} demo-camera rays, strang, default steps (best of 3):")
     for k, v in c["runs"].items():
         print(f"  {k:11s} {v['seconds']:6.2f} s  step {v['step']:.3f} m  "
               f"{v['mean_steps']:6.1f} steps/ray  {v['sin_per_ray']:7.0f} sin+cos/ray")
     print(f"  turbulence / none: {c['ratio']:.2f}x")
     rows = jitter(args.quick)
-    print("jitter of a wall 300 m away (2 K, preset: scale 2.7 m, wind 3 m/s), urad rms:")
-    print("  elev deg  z_wall  measured  predicted  (no lensing)  600 s expect  worst |meas-pred|"
-          "  px rms@480  frame-to-frame px@480")
+    print("jitter of a wall 300 m away (2 K, preset: scale 2.7 m, wind 3 m/s), 80 times "
+          "over 240 s; urad rms unless px (480 px wide, 125 urad/px):")
+    print("  elev deg  z_wall  lowest  traced  Jacobi  path-int  1200 s  corr   px rms"
+          "  px/frame@24fps  px/0.25 s")
     for r in rows:
-        print("  {elevation_deg:7.3f} {z_wall:6.3f}  {rms_measured_urad:8.1f}  {rms_predicted_urad:9.1f}"
-              "  {rms_predicted_no_lensing_urad:11.1f}  {rms_expected_600s_urad:11.1f}"
-              "  {worst_time_mismatch_urad:14.1f}  {rms_px480:9.2f}  {frame_to_frame_px480:9.2f}".format(**r))
+        print("  {elevation_deg:7.3f} {z_wall:6.3f} {lowest:6.3f}  {rms_measured_urad:6.1f}"
+              "  {rms_predicted_urad:6.1f}  {rms_predicted_no_lensing_urad:7.1f}"
+              "  {rms_expected_1200s_urad:6.1f}  {correlation:5.2f}  {rms_px480:6.2f}"
+              "  {frame_to_frame_px480:13.3f}  {gif_step_px480:8.2f}".format(**r))
+    m = np.array([r["rms_measured_urad"] for r in rows])
+    p = np.array([r["rms_predicted_urad"] for r in rows])
+    print(f"  over the fan: traced {np.sqrt(np.mean(m ** 2)):.1f}, Jacobi estimate "
+          f"{np.sqrt(np.mean(p ** 2)):.1f} urad rms")
     with open(os.path.join(ROOT, "bench", "shimmer.json"), "w") as fh:
         json.dump(dict(cost=c, jitter=rows), fh, indent=1)
 

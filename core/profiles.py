@@ -69,7 +69,9 @@ class HeatShimmer(Profile):
     #: horizontal wavelengths span [1, HORIZONTAL_SPAN] turbulence scales
     HORIZONTAL_SPAN = 32.0
     #: the fluctuations end (value and slope zero) at this many layer heights
-    CUTOFF_LAYERS = 12.0
+    CUTOFF_LAYERS = 6.0
+    #: ... faded out (C1 smoothstep) from this many layer heights on
+    FADE_LAYERS = 4.0
     #: the rms fluctuation decays over this many layer heights (its variance follows
     #: the mean excess temperature)
     ENVELOPE_LAYERS = 2.0
@@ -107,7 +109,8 @@ class HeatShimmer(Profile):
         self.default_max_steps = 20000
         self.cutoff = self.CUTOFF_LAYERS * L
         self._lt = self.ENVELOPE_LAYERS * L
-        self._tail = math.exp(-self.cutoff / self._lt)
+        self.fade = self.FADE_LAYERS * L
+        self._fade_width = self.cutoff - self.fade
         rng = np.random.default_rng(seed)
         n = waves if self.turbulence_kelvin > 0 else 0
         frac = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(n)
@@ -124,7 +127,7 @@ class HeatShimmer(Profile):
         var = kmag ** (-2.0 / 3.0)
         # unit variance of S (each wave a sin: variance a^2 / 2), times the rms at h = 0
         self.wave_unit = np.sqrt(2.0 * var / var.sum()) if n else np.zeros(0)
-        self.sigma_ground = self.turbulence_kelvin / self._envelope_value(0.0)
+        self.sigma_ground = self.turbulence_kelvin
         self.wave_amp = self.sigma_ground * self.wave_unit     # kelvin at the ground
         self._k_t = np.ascontiguousarray(np.vstack([self.wave_k.T, self.wave_phase]))
         self._unit32 = self.wave_unit.astype(np.float32)
@@ -134,10 +137,24 @@ class HeatShimmer(Profile):
 
     # -- the pieces, plain numpy --------------------------------------------------
     def _envelope_value(self, h):
-        """E(h) = exp(-h/L) - e^-8 (1 + (8L - h)/L) below 8 L, 0 above (C1 at 8 L)."""
-        lt = self._lt
-        e = np.exp(-h / lt)
-        return np.where(h < self.cutoff, e - self._tail * (1.0 + (self.cutoff - h) / lt), 0.0)
+        """E(h) = exp(-h/2L) w(h): w = 1 below 4 L, a C1 smoothstep to 0 at 6 L."""
+        h = np.asarray(h, float)
+        env, _ = self._envelope(h, np.exp(-h / self._lt))
+        return env
+
+    def _envelope(self, h, e2):
+        """E(h) and dE/dh at plain arrays, given e2 = exp(-h/2L)."""
+        env = e2.copy()
+        denv = e2 * (-1.0 / self._lt)
+        fading = np.flatnonzero(h > self.fade)
+        if len(fading):
+            u = np.minimum((h[fading] - self.fade) / self._fade_width, 1.0)
+            w = 1.0 - u * u * (3.0 - 2.0 * u)
+            dw = (-6.0 / self._fade_width) * u * (1.0 - u)
+            e = e2[fading]
+            env[fading] = e * w
+            denv[fading] = e * (dw - w / self._lt)
+        return env, denv
 
     def _frozen(self, x, y, t):
         wx, wy = self.wind
@@ -181,9 +198,9 @@ class HeatShimmer(Profile):
                 hs = h if idx is None else h[idx]
                 if idx is not None:
                     xs, ys = xs[idx], ys[idx]
-                lt = self._lt
-                es = np.exp(-hs / lt)
-                env = self.sigma_ground * (es - self._tail * (1.0 + (self.cutoff - hs) / lt))
+                env, denv = self._envelope(hs, np.exp(hs * (-1.0 / self._lt)))
+                env *= self.sigma_ground
+                denv *= self.sigma_ground
                 q = np.stack([xs, ys, hs, np.ones_like(hs)], axis=1)
                 phase, red, p32, sc32 = self._buffers(len(hs))
                 np.matmul(q, self._k_t, out=phase)          # k . xi + phase
@@ -205,7 +222,6 @@ class HeatShimmer(Profile):
                     self.sin_evaluations += c.size
                     g = (c @ self._unit_k32).astype(float)           # (m, 3)
                     g *= env[:, None]
-                    denv = self.sigma_ground * (self._tail - es) / lt
                     tx, ty, tz = g[:, 0], g[:, 1], g[:, 2] + denv * turb
                 if idx is None:
                     temp = temp + dtemp
@@ -231,10 +247,12 @@ class HeatShimmer(Profile):
         temp = self.t_air + self.dt_ground * e
         if len(self.wave_amp):
             xs, ys = self._frozen(x, y, t)
-            lt = self._lt
-            et = np.exp(-h / lt)
-            env = self.sigma_ground * np.where(
-                value(h) < self.cutoff, et - self._tail * (1.0 + (self.cutoff - h) / lt), 0.0)
+            et = np.exp(-h / self._lt)
+            hv = value(h)
+            # the smoothstep in dual arithmetic (u is 0 below 4 L and 1 above 6 L)
+            u = np.where(hv < self.fade, 0.0 * h,
+                         np.where(hv > self.cutoff, 0.0 * h + 1.0, (h - self.fade) / self._fade_width))
+            env = self.sigma_ground * et * (1.0 - u * u * (3.0 - 2.0 * u))
             turb = 0.0
             for (kx, ky, kz), ph, a in zip(self.wave_k, self.wave_phase, self.wave_unit):
                 turb = turb + a * np.sin(kx * xs + ky * ys + kz * h + ph)

@@ -60,12 +60,12 @@ def test_fluctuations_have_the_stated_rms_envelope_and_cutoff():
     n = 40000
     xy = np.c_[rng.uniform(-500, 500, n), rng.uniform(-500, 500, n)]
     L = prof.layer_height
-    for h, expect in ((0.0, 2.0), (2 * L, 2.0 * prof._envelope_value(2 * L) / prof._envelope_value(0.0))):
+    for h, expect in ((0.0, 2.0), (2 * L, 2.0 * math.exp(-1)), (5 * L, 2.0 * math.exp(-2.5) * 0.5)):
         z = np.full(n, h)
         dT = prof.temperature(xy[:, 0], xy[:, 1], z, 0.0) - (prof.t_air + prof.dt_ground * np.exp(-h / L))
         assert np.std(dT) == pytest.approx(expect, rel=0.06)
-    assert prof._envelope_value(2 * L) / prof._envelope_value(0.0) == pytest.approx(math.exp(-1), rel=0.03)
-    # above 12 layer heights (the medium's top) nothing is evaluated and n is the mean
+    # the variance follows the mean excess exp(-h/L) up to 4 L, then fades out by 6 L;
+    # above 6 L nothing is evaluated and n is the mean
     before = prof.sin_evaluations
     z = np.full(100, prof.cutoff + 0.01)
     mean = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
@@ -176,7 +176,6 @@ def test_time_shift_trick_equals_tracing_at_the_time():
     np.testing.assert_allclose(r.position[:, 2], z[1], rtol=0, atol=1e-7)
 
 
-@pytest.mark.slow
 def test_distant_edge_jitters_as_the_path_integral_predicts():
     """A fan of rays grazing over the hot road to a wall (a distant edge) 300 m away,
     traced at 80 times over 240 s, against the first-order estimate (Jacobi equation
@@ -184,7 +183,8 @@ def test_distant_edge_jitters_as_the_path_integral_predicts():
     two time series agree (correlation > 0.85, rms within 25 %); lower, the ray is
     displaced by more than the shortest vertical wavelength (3.75 cm) inside the layer,
     the first-order estimate keeps only the size (rms within 2.5x per ray, 1.5x over
-    the fan). The rms is more than half a pixel of the demo's 480-pixel image."""
+    the fan). Rays into the layer jitter by more than 0.8 px rms in the demo's 480-pixel
+    image."""
     mean = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
     turb = core.profiles.heat_shimmer(**PRESET)
     wall = 300.0
@@ -210,7 +210,9 @@ def test_distant_edge_jitters_as_the_path_integral_predicts():
     assert np.all(np.abs(np.log(ratio[weak])) < np.log(1.25)), ratio
     assert np.all(np.abs(np.log(ratio)) < np.log(2.5)), ratio
     assert 1 / 1.5 < np.sqrt(np.mean(meas ** 2) / np.mean(pred ** 2)) < 1.5
-    assert np.mean(meas) > 0.6 * PIXEL_480 and np.all(meas > 0.3 * PIXEL_480), meas / PIXEL_480
+    # visible: the rays that dip below 4 L (into the fluctuations) jitter by > 0.8 px rms
+    deep = np.array([i not in weak for i in range(len(elev))])
+    assert np.all(meas[deep] > 0.8 * PIXEL_480) and np.mean(meas) > 0.6 * PIXEL_480, meas / PIXEL_480
 
 
 def _cost_rays():
