@@ -78,8 +78,12 @@ MAX_BLADES = 16               # Blender's limit for aperture_blades
 MIN_FSTOP = 1e-5
 MIN_FOCAL_DISTANCE = 1e-5
 # The lens samples come from their own random stream, independent of the pixel jitter:
-# np.random.SeedSequence(seed, spawn_key=(LENS_STREAM,)).
+# np.random.SeedSequence(seed, spawn_key=(LENS_STREAM, block)).
 LENS_STREAM = 0x1E45
+#: the pixel-jitter stream, and the pixels that share one generator (any pixel range
+#: of an image can be generated alone: render slices, worker processes)
+JITTER_STREAM = 0x717
+RNG_BLOCK = 4096
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -339,33 +343,30 @@ class CameraModel:
         bokeh[:, 0] /= self.aperture_ratio
         return bokeh * self.aperture_size
 
-    def lens_samples(self, samples: int = 1, seed: int = 0) -> np.ndarray:
-        """Lens samples ``(H*W*S, 2)`` in ``[0, 1)^2``, ordered like ``raster_positions``.
+    def lens_samples(self, samples: int = 1, seed: int = 0, p0: int = 0,
+                     p1: int | None = None) -> np.ndarray:
+        """Lens samples ``(H*W*S, 2)`` in ``[0, 1)^2`` (of pixels ``[p0, p1)``), ordered
+        like ``raster_positions``.
 
         Per pixel, the ``S`` points are a rank-1 lattice ``((s + 1/2) / S, s * g)``
         (``g`` the golden ratio's fractional part: stratified in u, evenly spread in 2-D)
         shifted toroidally by a random offset and handed to the pixel's samples in a
         random order, so a sample's lens point is independent of its position in the
-        pixel. The random numbers come from ``np.random.SeedSequence(seed,
-        spawn_key=(LENS_STREAM,))``, a stream independent of the pixel jitter
+        pixel. The random numbers come from per-block generators of ``seed`` on the lens
+        stream (:meth:`_blocks` with ``LENS_STREAM``), independent of the pixel jitter
         (``raster_positions`` is the same with and without DOF).
         """
-        s = _integer_argument("samples", samples, 1, 1 << 16)
-        n = self.width * self.height
-        if n * s > 1 << 31:
-            raise ValueError(f"samples = {samples} gives {n * s} rays for a "
-                             f"{self.width}x{self.height} image; allowed: at most "
-                             f"{1 << 31} rays")
-        try:
-            sequence = np.random.SeedSequence(seed, spawn_key=(LENS_STREAM,))
-        except (TypeError, ValueError):
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}") from None
-        rng = np.random.default_rng(sequence)
+        s, p0, p1 = self._pixel_range(samples, p0, p1)
         k = np.arange(s, dtype=float)
         base_u = (k + 0.5) / s
         base_v = np.mod(k * _GOLDEN, 1.0)
-        shift = rng.random((n, 2))
-        order = np.argsort(rng.random((n, s)), axis=1)
+
+        def draw(rng, n):
+            return rng.random((n, 2)), np.argsort(rng.random((n, s)), axis=1)
+        got = self._blocks(seed, LENS_STREAM, p0, p1, draw)
+        if got is None:
+            return np.zeros((0, 2))
+        shift, order = got
         u = np.mod(base_u[order] + shift[:, :1], 1.0)
         v = np.mod(base_v[order] + shift[:, 1:], 1.0)
         return np.stack([u.ravel(), v.ravel()], axis=1)
@@ -444,32 +445,76 @@ class CameraModel:
         origins = start @ rotation.T + self.matrix_world[:3, 3]
         return origins, directions
 
-    def raster_positions(self, samples: int = 1, seed: int = 0
-                         ) -> tuple[np.ndarray, np.ndarray]:
-        """Raster positions ``(px, py)`` of every sample, ordered ``(j*W + i)*S + s``.
+    def _pixel_range(self, samples, p0, p1):
+        s = _integer_argument("samples", samples, 1, 1 << 16)
+        n = self.width * self.height
+        p1 = n if p1 is None else int(p1)
+        p0 = int(p0)
+        if not 0 <= p0 <= p1 <= n:
+            raise ValueError(f"pixel range [{p0}, {p1}) is outside the image's {n} pixels")
+        if n * s > 1 << 31:
+            raise ValueError(f"samples = {samples} gives {n * s} rays for a "
+                             f"{self.width}x{self.height} image; allowed: at most "
+                             f"{1 << 31} rays")
+        return s, p0, p1
+
+    @staticmethod
+    def _blocks(seed, stream, p0, p1, draw):
+        """``draw(rng, pixels)`` over the RNG blocks covering pixels [p0, p1), cut to
+        the range: block ``b`` (``RNG_BLOCK`` pixels) has its own generator
+        ``SeedSequence(seed, spawn_key=(stream, b))``, so any pixel range is generated
+        on its own (a render slice, a worker) and equals the same range of the whole."""
+        out = []
+        for b in range(p0 // RNG_BLOCK, (p1 - 1) // RNG_BLOCK + 1 if p1 > p0 else p0 // RNG_BLOCK):
+            try:
+                sequence = np.random.SeedSequence(seed, spawn_key=(stream, b))
+            except (TypeError, ValueError):
+                raise ValueError(f"seed must be a non-negative integer, got {seed!r}") from None
+            values = draw(np.random.default_rng(sequence), RNG_BLOCK)
+            lo, hi = max(p0, b * RNG_BLOCK) - b * RNG_BLOCK, min(p1, (b + 1) * RNG_BLOCK) - b * RNG_BLOCK
+            out.append(tuple(v[lo:hi] for v in values))
+        if not out:
+            return None
+        return tuple(np.concatenate(parts) for parts in zip(*out))
+
+    def raster_positions(self, samples: int = 1, seed: int = 0, p0: int = 0,
+                         p1: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Raster positions ``(px, py)`` of every sample of pixels ``[p0, p1)`` (default
+        all), ordered ``(j*W + i)*S + s``.
 
         ``samples == 1``: pixel centres. ``samples > 1``: stratified jitter inside
         each pixel (a random Latin-hypercube pattern of ``samples`` points per pixel,
-        one per row and one per column of an S x S grid), from
-        ``np.random.default_rng(seed)``.
+        one per row and one per column of an S x S grid), from per-block generators of
+        ``seed`` (:meth:`_blocks`): the same for a pixel whether generated alone or with
+        the whole image.
         """
-        s = _integer_argument("samples", samples, 1, 1 << 16)
-        w, h = self.width, self.height
-        j, i = np.divmod(np.arange(w * h), w)
+        s, p0, p1 = self._pixel_range(samples, p0, p1)
+        w = self.width
+        j, i = np.divmod(np.arange(p0, p1), w)
         if s == 1:
             return i + 0.5, j + 0.5
-        if w * h * s > 1 << 31:
-            raise ValueError(f"samples = {samples} gives {w * h * s} rays for a {w}x{h} "
-                             f"image; allowed: at most {1 << 31} rays")
-        rng = np.random.default_rng(seed)
-        n = w * h
         strata = np.arange(s, dtype=float)
-        ox = (strata + rng.random((n, s))) / s
-        perm = np.argsort(rng.random((n, s)), axis=1)
-        oy = (perm + rng.random((n, s))) / s
-        px = (i[:, None] + ox).ravel()
-        py = (j[:, None] + oy).ravel()
-        return px, py
+
+        def draw(rng, n):
+            ox = (strata + rng.random((n, s))) / s
+            perm = np.argsort(rng.random((n, s)), axis=1)
+            oy = (perm + rng.random((n, s))) / s
+            return ox, oy
+        got = self._blocks(seed, JITTER_STREAM, p0, p1, draw)
+        if got is None:
+            return np.zeros(0), np.zeros(0)
+        ox, oy = got
+        return (i[:, None] + ox).ravel(), (j[:, None] + oy).ravel()
+
+    def pixel_rays(self, p0: int, p1: int, samples: int = 1, seed: int = 0
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """The rays of pixels ``[p0, p1)`` only (every sample): what a render slice
+        traces, generated where it is traced, so memory is bounded by the slice. Equal
+        to the same rows of :meth:`rays`."""
+        px, py = self.raster_positions(samples, seed, p0, p1)
+        if not self.has_dof:
+            return self.rays_at(px, py)
+        return self.rays_at(px, py, self.lens_samples(samples, seed, p0, p1))
 
     def rays(self, samples: int = 1, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
         """All primary rays: ``origins (H*W*S, 3)``, unit ``directions (H*W*S, 3)``.

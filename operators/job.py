@@ -67,13 +67,19 @@ class RenderJob:
         whole image rows (the render engine writes each as a tile); ``clip_end``: the
         camera's Clip End, surfaces farther along the path show the world."""
         self.field = field
-        self.origins = np.asarray(origins, float)
-        self.directions = np.asarray(directions, float)
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
-        if len(self.origins) != pixels * self.samples:
-            raise ValueError("expected {} rays for {}x{} pixels x {} samples, got {}".format(
-                pixels * self.samples, width, height, samples, len(self.origins)))
+        if callable(origins):
+            # a ray source (p0, p1) -> (origins, directions) of pixels [p0, p1): rays are
+            # made where a slice is traced, so memory is bounded by the slice
+            self.ray_source, self.origins, self.directions = origins, None, None
+        else:
+            self.ray_source = None
+            self.origins = np.asarray(origins, float)
+            self.directions = np.asarray(directions, float)
+            if len(self.origins) != pixels * self.samples:
+                raise ValueError("expected {} rays for {}x{} pixels x {} samples, got {}".format(
+                    pixels * self.samples, width, height, samples, len(self.origins)))
         self.trace_options = dict(trace_options)
         self.trace = core.trace if trace is None else trace     # the tracer the plan chose
         self.intersect = intersect
@@ -123,7 +129,11 @@ class RenderJob:
         p0, p1 = self.bounds[k]
         s = self.samples
         rays = slice(p0 * s, p1 * s)
-        result = self.trace(self.field, self.origins[rays], self.directions[rays],
+        if self.ray_source is None:
+            origins, directions = self.origins[rays], self.directions[rays]
+        else:
+            origins, directions = self.ray_source(p0, p1)
+        result = self.trace(self.field, origins, directions,
                             intersect=self.intersect, **self.trace_options)
         if self.clip_end is not None:      # beyond Clip End: the world along the ray
             far = (result.status == core.Status.HIT) & (result.path_length > self.clip_end)

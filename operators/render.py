@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import bpy
 
+import os
+
 import numpy as np
 
 from .. import core
@@ -67,22 +69,21 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
             settings, resolution=(width, height), camera_location=location,
             camera_height=location[2] - float(settings.get("ground_z", 0.0)))
         camera_model = scene_export.camera_model(scene, camera_eval)
-        origins, directions = camera_model.rays(plan.samples, plan.seed)
-        plan.field.check_observer(origins)     # every ray's origin (orthographic cameras)
+        box = (0, 0, camera_model.width, camera_model.height)
+        if engine and render.use_border:
+            x0, x1 = int(render.border_min_x * width), int(np.ceil(render.border_max_x * width))
+            y0, y1 = int(render.border_min_y * height), int(np.ceil(render.border_max_y * height))
+            x0, y0 = min(max(x0, 0), width - 1), min(max(y0, 0), height - 1)
+            x1, y1 = max(min(x1, width), x0 + 1), max(min(y1, height), y0 + 1)
+            box = (x0, y0, x1, y1)
+        check_memory(box, plan.samples, engine, settings["diagnostics"])
+        rays = RaySource(camera_model, box, plan.samples, plan.seed)
+        # the camera must be a valid observer: every origin on a coarse grid of the image
+        # (all of them coincide for a pinhole; orthographic origins span the view plane)
+        plan.field.check_observer(rays.probe_origins())
     except ValueError as exc:
         raise RenderError(str(exc)) from None
     field, options = plan.field, plan.options
-    box = None
-    if engine and render.use_border:
-        x0, x1 = int(render.border_min_x * width), int(np.ceil(render.border_max_x * width))
-        y0, y1 = int(render.border_min_y * height), int(np.ceil(render.border_max_y * height))
-        x0, y0 = min(max(x0, 0), width - 1), min(max(y0, 0), height - 1)
-        x1, y1 = max(min(x1, width), x0 + 1), max(min(y1, height), y0 + 1)
-        box = (x0, y0, x1, y1)
-        s = plan.samples
-        pix = (np.arange(y0, y1)[:, None] * width + np.arange(x0, x1)[None, :]).ravel()
-        rays = (pix[:, None] * s + np.arange(s)[None, :]).ravel()
-        origins, directions = origins[rays], directions[rays]
 
     exported = scene_export.export_scene(depsgraph, for_render=True)
     warnings = list(exported.warnings) + plan.warnings
@@ -105,9 +106,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
         options = dict(options, pixel_angle=camera_model.pixel_angle())
         if len(exported.triangles):
             options["bounds"] = settings_mod.padded_bounds(exported.triangles)
-    jw, jh = (box[2] - box[0], box[3] - box[1]) if box else (camera_model.width,
-                                                             camera_model.height)
-    job = RenderJob(field, origins, directions, jw, jh, plan.samples, options, intersect,
+    jw, jh = box[2] - box[0], box[3] - box[1]
+    job = RenderJob(field, rays, None, jw, jh, plan.samples, options, intersect,
                     exported.shading, diagnostics=settings["diagnostics"] and not engine,
                     slice_rays=slice_rays, trace=plan.trace, passes=engine,
                     transparent=engine and render.film_transparent,
@@ -115,11 +115,67 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     triangle_material_pass=exported.triangle_material_pass,
                     row_aligned=engine, clip_end=camera_eval.data.clip_end)
     job.settings = settings
-    job.box = box or (0, 0, jw, jh)          # where the job's pixels sit in the frame
+    job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take
     job.workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
                    else default_workers())
     return job, warnings
+
+
+class RaySource:
+    """The camera's rays of job pixels [p0, p1) (the job covers ``box`` of the frame),
+    made where a slice is traced: memory is bounded by the slice, not the image."""
+
+    def __init__(self, camera_model, box, samples, seed):
+        self.camera, self.box, self.samples, self.seed = camera_model, box, samples, seed
+
+    def __call__(self, p0, p1):
+        x0, y0, x1, _y1 = self.box
+        w, full = x1 - x0, self.camera.width
+        if w == full and x0 == 0:        # whole rows: one contiguous frame range
+            off = y0 * full
+            return self.camera.pixel_rays(off + p0, off + p1, self.samples, self.seed)
+        parts = []
+        for row in range(p0 // w, (p1 - 1) // w + 1):
+            a, b = max(p0, row * w) - row * w, min(p1, (row + 1) * w) - row * w
+            start = (y0 + row) * full + x0
+            parts.append(self.camera.pixel_rays(start + a, start + b, self.samples, self.seed))
+        return tuple(np.concatenate(c) for c in zip(*parts))
+
+    def probe_origins(self):
+        """Ray origins of a coarse grid of pixels (corners included)."""
+        x0, y0, x1, y1 = self.box
+        full = self.camera.width
+        xs = np.unique(np.linspace(x0, x1 - 1, 9).astype(int))
+        ys = np.unique(np.linspace(y0, y1 - 1, 9).astype(int))
+        out = [self.camera.pixel_rays(y * full + x, y * full + x + 1, self.samples,
+                                      self.seed)[0] for y in ys for x in xs]
+        return np.concatenate(out)
+
+
+#: bytes the render keeps per pixel (colour) and per ray (diagnostics), and the passes
+BYTES_PER_PIXEL, BYTES_PER_RAY_DIAGNOSTICS = 16, 13
+BYTES_PER_PIXEL_PASSES = 4 * 9
+
+
+def check_memory(box, samples, engine, diagnostics, available=None) -> None:
+    """Refuse, before allocating, a render whose buffers cannot fit: the image's colour
+    (and passes), the per-ray diagnostics, and a slice per worker (bounded)."""
+    pixels = (box[2] - box[0]) * (box[3] - box[1])
+    need = pixels * (BYTES_PER_PIXEL + (BYTES_PER_PIXEL_PASSES if engine else 0))
+    if diagnostics and not engine:
+        need += pixels * samples * BYTES_PER_RAY_DIAGNOSTICS
+    if available is None:
+        try:
+            available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (ValueError, OSError, AttributeError):
+            return
+    if need > 0.8 * available:
+        raise RenderError(
+            "Resolution {}x{} with {} samples needs about {:.1f} GB for its buffers but only "
+            "{:.1f} GB of memory is free: lower the resolution %{}".format(
+                box[2] - box[0], box[3] - box[1], samples, need / 1e9, available / 1e9,
+                " or turn Diagnostics off" if diagnostics else ""))
 
 
 def engine_warnings(scene, camera) -> list:
@@ -145,7 +201,15 @@ def diagnostic_image_name(image_name: str, kind: str) -> str:
 def write_result(context, job):
     """Write the (possibly partial) image and the statistics, pack them into the .blend
     (they survive save and reopen); show the image when there is a UI."""
-    image = bridge_image.write_image(job.settings["image_name"], job.image())
+    try:
+        image = bridge_image.write_image(job.settings["image_name"], job.image())
+    except ValueError:
+        # a user's image took the name while rendering: never overwrite it, never lose
+        # the render: a new image next to it (Blender adds .001), named in a warning
+        image = bridge_image.write_image(job.settings["image_name"], job.image(),
+                                         overwrite_policy=bridge_image.NEW)
+        job.warnings_after = ["An image of yours is now called '{}': the render went to "
+                              "'{}' instead".format(job.settings["image_name"], image.name)]
     stats = job.stats()
     for key in [k for k in image.keys()            # statistics of an earlier render
                 if k.startswith("symplectic_") and k != "symplectic_render"]:
@@ -176,6 +240,10 @@ def progress_text(job) -> str:
     return text
 
 
+#: modal renders in progress (one at a time: a second is refused, not run over the first)
+_RUNNING = set()
+
+
 class SYMPLECTIC_OT_render(bpy.types.Operator):
     """Render the active camera's view with curved rays into an image"""
     bl_idname = "symplectic.render"
@@ -192,6 +260,10 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         return context.scene is not None and hasattr(context.scene, "symplectic")
 
     def _prepare(self, context):
+        if _RUNNING:
+            self.report({'ERROR'}, "A Symplectic render is already running: wait for it or "
+                        "press Esc to stop it")
+            return None
         try:
             job, warnings = prepare_job(context)
         except RenderError as exc:
@@ -203,6 +275,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
 
     def _finish(self, context, job):
         _image, stats = write_result(context, job)
+        for warning in getattr(job, "warnings_after", ()):
+            self.report({'WARNING'}, warning)
         level = report_level(stats)
         if level != 'INFO':
             self.report({'WARNING'}, UNFINISHED_HINT)
@@ -235,6 +309,7 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
             return {'CANCELLED'}
         self._job = job
         self._run = ParallelRun(job, job.workers).start()
+        _RUNNING.add(id(self))
         wm = context.window_manager
         wm.progress_begin(0, job.total)
         self._area = context.area
@@ -251,6 +326,7 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
                 self._area = None
 
     def _end(self, context):
+        _RUNNING.discard(id(self))
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)

@@ -283,3 +283,53 @@ def test_unread_material_inputs_are_named(ext):
     last = f12(scene, ext)
     line = next(w for w in last["warnings"] if "material 'Red'" in w)
     assert "Metallic" in line and "Transmission Weight" in line
+
+
+def test_renders_that_cannot_fit_are_refused_before_allocating(ext):
+    render = ext.operators.render
+    # 16k x 16k streams: only the colour buffer (4.3 GB) is kept, which fits 24 GB
+    render.check_memory((0, 0, 16384, 16384), 4, False, False, available=24e9)
+    with pytest.raises(render.RenderError, match="needs about 14.0 GB"):
+        render.check_memory((0, 0, 512, 512), 4096, False, True, available=8e9)
+    # the operator refuses it with that message and leaves the scene alone
+    scene, _floor, _cam = floor_scene(512, 512)
+    scene.symplectic.samples = 4096
+    scene.symplectic.diagnostics = True
+    free = render.check_memory.__defaults__
+    with pytest.raises(RuntimeError, match="needs about"):
+        import unittest.mock as mock
+        with mock.patch.object(render.os, "sysconf", side_effect=lambda k: {
+                "SC_AVPHYS_PAGES": 1_000_000, "SC_PAGE_SIZE": 4096}[k]):
+            bpy.ops.symplectic.render()
+    assert free == render.check_memory.__defaults__
+    assert scene.symplectic.image_name not in bpy.data.images
+
+
+def test_a_second_render_while_one_runs_is_refused(ext):
+    floor_scene(8, 6)
+    render = ext.operators.render
+    render._RUNNING.add("a modal render")
+    try:
+        with pytest.raises(RuntimeError, match="already running"):
+            bpy.ops.symplectic.render()
+    finally:
+        render._RUNNING.discard("a modal render")
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+
+
+def test_a_user_image_that_takes_the_name_mid_render_keeps_both(ext, monkeypatch):
+    scene, _floor, _cam = floor_scene(8, 6)
+    job_mod = ext.operators.job
+    trace_slice = job_mod.RenderJob.trace_slice
+
+    def taking_the_name(self, k):
+        if scene.symplectic.image_name not in bpy.data.images:
+            bpy.data.images.new(scene.symplectic.image_name, 4, 4)   # the user's image
+        return trace_slice(self, k)
+    monkeypatch.setattr(job_mod.RenderJob, "trace_slice", taking_the_name)
+    scene.render.threads_mode, scene.render.threads = 'FIXED', 1     # traced here
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+    user = bpy.data.images[scene.symplectic.image_name]
+    assert tuple(user.size) == (4, 4) and not user.get("symplectic_render")
+    ours = [im for im in bpy.data.images if im.name.startswith(scene.symplectic.image_name + ".")]
+    assert len(ours) == 1 and tuple(ours[0].size) == (8, 6)

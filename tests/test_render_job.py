@@ -159,3 +159,33 @@ def test_a_worker_error_reaches_the_caller():
     with pytest.raises(RuntimeError, match="numerics bug"):
         run.wait()
     run.cancel()
+
+
+# ------------------------------------------------ memory bounded by the slice (issue 11)
+def test_a_streamed_job_equals_the_array_job_and_keeps_memory_to_the_slice():
+    import tracemalloc
+    cam = camera(96, 64)
+    field = core.fields.medium(core.profiles.expression("1 + 0.05*z*z"))
+    opts = {"method": "strang", "step": 0.05, "max_steps": 60}
+
+    def make(streamed):
+        rays = ((lambda p0, p1: cam.pixel_rays(p0, p1, 4, 0)) if streamed
+                else cam.rays(4, 0))
+        o, d = (rays, None) if streamed else rays
+        return RenderJob(field, o, d, 96, 64, 4, opts, PlaneIntersector((0, 0, 1), 0.0),
+                         plane_scene(), slice_rays=1024)
+    tracemalloc.start()
+    arrays = make(False)
+    arrays.run()
+    _cur, peak_arrays = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    tracemalloc.start()
+    streamed = make(True)
+    streamed.run()
+    _cur, peak_streamed = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    np.testing.assert_array_equal(streamed.image(), arrays.image())
+    rays_bytes = 96 * 64 * 4 * 48                 # origins + directions of every ray
+    assert peak_arrays - peak_streamed > 0.7 * rays_bytes, (peak_arrays, peak_streamed)
+
+
