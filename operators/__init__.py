@@ -7,8 +7,8 @@ imported on registration.
 
 
 def _modules():
-    from . import demo, engine, render
-    return (render, demo, engine)
+    from . import demo, engine, presets, render
+    return (render, demo, presets, engine)
 
 
 def register():

@@ -380,7 +380,9 @@ def test_shipped_presets_are_found_and_load_like_the_demo(ext):
     for name in settings.preset_names():
         bpy.ops.wm.read_homefile(use_empty=True)
         path = settings.preset_path(name)
-        assert bpy.ops.script.execute_preset(filepath=path, menu_idname="SYMPLECTIC_MT_presets") \
+        menu = bpy.types.SYMPLECTIC_MT_presets
+        assert menu.preset_operator == "symplectic.load_preset"      # data, never run
+        assert bpy.ops.symplectic.load_preset(filepath=path, menu_idname=menu.__name__) \
             == {'FINISHED'}
         s = bpy.context.scene.symplectic
         for key, value in settings.read_preset(path).items():
@@ -541,3 +543,26 @@ def test_render_script_exits_non_zero_when_rays_did_not_finish(tmp_path):
     proc = _run_script(tmp_path, "--preset", "heat_shimmer", "--resolution", "8", "6",
                        "--max-steps", "3", "--allow-unfinished", "--output", "ok.png")
     assert proc.returncode == 0, proc.stderr
+
+
+
+def test_a_preset_file_is_read_as_data_never_run(ext, tmp_path):
+    marker = tmp_path / "ran"
+    evil = tmp_path / "evil.py"
+    evil.write_text("import bpy\nsymplectic = bpy.context.scene.symplectic\n"
+                    "open({!r}, 'w').write('x')\nsymplectic.step = 0.5\n".format(str(marker)))
+    assert bpy.ops.symplectic.load_preset(filepath=str(evil)) == {'FINISHED'}
+    assert not marker.exists() and bpy.context.scene.symplectic.step == 0.5
+    code = tmp_path / "code.py"
+    code.write_text("symplectic.step = __import__('os').getpid()\n")
+    with pytest.raises(RuntimeError, match="cannot be read"):
+        bpy.ops.symplectic.load_preset(filepath=str(code))
+    nan = tmp_path / "nan.py"
+    nan.write_text("symplectic.step = nan\n")          # what a NaN setting saves as
+    with pytest.raises(RuntimeError, match="cannot be read"):
+        bpy.ops.symplectic.load_preset(filepath=str(nan))
+    other = tmp_path / "other.py"
+    other.write_text("symplectic.image_name = 'Mine'\nsymplectic.step = 0.25\n")
+    with pytest.raises(RuntimeError, match="image_name, which presets do not carry"):
+        bpy.ops.symplectic.load_preset(filepath=str(other))
+    assert bpy.context.scene.symplectic.step == 0.5      # nothing applied

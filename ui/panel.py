@@ -13,7 +13,7 @@ class SYMPLECTIC_MT_presets(bpy.types.Menu):
     """Shipped and user presets of the Symplectic settings"""
     bl_label = "Symplectic Presets"
     preset_subdir = PRESET_SUBDIR
-    preset_operator = "script.execute_preset"
+    preset_operator = "symplectic.load_preset"    # read as data, never run (operators/presets.py)
     draw = bpy.types.Menu.draw_preset
 
 
