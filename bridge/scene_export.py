@@ -406,6 +406,9 @@ class _Collector:
         if arrays is None or len(arrays.positions) == 0:
             return
         corners, corner_normals = _to_world(arrays, matrix)
+        if not np.all(np.isfinite(corners)):
+            self.converter.warn(f"object '{name}' has vertices at NaN or infinity: left out")
+            return
         slots = [slot.material for slot in material_slots] or [None]
         table = np.array([self.converter.index(m) for m in slots], np.int32)
         self.parts["tris"].append(corners)

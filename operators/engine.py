@@ -17,7 +17,7 @@ import time
 import bpy
 
 from .job import UNFINISHED_HINT, ParallelRun, report_level, summary
-from .render import RenderError, build_job, progress_text
+from .render import RenderError, build_job, describe, progress_text
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
 STANDARD_PASSES = {
@@ -97,7 +97,7 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
                 time.sleep(0.02)
         except Exception as exc:          # a numerics bug: report it, keep what was traced
             run.cancel()
-            LAST_RENDER["error"] = "Render failed: {}".format(exc)
+            LAST_RENDER["error"] = "Render failed: {}".format(describe(exc))
             self.report({'ERROR'}, LAST_RENDER["error"])
             self.error_set(LAST_RENDER["error"])
             return

@@ -230,6 +230,14 @@ def write_result(context, job):
     return image, stats
 
 
+def describe(exc) -> str:
+    """An exception as one line for the user (MemoryError has no message of its own)."""
+    if isinstance(exc, MemoryError):
+        return "out of memory: lower the resolution % or the samples"
+    text = str(exc).strip().splitlines()
+    return text[0] if text else type(exc).__name__
+
+
 def progress_text(job) -> str:
     """Header line while rendering: slices done and the time left at the rate so far."""
     text = "Symplectic: {}/{} slices".format(job.done, job.total)
@@ -294,7 +302,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
             run.start().wait()
         except Exception as exc:   # a bug in the numerics: report it; the previous image stays
             run.cancel()
-            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(exc))
+            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(
+                describe(exc)))
             return {'CANCELLED'}
         self._finish(context, job)
         return {'FINISHED'}
@@ -348,7 +357,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         except Exception as exc:
             self._run.cancel()
             self._end(context)
-            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(exc))
+            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(
+                describe(exc)))
             return {'CANCELLED'}
         context.window_manager.progress_update(job.done)
         self._header(progress_text(job))

@@ -66,6 +66,11 @@ def settings_from_scene(scene) -> dict:
 # -----------------------------------------------------------------------------
 # Meaning of the settings: the one validation layer
 
+#: the largest step accepted, as a multiple of the field's measured default for the method
+#: (beyond it rays only oscillate to max steps: a minute spent on nothing)
+STEP_LIMIT = 20
+
+
 class SettingsError(ValueError):
     """A setting the render cannot use. The message names the setting as the UI shows
     it, its value and the allowed range."""
@@ -246,6 +251,12 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                     "horizon at {:.3g}): move it out or make r_g smaller".format(
                         distance, field.horizon_radius))
         field.check_observer(np.asarray(camera_location, float)[None, :])
+    integ, default_step, _ = core.check_options(field, method=options["method"])
+    if options["step"] is not None and options["step"] > STEP_LIMIT * default_step:
+        raise SettingsError(
+            "Step must be <= {:.4g} for this field and method ({}x its measured default "
+            "{:.4g}; 0 = automatic), got {:g}".format(STEP_LIMIT * default_step, STEP_LIMIT,
+                                                      default_step, options["step"]))
     core.check_options(field, **options)
     tracer = settings.get("bh_tracer", "ORBITAL_PLANE")
     if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":

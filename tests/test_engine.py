@@ -333,3 +333,16 @@ def test_a_user_image_that_takes_the_name_mid_render_keeps_both(ext, monkeypatch
     assert tuple(user.size) == (4, 4) and not user.get("symplectic_render")
     ours = [im for im in bpy.data.images if im.name.startswith(scene.symplectic.image_name + ".")]
     assert len(ours) == 1 and tuple(ours[0].size) == (8, 6)
+
+
+def test_an_object_with_nan_vertices_is_named_and_left_out(ext):
+    scene, floor, _cam = floor_scene(8, 6)
+    floor.data.vertices[0].co = (float("nan"), 0.0, 0.0)
+    last = f12(scene, ext)
+    assert any("object 'Plane' has vertices at NaN" in w for w in last["warnings"])
+
+
+def test_errors_are_described_in_one_line(ext):
+    describe = ext.operators.render.describe
+    assert "out of memory" in describe(MemoryError())
+    assert describe(RuntimeError("a\nb")) == "a" and describe(KeyError()) == "KeyError"

@@ -280,3 +280,15 @@ def test_a_camera_where_the_medium_has_no_index_is_refused_before_any_work():
     assert st.check_settings(s, camera_location=(0.0, 0.0, 0.5)) is None
     assert "refractive index must be finite and > 0 at the camera" in st.check_settings(
         s, camera_location=(0.0, 0.0, 2.0))
+
+
+def test_the_largest_influence_the_ui_allows_renders():
+    plan = st.plan_render(base(bh_tracer="GENERAL", bh_influence=1.0e6))
+    assert plan.field.default_max_steps == 10_000_000
+
+
+def test_a_step_far_beyond_the_measured_default_is_refused():
+    s = base(bh_tracer="GENERAL", bh_form="ISOTROPIC", step=100.0)
+    message = st.check_settings(s)
+    assert message.startswith("Step must be <= ") and "got 100" in message
+    assert st.check_settings(base(bh_tracer="GENERAL", bh_form="ISOTROPIC", step=0.5)) is None
