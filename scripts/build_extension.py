@@ -2,9 +2,13 @@
 
 Usage (from anywhere; paths are relative to the repository root)::
 
-    .venv/bin/python scripts/build_extension.py                 # dist/symplectic_raytracing-0.1.0.zip
-    .venv/bin/python scripts/build_extension.py --split-platforms   # one zip per platform
+    .venv/bin/python scripts/build_extension.py                 # one zip per platform (default)
+    .venv/bin/python scripts/build_extension.py --single-zip    # one zip with every wheel
     .venv/bin/python scripts/build_extension.py --offline       # use wheels/ as it is
+
+Only what git tracks is packed (``git ls-files``, staged into a temporary folder with the
+wheels and the manifest), so stray files in a working tree (keys, caches, renders) never
+reach a zip; the manifest's exclude patterns then leave out tests and references.
 
 The wheels are downloaded with ``pip download`` into ``wheels/`` (git-ignored, reused on the
 next run). numpy ships with Blender and is never bundled. The packer is Blender's own
@@ -115,10 +119,41 @@ def rewrite_manifest(wheels: list[str], platforms: list[str]) -> None:
         print("updated", os.path.relpath(MANIFEST, ROOT), file=sys.stderr)
 
 
-def build(output_dir: str, split_platforms: bool) -> list[str]:
+def tracked_files() -> list[str]:
+    """The repository's tracked files (relative paths), from git."""
+    proc = subprocess.run(["git", "-C", ROOT, "ls-files", "-z"], capture_output=True)
+    if proc.returncode != 0:
+        sys.exit("not a git checkout: the extension is built from `git ls-files` only")
+    return [p for p in proc.stdout.decode().split("\0") if p]
+
+
+def stage(folder: str, wheels: list[str]) -> None:
+    """Copy the tracked files, the wheels and the (rewritten) manifest into ``folder``."""
+    import shutil
+    for rel in tracked_files():
+        src = os.path.join(ROOT, rel)
+        if not os.path.isfile(src):       # deleted in the working tree
+            continue
+        dst = os.path.join(folder, rel)
+        os.makedirs(os.path.dirname(dst), exist_ok=True)
+        shutil.copy2(src, dst)
+    os.makedirs(os.path.join(folder, "wheels"), exist_ok=True)
+    for wheel in wheels:
+        shutil.copy2(wheel, os.path.join(folder, "wheels", os.path.basename(wheel)))
+    shutil.copy2(MANIFEST, os.path.join(folder, "blender_manifest.toml"))
+
+
+def build(output_dir: str, split_platforms: bool, wheels: list[str]) -> list[str]:
+    import tempfile
     ext = blender_ext_path()
     os.makedirs(output_dir, exist_ok=True)
-    cmd = [sys.executable, ext, "build", "--source-dir", ROOT, "--output-dir", output_dir,
+    with tempfile.TemporaryDirectory(prefix="symplectic-build-") as folder:
+        stage(folder, wheels)
+        return _build(ext, folder, output_dir, split_platforms)
+
+
+def _build(ext: str, source: str, output_dir: str, split_platforms: bool) -> list[str]:
+    cmd = [sys.executable, ext, "build", "--source-dir", source, "--output-dir", output_dir,
            "--output-type", "JSON"]
     if split_platforms:
         cmd.append("--split-platforms")
@@ -147,7 +182,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--output-dir", default=os.path.join(ROOT, "dist"),
                         help="where the zip(s) go (default: dist/)")
     parser.add_argument("--split-platforms", action="store_true",
-                        help="one zip per platform, each with only its own wheels")
+                        help="one zip per platform, each with only its own wheels (the "
+                             "default; kept for old command lines)")
+    parser.add_argument("--single-zip", action="store_true",
+                        help="one zip for every platform, with all the wheels")
     parser.add_argument("--offline", action="store_true",
                         help="do not download; fail if a wheel is missing from wheels/")
     args = parser.parse_args(argv)
@@ -155,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     platforms = list(PLATFORMS)
     wheels = fetch_wheels(platforms, args.offline)
     rewrite_manifest(wheels, platforms)
-    for path in build(os.path.abspath(args.output_dir), args.split_platforms):
+    for path in build(os.path.abspath(args.output_dir), not args.single_zip, wheels):
         print(path)
     return 0
 

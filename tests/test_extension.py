@@ -84,9 +84,18 @@ def built_zip(tmp_path_factory):
     if sys.platform != "linux" or platform.machine() not in ("x86_64", "AMD64"):
         pytest.skip("the install test picks the linux-x64 package")
     out = tmp_path_factory.mktemp("dist")
-    proc = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "build_extension.py"),
-                           "--split-platforms", "--output-dir", str(out)],
-                          capture_output=True, text=True, timeout=600)
+    # stray, untracked files in the working tree must never reach a zip
+    strays = [os.path.join(ROOT, "stray_secret.env"), os.path.join(ROOT, "core", "stray.cache")]
+    for path in strays:
+        with open(path, "w") as fh:
+            fh.write("not for shipping")
+    try:
+        proc = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "build_extension.py"),
+                               "--output-dir", str(out)],          # per-platform zips: the default
+                              capture_output=True, text=True, timeout=600)
+    finally:
+        for path in strays:
+            os.remove(path)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     zips = [line for line in proc.stdout.split() if line.endswith(".zip")]
     assert {os.path.basename(z) for z in zips} == {
@@ -108,6 +117,7 @@ def test_zip_holds_the_extension_and_only_its_own_wheels(built_zip):
         assert not name.startswith(("tests/", "scripts/", "docs/", "bench/", ".git", ".venv/",
                                     "dist/", "renders/")), name
         assert "__pycache__" not in name and not name.endswith(".pyc"), name
+        assert "stray" not in name and not name.startswith("reference/"), name
     wheels = sorted(n for n in names if n.endswith(".whl"))
     assert len(wheels) == 2 and all("manylinux" in w and "embreex" in w for w in wheels)
     assert not any("numpy" in n for n in names)
