@@ -100,6 +100,9 @@ def isolate_user_folders() -> None:
         return   # running inside Blender: too late, and the user's own setup is wanted
     if "BLENDER_USER_RESOURCES" not in os.environ:
         tmp = tempfile.mkdtemp(prefix="symplectic-render-")
+        import atexit
+        import shutil
+        atexit.register(shutil.rmtree, tmp, ignore_errors=True)   # leave no folder behind
         os.environ["BLENDER_USER_RESOURCES"] = os.path.join(tmp, "blender")
         os.environ.setdefault("XDG_CACHE_HOME", os.path.join(tmp, "cache"))
 
@@ -270,8 +273,13 @@ def main(argv: list[str] | None = None) -> int:
         else:
             scene = bpy.context.scene
             if args.preset:
-                settings.apply_values(scene.symplectic,
-                                      settings.read_preset(preset_file(args.preset, settings)))
+                try:
+                    values = ext.package.operators.presets.load_preset_values(
+                        preset_file(args.preset, settings))
+                except ValueError as exc:
+                    print("{}: {}".format(args.preset, exc), file=sys.stderr)
+                    return 1
+                settings.apply_values(scene.symplectic, values)
         apply_options(scene, args, ext)
         label = args.preset or os.path.basename(bpy.data.filepath)
         if args.frames:

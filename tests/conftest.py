@@ -3,10 +3,13 @@
 Blender writes preferences, caches and extensions into the user's home unless told
 otherwise: point it at throw-away folders *before* anything imports bpy.
 """
+import atexit
 import os
+import shutil
 import tempfile
 
 _TMP = tempfile.mkdtemp(prefix="symplectic-tests-")
+atexit.register(shutil.rmtree, _TMP, ignore_errors=True)     # leave no folder behind
 os.environ.setdefault("BLENDER_USER_RESOURCES", os.path.join(_TMP, "blender"))
 os.environ.setdefault("XDG_CACHE_HOME", os.path.join(_TMP, "cache"))
 os.environ.setdefault("MPLCONFIGDIR", os.path.join(_TMP, "matplotlib"))

@@ -566,3 +566,23 @@ def test_a_preset_file_is_read_as_data_never_run(ext, tmp_path):
     with pytest.raises(RuntimeError, match="image_name, which presets do not carry"):
         bpy.ops.symplectic.load_preset(filepath=str(other))
     assert bpy.context.scene.symplectic.step == 0.5      # nothing applied
+
+
+@pytest.mark.slow
+def test_render_script_refuses_a_bad_preset_file_in_one_line(tmp_path):
+    blend = tmp_path / "scene.blend"
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    bad = tmp_path / "bad.py"
+    bad.write_text("symplectic.step = __import__('os').getpid()\n")
+    import subprocess
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "BLENDER_USER_RESOURCES"}
+    env["TMPDIR"] = str(temp)            # the script's own throw-away user folders go here
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "render.py"),
+                           "--blend", str(blend), "--preset", str(bad)],
+                          capture_output=True, text=True, timeout=300, env=env, cwd=str(tmp_path))
+    assert proc.returncode == 1 and "cannot be read" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert list(temp.iterdir()) == []     # and are removed again
