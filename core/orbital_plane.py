@@ -336,7 +336,7 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
         run.chunk(np.arange(sl.start, sl.stop), origins[sl], directions[sl])
         if progress is not None:
             progress(sl.stop, n)
-    return res
+    return res.never_nan(origins, directions)
 
 
 class _PlaneRun:

@@ -42,6 +42,24 @@ class TraceResult:
         return {s.name: int(np.count_nonzero(self.status == s)) for s in Status
                 if s != Status.RUNNING}
 
+    def never_nan(self, origins, directions) -> "TraceResult":
+        """Make "rays never end in NaN" true whatever happened inside a tracer: a ray
+        whose position, direction or momentum is not finite is FAILED, at its origin,
+        along its start direction, momentum 0 (a non-finite error estimate becomes inf).
+        Returns self."""
+        bad = ~(np.all(np.isfinite(self.position), axis=1)
+                & np.all(np.isfinite(self.direction), axis=1)
+                & np.all(np.isfinite(self.momentum), axis=1))
+        if bad.any():
+            self.status[bad] = Status.FAILED
+            self.position[bad] = np.asarray(origins, float)[bad]
+            self.direction[bad] = np.asarray(directions, float)[bad]
+            self.momentum[bad] = 0.0
+            self.hit.put(np.flatnonzero(bad), Hits.misses(int(bad.sum())))
+        self.hamiltonian_error[~np.isfinite(self.hamiltonian_error)] = np.inf
+        self.path_length[~np.isfinite(self.path_length)] = np.inf
+        return self
+
     @classmethod
     def empty(cls, n: int) -> "TraceResult":
         return cls(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)),

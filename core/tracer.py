@@ -136,7 +136,7 @@ def _trace(field, origins, directions, p0, method, step, max_steps, intersect, c
         ready.append(run.approach(np.arange(sl.start, sl.stop), origins[sl], directions[sl],
                                   None if p0 is None else p0[sl]))
     run.integrate(ready, chunk_size)
-    return run.res
+    return run.res.never_nan(origins, directions)
 
 
 def _unit(a):

@@ -136,3 +136,18 @@ def test_rays_leaving_the_scene_bounds_finish_straight():
     assert boxed.status[0] == Status.ESCAPED and boxed.steps[0] == 20  # x passes 2 after 20 steps of 0.1 n
     with pytest.raises(ValueError, match="bounds must be"):
         core.trace(field, o, d, bounds=[[0, 0, 0], [-1, 1, 1]])
+
+
+def test_rays_never_end_in_nan():
+    """Issue 11: a vanishing index (n ~ 1e-170) and a Kerr-Schild camera 1e-9 r_g outside
+    the horizon used to leave NaN positions; such rays are FAILED, finite."""
+    field = core.fields.medium(core.profiles.expression("1e-170 + 0*z"))
+    res = core.trace(field, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], step=0.1, max_steps=5)
+    ks = core.fields.schwarzschild(1.0, form="kerr_schild")
+    res2 = core.trace(ks, [[1 + 1e-9, 0, 0]] * 3, [[1, 0, 0], [0, 1, 0], [-1, 0, 0]],
+                      method="yoshida4", max_steps=50)
+    for r in (res, res2):
+        for a in (r.position, r.direction, r.momentum, r.hamiltonian_error, r.path_length):
+            assert not np.any(np.isnan(a))
+    assert res.status[0] == Status.FAILED
+    np.testing.assert_array_equal(res.position[0], [0.0, 0.0, 0.0])
