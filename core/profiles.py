@@ -46,17 +46,17 @@ class HeatShimmer(Profile):
     Turbulence (``turbulence_kelvin`` > 0): temperature fluctuations
     T' = sigma(h) S(x - wx t, y - wy t, h), frozen and carried by the ``wind``
     (Taylor's hypothesis; ``t`` in seconds). ``S`` is a sum of ``waves`` plane waves of
-    unit variance, ``sigma(h) = turbulence_kelvin E(h) / E(0)`` follows the mean
-    excess profile (E(h) = exp(-h/L) less a linear tail that takes it to zero, with
-    zero slope, at 8 L: above that the modes are not evaluated), so
-    ``turbulence_kelvin`` is the rms fluctuation at the ground. The waves are
-    "pancakes" as near a hot wall: horizontal wavelengths log-spaced from
-    ``turbulence_scale`` to 8 ``turbulence_scale`` in evenly spread directions,
-    vertical wavelengths from L/4 to 2 L (centimetres for a 15 cm layer), variance per
-    wave ~ |k|^(-2/3) (a Kolmogorov-like spectrum on logarithmic spacing). Rays are
-    nearly horizontal, so the integration step has to resolve only the horizontal
-    wavelengths: ``default_step`` is a third of ``turbulence_scale``. docs/physics.md
-    ("Heat shimmer") derives the angular jitter this gives a distant edge.
+    unit variance and ``sigma(h) = turbulence_kelvin E(h)``, E(h) = exp(-h / 2L) below
+    4 L faded out by a C1 smoothstep to 0 at 6 L (above, the waves are not evaluated):
+    the variance follows the mean excess exp(-h/L), and ``turbulence_kelvin`` is the
+    rms fluctuation at the ground. The waves are thin sheets ("pancakes") as near a hot
+    wall: horizontal wavelengths log-spaced from ``turbulence_scale`` (the shortest) to
+    32 ``turbulence_scale`` in evenly spread directions, vertical wavelengths from L/4
+    to 2 L (centimetres for a 15 cm layer), variance per wave ~ |k|^(-2/3) (a
+    Kolmogorov-like spectrum on logarithmic spacing). Rays are nearly horizontal, so the
+    integration step has to resolve only the horizontal wavelengths: ``default_step``
+    is min(6 L, a third of ``turbulence_scale``). docs/physics.md ("Heat shimmer")
+    derives the angular jitter this gives a distant edge and measures it.
 
     The index and its gradient are written out (``index_and_gradient``); dual-number
     inputs of one level get them through the chain rule, nested duals go through the
@@ -175,7 +175,7 @@ class HeatShimmer(Profile):
     def index_and_gradient(self, x, y, z, t=0.0, gradient=True):
         """n and (dn/dx, dn/dy, dn/dz) at plain arrays, derivatives written out.
 
-        The waves are summed only where h < 8 L; returns ``n`` and, with ``gradient``,
+        The waves are summed only where h < 6 L; returns ``n`` and, with ``gradient``,
         a tuple of three arrays (None without).
         """
         x, y, z = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float),

@@ -253,3 +253,34 @@ def test_turbulence_time_is_within_3x_of_still_air():
             core.trace(core.fields.medium(prof, time=1.0), o, d, method="strang", intersect=scene)
             best[name] = min(best[name], time.perf_counter() - t0)
     assert best["turb"] < 3.0 * best["still"], best
+
+
+# ---------------------------------------------------------------- the animated demo
+
+def _run_script(tmp_path, *args):
+    import os
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ)
+    env["BLENDER_USER_RESOURCES"] = str(tmp_path / "blender")   # its own user folders
+    return subprocess.run([sys.executable, os.path.join(root, "scripts", "render.py"), *args],
+                          capture_output=True, text=True, timeout=300, env=env, cwd=str(tmp_path))
+
+
+@pytest.mark.slow
+@pytest.mark.bpy
+def test_render_script_writes_a_numbered_sequence_that_shimmers(tmp_path):
+    pytest.importorskip("bpy")
+    proc = _run_script(tmp_path, "--preset", "heat_shimmer", "--resolution", "48", "27",
+                       "--frames", "1", "13", "--frame-step", "12", "--output", "seq/hs.png")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "heat_shimmer frame 1: 48x27" in proc.stdout
+    assert "heat_shimmer frame 13: 48x27" in proc.stdout
+    a, b = (tmp_path / "seq" / "hs_0001.png"), (tmp_path / "seq" / "hs_0013.png")
+    assert sorted(p.name for p in (tmp_path / "seq").iterdir()) == ["hs_0001.png", "hs_0013.png"]
+    for p in (a, b):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert a.read_bytes() != b.read_bytes()     # half a second later the road has moved
+    proc = _run_script(tmp_path, "--preset", "heat_shimmer", "--frames", "1", "3")
+    assert proc.returncode == 2 and "--frames needs --output" in proc.stderr
