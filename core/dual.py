@@ -44,7 +44,11 @@ MINUS_ONE = object()  # sentinel partial: -1
 
 
 def _recip(x):
-    return 1.0 / x
+    """1/x with IEEE semantics for plain numbers too (1/0 = inf, never an exception)."""
+    if isinstance(x, (int, float)):
+        x = np.float64(x)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 1.0 / x
 
 
 # The table: ufunc -> one function per input, (inputs..., output) -> the partial of the
@@ -126,6 +130,12 @@ class Dual:
                             f"supported: {sorted(u.__name__ for u in RULES)}")
         if ufunc is np.power and not (isinstance(inputs[1], Dual)) and np.ndim(inputs[1]) == 0:
             return _power_const(inputs[0], float(inputs[1]))
+        if ufunc is np.minimum or ufunc is np.maximum:
+            # select, not multiply: the branch not taken may be inf/NaN (1/0 beside a
+            # finite one) and 0 * inf would poison the derivative
+            a, b = inputs
+            pick = (value(a) <= value(b)) if ufunc is np.minimum else (value(a) >= value(b))
+            return where(pick, a, b)
         return _apply(ufunc, rule, inputs)
 
     # --- operators ------------------------------------------------------------

@@ -286,7 +286,12 @@ class CompiledExpression:
         return self._root.is_constant
 
     def __call__(self, x, y, z, t=0.0):
-        value = self._root.evaluate((x, y, z, t))
+        """IEEE-754 arithmetic for every argument type, never an exception: division
+        by zero gives +-inf (0/0 NaN), overflow inf, a function outside its domain NaN
+        (a ray meeting such a value is FAILED, drawn magenta, not silently wrong)."""
+        x, y, z, t = (np.float64(a) if isinstance(a, (int, float)) else a for a in (x, y, z, t))
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            value = self._root.evaluate((x, y, z, t))
         if self._root.is_constant:
             # take the type and shape of the arguments (a dual gets zero partials)
             return value + 0.0 * (x + y + z + t)
@@ -534,12 +539,21 @@ class _Compiler:
             right = self.build(node.right)
             if left.is_constant and right.is_constant:
                 return _Constant(self.fold(symbol, (left.value, right.value), node))
+            if symbol == "**" and left.is_constant and left.value < 0:
+                raise self.error(
+                    f"({left.value:g})**(...) with a varying exponent has no real value "
+                    "between integer exponents; write a positive base, or "
+                    f"(-1)**n * {-left.value:g}**(...) with n fixed", node)
             return _Binary(symbol, left, right)
         if isinstance(node, ast.Call):
             name = node.func.id
             arguments = tuple(self.build(a) for a in node.args)
             if all(a.is_constant for a in arguments):
                 return _Constant(self.fold(name, tuple(a.value for a in arguments), node))
+            if name == "pow" and arguments[0].is_constant and arguments[0].value < 0:
+                raise self.error(
+                    f"pow({arguments[0].value:g}, ...) with a varying exponent has no real "
+                    "value between integer exponents; use a positive base", node)
             return _Call(name, arguments)
         raise self.error(f"syntax element {type(node).__name__!r} is not allowed", node)
 

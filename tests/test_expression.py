@@ -392,3 +392,38 @@ def test_error_column_counts_characters_not_bytes():
     with pytest.raises(ExpressionError) as info:
         compile_expression("éa + foo", {"éa": 1.0})
     assert info.value.column == 5
+
+
+# ------------------------------------------- defined arithmetic semantics (issue 11)
+def test_division_by_zero_overflow_and_domain_follow_ieee_for_every_argument_type():
+    f = compile_expression("1/x + 0*y")
+    assert f(0.0, 0.0, 0.0) == np.inf and f(-0.0, 0.0, 0.0) == -np.inf
+    assert compile_expression("exp(1000*x)")(1.0, 0.0, 0.0) == np.inf
+    assert np.isnan(compile_expression("sqrt(x)")(-1.0, 0.0, 0.0))
+    assert np.isnan(compile_expression("x/x")(0, 0, 0))              # ints too
+    out = f(np.array([0.0, 2.0]), np.zeros(2), np.zeros(2))
+    np.testing.assert_array_equal(out, [np.inf, 0.5])
+    x, y, z = dual.variables(np.array([0.0, 2.0]), np.zeros(2), np.zeros(2))
+    d = f(x, y, z)
+    assert d.val[0] == np.inf and d.val[1] == 0.5
+
+
+def test_min_and_max_of_a_singular_branch_keep_a_clean_derivative():
+    """min(1.5, 1 + (y*y+1)/0) passed the checks, then failed every render with
+    'float division by zero': it is 1.5 everywhere and renders."""
+    from symplectic_raytracing import core
+    f = compile_expression("min(1.5, 1 + (y*y+1)/0)")
+    assert f(0.0, 0.3, 0.0) == 1.5
+    x, y, z = dual.variables(np.zeros(2), np.array([0.0, 0.5]), np.zeros(2))
+    g = dual.gradient(f(x, y, z), 2, 3)
+    np.testing.assert_array_equal(g, np.zeros((2, 3)))
+    res = core.trace(core.fields.medium(f), [[0, 0, 0]], [[1, 0, 0]], step=0.1, max_steps=5)
+    assert res.status[0] == core.Status.MAX_STEPS and np.all(np.isfinite(res.position))
+
+
+@pytest.mark.parametrize("text", ["(-2)**(2*z)", "pow(-3, x)", "(-0.5)**(x + y)"])
+def test_a_negative_constant_base_to_a_varying_power_is_refused_where_it_is(text):
+    with pytest.raises(ExpressionError, match="varying exponent") as info:
+        compile_expression(text)
+    assert "column" in str(info.value)
+    assert compile_expression("(-2)**3 + z")(0.0, 0.0, 1.0) == -7.0    # constant: fine
