@@ -100,6 +100,26 @@ def _number(settings, key, default=0.0):
     return v
 
 
+#: UI labels of the other numeric settings (their ranges are checked by core, which
+#: names its own parameter; a value that is not a number at all is refused here)
+LABELS = {"ground_celsius": "Ground °C", "air_celsius": "Air °C",
+          "layer_height": "Layer Height", "pressure_hpa": "Pressure hPa",
+          "ground_z": "Ground Z", "turbulence_kelvin": "Turbulence K",
+          "turbulence_scale": "Turbulence Scale", "mirage_camera_height": "Camera Height",
+          "time": "scene time", "wind": "Wind"}
+
+
+def _float(settings, key, default=None):
+    raw = settings.get(key, default)
+    try:
+        v = float(raw)
+    except (TypeError, ValueError, OverflowError):
+        raise SettingsError(f"{LABELS.get(key, key)} must be a number, got {raw!r}") from None
+    if not math.isfinite(v):
+        raise SettingsError(f"{LABELS.get(key, key)} must be finite, got {v:g}")
+    return v
+
+
 def _choice(settings, key, label, allowed, default):
     v = settings.get(key, default)
     if v not in allowed:
@@ -133,35 +153,42 @@ def build_field(settings: dict, camera_height: float | None = None):
                        "KERR_SCHILD")
         raw = settings.get("bh_influence", 0.0)
         influence = float(raw) if isinstance(raw, (int, float)) else math.nan
-        if not (math.isfinite(influence) and (influence == 0 or influence >= 3.0)):
+        if not (math.isfinite(influence) and (influence == 0 or 3.0 <= influence <= 1e6)):
             raise SettingsError(f"Influence radius (influence_radius) must be 0 (automatic) "
-                                f"or >= 3 (multiples of r_g), got {raw!r}")
+                                f"or >= 3 and <= 1e6 (multiples of r_g), got {raw!r}")
         return core.fields.schwarzschild(
             r_g, form=form.lower(), center=tuple(settings.get("center", (0.0, 0.0, 0.0))),
             influence_radius=influence * r_g if influence > 0 else None)
     return core.fields.medium(build_profile(settings, camera_height),
-                              time=float(settings.get("time", 0.0)))
+                              time=_float(settings, "time", 0.0))
 
 
 def build_profile(settings: dict, camera_height: float | None = None):
     """The ``core.profiles`` refractive-index profile of a MEDIUM setting."""
     kind = _choice(settings, "profile", "profile", ("HEAT_SHIMMER", "PAPER_MIRAGE", "EXPRESSION"),
                    "HEAT_SHIMMER")
-    ground_z = float(settings.get("ground_z", 0.0))
+    ground_z = _float(settings, "ground_z", 0.0)
     if kind == "HEAT_SHIMMER":
+        wind = settings.get("wind", (1.0, 0.0))
+        try:
+            wind = tuple(float(w) for w in wind)
+        except (TypeError, ValueError):
+            raise SettingsError(f"Wind must be two numbers (m/s), got {wind!r}") from None
+        if len(wind) != 2 or not all(math.isfinite(w) for w in wind):
+            raise SettingsError(f"Wind must be two finite numbers (m/s), got {wind!r}")
         return core.profiles.heat_shimmer(
-            ground_celsius=float(settings["ground_celsius"]),
-            air_celsius=float(settings["air_celsius"]),
-            layer_height=float(settings["layer_height"]),
-            pressure_hpa=float(settings["pressure_hpa"]),
+            ground_celsius=_float(settings, "ground_celsius"),
+            air_celsius=_float(settings, "air_celsius"),
+            layer_height=_float(settings, "layer_height"),
+            pressure_hpa=_float(settings, "pressure_hpa"),
             ground_z=ground_z,
-            turbulence_kelvin=float(settings["turbulence_kelvin"]),
-            turbulence_scale=float(settings["turbulence_scale"]),
-            wind=tuple(float(w) for w in settings["wind"]),
+            turbulence_kelvin=_float(settings, "turbulence_kelvin"),
+            turbulence_scale=_float(settings, "turbulence_scale"),
+            wind=wind,
             seed=int(_number(settings, "seed")),
         )
     if kind == "PAPER_MIRAGE":
-        height = float(settings.get("mirage_camera_height", 0.0))
+        height = _float(settings, "mirage_camera_height", 0.0)
         if height <= 0:
             if camera_height is None or not camera_height > 0:
                 raise SettingsError("Paper mirage: the camera must be above Ground Z "

@@ -7,7 +7,7 @@ PY=${PYTHON:-python3.11}
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import bpy, embreex, pytest, scipy, matplotlib" >/dev/null 2>&1; then
+if ! .venv/bin/python -c "import bpy, embreex, pytest, scipy, matplotlib, hypothesis" >/dev/null 2>&1; then
   .venv/bin/python -m pip install --quiet --upgrade pip
   .venv/bin/python -m pip install --quiet -r requirements-dev.txt
 fi

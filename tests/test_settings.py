@@ -240,7 +240,7 @@ def test_camera_inside_the_horizon_is_refused(form, inside, outside):
     ({"seed": -2}, "Seed must be >= 0 and <= 2147483647, got -2"),
     ({"bh_form": "BOYER_LINDQUIST"}, "Unknown black hole form 'BOYER_LINDQUIST'"),
     ({"bh_influence": math.nan}, "Influence radius"),
-    ({"bh_influence": 2.0}, "must be 0 (automatic) or >= 3 (multiples of r_g), got 2.0"),
+    ({"bh_influence": 2.0}, "must be 0 (automatic) or >= 3 and <= 1e6 (multiples of r_g), got 2.0"),
     ({"bh_radius": -1.0}, "Black hole radius r_g must be >= 0 scene units, got -1"),
     ({"max_steps": 20_000_000}, "Max steps must be >= 0 and <= 10000000"),
     ({"phenomenon": "WORMHOLE"}, "Unknown phenomenon 'WORMHOLE'"),

@@ -211,8 +211,8 @@ class KerrSchild(_Schwarzschild):
         self.photon_sphere_radius = photon_sphere_radius(self.r_g, self.form)
         self.p_t = -1.0
         self.default_step = 0.02 * self.r_g if self.r_g > 0 else 0.05
-        self.default_max_steps = min(int(6 * self.influence_radius / self.default_step) + 2000,
-                                     MAX_DEFAULT_STEPS) if self.r_g > 0 else 10
+        self.default_max_steps = int(min(6 * self.influence_radius / self.default_step + 2000,
+                                         MAX_DEFAULT_STEPS)) if self.r_g > 0 else 10
         # nine stages take steps 5x longer for the same deflection error; the explicit
         # exact-sub-flow methods (core.integrators.SPLIT9 / SPLIT4, re-timed by r/r_g):
         # split9 at 0.03 r_g gives 2.6e-8 rad, split4 at 0.01 r_g 1.1e-8 (docs/accuracy.md)
@@ -370,8 +370,8 @@ class Isotropic(_Schwarzschild):
         # re-timed steps are 0.2 of this at the photon sphere; this keeps the deflection
         # error <= 1e-6 rad down to b = 1.005 b_c with yoshida4 (tests, docs/accuracy.md)
         self.default_step = 0.018 * self.r_g if self.r_g > 0 else 0.05
-        self.default_max_steps = min(int(6 * self.influence_radius / self.default_step) + 2000,
-                                     MAX_DEFAULT_STEPS) if self.r_g > 0 else 10
+        self.default_max_steps = int(min(6 * self.influence_radius / self.default_step + 2000,
+                                         MAX_DEFAULT_STEPS)) if self.r_g > 0 else 10
         # nine stages at 0.05 r_g: 15x smaller error than yoshida4 at 0.018 r_g in 0.6x
         # the time (docs/accuracy.md)
         self.step_scale = {"ninestage4": 0.05 / 0.018}
