@@ -54,6 +54,20 @@ def test_written_out_gradient_matches_generic_dual_arithmetic():
     np.testing.assert_allclose(first, g, rtol=0, atol=1e-6 * np.abs(g).max())
 
 
+def test_a_point_gets_the_same_index_in_any_batch_to_a_stated_tolerance():
+    """Split or parallel traces: BLAS and float32 SIMD sinusoids are not bit-for-bit
+    the same across batch sizes; n agrees to 1e-12, its gradient to 1e-8 relative."""
+    prof = core.profiles.heat_shimmer(**PRESET)
+    q = _rng_points(20000, seed=9, top=0.8)
+    n, g = prof.index_and_gradient(*q.T, 1.3)
+    scale = np.abs(g[2]).max()
+    for a, b in ((0, 1), (3, 4000), (17, 8209), (5000, 20000), (7, 8)):
+        n2, g2 = prof.index_and_gradient(*q[a:b].T, 1.3)
+        np.testing.assert_allclose(n2, n[a:b], rtol=0, atol=1e-12)
+        for i in range(3):
+            np.testing.assert_allclose(g2[i], g[i][a:b], rtol=0, atol=1e-8 * scale)
+
+
 def test_fluctuations_have_the_stated_rms_envelope_and_cutoff():
     prof = core.profiles.heat_shimmer(**PRESET)
     rng = np.random.default_rng(3)
@@ -215,11 +229,16 @@ def test_distant_edge_jitters_as_the_path_integral_predicts():
     assert np.all(meas[deep] > 0.8 * PIXEL_480) and np.mean(meas) > 0.6 * PIXEL_480, meas / PIXEL_480
 
 
-def _cost_rays():
-    a = np.radians(np.linspace(-1.2, 0.6, 40))
-    b = np.radians(np.linspace(-1.7, 1.7, 60))
-    A, B = np.meshgrid(a, b)
-    d = np.stack([np.sin(B.ravel()), np.cos(A.ravel()), np.sin(A.ravel())], 1)
+def _cost_rays(width=96, height=54):
+    """The demo camera's pixel directions (600 mm, 36 mm sensor, 0.3 deg down), over the
+    ground and a wall 800 m away."""
+    pitch = math.radians(-0.3)
+    f = 600.0 / 36.0 * width
+    u, v = np.meshgrid(np.arange(width) - (width - 1) / 2, np.arange(height) - (height - 1) / 2)
+    fwd = np.array([0.0, math.cos(pitch), math.sin(pitch)])
+    up = np.array([0.0, -math.sin(pitch), math.cos(pitch)])
+    d = fwd * f + u.reshape(-1, 1) * np.array([1.0, 0, 0]) + v.reshape(-1, 1) * up
+    d /= np.linalg.norm(d, axis=1)[:, None]
     scene = _union(PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], 800.0, 1))
     return np.repeat(EYE[None], len(d), 0), d, scene
 
@@ -241,13 +260,14 @@ def test_turbulence_costs_no_extra_steps_and_few_sinusoids():
 
 @pytest.mark.slow
 def test_turbulence_time_is_within_3x_of_still_air():
-    """Wall time on the same rays, best of three interleaved runs each (shared machine)."""
+    """Wall time on the same rays (the demo camera), best of five interleaved runs each
+    (shared machine; bench/shimmer.py measures 2.1x on 20 736 rays)."""
     import time
     still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
     turb = core.profiles.heat_shimmer(**PRESET)
     o, d, scene = _cost_rays()
     best = {"still": np.inf, "turb": np.inf}
-    for _ in range(3):
+    for _ in range(5):
         for name, prof in (("still", still), ("turb", turb)):
             t0 = time.perf_counter()
             core.trace(core.fields.medium(prof, time=1.0), o, d, method="strang", intersect=scene)
