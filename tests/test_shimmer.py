@@ -260,14 +260,15 @@ def test_turbulence_costs_no_extra_steps_and_few_sinusoids():
 
 @pytest.mark.slow
 def test_turbulence_time_is_within_3x_of_still_air():
-    """Wall time on the same rays (the demo camera), best of five interleaved runs each
-    (shared machine; bench/shimmer.py measures 2.1x on 20 736 rays)."""
+    """Wall time on the same rays (the demo camera at 192x108, full 8192-ray chunks as in
+    a render), best of three interleaved runs each (shared machine; bench/shimmer.py
+    measured 2.1-2.8x)."""
     import time
     still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
     turb = core.profiles.heat_shimmer(**PRESET)
-    o, d, scene = _cost_rays()
+    o, d, scene = _cost_rays(192, 108)
     best = {"still": np.inf, "turb": np.inf}
-    for _ in range(5):
+    for _ in range(3):
         for name, prof in (("still", still), ("turb", turb)):
             t0 = time.perf_counter()
             core.trace(core.fields.medium(prof, time=1.0), o, d, method="strang", intersect=scene)
