@@ -15,7 +15,11 @@ timed in the same run:
 3. the Schwarzschild demo's camera and room (bridge/demo_scenes.py: 10 m room, r_g =
    0.7 m isotropic, camera at (1.3, -4.3, 0.9) looking at (-0.6, 0, 0.2), 16 mm lens) at
    1920x1080, 1 sample, core only (ray generation + trace, no Blender, no shading);
-4. time against resolution, camera distance (5 to 1000 r_g) and hole size (the chart).
+4. time against resolution, camera distance (5 to 1000 r_g) and hole size (the chart);
+5. ``--end-to-end``: whole headless renders through ``scripts/render.py`` (Blender start,
+   scene build, every core, shading, PNG), wall time and CPU share, for the issues'
+   targets: Schwarzschild demo 1920x1080 (<= 60 s), heat shimmer 960x540 (<= 25 s),
+   paper mirage 960x540 (<= 30 s), heat shimmer without turbulence (the 3x budget).
 """
 import argparse
 import json
@@ -278,13 +282,55 @@ def chart(data, path):
     fig.savefig(path, dpi=110)
 
 
+def end_to_end(case, args_):
+    """Wall and CPU seconds of one ``scripts/render.py`` run (its own process)."""
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+    out = os.path.join(tempfile.mkdtemp(prefix="symplectic-bench-"), case + ".png")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "scripts", "render.py"), *args_,
+                           "--output", out], capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    line = (proc.stdout.strip().splitlines() or [""])[-1]
+    return {"case": case, "args": list(args_), "wall_s": wall, "cpu_s": cpu,
+            "cpu_share": cpu / wall, "ok": proc.returncode == 0, "summary": line,
+            "stderr": proc.stderr.strip()[-400:] if proc.returncode else ""}
+
+
+END_TO_END = (
+    ("schwarzschild_1080p", ["--preset", "schwarzschild", "--resolution", "1920", "1080"], 60),
+    ("heat_shimmer_960x540", ["--preset", "heat_shimmer", "--resolution", "960", "540"], 25),
+    ("paper_mirage_960x540", ["--preset", "paper_mirage", "--resolution", "960", "540"], 30),
+)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="yardstick on 1/8 of the rays")
     ap.add_argument("--no-1080p", action="store_true", help="skip the 1920x1080 demo")
     ap.add_argument("--no-chart", action="store_true")
+    ap.add_argument("--end-to-end", action="store_true",
+                    help="only the whole headless renders (section 5), merged into the JSON")
     args = ap.parse_args()
+    if args.end_to_end:
+        path = os.path.join(HERE, "render_speed.json")
+        data = json.load(open(path)) if os.path.exists(path) else {}
+        rows = [end_to_end(case, a) for case, a, _target in END_TO_END]
+        print("5. whole headless renders (scripts/render.py, Blender start included)")
+        for (case, _a, target), r in zip(END_TO_END, rows):
+            print(f"   {case:24s} {r['wall_s']:6.1f} s wall (target {target} s), "
+                  f"CPU {100 * r['cpu_share']:.0f}%{'' if r['ok'] else '  FAILED ' + r['stderr']}",
+                  flush=True)
+        data["end_to_end"] = rows
+        with open(path, "w") as fh:
+            json.dump(data, fh, indent=1, default=float)
+        return
     data = {"machine_cores": os.cpu_count(), "note": "one core, numpy float64, Embree"}
 
     sky = data["sky"] = sky_case(args.quick)

@@ -346,3 +346,78 @@ def test_errors_are_described_in_one_line(ext):
     describe = ext.operators.render.describe
     assert "out of memory" in describe(MemoryError())
     assert describe(RuntimeError("a\nb")) == "a" and describe(KeyError()) == "KeyError"
+
+
+# ----------------------------------------------------------- against Cycles (issue 10)
+def _cycles_like_scene(width=64, height=48):
+    """A diffuse red floor and a grey cube under a sun, black world: what Cycles renders
+    with 0 bounces is direct sunlight with hard shadows, as our shading does."""
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = True
+    bpy.ops.mesh.primitive_plane_add(size=4.0, location=(0, 0, 0))
+    floor = bpy.context.active_object
+    bpy.ops.mesh.primitive_cube_add(size=0.8, location=(0.3, 0.2, 0.4))
+    cube = bpy.context.active_object
+    for ob, colour in ((floor, (0.8, 0.1, 0.1, 1.0)), (cube, (0.5, 0.5, 0.5, 1.0))):
+        mat = bpy.data.materials.new(ob.name + "Diffuse")
+        mat.use_nodes = True
+        nodes = mat.node_tree.nodes
+        for n in list(nodes):
+            if n.type != 'OUTPUT_MATERIAL':
+                nodes.remove(n)
+        bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+        bsdf.inputs["Color"].default_value = colour
+        mat.node_tree.links.new(bsdf.outputs["BSDF"], nodes["Material Output"].inputs["Surface"])
+        ob.data.materials.append(mat)
+    sun_data = bpy.data.lights.new("Sun", 'SUN')
+    sun_data.energy = 3.0
+    sun_data.angle = 0.0
+    sun = bpy.data.objects.new("Sun", sun_data)
+    scene.collection.objects.link(sun)
+    sun.rotation_euler = (0.6, 0.3, 0.0)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    cam.location = (0.0, -4.5, 3.2)
+    cam.rotation_euler = (math.radians(55), 0.0, 0.0)
+    scene.camera = cam
+    world = bpy.data.worlds.new("Black")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    scene.world = world
+    scene.view_settings.view_transform = "Standard"
+    return scene
+
+
+@pytest.mark.slow
+def test_straight_rays_match_cycles_direct_light(ext, tmp_path):
+    scene = _cycles_like_scene()
+    scene.render.image_settings.file_format = 'OPEN_EXR'
+    scene.render.image_settings.color_depth = '32'
+    scene.render.engine = 'CYCLES'
+    scene.cycles.samples = 64
+    scene.cycles.max_bounces = 0
+    scene.cycles.use_denoising = False
+    scene.cycles.filter_width = 0.01          # pixel-centre samples, like ours
+    scene.cycles.device = 'CPU'
+    scene.render.filepath = str(tmp_path / "cycles.exr")
+    assert bpy.ops.render.render(write_still=True) == {'FINISHED'}
+    cycles = load_pixels(tmp_path / "cycles.exr")
+    scene.render.engine = 'SYMPLECTIC'
+    scene.symplectic.phenomenon = 'NONE'
+    last = f12(scene, ext)
+    ours = last["rgba"]
+    mask_c, mask_o = cycles[..., 3] > 0.5, ours[..., 3] > 0.5
+    assert mask_o.mean() > 0.3
+    assert np.count_nonzero(mask_c != mask_o) == 0            # identical object masks
+    both = mask_c & mask_o
+    lit = both & (cycles[..., :3].sum(axis=2) > 0.05)
+    # brightness: within 5 % on lit pixels (measured: median ratio 1.0000007, 90th
+    # percentile of |ratio - 1| 7e-7: a sun at angle 0 on diffuse surfaces is noise-free)
+    ratio = ours[..., :3][lit].sum(axis=1) / cycles[..., :3][lit].sum(axis=1)
+    assert abs(np.median(ratio) - 1.0) < 0.05 and np.percentile(np.abs(ratio - 1), 90) < 0.1
+    # shadows: the same pixels are dark (below 10 % of the lit floor)
+    dark_c = both & (cycles[..., :3].sum(axis=2) < 0.1 * np.median(cycles[..., :3][lit].sum(axis=1)))
+    dark_o = both & (ours[..., :3].sum(axis=2) < 0.1 * np.median(ours[..., :3][lit].sum(axis=1)))
+    assert np.count_nonzero(dark_c != dark_o) <= 0.01 * both.sum()
