@@ -299,15 +299,25 @@ def _compose(data_bottom_up, strip_top_down):
                                 dtype=np.float32)
 
 
+#: legend titles of what each tracer's records mean (``diagnostic_images(titles=...)``)
+TITLES = {
+    "general": ("STEPS PER PIXEL (MEAN OF {samples} RAYS), MAX {most:.0f}",
+                "LOG10 |H - H0| (MAX OF SAMPLES)"),
+    "orbital_plane": ("ORBIT STEPS PER PIXEL (0 = EXACT SKY), MAX {most:.0f}",
+                      "LOG10 ORBIT ENERGY DRIFT |2B2K - 1|"),
+}
+
+
 def diagnostic_images(result, width, height, samples=1, steps_range=None, error_range=None,
-                      legend=True):
+                      legend=True, titles="general"):
     """``{"steps", "hamiltonian_error", "status"} -> (H', W, 4) float32`` linear RGBA.
 
     ``steps_range=(lo, hi)``: steps mapped to the ends of the log colour scale (default
     1 to the next power of ten above the largest pixel mean). ``error_range=(lo, hi)``:
     the log10 decades of |H - H0| at the ends of the scale (default: the decades the
     image's errors span, at most 14, at least 1). ``legend=False`` leaves the strip
-    out (then H' = height).
+    out (then H' = height). ``titles``: a key of :data:`TITLES` (what the records mean
+    for the tracer that made them).
     """
     px = pixel_statistics(result, width, height, samples)
     traced = px["traced"]
@@ -330,7 +340,7 @@ def diagnostic_images(result, width, height, samples=1, steps_range=None, error_
         e0, e1 = math.ceil(llo - 1e-9), math.floor(lhi + 1e-9)
         ticks = [(float(e), _decade_label(e)) for e in range(e0, e1 + 1)]
         most = float(px["steps"][traced].max()) if traced.any() else 0.0
-        title = f"STEPS PER PIXEL (MEAN OF {int(samples)} RAYS), MAX {most:.0f}"
+        title = TITLES[titles][0].format(samples=int(samples), most=most)
         img = _compose(img, _colour_bar(width, title, "viridis", llo, lhi, ticks))
     out["steps"] = img
 
@@ -358,7 +368,7 @@ def diagnostic_images(result, width, height, samples=1, steps_range=None, error_
     if legend:
         decades = list(range(math.ceil(lo_e - 1e-9), math.floor(hi_e + 1e-9) + 1))
         ticks = [(float(e), _decade_label(e)) for e in decades]
-        img = _compose(img, _colour_bar(width, "LOG10 |H - H0| (MAX OF SAMPLES)", "inferno",
+        img = _compose(img, _colour_bar(width, TITLES[titles][1], "inferno",
                                         lo_e, hi_e, ticks))
     out["hamiltonian_error"] = img
 

@@ -243,8 +243,10 @@ class RenderJob:
         from types import SimpleNamespace
         record = SimpleNamespace(steps=self.ray_steps, status=self.ray_status,
                                  hamiltonian_error=self.ray_h_error)
+        titles = ("orbital_plane" if self.trace is core.orbital_plane.trace_plane
+                  else "general")
         return core.diagnostics.diagnostic_images(record, self.width, self.height,
-                                                       self.samples)
+                                                  self.samples, titles=titles)
 
     def stats(self) -> dict:
         status = core.Status

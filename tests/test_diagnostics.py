@@ -196,3 +196,17 @@ def test_a_real_trace_marks_failed_and_captured_pixels():
         np.testing.assert_allclose(img[k // w, k % w], STATUS_COLORS[st], atol=1e-7)
     assert (res.status == Status.FAILED).any()
     assert all(np.all(np.isfinite(im)) for im in imgs.values())
+
+
+def test_the_legend_says_what_the_tracer_recorded():
+    w, h = 240, 2
+    status = np.full(w * h, Status.HIT)
+    steps = np.arange(w * h) + 1
+    error = np.geomspace(1e-12, 1e-4, w * h)
+    rec = fake_result(status, steps, error)
+    a = diagnostic_images(rec, w, h, titles="general")
+    b = diagnostic_images(rec, w, h, titles="orbital_plane")
+    for kind in ("steps", "hamiltonian_error"):
+        assert a[kind].shape == b[kind].shape
+        np.testing.assert_array_equal(data_rows(a[kind], h), data_rows(b[kind], h))
+        assert not np.array_equal(a[kind], b[kind])          # a different title is drawn
