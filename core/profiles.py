@@ -212,10 +212,16 @@ class HeatShimmer(Profile):
                 np.rint(red, out=red)
                 red *= -_TWO_PI
                 red += phase
-                np.copyto(p32, red, casting="same_kind")
-                s = np.sin(p32, out=sc32)
+                if gradient:
+                    np.copyto(p32, red, casting="same_kind")
+                    s = np.sin(p32, out=sc32)
+                    turb = s @ self._unit32
+                else:
+                    # values alone (H errors, the camera's momentum: a small share of
+                    # the work) in float64, so n is smooth to round-off
+                    s = np.sin(red, out=phase)
+                    turb = s @ self.wave_unit
                 self.sin_evaluations += s.size
-                turb = s @ self._unit32
                 dtemp = env * turb
                 if gradient:
                     c = np.cos(p32, out=sc32)

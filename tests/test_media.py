@@ -47,12 +47,22 @@ def test_turbulence_drifts_with_time_and_stays_differentiable():
     assert abs(a - b) > 1e-8
     np.testing.assert_allclose(prof(np.array([-1.0]), 0.0, z, 0.0), c, rtol=0, atol=1e-15)
     field = core.fields.medium(prof, time=0.3)
-    g = field.grad_q(np.array([[0.1, 0.2, 0.05]]), np.array([[1.0, 0, 0]]))
-    eps = 1e-6
-    num = [(field.potential(tuple(np.array([0.1, 0.2, 0.05]) + eps * e)) -
-            field.potential(tuple(np.array([0.1, 0.2, 0.05]) - eps * e))) / (2 * eps)
-           for e in np.eye(3)]
-    np.testing.assert_allclose(g[0], num, rtol=1e-5, atol=1e-12)
+    q = np.array([[0.1, 0.2, 0.05]])
+    g = field.grad_q(q, np.array([[1.0, 0, 0]]))
+    # against the generic formula differentiated by dual numbers (exact) and against
+    # central differences (steps suited to the scales: 1e-3 m across the metre-scale waves,
+    # 1e-5 m up through the centimetre sheets). The turbulence is summed with float32
+    # sinusoids (issue 9: 2x instead of 16x the cost of still air), good to ~1e-13 in n;
+    # the sideways components (~5e-6) are sums of cancelling terms, so the accuracy is
+    # stated against the gradient's magnitude: 1e-5 of |grad| (measured ~1e-6)
+    from symplectic_raytracing.core.fields.base import gradient
+    generic = gradient(lambda c: -0.5 * prof.index_generic(c[0], c[1], c[2], 0.3) ** 2, q)[1]
+    num = np.array([(field.potential(tuple(q[0] + eps * e))
+                     - field.potential(tuple(q[0] - eps * e))) / (2 * eps)
+                    for e, eps in zip(np.eye(3), (1e-3, 1e-3, 1e-5))])
+    for ref in (generic[0], num):
+        assert np.linalg.norm(g[0] - ref) <= 1e-5 * np.linalg.norm(ref), (g[0], ref)
+    np.testing.assert_allclose(g[0, 2], generic[0, 2], rtol=1e-5)   # the dominant one
 
 
 def test_paper_mirage_is_eq_18_as_an_index():
