@@ -117,11 +117,13 @@ class SymplecticSettings(bpy.types.PropertyGroup):
     )
     turbulence_kelvin: FloatProperty(
         name="Turbulence", default=0.0, min=0.0, max=50.0,
-        description="Amplitude of the temperature fluctuations in kelvin (0 = still air)",
+        description="RMS temperature fluctuation at the ground in kelvin, fading with height "
+                    "like the hot layer (0 = still air)",
     )
     turbulence_scale: FloatProperty(
-        name="Turbulence Scale", default=0.5, min=0.001, max=1000.0, unit='LENGTH',
-        description="Size of the turbulent eddies in metres",
+        name="Turbulence Scale", default=2.7, min=0.001, max=1000.0, unit='LENGTH',
+        description="Shortest horizontal wavelength of the fluctuations in metres (the "
+                    "automatic step is a third of it: smaller costs more)",
     )
     wind: FloatVectorProperty(
         name="Wind", size=2, default=(1.0, 0.0), soft_min=-50.0, soft_max=50.0,
