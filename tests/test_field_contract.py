@@ -20,6 +20,7 @@ def _examples():
         "flat": core.fields.flat(),
         "kerr_schild": core.fields.schwarzschild(1.0, form="kerr_schild", center=(0.3, -0.2, 0.1)),
         "isotropic": core.fields.schwarzschild(1.0, form="isotropic", center=(0.3, -0.2, 0.1)),
+        "kerr": core.fields.kerr(1.0, 0.7, center=(0.3, -0.2, 0.1), axis=(0.6, 0.0, 0.8)),
         "medium": core.fields.medium(shimmer, time=0.7),
         "custom_separable": core.fields.custom(
             kinetic=lambda p: 0.5 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]),

@@ -18,10 +18,12 @@ and checks every written-out derivative against the dual-number one.
 from .base import Field, gradient
 from .custom import Custom, custom
 from .flat import Flat, flat
+from .kerr import Kerr, kerr, outer_horizon_radius, photon_orbit_radius
 from .medium import Medium, medium
 from .schwarzschild import (FORMS, Isotropic, KerrSchild, asymptote, horizon_radius,
                             photon_sphere_radius, schwarzschild, swept_angle)
 
 __all__ = ["Field", "gradient", "Custom", "custom", "Flat", "flat", "Medium", "medium",
+           "Kerr", "kerr", "outer_horizon_radius", "photon_orbit_radius",
            "FORMS", "Isotropic", "KerrSchild", "asymptote", "horizon_radius",
            "photon_sphere_radius", "schwarzschild", "swept_angle"]

@@ -1,0 +1,432 @@
+"""Rotating black holes: Kerr in Kerr-Schild Cartesian coordinates.
+
+Conventions (docs/physics.md, "Kerr"):
+
+* ``M = r_g / 2``, spin ``chi = a / M`` in [0, 1), spin axis the unit vector ``axis``
+  (scene space; in Blender the centre object's local Z): the hole's angular momentum
+  is ``J = a M axis``, frame dragging turns counter-clockwise about ``axis``.
+* r is the Boyer-Lindquist radius, the positive root of
+  r^4 - (rho^2 - a^2) r^2 - a^2 Z^2 = 0 (rho = |x - c|, Z = axis . (x - c)), in closed
+  form r^2 = (rho^2 - a^2 + sqrt((rho^2 - a^2)^2 + 4 a^2 Z^2)) / 2; the outer horizon is
+  r_+ = M (1 + sqrt(1 - chi^2)) (an oblate spheroid in scene space).
+* Scene space = the *outgoing* Kerr-Schild Cartesian coordinates of the hole: regular
+  on the past horizon, which is where the light the camera sees comes from when it is
+  traced back from the camera. The tracer follows that light backwards in time; the
+  time reversal t -> -t maps it onto future-directed light (p_t = -1) of the *ingoing*
+  Kerr-Schild metric with the spin reversed, which is what is integrated:
+
+      H = 1/2 g^{mn} p_m p_n = 1/2 (|p|^2 - 1 - f (1 + l.p)^2),
+      f = 2 M r^3 / (r^4 + a^2 Z^2),
+      l = (r (x - Z n) - a (x x n)) / (r^2 + a^2) + (Z / r) n     (spin -a about n)
+
+  (x relative to the centre, n = axis). Both the ingoing and the outgoing forms are the
+  Kerr metric of spin a; they differ by a twist about the axis that vanishes at
+  infinity and at a = 0, where this is exactly the Schwarzschild Kerr-Schild field
+  (core.fields.schwarzschild(form="kerr_schild")): the same Hamiltonian, re-timing,
+  camera frame, capture and asymptotics, so the same rays.
+* Re-timing K = g(r) H with g = r^3 / (r_g (r + r_g)^2) (as the Schwarzschild field,
+  with the Boyer-Lindquist r): fixed steps in the new time grow like r / r_g far out,
+  and the flow stays symplectic. Non-separable: implicit (Newton) steps.
+* Camera = the locally non-rotating (zero angular momentum, ZAMO) observer by default,
+  defined everywhere outside r_+ (inside the ergosphere too) and equal to the static
+  observer at a = 0 and far away; ``observer="static"`` takes the static observer
+  (u along the Killing vector d/dt), refused inside the ergosphere. Pixel directions
+  are the observer's orthonormal frame e_i = gamma^{-1/2} (scene axes): gamma is the
+  metric of the observer's rest space written with spatial coordinate components,
+  gamma^{-1/2} its symmetric inverse square root (the orthonormal frame closest to the
+  scene axes; the static frame of the Schwarzschild field at a = 0).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import regions
+from .base import Field, check_number, check_vector, norm, unit
+from .schwarzschild import asymptote
+
+OBSERVERS = ("zamo", "static")
+
+
+def photon_orbit_radius(r_g: float, spin: float, prograde: bool = True) -> float:
+    """Boyer-Lindquist radius of the equatorial circular photon orbit (scene units):
+    r = 2M (1 + cos(2/3 arccos(-/+ chi))), minus prograde; 1.5 r_g at chi = 0."""
+    m = 0.5 * float(r_g)
+    chi = float(spin)
+    return 2.0 * m * (1.0 + math.cos(2.0 / 3.0 * math.acos(-chi if prograde else chi)))
+
+
+def outer_horizon_radius(r_g: float, spin: float) -> float:
+    """r_+ = M (1 + sqrt(1 - chi^2)) (Boyer-Lindquist, scene units)."""
+    m = 0.5 * float(r_g)
+    return m * (1.0 + math.sqrt(max(1.0 - float(spin) ** 2, 0.0)))
+
+
+def _basis(axis):
+    """Orthonormal (e1, e2, n) with n = axis (rows of the rotation scene -> hole frame)."""
+    n = axis
+    t = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = t - np.dot(t, n) * n
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    return np.array([e1, e2, n])
+
+
+class Kerr(Field):
+    """A Kerr black hole of Schwarzschild radius ``r_g`` = 2M and spin ``chi`` = a/M
+    about the unit ``axis`` (module docstring: coordinates, observer, Hamiltonian)."""
+
+    name = "kerr"
+    separable = False
+    preferred_method = "yoshida4"
+
+    def __init__(self, r_g, spin, center=(0, 0, 0), axis=(0, 0, 1), influence_radius=None,
+                 capture="photon_sphere", observer="zamo"):
+        self.r_g = check_number("r_g", r_g, low=0.0, low_open=True)
+        try:
+            chi = float(spin)
+        except (TypeError, ValueError):
+            raise ValueError(f"spin must be a number in [0, 1) (a/M), got {spin!r}") from None
+        if not (math.isfinite(chi) and 0.0 <= chi < 1.0):
+            raise ValueError(f"spin must be in [0, 1) (a/M, the hole's dimensionless "
+                             f"angular momentum), got {spin!r}")
+        self.spin = chi
+        self.center = check_vector("center", center)
+        ax = check_vector("axis", axis)
+        if abs(np.linalg.norm(ax) - 1.0) > 1e-6:
+            raise ValueError(f"axis must be a unit 3-vector (the spin axis), got {axis!r} "
+                             f"of length {np.linalg.norm(ax):.6g}")
+        self.axis = ax / np.linalg.norm(ax)
+        self._rot = _basis(self.axis)
+        self._aligned = bool(np.array_equal(self.axis, [0.0, 0.0, 1.0]))
+        if influence_radius is None:
+            # the spin's bending beyond R falls as 1/R^2 (asymptotic_direction)
+            influence_radius = (40.0 if chi == 0.0 else 120.0) * self.r_g
+        self.influence_radius = check_number("influence_radius", influence_radius, low=0.0)
+        if self.influence_radius < 3.0 * self.r_g:
+            raise ValueError(f"influence_radius must be >= 3 r_g = {3 * self.r_g}, "
+                             f"got {self.influence_radius}")
+        if capture not in ("photon_sphere", "horizon"):
+            raise ValueError(f"capture must be 'photon_sphere' or 'horizon', got {capture!r}")
+        if observer not in OBSERVERS:
+            raise ValueError(f"observer must be 'zamo' or 'static', got {observer!r}")
+        self.capture = capture
+        self.observer = observer
+        self.M = 0.5 * self.r_g
+        self.a = self.spin * self.M
+        self.horizon_radius = outer_horizon_radius(self.r_g, self.spin)
+        self.inner_horizon_radius = self.M * (1.0 - math.sqrt(1.0 - self.spin ** 2))
+        self.photon_sphere_radius = photon_orbit_radius(self.r_g, self.spin, True)
+        self.retrograde_photon_radius = photon_orbit_radius(self.r_g, self.spin, False)
+        # horizon capture stops a little inside r_+ (rays cross it), as Schwarzschild's
+        self._capture_radius = self.horizon_radius - 0.05 * (self.horizon_radius -
+                                                              self.inner_horizon_radius)
+        self.region = regions.Ball(self.center, self.influence_radius)
+        self.p_t = -1.0
+        self.default_step = 0.02 * self.r_g
+        self.default_max_steps = int(6 * self.influence_radius / self.default_step) + 2000
+        # yoshida4 at 0.02 r_g: 8e-6 rad on escaping camera rays at chi = 0.9 (most of
+        # it where the ray leaves the ball); nine stages need 2.5x for the same
+        self.step_scale = {"ninestage4": 2.5}
+
+    # -- geometry ----------------------------------------------------------------
+    def _hole(self, c):
+        """Hole-frame components (e1, e2, n) of scene components ``c`` (duals allowed)."""
+        if self._aligned:
+            return c
+        out = []
+        for row in self._rot:
+            acc = None
+            for w, v in zip(row, c):
+                if w != 0.0:
+                    acc = w * v if acc is None else acc + w * v
+            out.append(acc if acc is not None else 0.0 * c[0])
+        return tuple(out)
+
+    def _radius(self, x, y, z):
+        """(r, r^2) of hole-frame components (closed form of the quartic)."""
+        a2 = self.a * self.a
+        rho2 = x * x + y * y + z * z
+        if a2 == 0.0:
+            return np.sqrt(rho2), rho2
+        w = rho2 - a2
+        r2 = 0.5 * (w + np.sqrt(w * w + (4.0 * a2) * (z * z)))
+        return np.sqrt(r2), r2
+
+    def _h_and_r(self, q, p):
+        """The physical H (before re-timing) and r; q, p tuples of scene components."""
+        x, y, z = self._hole((q[0] - self.center[0], q[1] - self.center[1],
+                              q[2] - self.center[2]))
+        px, py, pz = self._hole(p)
+        r, r2 = self._radius(x, y, z)
+        pp = px * px + py * py + pz * pz
+        if self.a == 0.0:
+            f = self.r_g / r
+            lp = (x * px + y * py + z * pz) / r
+        else:
+            a = self.a
+            f = self.r_g * r * r2 / (r2 * r2 + (a * a) * (z * z))
+            # l.p with spin -a: (r (x px + y py) + a (x py - y px)) / (r^2 + a^2) + z pz / r
+            lp = ((r * (x * px + y * py) + a * (x * py - y * px)) / (r2 + a * a)
+                  + z * pz / r)
+        u = 1.0 + lp
+        return 0.5 * (pp - 1.0 - f * (u * u)), r
+
+    def hamiltonian(self, q, p):
+        """Poincare-transformed K = g(r) H, g = r^3 / (r_g (r + r_g)^2), as the
+        Schwarzschild Kerr-Schild field (K = 0 where H = 0)."""
+        h, r = self._h_and_r(q, p)
+        s = r + self.r_g
+        return (r * r * r / (self.r_g * s * s)) * h
+
+    def physical(self, q, p):
+        return self._h_and_r(tuple(q.T), tuple(p.T))[0]
+
+    def _arrays(self, q):
+        """Plain-array geometry at (N,3) scene points: hole-frame rel (N,3), r, r^2, f,
+        and l (N,3) in scene components (the integrated, spin-reversed ingoing form)."""
+        rel = (q - self.center) @ self._rot.T
+        x, y, z = rel.T
+        r, r2 = self._radius(x, y, z)
+        a = self.a
+        f = self.r_g * r * r2 / (r2 * r2 + a * a * z * z)
+        den = r2 + a * a
+        lh = np.stack([(r * x - a * y) / den, (r * y + a * x) / den, z / r], axis=1)
+        return rel, r, r2, f, lh @ self._rot
+
+    def velocity(self, q, p):
+        """dx/dlambda = dH/dp = p - f (1 + l.p) l in the untransformed parameter."""
+        _, _, _, f, l = self._arrays(q)
+        u = 1.0 + np.einsum("ij,ij->i", l, p)
+        return p - (f * u)[:, None] * l
+
+    def boyer_lindquist_radius(self, q):
+        """r of (N,3) scene points."""
+        return self._arrays(q)[1]
+
+    # -- the camera ---------------------------------------------------------------
+    def metric(self, q, physical=True):
+        """g_mn (N,4,4) at scene points, index 0 = t. ``physical``: the scene's
+        outgoing Kerr-Schild metric of spin +a (the frame the camera and any emitter
+        live in); otherwise the integrated ingoing form of spin -a (its time reverse)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        _, _, _, f, l = self._arrays(q)
+        l4 = np.concatenate([np.ones((len(q), 1)), -l if physical else l], axis=1)
+        g = f[:, None, None] * l4[:, :, None] * l4[:, None, :]
+        g += np.diag([-1.0, 1.0, 1.0, 1.0])
+        return g
+
+    def _killing_phi(self, q):
+        """d/dphi = axis x (x - c), spatial components (N,3)."""
+        return np.cross(self.axis, q - self.center)
+
+    def _frame_internal(self, q):
+        """(u, e, G): the camera's 4-velocity u (N,4), frame e (N,3,4) (e[:, i] the
+        image of scene axis i) and the metric, in the integrated (time-reversed) form."""
+        g = self.metric(q, physical=False)
+        n = len(q)
+        u = np.zeros((n, 4))
+        u[:, 0] = 1.0
+        if self.observer == "zamo" and self.a != 0.0:
+            rel, r, r2, f, _ = self._arrays(q)
+            s = -self.a                     # the integrated form's spin
+            den = r2 + s * s
+            w2 = rel[:, 0] ** 2 + rel[:, 1] ** 2
+            omega = (f * s / den) / (1.0 + f * s * s * w2 / (den * den))
+            u[:, 1:] = omega[:, None] * self._killing_phi(q)
+        norm2 = np.einsum("ni,nij,nj->n", u, g, u)
+        with np.errstate(invalid="ignore"):
+            u /= np.sqrt(-norm2)[:, None]
+        ul = np.einsum("nij,nj->ni", g, u)
+        c = -ul[:, 1:] / ul[:, :1]          # w^t = c . w for rest-space vectors
+        gam = (g[:, 1:, 1:] + g[:, 1:, :1] * c[:, None, :] + c[:, :, None] * g[:, :1, 1:]
+               + g[:, :1, :1] * c[:, :, None] * c[:, None, :])
+        lam, vec = np.linalg.eigh(gam)
+        esp = np.einsum("nij,nj,nkj->nik", vec, 1.0 / np.sqrt(lam), vec)   # gamma^-1/2
+        e = np.zeros((n, 3, 4))
+        e[:, :, 1:] = np.swapaxes(esp, 1, 2)                # e[:, i] = column i
+        e[:, :, 0] = np.einsum("nj,nij->ni", c, e[:, :, 1:])
+        return u, e, g
+
+    def observer_frame(self, origins):
+        """The camera observer at ``origins`` in the scene's (physical) coordinates:
+        ``(u, e)``, u (N,4) its 4-velocity, e (N,3,4) its orthonormal spatial frame,
+        e[:, i] the image of scene axis i; light seen along the unit scene direction d
+        arrives with 4-momentum proportional to u - sum_i d_i e[:, i]."""
+        q = np.atleast_2d(np.asarray(origins, float))
+        u, e, _ = self._frame_internal(q)
+        u[:, 1:] *= -1.0                   # time reversal: (u^t, u^i) -> (u^t, -u^i)
+        e[:, :, 0] *= -1.0                 # spatial vectors: (e^t, e^i) -> (-e^t, e^i)
+        return u, e
+
+    def momentum(self, origins, directions):
+        """Canonical p (E = -p_t = 1) of the ray traced from a camera at ``origins``
+        looking along unit scene ``directions`` (see the module docstring: ZAMO or
+        static observer, frame gamma^{-1/2}). Origins are grouped, so a camera's
+        frame is built once."""
+        origins = np.asarray(origins, float)
+        d = np.asarray(directions, float)
+        uq, inv = np.unique(origins, axis=0, return_inverse=True)
+        inv = np.reshape(inv, -1)
+        u, e, g = self._frame_internal(uq)
+        k = u[inv] + np.einsum("ni,nij->nj", d, e[inv])
+        pl = np.einsum("nij,nj->ni", g[inv], k)
+        return pl[:, 1:] / (-pl[:, :1])
+
+    def enter(self, q, directions, q0, p0):
+        """Keep the angular-momentum vector L = (q0 - c) x p0 of the straight approach
+        at the ball's edge (its component along the axis, L_z, is conserved exactly;
+        the rest up to the bending outside the ball, O(r_g / influence_radius)); the
+        radial part of p from H = 0, inward (as the Schwarzschild field)."""
+        if len(q) == 0:
+            return self.momentum(q, directions)
+        rel = q - self.center
+        s = norm(rel)
+        rhat = rel / s[:, None]
+        ang = np.cross(q0 - self.center, p0)
+        phat = unit(np.cross(ang, rhat))
+        phat = np.where(np.isfinite(phat), phat, 0.0)
+        t = (norm(ang) / s)[:, None] * phat
+        _, _, _, f, l = self._arrays(q)
+        lr = np.einsum("ij,ij->i", l, rhat)
+        u = 1.0 + np.einsum("ij,ij->i", l, t)
+        qa = 1.0 - f * lr * lr
+        qb = f * lr * u
+        qc = np.einsum("ij,ij->i", t, t) - 1.0 - f * u * u
+        disc = np.maximum(qb * qb - qa * qc, 0.0)
+        radial = (qb - np.sqrt(disc)) / qa
+        return radial[:, None] * rhat + t
+
+    def check_observer(self, origins):
+        r = self.boyer_lindquist_radius(np.atleast_2d(np.asarray(origins, float)))
+        if np.any(r <= self.horizon_radius):
+            raise ValueError("camera position is inside the black hole's outer horizon "
+                             f"(Boyer-Lindquist r = {float(r.min()):.4g}, r_+ = "
+                             f"{self.horizon_radius:.4g} scene units at spin {self.spin:g}); "
+                             "an observer must be outside it")
+        if self.observer == "static":
+            q = np.atleast_2d(np.asarray(origins, float))
+            g = self.metric(q)
+            if np.any(g[:, 0, 0] >= 0):
+                raise ValueError("camera position is inside the ergosphere, where no "
+                                 "static observer exists; use observer='zamo'")
+
+    # -- termination ----------------------------------------------------------------
+    def captured(self, q, p):
+        """Inside r_+ (a little, capture="horizon"), or (capture="photon_sphere")
+        inside the prograde equatorial photon orbit, the innermost spherical photon
+        orbit, moving to smaller r: such a photon has no radial turning point left
+        outside the horizon (Boyer-Lindquist r, dr/dlambda from r^2 (x.v) + a^2 Z v_Z)."""
+        rel, r, _, _, _ = self._arrays(q)
+        inside = r < self._capture_radius
+        if self.capture == "horizon":
+            return inside
+        v = self.velocity(q, p) @ self._rot.T
+        drdl = r * r * np.einsum("ij,ij->i", rel, v) + self.a * self.a * rel[:, 2] * v[:, 2]
+        return ((r < self.photon_sphere_radius) & (drdl < 0)) | inside
+
+    def asymptotic_direction(self, q, p):
+        """Direction at infinity from the exact Schwarzschild orbit integral of the
+        monopole (M) with r the Boyer-Lindquist radius and b = |(x - c) x p|: exact at
+        a = 0; the spin's share of the bending beyond the influence radius R is left
+        out: 3.0e-4 rad at R = 40 r_g for chi = 0.9 camera rays, falling as 1/R^2 (1.3e-3 at
+        20 r_g), so about 3e-5 rad at the default R = 120 r_g (tests/test_kerr.py)."""
+        rel = q - self.center
+        v = self.velocity(q, p)
+        r = self.boyer_lindquist_radius(q)
+        b = norm(np.cross(rel, p))
+        return asymptote(rel, v, r, b, self.r_g)
+
+    # -- conserved quantities (tests, frequency shifts) --------------------------------
+    def photon_momentum(self, q, p):
+        """Covariant 4-momentum k_m (N,4) of the light the camera sees, at a tracer
+        state (q, p), in the scene's (physical) coordinates: (-1, -p) (E = 1)."""
+        p = np.asarray(p, float)
+        return np.concatenate([np.full((len(p), 1), -1.0), -p], axis=1)
+
+    def constants(self, q, p):
+        """(E, L_z, Q) of the light the camera sees, at tracer states (q, p): energy
+        E = -k_t = 1, angular momentum about the spin axis L_z = k_phi, Carter's
+        constant Q = k_theta^2 - a^2 E^2 cos^2(theta) + L_z^2 cot^2(theta) with
+        k_theta = cot(theta) (x k_x + y k_y) - r sin(theta) k_z (hole frame,
+        cos(theta) = z / r)."""
+        q = np.asarray(q, float)
+        k = -(np.asarray(p, float) @ self._rot.T)
+        rel, r, _, _, _ = self._arrays(q)
+        x, y, z = rel.T
+        lz = x * k[:, 1] - y * k[:, 0]
+        ct = z / r
+        st = np.sqrt(np.maximum(1.0 - ct * ct, 0.0))
+        cot = ct / st
+        kth = cot * (x * k[:, 0] + y * k[:, 1]) - r * st * k[:, 2]
+        qc = kth * kth - self.a ** 2 * ct * ct + lz * lz * cot * cot
+        return np.ones(len(q)), lz, qc
+
+    def canonical_momentum(self, q, xi, eta, theta_sign=1.0, radial_sign=-1.0):
+        """Tracer momenta p at scene points ``q`` of the light with constants
+        L_z / E = ``xi`` and Q / E^2 = ``eta`` (E = 1, as the camera sees it); the traced
+        ray moves with sign(d theta / d lambda) = ``theta_sign`` and sign(dr/dlambda) =
+        ``radial_sign``. NaN where Theta(theta) < 0 (no such light there)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        n = len(q)
+        xi = np.broadcast_to(np.asarray(xi, float), (n,))
+        eta = np.broadcast_to(np.asarray(eta, float), (n,))
+        ts = np.broadcast_to(np.asarray(theta_sign, float), (n,))
+        rs = np.broadcast_to(np.asarray(radial_sign, float), (n,))
+        rel, r, _, f, l = self._arrays(q)
+        x, y, z = rel.T
+        ct = z / r
+        st = np.sqrt(1.0 - ct * ct)
+        cot = ct / st
+        with np.errstate(invalid="ignore"):
+            theta_pot = eta + self.a ** 2 * ct * ct - xi * xi * cot * cot
+            pth = ts * np.sqrt(theta_pot)          # the traced ray's p_theta (= -k_theta)
+        zero = np.zeros(n)
+        phi = np.stack([-y, x, zero], axis=1)                 # hole frame
+        th = np.stack([cot * x, cot * y, -r * st], axis=1)
+        m = np.cross(phi, th)
+        a11 = np.einsum("ij,ij->i", phi, phi)
+        a12 = np.einsum("ij,ij->i", phi, th)
+        a22 = np.einsum("ij,ij->i", th, th)
+        b1, b2 = -xi, pth                                     # traced L_z = -xi
+        det = a11 * a22 - a12 * a12
+        c1 = (b1 * a22 - b2 * a12) / det
+        c2 = (a11 * b2 - a12 * b1) / det
+        p0 = (c1[:, None] * phi + c2[:, None] * th) @ self._rot   # scene components
+        m = unit(m @ self._rot)
+        u0 = 1.0 + np.einsum("ij,ij->i", l, p0)
+        lm = np.einsum("ij,ij->i", l, m)
+        qa = 1.0 - f * lm * lm
+        qb = np.einsum("ij,ij->i", p0, m) - f * u0 * lm
+        qc = np.einsum("ij,ij->i", p0, p0) - 1.0 - f * u0 * u0
+        root = np.sqrt(np.maximum(qb * qb - qa * qc, 0.0))
+        out = []
+        for sgn in (1.0, -1.0):
+            s = (-qb + sgn * root) / qa
+            out.append(p0 + s[:, None] * m)
+        # pick the root whose dr/dlambda has the requested sign
+        drdl = []
+        for pc in out:
+            v = self.velocity(q, pc) @ self._rot.T
+            drdl.append(r * r * np.einsum("ij,ij->i", rel, v) + self.a ** 2 * z * v[:, 2])
+        first = np.sign(drdl[0]) == np.sign(rs)
+        both_ok = np.sign(drdl[0]) == np.sign(drdl[1])
+        pick = np.where(both_ok, (drdl[0] * rs) >= (drdl[1] * rs), first)
+        return np.where(pick[:, None], out[0], out[1])
+
+
+def kerr(r_g, spin, center=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), capture="photon_sphere",
+         influence_radius=None, observer="zamo"):
+    """A Kerr black hole: Schwarzschild radius ``r_g`` = 2M (scene units), spin
+    ``chi`` = a/M in [0, 1) about the unit ``axis`` (Blender: the centre object's local
+    Z), centred at ``center``. ``capture``: "photon_sphere" stops rays inside the
+    prograde equatorial photon orbit moving inward (they must fall in), "horizon"
+    follows them to r_+. ``influence_radius`` (default 120 r_g, 40 r_g at spin 0 as
+    Schwarzschild's): the ball outside which rays are straight. ``observer``: the
+    camera, "zamo" (default, anywhere outside r_+) or "static" (outside the
+    ergosphere). spin = 0 is the Schwarzschild Kerr-Schild field, ray for ray. The
+    explicit split9/split4 methods are refused (no exact sub-flows): use yoshida4
+    (``preferred_method``) or ninestage4."""
+    return Kerr(r_g, spin, center=center, axis=axis, influence_radius=influence_radius,
+                capture=capture, observer=observer)
