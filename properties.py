@@ -80,6 +80,12 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Coordinates", items=FORMS, default='ISOTROPIC',
         description="How scene coordinates map to the curved space-time",
     )
+    bh_spin: FloatProperty(
+        name="Spin a/M", default=0.0, min=0.0, max=0.999, soft_max=0.99, precision=3,
+        description="Rotation of the hole, a/M in [0, 1) about the centre object's local Z "
+                    "(0 = Schwarzschild). A spinning hole is traced by the General 3-D "
+                    "tracer in Kerr-Schild coordinates",
+    )
     bh_tracer: EnumProperty(
         name="Tracer", items=TRACERS, default='ORBITAL_PLANE',
         description="How rays around the hole are traced",

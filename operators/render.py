@@ -56,7 +56,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     settings = settings_mod.settings_from_scene(scene)
     center = scene.symplectic.bh_center
     if center is not None:
-        settings["center"] = tuple(center.evaluated_get(depsgraph).matrix_world.translation)
+        matrix = center.evaluated_get(depsgraph).matrix_world
+        settings["center"] = tuple(matrix.translation)
+        settings["axis"] = settings_mod.spin_axis(matrix)
     location = tuple(camera_eval.matrix_world.translation)
     try:
         if not engine:

@@ -25,7 +25,7 @@ MAX_RESOLUTION = 16384
 #: (image name, diagnostics, seed) nor the centre object (a pointer to scene data).
 PRESET_PROPERTIES = (
     "phenomenon",
-    "bh_radius", "bh_form", "bh_tracer", "bh_influence",
+    "bh_radius", "bh_spin", "bh_form", "bh_tracer", "bh_influence",
     "profile",
     "ground_celsius", "air_celsius", "layer_height", "pressure_hpa", "ground_z",
     "turbulence_kelvin", "turbulence_scale", "wind",
@@ -58,6 +58,7 @@ def settings_from_scene(scene) -> dict:
         settings[key] = value
     center = props.bh_center
     settings["center"] = tuple(center.matrix_world.translation) if center else (0.0, 0.0, 0.0)
+    settings["axis"] = spin_axis(center.matrix_world) if center else (0.0, 0.0, 1.0)
     fps = scene.render.fps / (scene.render.fps_base or 1.0)
     settings["time"] = scene.frame_current / fps if fps > 0 else 0.0
     return settings
@@ -127,6 +128,16 @@ def _choice(settings, key, label, allowed, default):
     return v
 
 
+def spin_axis(matrix_world) -> tuple:
+    """The centre object's local Z in the world: a Kerr hole's spin axis."""
+    try:
+        m = np.array(matrix_world, float)[:3, 2]
+    except (TypeError, ValueError, IndexError):    # not a 4x4 matrix (a stand-in object)
+        return (0.0, 0.0, 1.0)
+    n = float(np.linalg.norm(m))
+    return tuple(m / n) if n > 0 and np.all(np.isfinite(m)) else (0.0, 0.0, 1.0)
+
+
 def expression_error(text: str) -> str:
     """Why ``text`` is not a usable refractive-index expression ("" when it is)."""
     try:
@@ -156,8 +167,16 @@ def build_field(settings: dict, camera_height: float | None = None):
         if not (math.isfinite(influence) and (influence == 0 or 3.0 <= influence <= 1e6)):
             raise SettingsError(f"Influence radius (influence_radius) must be 0 (automatic) "
                                 f"or >= 3 and <= 1e6 (multiples of r_g), got {raw!r}")
+        spin = _float(settings, "bh_spin", 0.0)
+        if not 0.0 <= spin < 1.0:
+            raise SettingsError(f"Spin a/M must be >= 0 and < 1, got {spin:g}")
+        center = tuple(settings.get("center", (0.0, 0.0, 0.0)))
+        if spin > 0 and r_g > 0:
+            return core.fields.kerr(r_g, spin, center=center,
+                                    axis=tuple(settings.get("axis", (0.0, 0.0, 1.0))),
+                                    influence_radius=influence * r_g if influence > 0 else None)
         return core.fields.schwarzschild(
-            r_g, form=form.lower(), center=tuple(settings.get("center", (0.0, 0.0, 0.0))),
+            r_g, form=form.lower(), center=center,
             influence_radius=influence * r_g if influence > 0 else None)
     return core.fields.medium(build_profile(settings, camera_height),
                               time=_float(settings, "time", 0.0))
@@ -286,6 +305,17 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                                                       default_step, options["step"]))
     core.check_options(field, **options)
     tracer = settings.get("bh_tracer", "ORBITAL_PLANE")
+    spinning = isinstance(field, core.fields.Kerr)
+    if spinning:
+        _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")
+        notes = []
+        if tracer != "GENERAL":
+            notes.append("Tracer: a spinning hole is traced by the General 3-D tracer (the "
+                         "orbital plane is exact for non-rotating holes only)")
+        if settings.get("bh_form", "KERR_SCHILD") != "KERR_SCHILD":
+            notes.append("Coordinates: a spinning hole is in Kerr-Schild coordinates (the "
+                         "isotropic form exists for spin 0 only)")
+        return RenderPlan(field, options, samples, seed, warnings=notes)
     if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":
         _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")
         unused = [label for key, label, default in (

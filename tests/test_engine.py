@@ -421,3 +421,20 @@ def test_straight_rays_match_cycles_direct_light(ext, tmp_path):
     dark_c = both & (cycles[..., :3].sum(axis=2) < 0.1 * np.median(cycles[..., :3][lit].sum(axis=1)))
     dark_o = both & (ours[..., :3].sum(axis=2) < 0.1 * np.median(ours[..., :3][lit].sum(axis=1)))
     assert np.count_nonzero(dark_c != dark_o) <= 0.01 * both.sum()
+
+
+@pytest.mark.slow
+def test_a_spinning_hole_renders_through_the_engine(ext):
+    import time
+    bpy.ops.symplectic.add_demo_scene(demo="schwarzschild")
+    scene = bpy.context.window.scene if bpy.context.window else bpy.context.scene
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x, scene.render.resolution_y = 12, 8
+    scene.render.resolution_percentage = 100
+    scene.symplectic.bh_spin = 0.9
+    t = time.perf_counter()
+    last = f12(scene, ext)
+    assert any("General 3-D" in w for w in last["warnings"])
+    stats = last["stats"]
+    assert stats["captured_rays"] > 0 and stats["failed_rays"] == 0, stats
+    assert time.perf_counter() - t < 300

@@ -99,7 +99,7 @@ def _base(**changes):
 
 _VALUES = [-1e308, -1.0, -1e-12, 0.0, 1e-12, 0.5, 1.0, 3.0, 1e6, 1e308, math.nan, math.inf,
            -math.inf, "text", None, (1, 2)]
-_KEYS = ["bh_radius", "bh_influence", "step", "max_steps", "samples", "seed", "ground_celsius",
+_KEYS = ["bh_radius", "bh_spin", "bh_influence", "step", "max_steps", "samples", "seed", "ground_celsius",
          "air_celsius", "layer_height", "pressure_hpa", "turbulence_kelvin",
          "turbulence_scale", "mirage_camera_height", "time"]
 

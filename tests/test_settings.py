@@ -221,7 +221,7 @@ def test_settings_from_scene_reads_a_duck_typed_scene():
 
     s = st.settings_from_scene(Scene())
     assert s == {"phenomenon": "MEDIUM", "wind": (1.0, 2.0), "samples": 4,
-                 "center": (1.0, 2.0, 3.0), "time": 2.0}
+                 "center": (1.0, 2.0, 3.0), "axis": (0.0, 0.0, 1.0), "time": 2.0}
 
 
 @pytest.mark.parametrize("form, inside, outside", [("KERR_SCHILD", 0.99, 1.01),
@@ -292,3 +292,24 @@ def test_a_step_far_beyond_the_measured_default_is_refused():
     message = st.check_settings(s)
     assert message.startswith("Step must be <= ") and "got 100" in message
     assert st.check_settings(base(bh_tracer="GENERAL", bh_form="ISOTROPIC", step=0.5)) is None
+
+
+# --------------------------------------------------------------- Kerr (issue 12)
+def test_a_spinning_hole_is_a_kerr_field_about_the_centre_objects_z():
+    s = base(bh_spin=0.7, center=(1.0, 0.0, 0.0), axis=(0.0, 1.0, 0.0), bh_tracer="GENERAL",
+             bh_form="KERR_SCHILD")
+    plan = st.plan_render(s, camera_location=(1.0, -8.0, 0.0))
+    assert isinstance(plan.field, core.fields.Kerr) and plan.field.spin == 0.7
+    np.testing.assert_allclose(plan.field.axis, (0.0, 1.0, 0.0))
+    assert plan.trace is core.trace and plan.warnings == []
+    plan = st.plan_render(dict(s, bh_tracer="ORBITAL_PLANE", bh_form="ISOTROPIC"))
+    assert plan.trace is core.trace and len(plan.warnings) == 2
+    assert "General 3-D" in plan.warnings[0] and "Kerr-Schild" in plan.warnings[1]
+    assert "Spin a/M must be >= 0 and < 1" in st.check_settings(base(bh_spin=1.0))
+    assert isinstance(st.plan_render(base(bh_spin=0.0)).field, core.fields.KerrSchild)
+
+
+def test_spin_axis_is_the_local_z_of_the_matrix():
+    m = np.eye(4)
+    m[:3, :3] = [[1, 0, 0], [0, 0, -2], [0, 2, 0]]          # rotated 90 deg about x, scaled
+    np.testing.assert_allclose(st.spin_axis(m), (0.0, -1.0, 0.0))

@@ -79,7 +79,10 @@ def draw_phenomenon(layout, scene):
         col = layout.column()
         col.prop(s, "bh_radius")
         col.prop(s, "bh_center")
-        col.prop(s, "bh_form")
+        col.prop(s, "bh_spin")
+        sub = col.column()
+        sub.active = s.bh_spin == 0.0          # Kerr is in Kerr-Schild coordinates
+        sub.prop(s, "bh_form")
         col.prop(s, "bh_tracer")
         sub = col.column()
         sub.active = s.bh_tracer == 'GENERAL'
