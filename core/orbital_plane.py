@@ -38,6 +38,7 @@ import numpy as np
 from .fields.schwarzschild import Isotropic, KerrSchild, swept_angle
 from .intersect import Hits, no_intersector
 from .result import Status, TraceResult
+from .tracer import camera_rays, check_bounds
 
 __all__ = ["trace_plane", "ACCURACY", "Plane", "orbit_points", "binet_step"]
 
@@ -266,17 +267,6 @@ def _momentum(field, q, tangent, u, w, b, ep):
 
 # ------------------------------------------------------------------- entry point
 
-def _rays(name, a):
-    a = np.asarray(a, dtype=float)
-    if a.ndim == 1 and a.shape == (3,):
-        a = a[None, :]
-    if a.ndim != 2 or a.shape[1] != 3:
-        raise ValueError(f"{name} must have shape (N, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite (found NaN or inf)")
-    return a
-
-
 def trace_plane(field, origins, directions, intersect=None, bounds=None, accuracy="default",
                 pixel_angle=None, progress=None, chunk_size=8192) -> TraceResult:
     """Trace rays of a Schwarzschild field in their orbital planes.
@@ -304,25 +294,8 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
         raise ValueError(f"pixel_angle must be a finite angle > 0 (rad), got {pixel_angle}")
     if intersect is not None and not callable(intersect):
         raise ValueError("intersect must be a callable (origins, vectors, tmax) -> Hits")
-    origins = _rays("origins", origins)
-    directions = _rays("directions", directions)
-    if len(origins) != len(directions):
-        if len(origins) == 1:
-            origins = np.broadcast_to(origins, directions.shape)
-        else:
-            raise ValueError(f"origins and directions must have the same length, got "
-                             f"{len(origins)} and {len(directions)}")
-    nrm = np.linalg.norm(directions, axis=1)
-    if np.any(nrm == 0):
-        raise ValueError("directions must be non-zero vectors")
-    directions = directions / nrm[:, None]
-    field.check_observer(origins)
-    if bounds is not None:
-        bounds = np.asarray(bounds, dtype=float)
-        if bounds.shape != (2, 3) or not np.all(np.isfinite(bounds)) \
-                or np.any(bounds[0] > bounds[1]):
-            raise ValueError("bounds must be [[xmin, ymin, zmin], [xmax, ymax, zmax]] with "
-                             f"finite min <= max, got {bounds!r}")
+    origins, directions = camera_rays(field, origins, directions)
+    bounds = check_bounds(bounds)
     n = len(origins)
     res = TraceResult.empty(n)
     # an empty scene (no intersector, or one that reports no triangles, as the Embree

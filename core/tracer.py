@@ -33,6 +33,25 @@ def _rays(name, a):
     return a
 
 
+def camera_rays(field, origins, directions):
+    """``origins`` and unit ``directions`` as (N, 3) float arrays, checked (one origin is
+    shared by every direction), and the camera checked as the field's observer: what
+    every tracer does with the rays it is given."""
+    origins = _rays("origins", origins)
+    directions = _rays("directions", directions)
+    if len(origins) != len(directions):
+        if len(origins) == 1:
+            origins = np.broadcast_to(origins, directions.shape)
+        else:
+            raise ValueError(f"origins and directions must have the same length, got "
+                             f"{len(origins)} and {len(directions)}")
+    norm = np.linalg.norm(directions, axis=1)
+    if np.any(norm == 0):
+        raise ValueError("directions must be non-zero vectors")
+    field.check_observer(origins)
+    return origins, directions / norm[:, None]
+
+
 def check_options(field, method="yoshida4", step=None, max_steps=None):
     """The integrator, step and max steps ``trace`` would use for ``field``, validated:
     ``ValueError`` naming the argument and its allowed range otherwise. Callers that
@@ -80,19 +99,7 @@ def trace(field, origins, directions, method="yoshida4", step=None, max_steps=No
     whose box reaches the ground): such rays have nothing left to hit and are finished
     straight. A heat layer is unbounded, a road is not. Other fields ignore it.
     """
-    origins = _rays("origins", origins)
-    directions = _rays("directions", directions)
-    if len(origins) != len(directions):
-        if len(origins) == 1:
-            origins = np.broadcast_to(origins, directions.shape)
-        else:
-            raise ValueError(f"origins and directions must have the same length, got "
-                             f"{len(origins)} and {len(directions)}")
-    norm = np.linalg.norm(directions, axis=1)
-    if np.any(norm == 0):
-        raise ValueError("directions must be non-zero vectors")
-    directions = directions / norm[:, None]
-    field.check_observer(origins)
+    origins, directions = camera_rays(field, origins, directions)
     return _trace(field, origins, directions, None, method, step, max_steps, intersect,
                   chunk_size, progress, bounds)
 
@@ -114,7 +121,8 @@ def trace_canonical(field, q0, p0, method="yoshida4", step=None, max_steps=None,
                   bounds)
 
 
-def _check_bounds(bounds):
+def check_bounds(bounds):
+    """``bounds`` as a checked (2, 3) box (min, max corners), or None."""
     if bounds is None:
         return None
     b = np.asarray(bounds, dtype=float)
@@ -129,7 +137,7 @@ def _trace(field, origins, directions, p0, method, step, max_steps, intersect, c
     integ, h, max_steps, intersect, chunk_size = _check_common(
         field, method, step, max_steps, intersect, chunk_size)
     run = _Run(field, integ, h, max_steps, intersect, len(origins), progress,
-               _check_bounds(bounds))
+               check_bounds(bounds))
     ready = []
     for start in range(0, len(origins), chunk_size):
         sl = slice(start, min(len(origins), start + chunk_size))

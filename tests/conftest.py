@@ -58,3 +58,17 @@ def symplectic_extension():
     yield EXTENSION_MODULE
     addon_utils.disable(EXTENSION_MODULE, default_set=True, handle_error=None)
     os.unlink(link)
+
+
+class EnabledPackage:
+    """The enabled extension package as Blender imported it (``bl_ext.user_default.
+    symplectic_raytracing``): its modules are attributes, ``ext.operators.settings``.
+    Looked up in ``sys.modules`` on every access, so a disable/enable cycle that
+    re-imports the package is followed."""
+
+    def __init__(self, name):
+        self.module = name
+
+    def __getattr__(self, attr):
+        import sys
+        return getattr(sys.modules[self.module], attr)

@@ -7,22 +7,16 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import EnabledPackage  # noqa: E402
+
 bpy = pytest.importorskip("bpy")
 
 pytestmark = pytest.mark.bpy
 
 
-class _Enabled:
-    def __init__(self, name):
-        self.module = name
-
-    def __getattr__(self, attr):
-        return getattr(sys.modules[self.module], attr)
-
-
 @pytest.fixture(scope="module")
 def ext(symplectic_extension):
-    e = _Enabled(symplectic_extension)
+    e = EnabledPackage(symplectic_extension)
     e.operators.engine.KEEP_BUFFERS = True
     yield e
     e.operators.engine.KEEP_BUFFERS = False

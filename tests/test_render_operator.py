@@ -10,6 +10,8 @@ import sys
 import numpy as np
 import pytest
 
+from conftest import EnabledPackage  # noqa: E402
+
 bpy = pytest.importorskip("bpy")
 
 pytestmark = pytest.mark.bpy
@@ -17,22 +19,9 @@ pytestmark = pytest.mark.bpy
 IMAGE = "Symplectic Render"
 
 
-class _Enabled:
-    """The enabled extension package as Blender imported it (``bl_ext.user_default.
-    symplectic_raytracing``): its modules are attributes, ``ext.operators.settings``.
-    Looked up in ``sys.modules`` on every access, so a disable/enable cycle that
-    re-imports the package is followed."""
-
-    def __init__(self, name):
-        self.module = name
-
-    def __getattr__(self, attr):
-        return getattr(sys.modules[self.module], attr)
-
-
 @pytest.fixture(scope="module")
 def ext(symplectic_extension):
-    return _Enabled(symplectic_extension)
+    return EnabledPackage(symplectic_extension)
 
 
 @pytest.fixture(autouse=True)
