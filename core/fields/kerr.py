@@ -381,6 +381,9 @@ class Kerr(Field):
         cot = ct / st
         with np.errstate(invalid="ignore"):
             theta_pot = eta + self.a ** 2 * ct * ct - xi * xi * cot * cot
+            # at a theta turning point round-off may leave Theta a hair below zero
+            tiny = 1e-12 * (np.abs(eta) + self.a ** 2 + xi * xi * cot * cot)
+            theta_pot = np.where((theta_pot < 0) & (theta_pot > -tiny), 0.0, theta_pot)
             pth = ts * np.sqrt(theta_pot)          # the traced ray's p_theta (= -k_theta)
         zero = np.zeros(n)
         phi = np.stack([-y, x, zero], axis=1)                 # hole frame
