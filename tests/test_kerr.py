@@ -413,3 +413,25 @@ def test_distant_camera_sees_the_shadow_on_bardeens_curve_with_the_right_handedn
     cap = res.status == Status.CAPTURED
     assert list(cap) == [True, False] * 3, (res.counts(), cap)
     assert al.min() < -2.0 * M and al.max() > 6.0 * M      # lopsided: left flattened
+
+
+@pytest.mark.slow
+def test_far_field_spin_error_of_the_asymptotic_direction_falls_as_one_over_r_squared():
+    """asymptotic_direction leaves out the spin's bending beyond the ball: compare the
+    directions at infinity for balls of 40 and 120 r_g with a 400 r_g one (chi = 0.9).
+    Measured: 3.2e-4 rad at 40 r_g, 2.9e-5 at the default 120 r_g."""
+    o, d = camera_fan(24, seed=3, origin=(0.0, -30.0, 2.0))
+    out = {}
+    for radius in (40, 120, 400):
+        field = core.fields.kerr(R_G, 0.9, influence_radius=radius * R_G)
+        if radius == 120:                           # the default
+            assert field.influence_radius == core.fields.kerr(R_G, 0.9).influence_radius
+        out[radius] = core.trace(field, o, d, method="yoshida4")
+    esc = np.all([out[k].status == Status.ESCAPED for k in out], axis=0)
+    assert esc.sum() >= 12
+    err = {k: np.arccos(np.clip(np.einsum("ij,ij->i", out[k].direction[esc],
+                                          out[400].direction[esc]), -1, 1)).max()
+           for k in (40, 120)}
+    print("far-field direction error [rad]", err)
+    assert err[40] < 6e-4 and err[120] < 1e-4
+    assert err[120] < err[40] / 4

@@ -330,8 +330,9 @@ class Kerr(Field):
         """Direction at infinity from the exact Schwarzschild orbit integral of the
         monopole (M) with r the Boyer-Lindquist radius and b = |(x - c) x p|: exact at
         a = 0; the spin's share of the bending beyond the influence radius R is left
-        out: 3.0e-4 rad at R = 40 r_g for chi = 0.9 camera rays, falling as 1/R^2 (1.3e-3 at
-        20 r_g), so about 3e-5 rad at the default R = 120 r_g (tests/test_kerr.py)."""
+        out: for chi = 0.9 camera rays 3.2e-4 rad at R = 40 r_g and 2.9e-5 at the default
+        R = 120 r_g against R = 400 r_g (1.3e-3 at 20 r_g), falling as 1/R^2
+        (tests/test_kerr.py, the far-field test)."""
         rel = q - self.center
         v = self.velocity(q, p)
         r = self.boyer_lindquist_radius(q)
