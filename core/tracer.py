@@ -62,6 +62,10 @@ def check_options(field, method="yoshida4", step=None, max_steps=None):
 
 def _check_common(field, method, step, max_steps, intersect, chunk_size):
     integ = integrators.get(method)
+    if integ.kind == "split" and not field.separable and getattr(field, "exact_flows", None) is None:
+        raise ValueError(f"method {integ.name!r} needs a field with exact sub-flows (the "
+                         f"Kerr-Schild Schwarzschild hole) or a separable one; {field.name} "
+                         f"has neither: use {field.preferred_method!r}")
     if step is None:
         step = field.step_for(integ.name)
     try:

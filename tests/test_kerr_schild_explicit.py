@@ -144,3 +144,11 @@ def test_camera_just_outside_the_horizon_traces_without_failed_rays():
     margin = np.abs(angle - half) > 0.01
     np.testing.assert_array_equal((res.status == Status.ESCAPED)[margin], (angle < half)[margin])
     assert res.hamiltonian_error.max() < 1e-3
+
+
+def test_split_methods_are_refused_up_front_for_fields_without_exact_flows():
+    kerr = core.fields.kerr(1.0, 0.5)
+    with pytest.raises(ValueError, match="needs a field with exact sub-flows"):
+        core.check_options(kerr, method="split9")
+    with pytest.raises(ValueError, match="use 'yoshida4'"):
+        core.trace(kerr, [[0.0, -10.0, 0.0]], [[0.0, 1.0, 0.0]], method="split4")
