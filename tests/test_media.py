@@ -140,3 +140,29 @@ def test_exit_directions_converge_at_the_methods_order(method, order):
     errs = [_snell_exit_error(h, method, n, "1 + 0.05*z*z") for h in (0.4, 0.2, 0.1)]
     slope = np.polyfit(np.log([0.4, 0.2, 0.1]), np.log(errs), 1)[0]
     assert abs(slope - order) < 0.35, (slope, errs)
+
+
+@pytest.mark.slow
+def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
+    """Issue 9: the paper-mirage demo's escaped directions were off by up to 2.2 px
+    (the region exit was first order); measured now 0.0008 px at 960x540 against a
+    16x tighter step."""
+    from symplectic_raytracing.core.camera import CameraModel
+    field = core.fields.medium(core.profiles.paper_mirage(camera_height=0.5, ground_z=0.0))
+    eye, pitch = np.array([0.0, 0.0, 0.5]), np.radians(-12.0)
+    fwd = np.array([0.0, np.cos(pitch), np.sin(pitch)])
+    right = np.array([1.0, 0.0, 0.0])
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = right, np.cross(right, fwd), -fwd, eye
+    cam = CameraModel(matrix_world=m, lens=35.0, resolution_x=960, resolution_y=540)
+    o, d = cam.rays(1, 0)
+    o, d = o[::401], d[::401]
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    h = field.step_for("yoshida4")
+    ref = core.trace(field, o, d, step=h / 16, intersect=ground, max_steps=200000)
+    res = core.trace(field, o, d, intersect=ground)
+    assert np.array_equal(ref.status, res.status)
+    esc = res.status == Status.ESCAPED
+    assert esc.sum() > 300
+    px = np.linalg.norm(res.direction[esc] - ref.direction[esc], axis=1) / cam.pixel_angle()
+    assert px.max() < 0.1, px.max()
