@@ -146,7 +146,7 @@ def test_exit_directions_converge_at_the_methods_order(method, order):
 def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
     """Issue 9: the paper-mirage demo's escaped directions were off by up to 2.2 px
     (the region exit was first order); measured now 0.0008 px at 960x540 against a
-    16x tighter step."""
+    16x tighter step (8x here: its own error is 4096x below the default step's)."""
     from symplectic_raytracing.core.camera import CameraModel
     field = core.fields.medium(core.profiles.paper_mirage(camera_height=0.5, ground_z=0.0))
     eye, pitch = np.array([0.0, 0.0, 0.5]), np.radians(-12.0)
@@ -159,7 +159,7 @@ def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
     o, d = o[::401], d[::401]
     ground = PlaneIntersector((0, 0, 1), 0.0)
     h = field.step_for("yoshida4")
-    ref = core.trace(field, o, d, step=h / 16, intersect=ground, max_steps=200000)
+    ref = core.trace(field, o, d, step=h / 8, intersect=ground, max_steps=200000)
     res = core.trace(field, o, d, intersect=ground)
     assert np.array_equal(ref.status, res.status)
     esc = res.status == Status.ESCAPED
