@@ -86,6 +86,12 @@ class SymplecticSettings(bpy.types.PropertyGroup):
                     "(0 = Schwarzschild). A spinning hole is traced by the General 3-D "
                     "tracer in Kerr-Schild coordinates",
     )
+    bh_frequency_shift: BoolProperty(
+        name="Frequency Shift", default=True,
+        description="Gravitational blue/redshift: a camera near the hole sees the sky and "
+                    "the scene shifted in colour and brightness (I_nu/nu^3 invariant). Off: "
+                    "the colours as they are, for artistic use",
+    )
     bh_tracer: EnumProperty(
         name="Tracer", items=TRACERS, default='ORBITAL_PLANE',
         description="How rays around the hole are traced",

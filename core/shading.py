@@ -383,6 +383,33 @@ def shade_hits(points, directions, hit, scene: ShadingScene,
     return direct + ambient + emission
 
 
+#: the wavelengths (nm) the R, G, B channels stand for when light is frequency-shifted
+CHANNEL_NM = (610.0, 550.0, 465.0)
+
+
+def shift_colour(rgb, g) -> np.ndarray:
+    """Linear RGB radiance seen through a frequency shift ``g`` = nu_obs / nu_emit per row.
+
+    The three channels are read as samples of the specific intensity I_nu at the
+    frequencies of :data:`CHANNEL_NM`, interpolated linearly in log(nu) between them and
+    held flat beyond; I_nu / nu^3 is invariant along a ray, so the observer sees
+    I_obs(nu) = g^3 I_emit(nu / g) (Doppler/gravitational: blueshift moves red light into
+    green and blue, and brightens; g = 1 is the identity)."""
+    rgb = np.asarray(rgb, float)
+    g = np.asarray(g, float).reshape(-1)
+    log_nu = -np.log(np.asarray(CHANNEL_NM))          # increasing: R, G, B
+    x = log_nu[None, :] - np.log(g)[:, None]          # emitted frequency of each channel
+    out = np.empty_like(rgb)
+    for c in range(3):
+        xc = np.clip(x[:, c], log_nu[0], log_nu[2])
+        lower = np.where(xc <= log_nu[1], 0, 1)
+        x0, x1 = log_nu[lower], log_nu[lower + 1]
+        w = (xc - x0) / (x1 - x0)
+        rows = np.arange(len(rgb))
+        out[:, c] = (1 - w) * rgb[rows, lower] + w * rgb[rows, lower + 1]
+    return out * (g ** 3)[:, None]
+
+
 def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
           shadows: bool = True) -> np.ndarray:
     """Linear RGBA (N,4) float32 for a TraceResult; alpha is always 1.

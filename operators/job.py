@@ -59,7 +59,8 @@ class RenderJob:
     def __init__(self, field, origins, directions, width, height, samples, trace_options,
                  intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None,
                  passes=False, transparent=False, object_pass_index=None,
-                 triangle_material_pass=None, row_aligned=False, clip_end=None):
+                 triangle_material_pass=None, row_aligned=False, clip_end=None,
+                 frequency_shift=False):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -88,6 +89,7 @@ class RenderJob:
         if row_aligned:
             per_slice = max(self.width, per_slice // self.width * self.width)
         self.clip_end = None if clip_end is None else float(clip_end)
+        self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.passes = bool(passes)
         self.transparent = bool(transparent)
         self.object_pass_index = (np.zeros(0, np.int32) if object_pass_index is None
@@ -140,6 +142,9 @@ class RenderJob:
             result.status[far] = core.Status.ESCAPED
         colour = np.asarray(core.shading.shade(result, self.shading_scene, self.intersect),
                             np.float32)
+        if self.frequency_shift:  # gravitational blue/redshift of sky and surfaces
+            g = self.field.frequency_shift(origins, result)
+            colour[:, :3] = core.shading.shift_colour(colour[:, :3], g)
         if self.transparent:      # the world is seen through: premultiplied alpha 0
             colour[np.asarray(result.status) == core.Status.ESCAPED] = 0.0
         rgba = colour.reshape(p1 - p0, s, 4).mean(axis=1)

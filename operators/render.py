@@ -115,7 +115,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     transparent=engine and render.film_transparent,
                     object_pass_index=exported.object_pass_index,
                     triangle_material_pass=exported.triangle_material_pass,
-                    row_aligned=engine, clip_end=camera_eval.data.clip_end)
+                    row_aligned=engine, clip_end=camera_eval.data.clip_end,
+                    frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
+                                     and bool(settings.get("bh_frequency_shift", False))))
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

@@ -25,7 +25,7 @@ MAX_RESOLUTION = 16384
 #: (image name, diagnostics, seed) nor the centre object (a pointer to scene data).
 PRESET_PROPERTIES = (
     "phenomenon",
-    "bh_radius", "bh_spin", "bh_form", "bh_tracer", "bh_influence",
+    "bh_radius", "bh_spin", "bh_form", "bh_tracer", "bh_influence", "bh_frequency_shift",
     "profile",
     "ground_celsius", "air_celsius", "layer_height", "pressure_hpa", "ground_z",
     "turbulence_kelvin", "turbulence_scale", "wind",
@@ -315,6 +315,9 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
         if settings.get("bh_form", "KERR_SCHILD") != "KERR_SCHILD":
             notes.append("Coordinates: a spinning hole is in Kerr-Schild coordinates (the "
                          "isotropic form exists for spin 0 only)")
+        if settings.get("bh_frequency_shift", False):
+            notes.append("Frequency Shift is not modelled for spinning holes yet: colours "
+                         "are shown unshifted")
         return RenderPlan(field, options, samples, seed, warnings=notes)
     if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":
         _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")

@@ -432,3 +432,21 @@ def test_a_spinning_hole_renders_through_the_engine(ext):
     stats = last["stats"]
     assert stats["captured_rays"] > 0 and stats["failed_rays"] == 0, stats
     assert time.perf_counter() - t < 300
+
+
+def test_frequency_shift_brightens_the_sky_for_a_camera_near_the_hole_and_can_be_off(ext):
+    bpy.ops.symplectic.add_demo_scene(demo="schwarzschild")
+    scene = bpy.context.window.scene if bpy.context.window else bpy.context.scene
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x, scene.render.resolution_y = 32, 18
+    scene.render.resolution_percentage = 100
+    scene.symplectic.bh_frequency_shift = False
+    off = f12(scene, ext)["rgba"].copy()
+    scene.symplectic.bh_frequency_shift = True
+    on = f12(scene, ext)["rgba"]
+    lit = off[..., :3].sum(axis=2) > 0
+    ratio = on[..., :3][lit].sum() / off[..., :3][lit].sum()
+    # the walls sit at about the camera's radius (g ~ 1), light from farther out is
+    # blueshifted: a few per cent brighter overall (measured 1.015)
+    assert 1.005 < ratio < 1.2, ratio
+    np.testing.assert_array_equal(on[~lit], off[~lit])      # the shadow stays black

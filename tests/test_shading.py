@@ -251,3 +251,26 @@ def test_near_clip_looks_past_surfaces_nearer_than_clip_start():
     assert hits.geometry[0] == 1 and hits.t[0] == pytest.approx(2.0 / 3.0)
     assert not hits.hit[1]                    # only the near plane on that segment: dropped
     assert both(o, v, np.ones(2)).geometry[0] == 0
+
+
+# ------------------------------------------------ frequency shift (issue 12, item 2)
+def test_shift_colour_is_the_identity_at_g_1_and_moves_red_to_blue_when_g_grows():
+    from symplectic_raytracing.core.shading import shift_colour
+    rgb = np.array([[0.2, 0.5, 0.9], [1.0, 0.0, 0.0], [0.3, 0.3, 0.3]])
+    np.testing.assert_allclose(shift_colour(rgb, np.ones(3)), rgb, rtol=1e-14)
+    grey = shift_colour(rgb[2:], np.array([1.054]))
+    np.testing.assert_allclose(grey, rgb[2:] * 1.054 ** 3, rtol=1e-12)   # flat spectrum
+    red = shift_colour(rgb[1:2], np.array([1.1]))[0]
+    assert red[1] > 0 and red[0] < 1.0 * 1.1 ** 3          # red light moved into green
+
+
+def test_a_static_camera_sees_the_sky_blueshifted_by_the_lapse():
+    from symplectic_raytracing import core
+    for r_o, g in ((10.0, 1.0 / np.sqrt(0.9)), (1.5, np.sqrt(3.0))):
+        field = core.fields.schwarzschild(1.0, form="kerr_schild")
+        res = SimpleNamespace(status=np.array([2, 1, 3], np.uint8),
+                              position=np.array([[0, 0, 0], [r_o * 2, 0, 0], [0, 0, 0]], float))
+        got = field.frequency_shift(np.array([[r_o, 0.0, 0.0]] * 3), res)
+        np.testing.assert_allclose(got[0], g, rtol=1e-14)            # references.md: 1.054, 1.73
+        np.testing.assert_allclose(got[1], np.sqrt(1 - 1 / (2 * r_o)) / np.sqrt(1 - 1 / r_o))
+        assert got[2] == 1.0

@@ -84,6 +84,7 @@ def draw_phenomenon(layout, scene):
         sub.active = s.bh_spin == 0.0          # Kerr is in Kerr-Schild coordinates
         sub.prop(s, "bh_form")
         col.prop(s, "bh_tracer")
+        col.prop(s, "bh_frequency_shift")
         sub = col.column()
         sub.active = s.bh_tracer == 'GENERAL'
         sub.prop(s, "bh_influence")

@@ -75,6 +75,26 @@ class _Schwarzschild(Field):
     def areal_radius(self, rel):
         return norm(rel)
 
+    def frequency_shift(self, origins, result):
+        """g = nu_observed / nu_emitted per ray, for a static camera at ``origins``
+        and emitters at rest in the scene (static): light from infinity (ESCAPED) is
+        blueshifted by 1/sqrt(1 - r_g/r_o), light from a surface at areal radius r_e by
+        sqrt(1 - r_g/r_e)/sqrt(1 - r_g/r_o) (p_t is conserved; references.md). 1 for
+        rays that did not reach an emitter (captured, failed)."""
+        o = np.broadcast_to(np.asarray(origins, float), np.shape(result.position))
+        n = len(o)
+        if self.r_g == 0:
+            return np.ones(n)
+        lapse_o = np.sqrt(np.clip(1.0 - self.r_g / self.areal_radius(o - self.center), 0, None))
+        g = np.ones(n)
+        esc = result.status == 2              # Status.ESCAPED
+        hit = result.status == 1              # Status.HIT
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g[esc] = 1.0 / lapse_o[esc]
+            r_e = self.areal_radius(np.asarray(result.position, float)[hit] - self.center)
+            g[hit] = np.sqrt(np.clip(1.0 - self.r_g / r_e, 0, None)) / lapse_o[hit]
+        return np.where(np.isfinite(g), g, 1.0)
+
     def impact_parameter(self, q, p):
         """b = L/E for light (E = 1 in both forms' normalisation)."""
         rel = q - self.center
