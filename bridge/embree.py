@@ -40,6 +40,10 @@ class EmbreeIntersector:
             self._scene = rtcore_scene.EmbreeScene()
             # Keep a reference: the mesh owns the vertex buffer Embree points at.
             self._mesh = TriangleMesh(self._scene, tri)
+            # embreex commits (builds the BVH) on the first query: do it here, so forked
+            # workers share one built BVH instead of each building its own
+            self._scene.run(np.zeros((1, 3), np.float32), np.ones((1, 3), np.float32),
+                            dists=np.ones(1, np.float32), output=1)
 
     def __call__(self, origins, vectors, tmax) -> Hits:
         origins = np.asarray(origins, dtype=np.float64).reshape(-1, 3)

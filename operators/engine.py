@@ -79,10 +79,11 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
         LAST_RENDER["warnings"] = list(warnings)
         view_layer = depsgraph.view_layer
         passes = ["Combined"] + enabled_passes(scene, view_layer)
-        run = ParallelRun(job, job.workers).start()
+        run = ParallelRun(job, job.workers)
         written = set()
         cancelled = False
         try:
+            run.start()
             while True:
                 more = run.poll()
                 self._write_tiles(job, view_layer.name, passes, written)
@@ -91,7 +92,8 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
                 if not more:
                     break
                 if self.test_break():
-                    run.cancel()
+                    run.cancel()              # keeps the slices that had finished ...
+                    self._write_tiles(job, view_layer.name, passes, written)   # ... shown
                     cancelled = True
                     break
                 time.sleep(0.02)

@@ -60,7 +60,7 @@ class RenderJob:
                  intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None,
                  passes=False, transparent=False, object_pass_index=None,
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
-                 frequency_shift=False):
+                 frequency_shift=False, shadow_intersect=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -89,6 +89,8 @@ class RenderJob:
         if row_aligned:
             per_slice = max(self.width, per_slice // self.width * self.width)
         self.clip_end = None if clip_end is None else float(clip_end)
+        # shadow rays see the whole scene (Clip Start hides surfaces from the camera only)
+        self.shadow_intersect = intersect if shadow_intersect is None else shadow_intersect
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.passes = bool(passes)
         self.transparent = bool(transparent)
@@ -140,7 +142,7 @@ class RenderJob:
         if self.clip_end is not None:      # beyond Clip End: the world along the ray
             far = (result.status == core.Status.HIT) & (result.path_length > self.clip_end)
             result.status[far] = core.Status.ESCAPED
-        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.intersect),
+        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect),
                             np.float32)
         if self.frequency_shift:  # gravitational blue/redshift of sky and surfaces
             g = self.field.frequency_shift(origins, result)
@@ -278,11 +280,16 @@ class RenderJob:
 
 
 # --------------------------------------------------------------------------- workers
-_FORKED_JOB = None     # the job a forked worker inherits (set just before the fork)
+_WORKER_JOB = None     # in a worker process: the job it traces (set by its initializer)
+
+
+def _set_worker_job(job):
+    global _WORKER_JOB
+    _WORKER_JOB = job
 
 
 def _trace_in_worker(k):
-    return _FORKED_JOB.trace_slice(k)
+    return _WORKER_JOB.trace_slice(k)
 
 
 def default_workers() -> int:
@@ -313,7 +320,6 @@ class ParallelRun:
         self.started = None
 
     def start(self) -> "ParallelRun":
-        global _FORKED_JOB
         self.started = time.perf_counter()
         todo = [k for k in range(self.job.total) if not self.job.stored[k]]
         if self.workers == 1 or len(todo) <= 1:
@@ -321,17 +327,16 @@ class ParallelRun:
             return self
         workers = min(self.workers, len(todo))
         if "fork" in multiprocessing.get_all_start_methods():
+            # the job reaches each worker as its initializer's argument: inherited by the
+            # fork (never pickled), also by a worker the pool re-forks after one died
+            self.pool = multiprocessing.get_context("fork").Pool(
+                workers, initializer=_set_worker_job, initargs=(self.job,))
             self.mode = "processes"
-            _FORKED_JOB = self.job
-            try:
-                self.pool = multiprocessing.get_context("fork").Pool(workers)
-            finally:
-                _FORKED_JOB = None
             self.pending = {k: self.pool.apply_async(_trace_in_worker, (k,)) for k in todo}
             self.pool.close()
         else:
-            self.mode = "threads"
             self.pool = ThreadPoolExecutor(workers, thread_name_prefix="symplectic")
+            self.mode = "threads"
             self.pending = {k: self.pool.submit(self.job.trace_slice, k) for k in todo}
         return self
 

@@ -73,8 +73,12 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
         camera_model = scene_export.camera_model(scene, camera_eval)
         box = (0, 0, camera_model.width, camera_model.height)
         if engine and render.use_border:
-            x0, x1 = int(render.border_min_x * width), int(np.ceil(render.border_max_x * width))
-            y0, y1 = int(render.border_min_y * height), int(np.ceil(render.border_max_y * height))
+            # as Blender sizes the border result: float32 products, truncated
+            f32 = np.float32
+            x0, x1 = (int(f32(render.border_min_x) * f32(width)),
+                      int(f32(render.border_max_x) * f32(width)))
+            y0, y1 = (int(f32(render.border_min_y) * f32(height)),
+                      int(f32(render.border_max_y) * f32(height)))
             x0, y0 = min(max(x0, 0), width - 1), min(max(y0, 0), height - 1)
             x1, y1 = max(min(x1, width), x0 + 1), max(min(y1, height), y0 + 1)
             box = (x0, y0, x1, y1)
@@ -94,6 +98,7 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     if len(exported.triangles) == 0:
         warnings.append("The scene has no visible geometry: rendering only the world")
     intersect = embree.EmbreeIntersector(exported.triangles, exported.triangle_geometry)
+    shadow_intersect = intersect
     if camera_model.type != "ORTHO" and camera_model.clip_start > 0:
         # Clip Start: surfaces nearer the camera are not seen (orthographic cameras start
         # their rays on the clip plane already)
@@ -117,7 +122,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     triangle_material_pass=exported.triangle_material_pass,
                     row_aligned=engine, clip_end=camera_eval.data.clip_end,
                     frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
-                                     and bool(settings.get("bh_frequency_shift", False))))
+                                     and bool(settings.get("bh_frequency_shift", False))),
+                    shadow_intersect=shadow_intersect)
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take
@@ -162,6 +168,22 @@ BYTES_PER_PIXEL, BYTES_PER_RAY_DIAGNOSTICS = 16, 13
 BYTES_PER_PIXEL_PASSES = 4 * 9
 
 
+def available_memory():
+    """Bytes the system can give without swapping (Linux MemAvailable, which counts the
+    reclaimable page cache; free pages elsewhere), or None when unknown."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 def check_memory(box, samples, engine, diagnostics, available=None) -> None:
     """Refuse, before allocating, a render whose buffers cannot fit: the image's colour
     (and passes), the per-ray diagnostics, and a slice per worker (bounded)."""
@@ -170,9 +192,8 @@ def check_memory(box, samples, engine, diagnostics, available=None) -> None:
     if diagnostics and not engine:
         need += pixels * samples * BYTES_PER_RAY_DIAGNOSTICS
     if available is None:
-        try:
-            available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-        except (ValueError, OSError, AttributeError):
+        available = available_memory()
+        if available is None:
             return
     if need > 0.8 * available:
         raise RenderError(
@@ -321,7 +342,12 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         if job is None:
             return {'CANCELLED'}
         self._job = job
-        self._run = ParallelRun(job, job.workers).start()
+        try:
+            self._run = ParallelRun(job, job.workers).start()
+        except Exception as exc:       # e.g. the fork failed: one line, nothing changed
+            self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(
+                describe(exc)))
+            return {'CANCELLED'}
         _RUNNING.add(id(self))
         wm = context.window_manager
         wm.progress_begin(0, job.total)

@@ -297,14 +297,17 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                     "horizon at {:.3g}): move it out or make r_g smaller".format(
                         distance, field.horizon_radius))
         field.check_observer(np.asarray(camera_location, float)[None, :])
-    integ, default_step, _ = core.check_options(field, method=options["method"])
-    if options["step"] is not None and options["step"] > STEP_LIMIT * default_step:
-        raise SettingsError(
-            "Step must be <= {:.4g} for this field and method ({}x its measured default "
-            "{:.4g}; 0 = automatic), got {:g}".format(STEP_LIMIT * default_step, STEP_LIMIT,
-                                                      default_step, options["step"]))
-    core.check_options(field, **options)
     tracer = settings.get("bh_tracer", "ORBITAL_PLANE")
+    orbital = (settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0
+               and tracer != "GENERAL" and not isinstance(field, core.fields.Kerr))
+    if not orbital:        # the integration settings matter only to the general tracer
+        _integ, default_step, _ = core.check_options(field, method=options["method"])
+        if options["step"] is not None and options["step"] > STEP_LIMIT * default_step:
+            raise SettingsError(
+                "Step must be <= {:.4g} for this field and method ({}x its measured default "
+                "{:.4g}; 0 = automatic), got {:g}".format(
+                    STEP_LIMIT * default_step, STEP_LIMIT, default_step, options["step"]))
+        core.check_options(field, **options)
     spinning = isinstance(field, core.fields.Kerr)
     if spinning:
         _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")

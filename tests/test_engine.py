@@ -292,10 +292,10 @@ def test_renders_that_cannot_fit_are_refused_before_allocating(ext):
     free = render.check_memory.__defaults__
     with pytest.raises(RuntimeError, match="needs about"):
         import unittest.mock as mock
-        with mock.patch.object(render.os, "sysconf", side_effect=lambda k: {
-                "SC_AVPHYS_PAGES": 1_000_000, "SC_PAGE_SIZE": 4096}[k]):
+        with mock.patch.object(render, "available_memory", return_value=4.096e9):
             bpy.ops.symplectic.render()
     assert free == render.check_memory.__defaults__
+    assert render.available_memory() > 0          # MemAvailable is read on Linux
     assert scene.symplectic.image_name not in bpy.data.images
 
 

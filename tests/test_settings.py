@@ -313,3 +313,8 @@ def test_spin_axis_is_the_local_z_of_the_matrix():
     m = np.eye(4)
     m[:3, :3] = [[1, 0, 0], [0, 0, -2], [0, 2, 0]]          # rotated 90 deg about x, scaled
     np.testing.assert_allclose(st.spin_axis(m), (0.0, -1.0, 0.0))
+
+
+def test_a_step_the_orbital_plane_tracer_does_not_use_is_only_named():
+    plan = st.plan_render(base(bh_form="ISOTROPIC", step=1000.0))
+    assert plan.orbital_plane and "Step" in plan.warnings[0]
