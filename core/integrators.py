@@ -98,6 +98,19 @@ class Integrator:
         """The UI enum identifier (``scene.symplectic.integrator``)."""
         return self.name.upper()
 
+    def reuses_force(self, field) -> bool:
+        """Whether a step on ``field`` starts and ends with a kick (separable H): the
+        force at the end of one step is the force at the start of the next (first
+        same as last), so a tracer can hand it on instead of evaluating it twice."""
+        prog = self._program
+        return bool(field.separable and prog and prog[0][0] == "kick"
+                    and prog[-1][0] == "kick")
+
+    def step_reusing_force(self, field, q, p, h, force):
+        """A step on a separable ``field`` given ``force`` = dH/dq at ``q``; returns
+        (q, p, ok, dH/dq at the new q) for the next step (see ``reuses_force``)."""
+        return _run_split(field, q, p, h, self._program, force)
+
     def step(self, field, q, p, h):
         if self.kind == "rk4":
             return _rk4(field, q, p, h)
@@ -245,10 +258,19 @@ def _finite(*arrays):
 
 
 # --- separable: explicit kick/drift ---------------------------------------------
-def _run_split(field, q, p, h, program):
-    for op, c in program:
+def _run_split(field, q, p, h, program, force=None):
+    """Kicks and drifts; with ``force`` (dH/dq at ``q``) the first kick uses it and the
+    force of the last kick (at the new q) is returned as well."""
+    given = force is not None
+    last = len(program) - 1
+    for i, (op, c) in enumerate(program):
         if op == "kick":
-            p = p - (c * h) * field.grad_q(q, p)
+            if force is None:
+                force = field.grad_q(q, p)
+            p = p - (c * h) * force
+            if given and i == last:
+                return q, p, _finite(q, p), force
+            force = None
         else:
             q = q + (c * h) * field.grad_p(q, p)
     return q, p, _finite(q, p)

@@ -86,22 +86,27 @@ class NearClip:
         if self.near <= 0:
             return out
         for _ in range(self.passes):
-            point = origins + out.t[:, None] * vectors
-            with np.errstate(invalid="ignore"):
-                close = out.hit & (np.linalg.norm(point - self.eye, axis=1) < self.near)
-            if not close.any():
+            idx = self._too_close(origins, vectors, out)
+            if not len(idx):
                 return out
-            idx = np.flatnonzero(close)
             nudge = out.t[idx] + 1e-6 * np.maximum(1.0, out.t[idx])
             again = self.intersect(origins[idx] + nudge[:, None] * vectors[idx], vectors[idx],
                                    tmax[idx] - nudge)
             again.t = np.where(again.hit, again.t + nudge, np.inf)
             out.put(idx, again)
-        point = origins + out.t[:, None] * vectors
-        with np.errstate(invalid="ignore"):
-            close = out.hit & (np.linalg.norm(point - self.eye, axis=1) < self.near)
-        out.put(np.flatnonzero(close), Hits.misses(int(close.sum())))
+        idx = self._too_close(origins, vectors, out)
+        out.put(idx, Hits.misses(len(idx)))
         return out
+
+    def _too_close(self, origins, vectors, hits):
+        """Indices of the hits nearer the eye than ``near`` (only hits are looked at:
+        most chords of a render miss)."""
+        idx = np.flatnonzero(hits.hit)
+        if not len(idx):
+            return idx
+        point = origins[idx] + hits.t[idx, None] * vectors[idx]
+        d = point - self.eye
+        return idx[np.einsum("ij,ij->i", d, d) < self.near * self.near]
 
 
 class PlaneIntersector:

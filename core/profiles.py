@@ -75,6 +75,8 @@ class HeatShimmer(Profile):
     #: the rms fluctuation decays over this many layer heights (its variance follows
     #: the mean excess temperature)
     ENVELOPE_LAYERS = 2.0
+    #: the layered step grows to at most this multiple of ``default_step``
+    MAX_STEP_FACTOR = 64
 
     def __init__(self, ground_celsius=55.0, air_celsius=25.0, layer_height=0.15,
                  pressure_hpa=1013.25, ground_z=0.0, turbulence_kelvin=0.0,
@@ -108,6 +110,10 @@ class HeatShimmer(Profile):
         self.default_step = max(0.02, step)
         self.default_max_steps = 20000
         self.cutoff = self.CUTOFF_LAYERS * L
+        # n depends on the height alone above this (no waves), and tends to n_air
+        self.stratified_above = self.ground_z + (self.cutoff if self.turbulence_kelvin > 0
+                                                 else 0.0)
+        self.index_at_infinity = 1.0 + self.k / self.t_air
         self._lt = self.ENVELOPE_LAYERS * L
         self.fade = self.FADE_LAYERS * L
         self._fade_width = self.cutoff - self.fade
@@ -134,6 +140,46 @@ class HeatShimmer(Profile):
         self._unit_k32 = (self.wave_unit[:, None] * self.wave_k).astype(np.float32)
         self.sin_evaluations = 0      # count of sinusoid values computed (bench/tests)
         self._local = threading.local()
+
+    def step_layer(self, z, order):
+        """k of the layer at heights ``z`` for a method of ``order``: steps there may be
+        2^k times ``default_step``.
+
+        The mean index gradient falls as exp(-h/L) with the height h over the ground,
+        and a method's error per metre of path goes as step^order times it. The step
+        doubles every 2 ``order`` ln 2 L of height, so that error per metre still falls
+        with height, as the square root of the bending: rays that leave upwards run for
+        hundreds of metres through the upper layers (measured on the demo: equal or
+        smaller hit and sky errors than one step everywhere, with half the steps; a
+        doubling every ``order`` ln 2 L gave 6x larger sky errors). At most
+        ``MAX_STEP_FACTOR``. With turbulence, the waves below its cutoff (6 L) need the
+        step that resolves them: layer 0 there."""
+        h = np.maximum(np.asarray(z, float) - self.ground_z, 0.0)
+        k = np.floor(h / (2.0 * order * math.log(2.0) * self.layer_height))
+        k = np.minimum(k, math.log2(self.MAX_STEP_FACTOR))
+        if len(self.wave_amp):
+            k = np.where(h < self.cutoff, 0.0, k)
+        return k
+
+    def step_factor(self, z, dz, order):
+        """Per-ray multiples 2^k of ``default_step`` for rays at heights ``z`` that a
+        step of the default length moves by ``dz`` vertically: the largest k whose step
+        neither starts nor ends below the layer that allows it (a descending ray does
+        not reach into finer layers, the turbulence above all, with a long step).
+
+        The multiple is constant within a layer, so there the method's map is its
+        symplectic map; it changes where a ray passes from one layer to the next (a
+        few times per ray), and the global error keeps the method's order."""
+        z = np.asarray(z, float)
+        down = np.minimum(np.asarray(dz, float), 0.0)
+        top = self.step_layer(z, order)
+        k = np.zeros_like(top)
+        for j in range(int(math.log2(self.MAX_STEP_FACTOR)), 0, -1):
+            fits = (k == 0) & (top >= j)
+            if fits.any():
+                fits &= self.step_layer(z + down * (2.0 ** j), order) >= j
+                k = np.where(fits, float(j), k)
+        return np.exp2(k)
 
     # -- the pieces, plain numpy --------------------------------------------------
     def _envelope_value(self, h):
@@ -212,15 +258,11 @@ class HeatShimmer(Profile):
                 np.rint(red, out=red)
                 red *= -_TWO_PI
                 red += phase
-                if gradient:
-                    np.copyto(p32, red, casting="same_kind")
-                    s = np.sin(p32, out=sc32)
-                    turb = s @ self._unit32
-                else:
-                    # values alone (H errors, the camera's momentum: a small share of
-                    # the work) in float64, so n is smooth to round-off
-                    s = np.sin(red, out=phase)
-                    turb = s @ self.wave_unit
+                # (values alone too: the H error is sampled every few steps, and
+                # float64 sinusoids there cost more than the step's gradient)
+                np.copyto(p32, red, casting="same_kind")
+                s = np.sin(p32, out=sc32)
+                turb = (s @ self._unit32).astype(float)
                 self.sin_evaluations += s.size
                 dtemp = env * turb
                 if gradient:
@@ -324,7 +366,10 @@ class PaperMirage(Profile):
         self.ground_z = _check_finite("ground_z", ground_z)
         self.z_camera = self.ground_z + self.camera_height
         self.top = self.z_camera + 0.5
-        self.default_step = 0.02
+        # yoshida4 at 0.05 (2.5x the former 0.02, measured on the demo at 960x540 against
+        # ninestage4 at 0.0025): escaped directions within 0.02 px, hit points within
+        # 0.01 px now that chord hits are moved onto the path (core.dense_output)
+        self.default_step = 0.05
         self.default_max_steps = 20000
 
     def __call__(self, x, y, z, t=0.0):

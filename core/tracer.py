@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import integrators
+from . import dense_output, integrators
 from .intersect import no_intersector
 from .result import Status, TraceResult
 
@@ -236,12 +236,13 @@ class _Run:
         self.report()
         return idx[keep], q[keep], p[keep]
 
-    def exit_point(self, qa, pa, qn, pn, iterations=EXIT_ITERATIONS):
+    def exit_point(self, qa, pa, qn, pn, steps, iterations=EXIT_ITERATIONS):
         """Where the step qa -> qn left the region: the state one integrator step of
         length tau from (qa, pa) with region.excess = 0, found per ray by the Illinois
         variant of regula falsi on tau (explicit methods take per-ray steps). Rays that
         started outside (their step did not cross the boundary) are returned as they
-        are. Locates the exit to the method's order instead of to a whole step."""
+        are. Locates the exit to the method's order instead of to a whole step.
+        ``steps``: the step each ray took (scalar or per ray)."""
         region, field, integ = self.field.region, self.field, self.integ
         fa = region.excess(qa)
         fb = region.excess(qn)
@@ -250,7 +251,8 @@ class _Run:
             return qn, pn
         ic = np.flatnonzero(cross)
         q0, p0 = qa[ic], pa[ic]
-        lo, hi = np.zeros(len(ic)), np.full(len(ic), self.h)
+        lo = np.zeros(len(ic))
+        hi = np.broadcast_to(np.asarray(steps, float), (len(qa),))[ic].copy()
         flo, fhi = fa[ic], fb[ic]
         qb, pb = qn[ic].copy(), pn[ic].copy()
         side = np.zeros(len(ic), np.int8)
@@ -297,6 +299,10 @@ class _Run:
         ones = np.ones(pool_size)
         tick = 0
         boxed = self.bounds is not None and field.straight_beyond_scene
+        layered = getattr(field, "step_factor", None)
+        # the last kick's force is the next step's first (integrators.reuses_force)
+        reuse = integ.reuses_force(field)
+        force = np.zeros((0, 3))
         while len(live) or queue:
             # top up the pool when it has drained to half
             if queue and len(live) <= pool_size // 2:
@@ -320,9 +326,19 @@ class _Run:
                 nst = np.concatenate([nst, res.steps[new]])
                 plen = np.concatenate([plen, res.path_length[new]])
                 live, q, p = np.concatenate(add_i), np.concatenate(add_q), np.concatenate(add_p)
+                if reuse:
+                    force = np.concatenate([force] + [field.grad_q(qq, pp)
+                                                      for qq, pp in zip(add_q[1:], add_p[1:])])
             n = len(live)
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-                qn, pn, ok = integ.step(field, q, p, h)  # failures are values, not warnings
+                # layered media: a per-ray multiple of the step, fixed within a layer
+                factor = None if layered is None else layered(q, p, integ.order, h)
+                hs = h if factor is None else h * factor
+                hstep = h if factor is None else hs[:, None]
+                if reuse:
+                    qn, pn, ok, force_n = integ.step_reusing_force(field, q, p, hstep, force)
+                else:
+                    qn, pn, ok = integ.step(field, q, p, hstep)
                 tick += 1
                 if tick % H_EVERY == 0:
                     hn = np.abs(field.physical(qn, pn) - h0)
@@ -344,12 +360,19 @@ class _Run:
                 hit[ig[sel]] = True
             any_hit = bool(hit.any())
             if any_hit:
-                t = hits.t[sel]
-                plen[hit] += t * length[hit]
+                # chord hits moved onto the step's dense-output path (order 4, not the
+                # chord's sagitta: core.dense_output)
+                path = dense_output.step_path(field, q[hit], p[hit], qn[hit], pn[hit],
+                                              h if factor is None else hs[hit])
+                s_hit, x_hit, d_hit, rec_hit = dense_output.refine_hits(
+                    self.intersect, path, hits.t[sel], hits.take(sel))
+                plen[hit] += s_hit * length[hit]
             moving = ok & ~hit if (any_hit or not all_ok) else ok
             plen[moving] += length[moving]
             qa, pa = q, p                 # the state before the step (failed rays, hits)
             q, p = qn, pn
+            if reuse:
+                force = force_n
             cap = moving & field.captured(q, p)
             rest = moving & ~cap
             whole = bool(rest.all())
@@ -385,21 +408,22 @@ class _Run:
                 self.finish(live[failed], Status.FAILED, qa[failed],
                             _unit(field.velocity(qa[failed], pa[failed])), pa[failed])
             if any_hit:
-                c = chord[hit]
-                self.finish(live[hit], Status.HIT, qa[hit] + t[:, None] * c, _unit(c),
-                            pn[hit], hits.take(sel))
+                self.finish(live[hit], Status.HIT, x_hit, d_hit, pn[hit], rec_hit)
             if cap.any():
                 self.finish(live[cap], Status.CAPTURED, q[cap],
                             _unit(field.velocity(q[cap], p[cap])), p[cap])
             if out.any():
                 qo, po = q[out], p[out]
                 if field.separable:
-                    qo, po = self.exit_point(qa[out], pa[out], qo, po)
+                    qo, po = self.exit_point(qa[out], pa[out], qo, po,
+                                             h if factor is None else hs[out])
                 self.leave_straight(live[out], qo, po)
             if limit.any():
                 self.finish(live[limit], Status.MAX_STEPS, q[limit],
                             _unit(field.velocity(q[limit], p[limit])), p[limit])
             keep = ~ended
             live, q, p, herr, h0 = live[keep], q[keep], p[keep], herr[keep], h0[keep]
+            if reuse:
+                force = force[keep]
             nst, plen = nst[keep], plen[keep]
             self.report()

@@ -246,10 +246,12 @@ def trace_options(settings: dict, field=None) -> dict:
 
 
 def padded_bounds(triangles, pad_fraction=1e-3):
-    """Axis-aligned box around the scene's triangles, padded a little (scene units)."""
+    """Axis-aligned box around the scene's triangles, padded a little on each axis by
+    its own extent (scene units): a 4 km road 1.5 m high gets a box 1.5 m high, not one
+    padded by a thousandth of its 4 km diagonal (rays above it are finished there)."""
     pts = np.asarray(triangles, float).reshape(-1, 3)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    pad = pad_fraction * float(np.linalg.norm(hi - lo)) + 1e-6
+    pad = pad_fraction * (hi - lo) + 1e-6 * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
     return np.stack([lo - pad, hi + pad])
 
 

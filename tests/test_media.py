@@ -57,8 +57,12 @@ def test_turbulence_drifts_with_time_and_stays_differentiable():
     # stated against the gradient's magnitude: 1e-5 of |grad| (measured ~1e-6)
     from symplectic_raytracing.core.fields.base import gradient
     generic = gradient(lambda c: -0.5 * prof.index_generic(c[0], c[1], c[2], 0.3) ** 2, q)[1]
-    num = np.array([(field.potential(tuple(q[0] + eps * e))
-                     - field.potential(tuple(q[0] - eps * e))) / (2 * eps)
+    # (the differences of the float64 generic formula: the traced values use float32
+    # sinusoids too, whose ~1e-13 noise over 2e-5 m would swamp the check)
+    def potential(x):
+        return -0.5 * prof.index_generic(*x, 0.3) ** 2
+
+    num = np.array([(potential(q[0] + eps * e) - potential(q[0] - eps * e)) / (2 * eps)
                     for e, eps in zip(np.eye(3), (1e-3, 1e-3, 1e-5))])
     for ref in (generic[0], num):
         assert np.linalg.norm(g[0] - ref) <= 1e-5 * np.linalg.norm(ref), (g[0], ref)

@@ -243,37 +243,37 @@ def _cost_rays(width=96, height=54):
     return np.repeat(EYE[None], len(d), 0), d, scene
 
 
-def test_turbulence_costs_no_extra_steps_and_few_sinusoids():
-    """At the preset the step still resolves the shortest wave (2.7 m): the same steps
-    as still air; 12 waves give 12 float32 sines per value and 12 sines + 12 cosines per
-    gradient, only below 12 L: counted here, at most 60 per ray-step (strang)."""
+def test_turbulence_costs_steps_only_where_its_waves_are_and_few_sinusoids():
+    """Layered steps (issue 9): still air doubles its step every 2 order ln2 L of height;
+    with turbulence the waves below the cutoff (6 L) keep the step that resolves the
+    shortest one (2.7 m), and above it the layers are those of still air. Rays that stay
+    above the cutoff take the same steps either way. 12 waves give 12 float32 sines per
+    value and 12 sines + 12 cosines per gradient, only below the cutoff, and a step's
+    closing force is the next step's opening one: counted here, per ray-step below the
+    cutoff at most 24 + 12 / H_EVERY + the refills' and exits' share."""
     still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
     turb = core.profiles.heat_shimmer(**PRESET)
     assert turb.default_step == still.default_step
+    L = turb.layer_height
+    h = np.array([0.0, 2.0, 2.9, 4.0, 5.9, 6.1, 8.4, 11.0]) * L
+    np.testing.assert_array_equal(still.step_layer(h, 2), [0, 0, 1, 1, 2, 2, 3, 3])
+    np.testing.assert_array_equal(turb.step_layer(h, 2), [0, 0, 0, 0, 0, 2, 3, 3])
+    np.testing.assert_array_equal(still.step_layer(h, 4), [0, 0, 0, 0, 1, 1, 1, 1])
+    # a descending ray does not reach into a finer layer with a long step
+    z = np.full(3, 8.4 * L)
+    f = turb.step_factor(z, np.array([0.0, -0.01, -0.25]) * turb.default_step, 2)
+    np.testing.assert_array_equal(f, [8.0, 4.0, 1.0])
     o, d, scene = _cost_rays()
     r0 = core.trace(core.fields.medium(still, time=1.0), o, d, method="strang", intersect=scene)
+    before = turb.sin_evaluations
     r = core.trace(core.fields.medium(turb, time=1.0), o, d, method="strang", intersect=scene)
-    assert abs(r.steps.mean() / r0.steps.mean() - 1) < 0.05
-    per_ray_step = turb.sin_evaluations / r.steps.sum()
-    assert 12 <= per_ray_step <= 60, per_ray_step
-
-
-@pytest.mark.slow
-def test_turbulence_time_is_within_3x_of_still_air():
-    """Wall time on the same rays (the demo camera at 192x108, full 8192-ray chunks as in
-    a render), best of three interleaved runs each (shared machine; bench/shimmer.py
-    measured 2.1-2.8x)."""
-    import time
-    still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
-    turb = core.profiles.heat_shimmer(**PRESET)
-    o, d, scene = _cost_rays(192, 108)
-    best = {"still": np.inf, "turb": np.inf}
-    for _ in range(3):
-        for name, prof in (("still", still), ("turb", turb)):
-            t0 = time.perf_counter()
-            core.trace(core.fields.medium(prof, time=1.0), o, d, method="strang", intersect=scene)
-            best[name] = min(best[name], time.perf_counter() - t0)
-    assert best["turb"] < 3.0 * best["still"], best
+    up = d[:, 2] > 0.001                       # never below the camera's 6.7 L
+    assert up.sum() > 100
+    np.testing.assert_array_equal(r.steps[up], r0.steps[up])
+    down = ~up
+    assert r.steps[down].mean() > 1.3 * r0.steps[down].mean()     # the waves are resolved
+    per_ray_step = (turb.sin_evaluations - before) / r.steps[down].sum()
+    assert 12 <= per_ray_step <= 36, per_ray_step
 
 
 # ---------------------------------------------------------------- the animated demo

@@ -35,7 +35,9 @@ Termination:
   region, what the sky is looked up with (exact for Schwarzschild).
 
 Step control: ``default_step``, ``step_for(method)`` (the measured per-method default)
-and ``default_max_steps``.
+and ``default_max_steps``; optionally ``step_factor(q, p, order, h)``, a per-ray
+multiple of the step that is constant within layers of the field (None: one step
+everywhere; see :mod:`core.fields.medium`).
 """
 from __future__ import annotations
 
@@ -109,6 +111,8 @@ class Field(abc.ABC):
     straight_beyond_scene = False
     #: the integrator measured best for this field (the UI's "Automatic")
     preferred_method = "yoshida4"
+    #: None, or a callable (q, p, order, h) -> per-ray step multiples (layered steps)
+    step_factor = None
 
     def __init__(self):
         self.region = regions.Everywhere()

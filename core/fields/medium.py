@@ -5,7 +5,7 @@ import numpy as np
 
 from .. import regions
 from ..dual import value
-from .base import Field, check_number
+from .base import Field, check_number, unit
 
 
 class Medium(Field):
@@ -28,9 +28,54 @@ class Medium(Field):
         self.region = regions.Everywhere() if top is None else regions.BelowPlane(top)
         self.default_step = getattr(profile, "default_step", 0.05)
         self.default_max_steps = getattr(profile, "default_max_steps", 4000)
+        if callable(getattr(profile, "step_factor", None)):
+            self.step_factor = self._layered_step
+
+    def _layered_step(self, q, p, order, h):
+        """The profile's per-ray step multiples for a step ``h`` of a method of ``order``
+        (dq/dtau = p: a step of tau moves the ray by h p)."""
+        return self.profile.step_factor(q[:, 2], h * p[:, 2], order)
+
+    def asymptotic_direction(self, q, p):
+        """Direction at infinity of a ray that leaves the region or the scene's box.
+
+        Where the profile is stratified above a height (``profile.stratified_above``,
+        n = n(z) there, rising to ``profile.index_at_infinity``), an upward ray keeps its
+        horizontal momentum and reaches infinity with p_z^2 + n_inf^2 - n(q)^2 (Snell's
+        law, exact; written with the change of n so the Hamiltonian's error cancels).
+        A grazing ray leaving at 1.5 m over a hot road still turns by 1e-6 / angle rad
+        on its way up. Elsewhere the ray is taken as straight from ``q``."""
+        d = unit(self.velocity(q, p))
+        above = getattr(self.profile, "stratified_above", None)
+        if above is None or not len(q):
+            return d
+        up = np.flatnonzero((q[:, 2] >= above) & (p[:, 2] >= 0))
+        if len(up):
+            qu, pu = q[up], p[up]
+            n = np.asarray(value(self.index(qu[:, 0], qu[:, 1], qu[:, 2])), float)
+            n_inf = self.profile.index_at_infinity
+            pz2 = pu[:, 2] * pu[:, 2] + (n_inf - n) * (n_inf + n)
+            v = pu.copy()
+            v[:, 2] = np.sqrt(np.maximum(pz2, 0.0))
+            d[up] = unit(v)
+        return d
 
     def index(self, x, y, z):
         return self.profile(x, y, z, self.time)
+
+    def grad_q(self, q, p):
+        """dH/dq = -n grad n, from a profile's written-out ``index_and_gradient`` where
+        it has one (a third of the cost of the dual-number path), else from duals."""
+        written = getattr(self.profile, "index_and_gradient", None)
+        if written is None:
+            return super().grad_q(q, p)
+        n, g = written(q[:, 0], q[:, 1], q[:, 2], self.time)
+        out = np.empty_like(q)
+        np.multiply(g[0], n, out=out[:, 0])
+        np.multiply(g[1], n, out=out[:, 1])
+        np.multiply(g[2], n, out=out[:, 2])
+        np.negative(out, out=out)
+        return out
 
     def kinetic(self, p):
         return 0.5 * (p[0] * p[0] + p[1] * p[1] + p[2] * p[2])
