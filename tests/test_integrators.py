@@ -121,3 +121,30 @@ def test_symplectic_step_preserves_phase_space_area_non_separable():
     jac = np.array(cols).T
     omega = np.block([[np.zeros((3, 3)), np.eye(3)], [-np.eye(3), np.zeros((3, 3))]])
     np.testing.assert_allclose(jac.T @ omega @ jac, omega, atol=1e-7)
+
+
+@pytest.mark.parametrize("method", ["strang", "yoshida4", "ninestage4"])
+def test_handing_on_the_closing_force_changes_nothing(method):
+    """First same as last: a separable step ends with a kick at the new q, the next one
+    opens with a kick there; handing the force on gives the same numbers bit for bit,
+    one gradient evaluation fewer per step."""
+    field = oscillator_field()
+    m = integrators.get(method)
+    assert m.reuses_force(field)
+    q, p = Q0.copy(), P0.copy()
+    qr, pr = Q0.copy(), P0.copy()
+    force = field.grad_q(qr, pr)
+    for _ in range(50):
+        q, p, _ = m.step(field, q, p, 0.1)
+        qr, pr, ok, force = m.step_reusing_force(field, qr, pr, 0.1, force)
+        assert ok.all()
+        np.testing.assert_array_equal(force, field.grad_q(qr, pr))
+    np.testing.assert_array_equal(q, qr)
+    np.testing.assert_array_equal(p, pr)
+
+
+def test_only_kick_to_kick_steps_hand_on_their_force():
+    sep = oscillator_field()
+    assert not integrators.get("euler").reuses_force(sep)     # ends with a drift
+    assert not integrators.get("rk4").reuses_force(sep)
+    assert not integrators.get("yoshida4").reuses_force(rotor_field())   # not separable

@@ -149,8 +149,8 @@ def test_exit_directions_converge_at_the_methods_order(method, order):
 @pytest.mark.slow
 def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
     """Issue 9: the paper-mirage demo's escaped directions were off by up to 2.2 px
-    (the region exit was first order); measured now 0.0008 px at 960x540 against a
-    16x tighter step (8x here: its own error is 4096x below the default step's)."""
+    (the region exit was first order); measured 0.02 px at 960x540 at the default step
+    (0.05) against ninestage4 at 0.0025 (here: 8x tighter, 4096x below its error)."""
     from symplectic_raytracing.core.camera import CameraModel
     field = core.fields.medium(core.profiles.paper_mirage(camera_height=0.5, ground_z=0.0))
     eye, pitch = np.array([0.0, 0.0, 0.5]), np.radians(-12.0)
@@ -170,3 +170,36 @@ def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
     assert esc.sum() > 300
     px = np.linalg.norm(res.direction[esc] - ref.direction[esc], axis=1) / cam.pixel_angle()
     assert px.max() < 0.1, px.max()
+    # and the hit points (the paving) as seen from the camera: chord hits moved onto the
+    # path (core.dense_output); on the chords they were off by up to 0.3 px at 0.02
+    hit = res.status == Status.HIT
+    assert hit.sum() > 300
+    dist = np.linalg.norm(ref.position[hit] - eye, axis=1)
+    px_hit = np.linalg.norm(res.position[hit] - ref.position[hit], axis=1) / dist \
+        / cam.pixel_angle()
+    assert px_hit.max() < 0.1, px_hit.max()
+
+
+@pytest.mark.parametrize("turbulence", [0.0, 2.0])
+def test_rays_finished_over_the_scene_get_snells_direction_at_infinity(turbulence):
+    """Rays that leave the scene's box upwards are finished there (trace(bounds=)); above
+    the heat layer's waves the medium is stratified, so their direction at infinity is
+    Snell's: the same as tracing them through the whole layer, where taking them as
+    straight from the box would be off by ~1e-6 / angle rad (0.4 px of the demo at
+    0.15 deg)."""
+    prof = core.profiles.heat_shimmer(turbulence_kelvin=turbulence, turbulence_scale=2.7,
+                                      wind=(3.0, 0.0))
+    field = core.fields.medium(prof)
+    elev = np.radians(np.array([0.02, 0.05, 0.15, 0.5]))
+    d = np.stack([np.zeros_like(elev), np.cos(elev), np.sin(elev)], axis=1)
+    o = np.tile([0.0, 0.0, 1.0], (len(d), 1))
+    box = np.array([[-10.0, -10.0, 0.0], [10.0, 10.0, 1.2]])
+    ref = core.trace(field, o, d, method="yoshida4", step=0.1, max_steps=200000)
+    r = core.trace(field, o, d, bounds=box)
+    assert np.all(ref.status == Status.ESCAPED) and np.all(r.status == Status.ESCAPED)
+    assert np.all(r.position[:, 2] < 1.3) and np.all(ref.position[:, 2] > 1.79)
+    err = np.linalg.norm(r.direction - ref.direction, axis=1)
+    straight = np.linalg.norm(r.momentum / np.linalg.norm(r.momentum, axis=1)[:, None]
+                              - ref.direction, axis=1)
+    assert err.max() < 1e-8, err
+    assert straight[0] > 1e-5 and np.all(straight > 100 * err), (straight, err)

@@ -318,3 +318,16 @@ def test_spin_axis_is_the_local_z_of_the_matrix():
 def test_a_step_the_orbital_plane_tracer_does_not_use_is_only_named():
     plan = st.plan_render(base(bh_form="ISOTROPIC", step=1000.0))
     assert plan.orbital_plane and "Step" in plan.warnings[0]
+
+
+def test_scene_box_is_padded_per_axis_by_its_own_extent():
+    """A 4 km road 1.75 m high gets a box ~1.75 m high (rays above it and rising are
+    finished there), not one padded by a thousandth of its diagonal (5.7 m)."""
+    tris = np.array([[[-2000, -2000, 0], [2000, -2000, 0], [2000, 2000, 1.75]]], float)
+    lo, hi = st.padded_bounds(tris)
+    assert hi[2] == pytest.approx(1.75, abs=0.01) and lo[2] == pytest.approx(0.0, abs=0.01)
+    assert hi[0] > 2000 and lo[0] < -2000 and hi[0] - 2000 < 5
+    np.testing.assert_array_less(tris.reshape(-1, 3).max(0), hi)
+    np.testing.assert_array_less(lo, tris.reshape(-1, 3).min(0))
+    flat = st.padded_bounds(np.zeros((1, 3, 3)))        # a point still gets a box
+    assert np.all(flat[1] > flat[0])
