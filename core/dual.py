@@ -264,7 +264,9 @@ class EvaluationCounter:
 
     Every seeding of variables outside a Hessian is one gradient of n rays (a kick, a
     Newton iteration, an RK stage); the nested-dual Hessian of an implicit step is
-    counted once, as a Hessian. Written-out derivatives cost nothing here.
+    counted once, as a Hessian. A gradient written out in full (a medium's force from
+    its profile's ``index_and_gradient``) is counted by its code with
+    ``count_gradient``; partly written-out ones count by their duals.
     """
 
     def __init__(self):
@@ -279,6 +281,11 @@ class EvaluationCounter:
     @property
     def total(self) -> int:
         return self.gradients + self.hessians
+
+    def count_gradient(self, n: int) -> None:
+        """One gradient of ``n`` rays computed without duals."""
+        if self.enabled and self._depth == 0:
+            self.gradients += int(n)
 
     @contextlib.contextmanager
     def hessian(self, n: int):

@@ -195,6 +195,11 @@ def test_the_evaluation_counter_counts_what_the_methods_declare():
         integrators.get("strang").step(ks, q, ks.momentum(q, d), 0.1)
         assert counter.hessians == 2                 # one per ray per step
         assert counter.gradients >= 2 * 2            # Newton residuals of both sub-steps
+        # a medium's written-out force counts as a gradient too
+        hot = core.fields.medium(core.profiles.heat_shimmer())
+        counter.reset()
+        integrators.get("yoshida4").step(hot, q, hot.momentum(q, d), 0.1)
+        assert counter.gradients == 2 * integrators.gradient_evaluations("yoshida4", hot) == 8
     finally:
         counter.enabled = False
         counter.reset()

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
+from symplectic_raytracing.core import Status
 from symplectic_raytracing.core.dual import value, variables
 from symplectic_raytracing.core.fields.base import gradient
-from symplectic_raytracing.core.intersect import PlaneIntersector
+from symplectic_raytracing.core.intersect import Hits, PlaneIntersector
 
 # the heat_shimmer preset (presets/symplectic_raytracing/heat_shimmer.py)
 PRESET = dict(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15,
@@ -274,6 +275,49 @@ def test_turbulence_costs_steps_only_where_its_waves_are_and_few_sinusoids():
     assert r.steps[down].mean() > 1.3 * r0.steps[down].mean()     # the waves are resolved
     per_ray_step = (turb.sin_evaluations - before) / r.steps[down].sum()
     assert 12 <= per_ray_step <= 36, per_ray_step
+
+
+@pytest.mark.parametrize("kelvin, fewer", [(0.0, 0.6), (2.0, 0.85)])
+def test_layered_steps_are_as_accurate_as_one_step_everywhere(kelvin, fewer):
+    """Issue 9: the layered steps take fewer steps than one step everywhere (still air:
+    0.4x here; turbulence 0.8x: its waves keep their step) at no loss of accuracy: hit points and sky directions of the demo camera's rays
+    (ground, a wall 800 m away, rays that leave upwards) against yoshida4 at an eighth
+    of the step, in pixels of the 960-pixel-wide demo."""
+    prof = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": kelvin})
+    o, d, _ = _cost_rays(64, 36)
+    ground, wall = PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], 800.0, 1)
+
+    def scene(origins, vectors, tmax):       # the ground and a wall 1.2 m high
+        hw = wall(origins, vectors, tmax)
+        tall = hw.hit & (origins[:, 2] + hw.t * vectors[:, 2] > 1.2)
+        hw.put(np.flatnonzero(tall), Hits.misses(int(tall.sum())))
+        return ground(origins, vectors, tmax).nearest(hw)
+
+    scene_box = np.array([[-100.0, -10.0, 0.0], [100.0, 800.0, 1.2]])
+    px = PIXEL_480 / 2
+
+    def trace(layered, **kw):
+        field = core.fields.medium(prof, time=1.0)
+        if not layered:
+            field.step_factor = None
+        return core.trace(field, o, d, intersect=scene, **kw)
+
+    ref = trace(False, method="yoshida4", step=prof.default_step / 8, max_steps=100000)
+    errors, steps = {}, {}
+    for layered in (False, True):
+        r = trace(layered, method="strang", bounds=scene_box)
+        assert np.array_equal(r.status, ref.status)
+        hit = r.status == Status.HIT
+        dist = np.linalg.norm(ref.position[hit] - EYE, axis=1)
+        e_hit = np.linalg.norm(r.position[hit] - ref.position[hit], axis=1) / dist / px
+        esc = r.status == Status.ESCAPED
+        e_sky = np.linalg.norm(r.direction[esc] - ref.direction[esc], axis=1) / px
+        assert esc.sum() > 100 and hit.sum() > 100
+        errors[layered] = (np.percentile(e_hit, 99), e_sky.max())
+        steps[layered] = r.steps.mean()
+    assert steps[True] < fewer * steps[False], steps
+    assert errors[True][0] <= 1.1 * errors[False][0] + 0.01, errors
+    assert errors[True][1] <= 1.1 * errors[False][1] + 0.01, errors
 
 
 # ---------------------------------------------------------------- the animated demo

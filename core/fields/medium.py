@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import regions
-from ..dual import value
+from ..dual import EVALUATIONS, value
 from .base import Field, check_number, unit
 
 
@@ -70,6 +70,7 @@ class Medium(Field):
         if written is None:
             return super().grad_q(q, p)
         n, g = written(q[:, 0], q[:, 1], q[:, 2], self.time)
+        EVALUATIONS.count_gradient(len(q))
         out = np.empty_like(q)
         np.multiply(g[0], n, out=out[:, 0])
         np.multiply(g[1], n, out=out[:, 1])
