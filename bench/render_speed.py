@@ -332,6 +332,11 @@ def main():
             json.dump(data, fh, indent=1, default=float)
         return
     data = {"machine_cores": os.cpu_count(), "note": "one core, numpy float64, Embree"}
+    path = os.path.join(HERE, "render_speed.json")
+    if os.path.exists(path):        # the whole renders (--end-to-end) are kept
+        kept = json.load(open(path)).get("end_to_end")
+        if kept:
+            data["end_to_end"] = kept
 
     sky = data["sky"] = sky_case(args.quick)
     print("1. bare sky rays, 480x270 camera at 10 r_g (isotropic, r_g = 1)")
