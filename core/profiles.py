@@ -171,14 +171,19 @@ class HeatShimmer(Profile):
         symplectic map; it changes where a ray passes from one layer to the next (a
         few times per ray), and the global error keeps the method's order."""
         z = np.asarray(z, float)
-        down = np.minimum(np.asarray(dz, float), 0.0)
-        top = self.step_layer(z, order)
-        k = np.zeros_like(top)
-        for j in range(int(math.log2(self.MAX_STEP_FACTOR)), 0, -1):
-            fits = (k == 0) & (top >= j)
-            if fits.any():
-                fits &= self.step_layer(z + down * (2.0 ** j), order) >= j
-                k = np.where(fits, float(j), k)
+        dz = np.asarray(dz, float)
+        k = self.step_layer(z, order)
+        # only descending rays above layer 0 can reach into a finer layer
+        idx = np.flatnonzero((k > 0) & (dz < 0))
+        if len(idx):
+            zi, di, top = z[idx], dz[idx], k[idx]
+            ki = np.zeros(len(idx))
+            for j in range(int(top.max()), 0, -1):
+                fits = (ki == 0) & (top >= j)
+                if fits.any():
+                    fits &= self.step_layer(zi + di * (2.0 ** j), order) >= j
+                    ki = np.where(fits, float(j), ki)
+            k[idx] = ki
         return np.exp2(k)
 
     # -- the pieces, plain numpy --------------------------------------------------

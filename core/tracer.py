@@ -20,6 +20,9 @@ from .result import Status, TraceResult
 H_EVERY = 4
 #: regula-falsi iterations that put a ray leaving the region on its boundary
 EXIT_ITERATIONS = 6
+#: layered steps (field.step_factor) are chosen every this many steps, for as many
+#: steps ahead (a descending ray's next FACTOR_EVERY steps stay in their layer)
+FACTOR_EVERY = 4
 
 
 def _rays(name, a):
@@ -303,6 +306,7 @@ class _Run:
         # the last kick's force is the next step's first (integrators.reuses_force)
         reuse = integ.reuses_force(field)
         force = np.zeros((0, 3))
+        factor = None
         while len(live) or queue:
             # top up the pool when it has drained to half
             if queue and len(live) <= pool_size // 2:
@@ -332,7 +336,9 @@ class _Run:
             n = len(live)
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
                 # layered media: a per-ray multiple of the step, fixed within a layer
-                factor = None if layered is None else layered(q, p, integ.order, h)
+                if layered is not None and (factor is None or len(factor) != n
+                                            or tick % FACTOR_EVERY == 0):
+                    factor = layered(q, p, integ.order, h * FACTOR_EVERY)
                 hs = h if factor is None else h * factor
                 hstep = h if factor is None else hs[:, None]
                 if reuse:
@@ -425,5 +431,7 @@ class _Run:
             live, q, p, herr, h0 = live[keep], q[keep], p[keep], herr[keep], h0[keep]
             if reuse:
                 force = force[keep]
+            if factor is not None:
+                factor = factor[keep]
             nst, plen = nst[keep], plen[keep]
             self.report()

@@ -32,8 +32,9 @@ class Medium(Field):
             self.step_factor = self._layered_step
 
     def _layered_step(self, q, p, order, h):
-        """The profile's per-ray step multiples for a step ``h`` of a method of ``order``
-        (dq/dtau = p: a step of tau moves the ray by h p)."""
+        """The profile's per-ray step multiples for a method of ``order``, to hold for
+        a stretch ``h`` of tau (dq/dtau = p: the ray moves by h p over it; the tracer
+        passes its step times the steps the choice holds for)."""
         return self.profile.step_factor(q[:, 2], h * p[:, 2], order)
 
     def asymptotic_direction(self, q, p):
