@@ -195,3 +195,26 @@ class TriangleIntersector:
             best.v[ok] = v[ok]
             best.normal[ok] = np.cross(e1, e2)
         return best
+
+
+class union:
+    """The nearest hit of several intersectors over the same segments (``Hits.nearest``
+    entry by entry), itself an intersector; e.g. the scene's Embree one and an accretion
+    disk's (``core.disk.AccretionDisk.intersector``). Their geometry ids must not clash.
+    ``triangle_count``: the sum of the members' counts where all of them report one,
+    else None (unknown, treated as "has geometry")."""
+
+    def __init__(self, *intersectors):
+        if not intersectors or not all(callable(i) for i in intersectors):
+            raise ValueError("union needs one or more intersector callables "
+                             "(origins, vectors, tmax) -> Hits")
+        self.members = tuple(intersectors)
+        counts = [getattr(i, "triangle_count", None) for i in self.members]
+        self.triangle_count = (None if any(c is None for c in counts)
+                               else int(sum(counts)))
+
+    def __call__(self, origins, vectors, tmax) -> Hits:
+        out = self.members[0](origins, vectors, tmax)
+        for it in self.members[1:]:
+            out = out.nearest(it(origins, vectors, tmax))
+        return out
