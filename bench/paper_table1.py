@@ -15,15 +15,7 @@ import numpy as np
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core.camera import CameraModel
-
-
-def cube_triangles(h=1.0):
-    v = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)], float)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    tris = []
-    for a, b, c, d in quads:
-        tris += [(v[a], v[b], v[c]), (v[a], v[c], v[d])]
-    return np.array(tris)
+from symplectic_raytracing.reference.scenes import cube_triangles
 
 
 def camera(n):

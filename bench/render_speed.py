@@ -34,6 +34,7 @@ from symplectic_raytracing import core
 from symplectic_raytracing.core import orbital_plane
 from symplectic_raytracing.core.camera import CameraModel
 from symplectic_raytracing.reference.schwarzschild import closest_approach, deflection
+from symplectic_raytracing.reference.scenes import cube_triangles
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -55,15 +56,6 @@ def look_at(location, target, **camera):
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, location
     return CameraModel(matrix_world=m, **camera)
-
-
-def cube_triangles(h, inward=True):
-    v = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)], float)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    tris = []
-    for a, b, c, d in quads:
-        tris += [(v[a], v[b], v[c]), (v[a], v[c], v[d])]
-    return np.array(tris)
 
 
 def pixel_angle(cam):

@@ -13,6 +13,7 @@ from symplectic_raytracing.core import orbital_plane
 from symplectic_raytracing.core.intersect import (PlaneIntersector, SphereIntersector,
                                                   TriangleIntersector)
 from symplectic_raytracing.reference.schwarzschild import closest_approach, deflection
+from symplectic_raytracing.reference.scenes import cube_triangles
 
 FORMS = ("kerr_schild", "isotropic")
 B_C = 1.5 * math.sqrt(3.0)
@@ -196,20 +197,11 @@ def test_camera_at_1e4_rg_sees_the_exact_sky_where_the_3d_tracer_uses_straight_r
 
 # ------------------------------------------------------------------ hits
 
-def _room(h=8.0):
-    v = np.array([[x, y, z] for x in (-h, h) for y in (-h, h) for z in (-h, h)], float)
-    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    tris = []
-    for a, b, c, d in quads:
-        tris += [(v[a], v[b], v[c]), (v[a], v[c], v[d])]
-    return np.array(tris)
-
-
 class _Scene:
     """A closed room, a ball next to the hole; records every segment it is given."""
 
     def __init__(self, h=8.0):
-        self.room = TriangleIntersector(_room(h))
+        self.room = TriangleIntersector(cube_triangles(h))
         self.ball = SphereIntersector([3.0, 1.0, 0.5], 1.0, geometry=1)
         self.bounds = np.array([[-h, -h, -h], [h, h, h]])
         self.segments = []
@@ -255,7 +247,7 @@ def test_hits_agree_with_the_general_tracer_at_tight_steps_isotropic(rays, level
         on_wall = h & (res.hit.geometry == 0)
         assert np.abs(np.abs(res.position[on_wall]).max(axis=1) - 8.0).max() < 1e-9
         # barycentrics belong to the refined point
-        tri = _room()[res.hit.primitive[on_wall]]
+        tri = cube_triangles(8.0)[res.hit.primitive[on_wall]]
         uu, vv = res.hit.u[on_wall], res.hit.v[on_wall]
         p = (1 - uu - vv)[:, None] * tri[:, 0] + uu[:, None] * tri[:, 1] + vv[:, None] * tri[:, 2]
         assert np.abs(p - res.position[on_wall]).max() < 1e-9
@@ -498,7 +490,7 @@ def test_the_demo_room_every_hit_on_a_wall_even_at_edges_and_corners():
     every hit point lies on its wall with matching barycentrics, also where the chord
     and the path meet different walls (edges and corners of the room)."""
     field = core.fields.schwarzschild(0.7, form="isotropic")
-    tris = _room(5.0)
+    tris = cube_triangles(5.0)
     o, d, pixel = _demo_room_rays(120, 68)
     res = orbital_plane.trace_plane(field, o, d, intersect=TriangleIntersector(tris),
                                     bounds=[[-5.0] * 3, [5.0] * 3], pixel_angle=pixel)
@@ -514,7 +506,7 @@ def test_the_demo_room_through_embree():
     embree = pytest.importorskip("symplectic_raytracing.bridge.embree")
     pytest.importorskip("embreex")
     field = core.fields.schwarzschild(0.7, form="isotropic")
-    tris = _room(5.0)
+    tris = cube_triangles(5.0)
     o, d, pixel = _demo_room_rays(192, 108)
     res = orbital_plane.trace_plane(field, o, d, intersect=embree.EmbreeIntersector(tris),
                                     bounds=[[-5.0] * 3, [5.0] * 3], pixel_angle=pixel)
