@@ -80,15 +80,35 @@ def _texture(value, name: str) -> Optional[np.ndarray]:
     return arr
 
 
+def _fraction(value, name: str, low: float = 0.0, high: float = 1.0) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number in [{low:g}, {high:g}], got {value!r}") \
+            from None
+    if not (low <= x <= high):
+        raise ValueError(f"{name} must be in [{low:g}, {high:g}], got {x!r}")
+    return x
+
+
 @dataclass
 class Material:
-    """Diffuse material: base colour or texture, plus emission (colour * strength)."""
+    """Principled-like material: base colour or texture, emission (colour * strength),
+    and the specular layers :mod:`core.secondary` traces: ``metallic`` (a mirror tinted
+    by the base colour), ``transmission`` (glass of index ``ior``, tinted by the base
+    colour), both blurred by ``roughness`` (GGX, alpha = roughness^2). With metallic 0
+    and transmission 0 (the defaults) a material is the diffuse one of before: base
+    colour, Lambert lights, ambient world, emission."""
 
     name: str = "Material"
     base_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))
     texture: Optional[np.ndarray] = None          # (h, w, 4) float32 linear, row 0 = bottom
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
     texture_interpolation: str = "Linear"          # "Linear" | "Closest"
+    metallic: float = 0.0                          # [0, 1]
+    roughness: float = 0.5                         # [0, 1], Blender's default
+    transmission: float = 0.0                      # [0, 1] ("Transmission Weight")
+    ior: float = 1.5                               # > 0, Blender's default
 
     def __post_init__(self):
         self.base_color = _vec3(self.base_color, "Material.base_color")
@@ -97,6 +117,15 @@ class Material:
         if self.texture_interpolation not in INTERPOLATIONS:
             raise ValueError(f"Material.texture_interpolation must be one of "
                              f"{INTERPOLATIONS}, got {self.texture_interpolation!r}")
+        self.metallic = _fraction(self.metallic, "Material.metallic")
+        self.roughness = _fraction(self.roughness, "Material.roughness")
+        self.transmission = _fraction(self.transmission, "Material.transmission")
+        self.ior = _fraction(self.ior, "Material.ior", 1e-3, 1e3)
+
+    @property
+    def specular(self) -> bool:
+        """Whether the material needs secondary rays (metallic or transmission > 0)."""
+        return self.metallic > 0 or self.transmission > 0
 
 
 @dataclass
@@ -194,6 +223,11 @@ class ShadingScene:
     lights: List[Light] = field(default_factory=list)
     world: World = field(default_factory=World)
     triangle_normals: Optional[np.ndarray] = None  # (T,3) face or (T,3,3) corner normals
+
+    @property
+    def specular(self) -> bool:
+        """Whether any material needs secondary rays (:mod:`core.secondary`)."""
+        return any(m.specular for m in self.materials)
 
     def __post_init__(self):
         if not self.materials:
@@ -356,9 +390,31 @@ def _light_irradiance(light: Light, points, normals):
     return scale[:, None] * light.color, vectors, np.full(n, 1.0 - 1e-4)
 
 
-def shade_hits(points, directions, hit, scene: ShadingScene,
-               intersect: Optional[Callable] = None, shadows: bool = True) -> np.ndarray:
-    """(N,3) outgoing radiance of hit points: direct light + ambient + emission."""
+@dataclass
+class Surface:
+    """What shading found at N hit points (all (N,3) unless noted): ``diffuse`` is the
+    reflected direct + ambient light of the diffuse layer (no emission), ``geometric``
+    and ``normal`` the unit geometric and shading normals on the side the ray arrives
+    from, ``material`` (N,) the index into ``ShadingScene.materials``."""
+
+    diffuse: np.ndarray
+    emission: np.ndarray
+    albedo: np.ndarray
+    geometric: np.ndarray
+    normal: np.ndarray
+    material: np.ndarray
+
+
+def material_index(scene: ShadingScene, primitive) -> np.ndarray:
+    """(N,) index into ``scene.materials`` of each hit triangle."""
+    return np.clip(scene.triangle_material[np.asarray(primitive, np.int64)], 0,
+                   len(scene.materials) - 1)
+
+
+def surface(points, directions, hit, scene: ShadingScene,
+            intersect: Optional[Callable] = None, shadows: bool = True) -> Surface:
+    """The diffuse layer at hit points: direct light + ambient, plus emission, albedo and
+    normals (what :mod:`core.secondary` mixes with the specular layers)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     directions = _normalise(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
     primitive = np.asarray(hit.primitive, dtype=np.int64)
@@ -380,7 +436,16 @@ def shade_hits(points, directions, hit, scene: ShadingScene,
         irradiance += e
     direct = albedo / np.pi * irradiance
     ambient = albedo * scene.world.mean_radiance()
-    return direct + ambient + emission
+    return Surface(direct + ambient, emission, albedo, geometric, normals,
+                   material_index(scene, primitive) if len(primitive) else
+                   np.zeros(0, np.int64))
+
+
+def shade_hits(points, directions, hit, scene: ShadingScene,
+               intersect: Optional[Callable] = None, shadows: bool = True) -> np.ndarray:
+    """(N,3) outgoing radiance of hit points: direct light + ambient + emission."""
+    s = surface(points, directions, hit, scene, intersect, shadows)
+    return s.diffuse + s.emission
 
 
 #: the wavelengths (nm) the R, G, B channels stand for when light is frequency-shifted
@@ -411,12 +476,28 @@ def shift_colour(rgb, g) -> np.ndarray:
 
 
 def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
-          shadows: bool = True) -> np.ndarray:
+          shadows: bool = True, secondary=None, keys=None) -> np.ndarray:
     """Linear RGBA (N,4) float32 for a TraceResult; alpha is always 1.
 
     ``intersect`` (the scene's intersector, see core.intersect) is used for the
-    shadow rays; pass None or ``shadows=False`` to skip them.
+    shadow rays; pass None or ``shadows=False`` to skip them. ``secondary``: a
+    :class:`core.secondary.SecondaryRays` that traces the reflected and refracted rays
+    of metallic and transmissive materials (None: every surface is diffuse, as when no
+    material is metallic or transmissive); ``keys`` (N,) uint64 seed its random numbers
+    per ray (default: the ray's index; see ``SecondaryRays.keys``).
     """
+    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0)
+    out = np.ones((len(rgb), 4), dtype=np.float32)
+    out[:, :3] = rgb
+    return out
+
+
+def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
+             shadows: bool = True, secondary=None, keys=None, depth: int = 0,
+             throughput=None) -> np.ndarray:
+    """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
+    ``depth`` counts the reflections and refractions before this ray, ``throughput``
+    (N,) the weight they left it, see :mod:`core.secondary`)."""
     status = np.asarray(result.status).reshape(-1)
     n = len(status)
     rgb = np.zeros((n, 3))
@@ -426,8 +507,15 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     if len(hit_rows):
         hits = result.hit.take(hit_rows)
         position = np.asarray(result.position, dtype=np.float64).reshape(-1, 3)[hit_rows]
-        rgb[hit_rows] = shade_hits(position, direction[hit_rows], hits, scene,
-                                   intersect, shadows)
+        if secondary is not None and scene.specular:
+            ray_keys = secondary.keys(n) if keys is None else np.asarray(keys, np.uint64)
+            rgb[hit_rows] = secondary.surface(
+                position, direction[hit_rows], hits, scene, intersect, shadows,
+                ray_keys[hit_rows], depth,
+                None if throughput is None else np.asarray(throughput, float)[hit_rows])
+        else:
+            rgb[hit_rows] = shade_hits(position, direction[hit_rows], hits, scene,
+                                       intersect, shadows)
 
     sky_rows = np.nonzero((status != HIT) & (status != CAPTURED)
                           & (status != MAX_STEPS) & (status != FAILED))[0]
@@ -435,7 +523,4 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
         rgb[sky_rows] = scene.world.radiance(direction[sky_rows])
     for code, colour in UNFINISHED_COLOURS.items():
         rgb[status == code] = colour
-
-    out = np.ones((n, 4), dtype=np.float32)
-    out[:, :3] = rgb
-    return out
+    return rgb

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import core
+from ..core.secondary import DEFAULT_MAX_DEPTH, SecondaryRays
 
 #: Rays traced per slice (rounded down to whole pixels): one tracer pool of 8k rays,
 #: about a second of work for the demo scenes, so progress and the ETA move smoothly.
@@ -60,13 +61,17 @@ class RenderJob:
                  intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None,
                  passes=False, transparent=False, object_pass_index=None,
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
-                 frequency_shift=False, shadow_intersect=None):
+                 frequency_shift=False, shadow_intersect=None,
+                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
         (colours premultiplied, as Blender's Combined pass); ``row_aligned``: slices are
         whole image rows (the render engine writes each as a tile); ``clip_end``: the
-        camera's Clip End, surfaces farther along the path show the world."""
+        camera's Clip End, surfaces farther along the path show the world;
+        ``secondary_depth``: generations of reflected / refracted rays of metallic and
+        transmissive materials (traced by the same tracer through the same field,
+        ``core.secondary``), ``seed`` their random streams (rough surfaces)."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -91,6 +96,11 @@ class RenderJob:
         self.clip_end = None if clip_end is None else float(clip_end)
         # shadow rays see the whole scene (Clip Start hides surfaces from the camera only)
         self.shadow_intersect = intersect if shadow_intersect is None else shadow_intersect
+        # reflections and refractions: the camera rays' tracer, options and field, the
+        # whole scene (Clip Start, like Clip End, is the camera's only)
+        self.secondary = SecondaryRays(field, self.trace, self.trace_options,
+                                       self.shadow_intersect, max_depth=secondary_depth,
+                                       seed=seed)
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.passes = bool(passes)
         self.transparent = bool(transparent)
@@ -142,7 +152,9 @@ class RenderJob:
         if self.clip_end is not None:      # beyond Clip End: the world along the ray
             far = (result.status == core.Status.HIT) & (result.path_length > self.clip_end)
             result.status[far] = core.Status.ESCAPED
-        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect),
+        keys = self.secondary.keys(len(result), first=p0 * s)   # per ray of the image
+        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect,
+                                               secondary=self.secondary, keys=keys),
                             np.float32)
         if self.frequency_shift:  # gravitational blue/redshift of sky and surfaces
             g = self.field.frequency_shift(origins, result)

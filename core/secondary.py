@@ -1,0 +1,374 @@
+"""Reflected and refracted rays, traced through the same field as the camera's (issue 13).
+
+A camera ray that ends on a metallic or transmissive surface spawns secondary rays at
+the hit point; they are traced by the *same* tracer (``core.trace`` or
+``core.orbital_plane.trace_plane``, with the camera rays' keyword options) through the
+*same* field and scene, so a mirror beside a black hole shows a lensed reflection and a
+glass sphere in a mirage refracts a bent sky. What they reach is shaded as a camera ray
+would be (:func:`core.shading.radiance`: surfaces, the world at infinity, black for a
+capture, the unfinished colours), recursively up to ``max_depth`` generations.
+
+The material model (Blender's Principled BSDF, reduced to what a ray tracer of this
+kind traces; ``m`` = metallic, ``t`` = transmission, ``c`` = base colour or texture):
+
+    L = emission + (1 - m)(1 - t) L_diffuse
+          + [m F_metal(c) + (1 - m) t F] G_r L_reflected
+          + (1 - m) t (1 - F) c G_t L_refracted
+
+* ``L_diffuse``: the diffuse layer of :mod:`core.shading` (Lambert lights, straight
+  shadow rays, ambient world); with m = t = 0 a material looks exactly as before.
+  Principled's thin dielectric specular coat on opaque dielectrics is not added.
+* ``F_metal``: Schlick's Fresnel with F0 = the base colour, white at grazing incidence
+  (Blender's "F82 tint" with a white tint is within a few percent of it).
+* ``F``: the exact unpolarised Fresnel reflectance of a dielectric interface, with
+  relative index ``ior`` entering a surface and ``1/ior`` leaving it (which side is
+  inside comes from the surface's outward normal: Blender's normals, the analytic
+  shapes' own); beyond the critical angle F = 1, total internal reflection, and no
+  refracted ray is made. The refracted ray follows Snell's law and is tinted by the
+  base colour at each crossing (as Cycles' glass). The index is relative to the space
+  the field describes (inside the object the field goes on bending the light).
+* Roughness: the microfacet normal is drawn from GGX's distribution of *visible*
+  normals (Heitz 2018, alpha = roughness^2, Blender's mapping), from the ray's own
+  seeded random numbers (:meth:`SecondaryRays.keys`: one stream per camera ray, so the
+  pixel samples average the glossy lobe and a render is the same however it is
+  sliced); the ray is mirrored or refracted about it and weighted by Smith's
+  G2/G1 <= 1 (``G_r``, ``G_t`` above; 1 for roughness 0, the exact mirror). A sample
+  that would go below the surface (or a refraction back above it) carries nothing.
+
+Every weight is <= 1 per channel and the weights of one hit sum to <= 1 when the base
+colour is <= 1: shading never creates energy. Secondary rays start
+:data:`core.shading.SHADOW_EPSILON` (relative) off the surface, on the side they
+leave to. A branch is traced only while the product of the weights along it (its
+throughput, largest channel) is above ``min_weight`` (default :data:`MIN_WEIGHT`,
+below what an 8-bit display shows of a white sky); rays past ``max_depth``
+generations (default :data:`DEFAULT_MAX_DEPTH`) are not traced and add nothing (as
+Cycles' bounce limits). Only rays whose material needs them are traced, all of one
+generation in one call of the tracer.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from . import shading
+
+#: generations of secondary rays after the camera ray (a glass sphere needs 2)
+DEFAULT_MAX_DEPTH = 4
+#: the most generations a SecondaryRays accepts
+MAX_DEPTH_LIMIT = 16
+#: branches whose throughput (largest channel) falls below this are not traced
+MIN_WEIGHT = 1e-3
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _mix(x) -> np.ndarray:
+    """The splitmix64 finaliser: a bijective scramble of uint64 values (vectorised)."""
+    x = np.asarray(x, np.uint64)
+    with np.errstate(over="ignore"):
+        x = (x ^ (x >> np.uint64(30))) * _M1
+        x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def _uniform(keys, dimension: int) -> np.ndarray:
+    """A uniform number in [0, 1) per key for the given dimension."""
+    with np.errstate(over="ignore"):
+        k = np.asarray(keys, np.uint64) + np.uint64(dimension + 1) * _M2
+    return (_mix(k) >> np.uint64(11)).astype(np.float64) * (1.0 / 2.0 ** 53)
+
+
+def _child(keys, branch: int) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return _mix(np.asarray(keys, np.uint64) + np.uint64(branch + 1) * _GOLDEN)
+
+
+def _dot(a, b) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+# ---------------------------------------------------------------- optics, per ray
+
+def reflect(d, n) -> np.ndarray:
+    """Mirror directions ``d`` (N,3) about unit normals ``n`` (N,3)."""
+    d = np.asarray(d, float)
+    n = np.asarray(n, float)
+    return d - 2.0 * _dot(d, n)[:, None] * n
+
+
+def refract(d, n, eta):
+    """Snell's law: unit ``d`` crossing into a medium of relative index ``eta``
+    (far side over near side) through unit normals ``n`` facing the incoming side
+    (d . n < 0). Returns (unit refracted directions, total-internal-reflection mask);
+    the direction is meaningless where the mask is set."""
+    d = np.asarray(d, float)
+    n = np.asarray(n, float)
+    eta = np.broadcast_to(np.asarray(eta, float), (len(d),))
+    cos_i = np.clip(-_dot(d, n), 0.0, 1.0)
+    sin2_t = (1.0 - cos_i * cos_i) / (eta * eta)
+    tir = sin2_t > 1.0
+    cos_t = np.sqrt(np.maximum(1.0 - sin2_t, 0.0))
+    t = d / eta[:, None] + (cos_i / eta - cos_t)[:, None] * n
+    norm = np.linalg.norm(t, axis=1, keepdims=True)
+    return np.where(norm > 0, t / np.where(norm > 0, norm, 1.0), 0.0), tir
+
+
+def fresnel_dielectric(cos_i, eta) -> np.ndarray:
+    """Exact unpolarised Fresnel reflectance for the cosine of incidence ``cos_i`` and
+    relative index ``eta`` (far over near); 1 beyond the critical angle."""
+    c = np.clip(np.abs(np.asarray(cos_i, float)), 0.0, 1.0)
+    eta = np.broadcast_to(np.asarray(eta, float), c.shape)
+    g2 = eta * eta - 1.0 + c * c
+    g = np.sqrt(np.maximum(g2, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = (g - c) / (g + c)
+        b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
+        f = 0.5 * a * a * (1.0 + b * b)
+    f = np.where(np.isfinite(f), f, 1.0)          # g = c = 0: grazing at eta = 1
+    return np.where(g2 < 0, 1.0, np.clip(f, 0.0, 1.0))
+
+
+def schlick(f0, cos_i) -> np.ndarray:
+    """Schlick's Fresnel (N,3) for reflectance ``f0`` (N,3) at normal incidence."""
+    c = np.clip(np.asarray(cos_i, float), 0.0, 1.0)[:, None]
+    return f0 + (1.0 - f0) * (1.0 - c) ** 5
+
+
+def smith_lambda(cos_theta, alpha) -> np.ndarray:
+    """GGX Smith Lambda for directions at ``cos_theta`` from the normal."""
+    c2 = np.clip(np.asarray(cos_theta, float) ** 2, 1e-12, 1.0)
+    return 0.5 * (np.sqrt(1.0 + alpha * alpha * (1.0 - c2) / c2) - 1.0)
+
+
+def basis(n):
+    """Two unit tangents (N,3) completing unit normals ``n`` to a right-handed frame."""
+    n = np.asarray(n, float)
+    helper = np.where((np.abs(n[:, 0]) > 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
+    t = np.cross(helper, n)
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    return t, np.cross(n, t)
+
+
+def sample_visible_normal(v_local, alpha, u1, u2) -> np.ndarray:
+    """GGX microfacet normals (N,3, local frame, z along the normal) drawn from the
+    distribution of normals visible from ``v_local`` (unit, z > 0), Heitz 2018."""
+    v = np.asarray(v_local, float)
+    alpha = np.broadcast_to(np.asarray(alpha, float), (len(v),))
+    vh = np.stack([alpha * v[:, 0], alpha * v[:, 1], v[:, 2]], axis=1)
+    vh /= np.linalg.norm(vh, axis=1, keepdims=True)
+    lensq = vh[:, 0] ** 2 + vh[:, 1] ** 2
+    inv = np.where(lensq > 0, 1.0 / np.sqrt(np.where(lensq > 0, lensq, 1.0)), 0.0)
+    t1 = np.where((lensq > 0)[:, None],
+                  np.stack([-vh[:, 1] * inv, vh[:, 0] * inv, np.zeros(len(v))], axis=1),
+                  [1.0, 0.0, 0.0])
+    t2 = np.cross(vh, t1)
+    r = np.sqrt(u1)
+    phi = 2.0 * np.pi * u2
+    p1 = r * np.cos(phi)
+    p2 = r * np.sin(phi)
+    s = 0.5 * (1.0 + vh[:, 2])
+    p2 = (1.0 - s) * np.sqrt(np.maximum(1.0 - p1 * p1, 0.0)) + s * p2
+    p3 = np.sqrt(np.maximum(1.0 - p1 * p1 - p2 * p2, 0.0))
+    nh = p1[:, None] * t1 + p2[:, None] * t2 + p3[:, None] * vh
+    ne = np.stack([alpha * nh[:, 0], alpha * nh[:, 1], np.maximum(nh[:, 2], 1e-12)], axis=1)
+    return ne / np.linalg.norm(ne, axis=1, keepdims=True)
+
+
+def outward(scene, hit) -> np.ndarray:
+    """The surfaces' outward normals (N,3, any length) at hits, before any flipping
+    towards the ray: interpolated corner normals, else face normals, else the
+    intersector's geometric normal. Decides whether a ray enters or leaves glass."""
+    tn = scene.triangle_normals
+    primitive = np.asarray(hit.primitive, np.int64)
+    if tn is not None and tn.ndim == 3:
+        corners = tn[primitive].astype(np.float64)
+        bu, bv = np.asarray(hit.u, float)[:, None], np.asarray(hit.v, float)[:, None]
+        out = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
+    elif tn is not None:
+        out = tn[primitive].astype(np.float64)
+    else:
+        out = np.asarray(hit.normal, np.float64)
+    bad = ~np.any(out != 0, axis=1)
+    if np.any(bad):
+        out = out.copy()
+        out[bad] = np.asarray(hit.normal, np.float64)[bad]
+    return out
+
+
+# ----------------------------------------------------------------- spawned rays
+
+@dataclass
+class Spawned:
+    """Secondary rays of one generation, M of them: ``parent`` (M,) the hit row each
+    came from, ``kind`` (M,) 0 reflected / 1 refracted, ``weight`` (M,3) what their
+    radiance is multiplied by, ``throughput`` (M,) the largest channel of the product
+    of the weights from the camera, ``keys`` (M,) their random streams."""
+
+    parent: np.ndarray
+    kind: np.ndarray
+    origins: np.ndarray
+    directions: np.ndarray
+    weight: np.ndarray
+    throughput: np.ndarray
+    keys: np.ndarray
+
+    def __len__(self):
+        return len(self.parent)
+
+
+class SecondaryRays:
+    """Traces the reflections and refractions of metallic and transmissive materials
+    with ``trace(field, origins, directions, intersect=..., **trace_options)``, the
+    tracer of the camera rays (default ``core.trace``). ``intersect``: the scene for
+    secondary rays (default: the one :func:`core.shading.shade` is given for shadow
+    rays; never a camera's Clip Start). ``max_depth``: generations of secondary rays
+    (0: none); ``seed``: the random streams of rough surfaces; ``min_weight``: see the
+    module text. Holds only what the render job holds (picklable when the field is)."""
+
+    def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
+                 intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
+                 seed: int = 0, min_weight: float = MIN_WEIGHT):
+        if trace is None:
+            from .tracer import trace
+        if not callable(trace):
+            raise ValueError("trace must be a tracer callable (field, origins, directions, "
+                             "intersect=..., **options) -> TraceResult")
+        if intersect is not None and not callable(intersect):
+            raise ValueError("intersect must be a callable (origins, vectors, tmax) -> Hits")
+        if isinstance(max_depth, bool) or not float(max_depth).is_integer() \
+                or not 0 <= max_depth <= MAX_DEPTH_LIMIT:
+            raise ValueError(f"max_depth must be an integer in [0, {MAX_DEPTH_LIMIT}], "
+                             f"got {max_depth!r}")
+        if isinstance(seed, bool) or not float(seed).is_integer():
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        min_weight = float(min_weight)
+        if not 0.0 <= min_weight < 1.0:
+            raise ValueError(f"min_weight must be in [0, 1), got {min_weight!r}")
+        self.field = field
+        self.trace = trace
+        self.trace_options = dict(trace_options or {})
+        self.intersect = intersect
+        self.max_depth = int(max_depth)
+        self.seed = int(seed)
+        self.min_weight = min_weight
+
+    def keys(self, n: int, first: int = 0) -> np.ndarray:
+        """(n,) uint64 random streams of rays ``first .. first + n - 1`` (the ray's
+        index in its image, so every pixel sample has its own and slicing changes
+        nothing)."""
+        base = _mix(np.uint64(self.seed % 2 ** 64) ^ _GOLDEN)
+        with np.errstate(over="ignore"):
+            return _mix(base + np.arange(first, first + n, dtype=np.uint64) * _GOLDEN)
+
+    # ------------------------------------------------------------------ spawning
+    def spawn(self, points, directions, hit, scene, keys, surf=None,
+              throughput=None) -> Spawned:
+        """The reflected and refracted rays of the hits whose material needs them
+        (``surf``: their :func:`core.shading.surface`, computed when not given)."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        directions = np.asarray(directions, float).reshape(-1, 3)
+        n_hits = len(points)
+        if surf is None:
+            surf = shading.surface(points, directions, hit, scene, None, False)
+        keys = np.asarray(keys, np.uint64).reshape(-1)
+        throughput = (np.ones(n_hits) if throughput is None
+                      else np.asarray(throughput, float).reshape(-1))
+        mats = scene.materials
+        metallic = np.array([m.metallic for m in mats])[surf.material]
+        transmission = np.array([m.transmission for m in mats])[surf.material]
+        rows = np.flatnonzero((metallic > 0) | (transmission > 0))
+        if not len(rows):
+            return _no_rays()
+        m = metallic[rows]
+        t = transmission[rows]
+        alpha = np.array([mat.roughness for mat in mats])[surf.material[rows]] ** 2
+        ior = np.array([mat.ior for mat in mats])[surf.material[rows]]
+        d = directions[rows] / np.linalg.norm(directions[rows], axis=1, keepdims=True)
+        v = -d
+        ng = surf.geometric[rows]
+        n = surf.normal[rows].copy()
+        back = _dot(v, n) <= 1e-9              # a smooth normal turned away: use the face's
+        n[back] = ng[back]
+        entering = _dot(outward(scene, hit.take(rows)), d) < 0
+        eta = np.where(entering, ior, 1.0 / ior)
+        albedo = np.clip(surf.albedo[rows], 0.0, None)
+
+        h = n.copy()
+        rough = np.flatnonzero(alpha > 0)
+        if len(rough):
+            tx, ty = basis(n[rough])
+            vr = v[rough]
+            v_local = np.stack([_dot(vr, tx), _dot(vr, ty), _dot(vr, n[rough])], axis=1)
+            u1 = _uniform(keys[rows[rough]], 0)
+            u2 = _uniform(keys[rows[rough]], 1)
+            hl = sample_visible_normal(v_local, alpha[rough], u1, u2)
+            h[rough] = hl[:, :1] * tx + hl[:, 1:2] * ty + hl[:, 2:] * n[rough]
+        cos_vh = np.clip(_dot(v, h), 0.0, 1.0)
+        lam_v = smith_lambda(_dot(v, n), alpha)
+
+        r_dir = reflect(d, h)
+        g_r = np.where(alpha > 0, (1 + lam_v) / (1 + lam_v + smith_lambda(_dot(r_dir, n), alpha)),
+                       1.0)
+        fresnel = fresnel_dielectric(cos_vh, eta)
+        w_r = (m[:, None] * schlick(albedo, cos_vh)
+               + ((1 - m) * t * fresnel)[:, None]) * (g_r * (_dot(r_dir, ng) > 0))[:, None]
+
+        t_dir, tir = refract(d, h, eta)
+        g_t = np.where(alpha > 0, (1 + lam_v) / (1 + lam_v + smith_lambda(_dot(t_dir, n), alpha)),
+                       1.0)
+        ok_t = ~tir & (_dot(t_dir, ng) < 0)
+        w_t = ((1 - m) * t * (1 - fresnel) * g_t * ok_t)[:, None] * albedo
+
+        eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[rows]), axis=1))
+        offset = eps[:, None] * ng
+        parent = np.concatenate([rows, rows])
+        weight = np.concatenate([w_r, w_t])
+        through = throughput[parent] * np.max(weight, axis=1)
+        keep = through > self.min_weight
+        return Spawned(parent=parent[keep],
+                       kind=np.repeat(np.array([0, 1], np.int8), len(rows))[keep],
+                       origins=np.concatenate([points[rows] + offset,
+                                               points[rows] - offset])[keep],
+                       directions=np.concatenate([r_dir, t_dir])[keep],
+                       weight=weight[keep], throughput=through[keep],
+                       keys=np.concatenate([_child(keys[rows], 0),
+                                            _child(keys[rows], 1)])[keep])
+
+    def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None):
+        """Trace spawned rays through the field with the camera rays' tracer."""
+        scene = self.intersect if self.intersect is not None else intersect
+        return self.trace(self.field, rays.origins, rays.directions, intersect=scene,
+                          **self.trace_options)
+
+    # ------------------------------------------------------------------- shading
+    def surface(self, points, directions, hit, scene, intersect=None, shadows=True,
+                keys=None, depth: int = 0, throughput=None) -> np.ndarray:
+        """(N,3) radiance leaving hit points towards the rays that found them: the
+        diffuse layer, emission, and the traced reflections and refractions."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        directions = np.asarray(directions, float).reshape(-1, 3)
+        if keys is None:
+            keys = self.keys(len(points))
+        surf = shading.surface(points, directions, hit, scene, intersect, shadows)
+        mats = scene.materials
+        metallic = np.array([m.metallic for m in mats])[surf.material]
+        transmission = np.array([m.transmission for m in mats])[surf.material]
+        colour = surf.diffuse * ((1 - metallic) * (1 - transmission))[:, None] + surf.emission
+        if depth >= self.max_depth:
+            return colour
+        rays = self.spawn(points, directions, hit, scene, keys, surf, throughput)
+        if len(rays):
+            result = self.trace_rays(rays, intersect)
+            light = shading.radiance(result, scene, intersect, shadows, self, rays.keys,
+                                     depth + 1, throughput=rays.throughput)
+            np.add.at(colour, rays.parent, rays.weight * light)
+        return colour
+
+
+def _no_rays() -> Spawned:
+    return Spawned(np.zeros(0, np.int64), np.zeros(0, np.int8), np.zeros((0, 3)),
+                   np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.uint64))
