@@ -40,7 +40,7 @@ colour is <= 1: shading never creates energy. Secondary rays start
 :data:`core.shading.SHADOW_EPSILON` (relative) off the surface, on the side they
 leave to. A branch is traced only while the product of the weights along it (its
 throughput, largest channel) is above ``min_weight`` (default :data:`MIN_WEIGHT`,
-below what an 8-bit display shows of a white sky); rays past ``max_depth``
+a step of an 8-bit display of a white sky); rays past ``max_depth``
 generations (default :data:`DEFAULT_MAX_DEPTH`) are not traced and add nothing (as
 Cycles' bounce limits). Only rays whose material needs them are traced, all of one
 generation in one call of the tracer.
@@ -59,7 +59,7 @@ DEFAULT_MAX_DEPTH = 4
 #: the most generations a SecondaryRays accepts
 MAX_DEPTH_LIMIT = 16
 #: branches whose throughput (largest channel) falls below this are not traced
-MIN_WEIGHT = 1e-3
+MIN_WEIGHT = 1.0 / 256
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
