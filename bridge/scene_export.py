@@ -13,7 +13,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
 
 * Materials: a Principled BSDF's Base Color (its default value, or an Image Texture
   node linked into it, directly or through reroutes), Emission Color * Emission
-  Strength; a Diffuse BSDF's Color; an Emission shader. Any other surface shader uses
+  Strength, and the default values of Metallic, Roughness, Transmission Weight and IOR
+  (traced by core.secondary; a linked one is named in a warning and read as its
+  neutral value); a Diffuse BSDF's Color; an Emission shader. Any other surface shader uses
   the material's viewport display colour. Objects without material are grey 0.8
   (what Cycles shows).
 * Lights: point, sun, spot, area, with their world matrices (instanced lights too),
@@ -27,7 +29,7 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Dict, List, Optional
 
 import numpy as np
@@ -246,8 +248,10 @@ class _Converter:
             ignored = _unread_principled_inputs(surface)
             if ignored:
                 self.warn(f"material '{name}': {', '.join(ignored)} not supported yet "
-                          "(shaded as diffuse base colour + emission)")
-            return self._colour(name, surface.inputs["Base Color"], emission)
+                          "(a linked input is read as its neutral value; the rest is "
+                          "shaded as base colour + emission + metallic/transmission)")
+            return replace(self._colour(name, surface.inputs["Base Color"], emission),
+                           **_principled_values(surface))
         if surface.type == "BSDF_DIFFUSE":
             return self._colour(name, surface.inputs["Color"], np.zeros(3))
         if surface.type == "EMISSION":
@@ -279,8 +283,27 @@ class _Converter:
 
 #: Principled BSDF inputs the shading does not read, with the value at which they change
 #: nothing (a warning names every one that is set otherwise, or linked)
-_PRINCIPLED_NEUTRAL = {"Metallic": 0.0, "Transmission Weight": 0.0, "Alpha": 1.0,
-                       "Coat Weight": 0.0, "Sheen Weight": 0.0, "Subsurface Weight": 0.0}
+_PRINCIPLED_NEUTRAL = {"Alpha": 1.0, "Coat Weight": 0.0, "Sheen Weight": 0.0,
+                       "Subsurface Weight": 0.0}
+#: Principled BSDF inputs read from their default values -> the core.shading.Material
+#: field and the value a *linked* one is read as (a warning names it: a texture or node
+#: feeding it is not evaluated)
+_PRINCIPLED_READ = {"Metallic": ("metallic", 0.0), "Roughness": ("roughness", 0.5),
+                    "Transmission Weight": ("transmission", 0.0), "IOR": ("ior", 1.5)}
+
+
+def _principled_values(node) -> dict:
+    """Material fields from a Principled BSDF's unlinked Metallic, Roughness,
+    Transmission Weight and IOR (clamped to the ranges Material accepts)."""
+    out = {}
+    for key, (attr, neutral) in _PRINCIPLED_READ.items():
+        socket = node.inputs.get(key)
+        value = neutral if socket is None or socket.is_linked else float(socket.default_value)
+        if attr == "ior":
+            out[attr] = min(max(value, 1e-3), 1e3) if np.isfinite(value) else neutral
+        else:
+            out[attr] = min(max(value, 0.0), 1.0) if np.isfinite(value) else neutral
+    return out
 
 
 def _unread_principled_inputs(node) -> list:
@@ -291,6 +314,10 @@ def _unread_principled_inputs(node) -> list:
             continue
         if socket.is_linked or abs(float(socket.default_value) - neutral) > 1e-6:
             out.append(key)
+    for key in _PRINCIPLED_READ:
+        socket = node.inputs.get(key)
+        if socket is not None and socket.is_linked:
+            out.append(f"{key} (linked)")
     normal = node.inputs.get("Normal")
     if normal is not None and normal.is_linked:
         out.append("Normal map")

@@ -334,3 +334,79 @@ def test_heat_shimmer_demo_shows_sky_above_road():
     hit = hits.hit.reshape(36, 48)
     assert hit[0].all() and not hit[-1].all()    # row 0 = bottom: ground, top: sky
     assert rgba[-1, :, 2].mean() > rgba[0, :, 2].mean()
+
+
+def _principled(name, **inputs):
+    mat = bpy.data.materials.new(name)
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    for key, value in inputs.items():
+        bsdf.inputs[key].default_value = value
+    return mat, bsdf
+
+
+def test_principled_metallic_roughness_transmission_and_ior_are_read():
+    glass, _ = _principled("Glass", **{"Metallic": 0.25, "Roughness": 0.1,
+                                       "Transmission Weight": 0.75, "IOR": 1.33})
+    mat = scene_export._Converter([])._convert(glass)
+    assert (mat.metallic, mat.transmission) == pytest.approx((0.25, 0.75))
+    assert (mat.roughness, mat.ior) == pytest.approx((0.1, 1.33))
+    warnings = []
+    scene_export._Converter(warnings)._convert(glass)
+    assert warnings == []                          # honoured inputs are not "unread" any more
+    # a linked input is not evaluated: named in the warning, read as its neutral value
+    rough, bsdf = _principled("Noisy", **{"Metallic": 1.0, "Alpha": 0.5})
+    noise = rough.node_tree.nodes.new("ShaderNodeTexNoise")
+    rough.node_tree.links.new(noise.outputs["Fac"], bsdf.inputs["Roughness"])
+    warnings = []
+    mat = scene_export._Converter(warnings)._convert(rough)
+    assert mat.metallic == 1.0 and mat.roughness == 0.5
+    assert len(warnings) == 1 and "Roughness (linked)" in warnings[0] \
+        and "Alpha" in warnings[0] and "Metallic," not in warnings[0]
+    # Blender's defaults give the diffuse material of before
+    plain, _ = _principled("Plain")
+    mat = scene_export._Converter([])._convert(plain)
+    assert mat.metallic == 0.0 and mat.transmission == 0.0 and not mat.specular
+
+
+def _operator_render(scene):
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+    image = bpy.data.images[scene.symplectic.image_name]
+    w, h = image.size
+    pixels = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(pixels)
+    return pixels.reshape(h, w, 4)
+
+
+def test_a_principled_metallic_floor_renders_the_mirror_image(symplectic_extension):
+    """A mirror floor (Principled, Metallic 1, Roughness 0) under a glowing cube renders
+    what the cube and its mirror image render without the floor."""
+    scene = bpy.context.scene
+    scene.world = None                                         # black
+    scene.render.resolution_x, scene.render.resolution_y = 32, 24
+    scene.render.resolution_percentage = 100
+    scene.symplectic.phenomenon = 'NONE'
+    cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    cam.location = (0.0, -8.0, 3.0)
+    cam.rotation_euler = (np.radians(80), 0.0, 0.0)
+    glow, _ = _principled("Glow", **{"Base Color": (0, 0, 0, 1),
+                                     "Emission Color": (1.0, 0.3, 0.1, 1),
+                                     "Emission Strength": 2.0})
+    for z in (1.5, -1.5):
+        cube = add_cube(f"Cube {z}", (0.5, 0.0, z), size=1.6)
+        cube.data.materials.append(glow)
+    below = bpy.data.objects["Cube -1.5"]
+    below.hide_render = True
+    bpy.ops.mesh.primitive_plane_add(size=400.0)
+    floor = bpy.context.active_object
+    mirror, _ = _principled("Mirror", **{"Base Color": (1, 1, 1, 1), "Metallic": 1.0,
+                                         "Roughness": 0.0})
+    floor.data.materials.append(mirror)
+    reflected = _operator_render(scene)
+    floor.hide_render, below.hide_render = True, False
+    direct = _operator_render(scene)
+    lit = direct[..., 0] > 0.5
+    assert lit.sum() > 20 and (reflected[..., 0] > 0.5).sum() > 20
+    same = np.all(np.abs(reflected - direct) < 1e-3, axis=2)
+    assert same.mean() > 0.98, f"{(~same).sum()} pixels differ"
