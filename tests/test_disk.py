@@ -191,8 +191,11 @@ def test_g_of_circular_orbits_against_closed_form_and_local_doppler(pro):
 
 def test_g_is_the_same_in_both_forms_and_both_tracers_for_the_same_ray():
     """A scene ray from a camera 10 degrees above the disk, traced with trace_plane in
-    both forms and with core.trace (isotropic, ninestage4 and Kerr-Schild split9): the
-    same hit radius and g (measured spread 2e-7 between trace_plane forms)."""
+    both forms and with core.trace (isotropic, ninestage4 and Kerr-Schild split9, at a
+    quarter of their default steps): the same hit radius and g. Measured: trace_plane's
+    two forms agree to 4e-13 in g; core.trace isotropic 7e-7; core.trace Kerr-Schild
+    3.8e-4 in g (1.7e-7 in r): its momentum at a hit is off the light cone by |H| ~ 1e-4
+    and its L by ~1e-3 (the hit's interpolated state), which g inherits."""
     ro, eps = 30.0, math.radians(10)
     out = []
     dirs = None
@@ -222,8 +225,6 @@ def test_g_is_the_same_in_both_forms_and_both_tracers_for_the_same_ray():
         out.append((disk.areal_radius(res.position), g))
     r0, g0 = out[0]
     assert g0[0] > 1.0 > g0[1]                   # left (approaching) and right sides
-    print('g', g0, [np.max(np.abs(g / g0 - 1)) for _, g in out[1:]],
-          [np.max(np.abs(r / r0 - 1)) for r, _ in out[1:]])
     for r, g in out[1:2]:
         np.testing.assert_allclose(r, r0, rtol=1e-6)
         np.testing.assert_allclose(g, g0, rtol=1e-6)
