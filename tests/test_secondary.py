@@ -346,7 +346,7 @@ def test_a_mirror_in_a_stratified_medium_reflects_a_bent_ray():
     through = core.trace(field, camera, d0, intersect=PlaneIntersector((1, 0, 0), -wall),
                          **options)
     image = through.position * [-1, 1, 1]
-    np.testing.assert_allclose(out.position, image, atol=2e-4)   # eps off the mirror
+    np.testing.assert_allclose(out.position, image, atol=1e-4)   # eps off the mirror
     # and it is bent: the straight line along the reflected tangent lands lower by the
     # sagitta of a ray of curvature g / n over the reflected leg, g s^2 / (2 n)
     straight = res.position + (wall - res.position[:, :1]) / rays.directions[:, :1] \
@@ -355,7 +355,7 @@ def test_a_mirror_in_a_stratified_medium_reflects_a_bent_ray():
     leg = wall * np.hypot(d0[:, 0], d0[:, 1]) / np.abs(d0[:, 0])
     expect = g / (1 + g * res.position[:, 2]) * leg ** 2 / 2
     assert np.all(sag > 0.1)
-    np.testing.assert_allclose(sag, expect, rtol=0.03)
+    np.testing.assert_allclose(sag, expect, rtol=0.01)
     # the mirror shows the wall, not the sky a straight reflection would miss it for
     assert np.allclose(shade(res, scene, intersect, secondary=bounces)[:, :3],
                        [1.0, 0.5, 0.25])
@@ -376,7 +376,7 @@ def test_reflections_near_a_black_hole_go_through_the_orbital_plane_tracer():
         results[name] = (res, rays, out)
     (rp, sp, op), (rg, sg, og) = results["plane"], results["general"]
     np.testing.assert_allclose(rp.position, rg.position, atol=1e-3)
-    np.testing.assert_allclose(op.direction, og.direction, atol=1e-3)   # two tracers agree
+    np.testing.assert_allclose(op.direction, og.direction, atol=1e-5)   # two tracers agree
     bend = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", op.direction,
                                                   sp.directions), -1, 1)))
     assert np.all(bend > 0.3)              # lensed by far more than the tracers differ
