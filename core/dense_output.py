@@ -45,13 +45,24 @@ class HermiteStep:
         return x, dx
 
 
-def step_path(field, qa, pa, qb, pb, h) -> HermiteStep:
-    """The Hermite path of steps (qa, pa) -> (qb, pb) of length ``h`` (scalar or per
-    ray): the velocities are the integrated flow's dq/ds = dK/dp, times the step."""
+def _flow(field, q, p):
+    if field.separable:
+        return field.grad_q(q, p), field.grad_p(q, p)
+    return field.grad_both(q, p)
+
+
+def step_path(field, qa, pa, qb, pb, h):
+    """The Hermite paths of steps (qa, pa) -> (qb, pb) of length ``h`` (scalar or per
+    ray), of the position and of the momentum: their slopes are the integrated flow's
+    dq/ds = dK/dp and dp/ds = -dK/dq, times the step. The momentum's path gives the
+    photon's momentum at a hit (what a frequency shift reads), not the step's end's."""
     hv = np.asarray(h, float)
     if hv.ndim == 1:
         hv = hv[:, None]
-    return HermiteStep(qa, qb, hv * field.grad_p(qa, pa), hv * field.grad_p(qb, pb))
+    gqa, gpa = _flow(field, qa, pa)
+    gqb, gpb = _flow(field, qb, pb)
+    return (HermiteStep(qa, qb, hv * gpa, hv * gpb),
+            HermiteStep(pa, pb, -hv * gqa, -hv * gqb))
 
 
 def _on_plane(path, lo, hi, s, normal, point):

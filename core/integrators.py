@@ -317,10 +317,9 @@ def _mixed(field, outer_first, outer, inner):
 
 
 def _grad_both(field, q, p):
-    """(dH/dq, dH/dp) from one dual evaluation with six partials."""
-    d = variables(*q.T, *p.T)
-    g = gradient(field.hamiltonian(d[:3], d[3:]), len(q), 6)
-    return g[:, :3], g[:, 3:]
+    """(dH/dq, dH/dp): the field's (one dual evaluation with six partials unless it
+    writes them out)."""
+    return field.grad_both(q, p)
 
 
 def _inverse3(m):

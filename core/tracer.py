@@ -368,10 +368,14 @@ class _Run:
             if any_hit:
                 # chord hits moved onto the step's dense-output path (order 4, not the
                 # chord's sagitta: core.dense_output)
-                path = dense_output.step_path(field, q[hit], p[hit], qn[hit], pn[hit],
-                                              h if factor is None else hs[hit])
+                path, mom = dense_output.step_path(field, q[hit], p[hit], qn[hit], pn[hit],
+                                                   h if factor is None else hs[hit])
                 s_hit, x_hit, d_hit, rec_hit = dense_output.refine_hits(
                     self.intersect, path, hits.t[sel], hits.take(sel))
+                p_hit = mom.at(s_hit)[0]
+                # the direction there from the photon's momentum (4th order; the cubic's
+                # own tangent is a power lower)
+                d_hit = _unit(field.velocity(x_hit, p_hit))
                 plen[hit] += s_hit * length[hit]
             moving = ok & ~hit if (any_hit or not all_ok) else ok
             plen[moving] += length[moving]
@@ -414,7 +418,7 @@ class _Run:
                 self.finish(live[failed], Status.FAILED, qa[failed],
                             _unit(field.velocity(qa[failed], pa[failed])), pa[failed])
             if any_hit:
-                self.finish(live[hit], Status.HIT, x_hit, d_hit, pn[hit], rec_hit)
+                self.finish(live[hit], Status.HIT, x_hit, d_hit, p_hit, rec_hit)
             if cap.any():
                 self.finish(live[cap], Status.CAPTURED, q[cap],
                             _unit(field.velocity(q[cap], p[cap])), p[cap])

@@ -123,7 +123,7 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     row_aligned=engine, clip_end=camera_eval.data.clip_end,
                     frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
                                      and bool(settings.get("bh_frequency_shift", False))),
-                    shadow_intersect=shadow_intersect)
+                    shadow_intersect=shadow_intersect, seed=plan.seed)
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

@@ -71,3 +71,28 @@ def test_moved_hits_carry_the_triangle_and_barycentrics_of_the_moved_point():
                      intersect=TriangleIntersector(tris))
     assert np.abs(r.direction - ref.direction).max() < 1e-5
 
+
+
+def test_the_momentum_at_a_hit_is_the_photons_there():
+    """The momentum reported at a hit is interpolated on the step's path too (a cubic
+    Hermite in p with slopes -dK/dq), so it is the photon's at the hit point, nearly on
+    the light cone (what a frequency shift at the surface reads)."""
+    from symplectic_raytracing.core.intersect import SphereIntersector
+    field = core.fields.schwarzschild(1.0, form="kerr_schild")
+    elev = np.radians(np.linspace(-20.0, 20.0, 9))
+    d = np.stack([np.sin(elev), np.cos(elev), 0.3 * np.ones_like(elev)], axis=1)
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    o = np.tile([1.0, -12.0, 0.0], (len(d), 1))
+    ball = SphereIntersector([0.0, 6.0, 1.0], 2.5)
+    r = core.trace(field, o, d, method="split9", intersect=ball)
+    hit = r.status == Status.HIT
+    assert hit.sum() >= 5
+    x, p = r.position[hit], r.momentum[hit]
+    # measured 3.4e-5 (the cubic in p over a whole default step); the step's end
+    # momentum at the hit point gave ~5e-4
+    h_hit = np.abs(field.physical(x, p))
+    assert h_hit.max() < 1e-4, h_hit.max()
+    # and it is tangent to the path
+    v = field.velocity(x, p)
+    cos = np.einsum("ij,ij->i", v, r.direction[hit]) / np.linalg.norm(v, axis=1)
+    assert np.all(cos > 1 - 1e-8), cos

@@ -2,7 +2,7 @@
 
 Each concrete ``Field`` subclass exported by ``core.fields`` needs an example here (the
 first test fails for one without); every written-out derivative (``grad_q``,
-``grad_p``, ``velocity``) must equal the dual-number derivative of its Hamiltonian, and
+``grad_p``, ``grad_both``, ``velocity``) must equal the dual-number derivative of its Hamiltonian, and
 the camera's photons must be light (H = 0) where the field says so.
 """
 import inspect
@@ -72,6 +72,9 @@ def test_written_out_derivatives_equal_the_dual_number_ones(name):
                                atol=1e-14)
     np.testing.assert_allclose(field.grad_p(q, p), _dual_grad_p(field, q, p), rtol=1e-12,
                                atol=1e-14)
+    gq, gp = field.grad_both(q, p)
+    np.testing.assert_allclose(gq, _dual_grad_q(field, q, p), rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(gp, _dual_grad_p(field, q, p), rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("name", ["flat", "kerr_schild", "isotropic", "medium"])

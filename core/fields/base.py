@@ -10,7 +10,8 @@ Physics (``q``, ``p`` are tuples of three components, arrays or duals):
   give ``kinetic(p)`` and ``potential(q)`` instead and H = T + V.
 * ``physical(q, p)`` on ``(N, 3)`` arrays -- the H before any re-timing: the value
   whose drift the tracer reports as the Hamiltonian error.
-* ``grad_q(q, p)``, ``grad_p(q, p)`` on ``(N, 3)`` arrays -- dH/dq and dH/dp. The
+* ``grad_q(q, p)``, ``grad_p(q, p)``, ``grad_both(q, p)`` on ``(N, 3)`` arrays -- dH/dq
+  and dH/dp (one or both). The
   defaults differentiate ``hamiltonian`` with duals; a field may write one out (the
   generic test ``tests/test_field_contract.py`` checks every written-out derivative
   against the dual-number one).
@@ -158,6 +159,13 @@ class Field(abc.ABC):
             return gradient(self.potential, q)[1]
         pc = tuple(p.T)
         return gradient(lambda qd: self.hamiltonian(qd, pc), q)[1]
+
+    def grad_both(self, q, p):
+        """(dH/dq, dH/dp) together: what RK4 stages and Newton residuals need. The
+        default is one dual evaluation with six partials; a field may write it out."""
+        d = variables(*q.T, *p.T)
+        g = dual_gradient(self.hamiltonian(d[:3], d[3:]), len(q), 6)
+        return g[:, :3], g[:, 3:]
 
     def velocity(self, q, p):
         """dq/dlambda = dH/dp."""

@@ -195,6 +195,56 @@ class Kerr(Field):
         lh = np.stack([(r * x - a * y) / den, (r * y + a * x) / den, z / r], axis=1)
         return rel, r, r2, f, lh @ self._rot
 
+    def grad_both(self, q, p):
+        """(dK/dq, dK/dp) of the integrated K = g(r) H, written out (the dual-number
+        path costs ~4x more; tests/test_field_contract.py checks it against duals).
+
+        In the hole frame: r from r^4 - (rho^2 - a^2) r^2 - a^2 z^2 = 0, so
+        grad r = (r^2 x, r^2 y, (r^2 + a^2) z) / (r (2 r^2 - rho^2 + a^2));
+        H = (|p|^2 - 1 - f u^2)/2 with f = r_g r^3 / (r^4 + a^2 z^2), u = 1 + l.p."""
+        rot = self._rot
+        rel = (q - self.center) @ rot.T
+        ph = p @ rot.T
+        x, y, z = rel[:, 0], rel[:, 1], rel[:, 2]
+        px, py, pz = ph[:, 0], ph[:, 1], ph[:, 2]
+        a, rg = self.a, self.r_g
+        a2 = a * a
+        r, r2 = self._radius(x, y, z)
+        rho2 = x * x + y * y + z * z
+        dr = 1.0 / (r * (2.0 * r2 - rho2 + a2))
+        grad_r = np.stack([r2 * x * dr, r2 * y * dr, (r2 + a2) * z * dr], axis=1)
+        den = r2 * r2 + a2 * z * z
+        f = rg * r * r2 / den
+        f_r = rg * r2 * (3.0 * a2 * z * z - r2 * r2) / (den * den)
+        f_z = -2.0 * rg * r * r2 * a2 * z / (den * den)
+        dn = r2 + a2
+        s1 = x * px + y * py
+        n1 = r * s1 + a * (x * py - y * px)
+        lp = n1 / dn + z * pz / r
+        lp_r = (s1 * dn - 2.0 * r * n1) / (dn * dn) - z * pz / r2
+        u = 1.0 + lp
+        fu = f * u
+        grad_lp = np.stack([(r * px + a * py) / dn, (r * py - a * px) / dn, pz / r], axis=1)
+        grad_lp += lp_r[:, None] * grad_r
+        grad_f = f_r[:, None] * grad_r
+        grad_f[:, 2] += f_z
+        dh_dq = (-0.5 * u * u)[:, None] * grad_f - fu[:, None] * grad_lp
+        ell = np.stack([(r * x - a * y) / dn, (r * y + a * x) / dn, z / r], axis=1)
+        dh_dp = ph - fu[:, None] * ell
+        h = 0.5 * (np.einsum("ij,ij->i", ph, ph) - 1.0 - fu * u)
+        s = r + rg
+        g = r * r2 / (rg * s * s)
+        g_r = r2 * (r + 3.0 * rg) / (rg * s * s * s)
+        dk_dq = g[:, None] * dh_dq + (g_r * h)[:, None] * grad_r
+        dk_dp = g[:, None] * dh_dp
+        return dk_dq @ rot, dk_dp @ rot
+
+    def grad_q(self, q, p):
+        return self.grad_both(q, p)[0]
+
+    def grad_p(self, q, p):
+        return self.grad_both(q, p)[1]
+
     def velocity(self, q, p):
         """dx/dlambda = dH/dp = p - f (1 + l.p) l in the untransformed parameter."""
         _, _, _, f, l = self._arrays(q)
