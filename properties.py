@@ -92,6 +92,38 @@ class SymplecticSettings(bpy.types.PropertyGroup):
                     "the scene shifted in colour and brightness (I_nu/nu^3 invariant). Off: "
                     "the colours as they are, for artistic use",
     )
+    bh_disk: BoolProperty(
+        name="Accretion Disk", default=False,
+        description="A thin Novikov-Thorne disk in the hole's equatorial plane (normal = the "
+                    "centre object's local Z), from the innermost stable circular orbit "
+                    "outwards: blackbody light, Doppler and gravitational shifts",
+    )
+    bh_disk_outer: FloatProperty(
+        name="Outer Radius", default=12.0, min=1.0, soft_max=100.0, max=1.0e5, precision=2,
+        description="The disk's outer edge, areal radius in multiples of r_g (its inner edge "
+                    "is the innermost stable circular orbit: 3 r_g without spin)",
+    )
+    bh_disk_retrograde: BoolProperty(
+        name="Retrograde", default=False,
+        description="Gas orbiting against the hole's spin (inner edge farther out: 4.5 r_g "
+                    "as the spin goes to 1)",
+    )
+    bh_disk_temperature: FloatProperty(
+        name="Peak Temperature", default=8000.0, min=500.0, max=1.0e7, soft_max=5.0e4,
+        precision=0, description="Artistic: the hottest ring's temperature in kelvin (the "
+                                "physical profile fixes the shape T(r)/T_peak; this sets "
+                                "the colour scale)",
+    )
+    bh_disk_brightness: FloatProperty(
+        name="Brightness", default=1.0, min=0.0, soft_max=20.0,
+        description="Artistic: a multiplier of the disk's light (1: the peak blackbody at "
+                    "rest has luminance 1)",
+    )
+    bh_disk_texture: FloatProperty(
+        name="Texture", default=0.0, min=0.0, max=0.95,
+        description="Artistic: depth of a log-spiral modulation of the disk's light "
+                    "(0 = the smooth physical disk)",
+    )
     bh_tracer: EnumProperty(
         name="Tracer", items=TRACERS, default='ORBITAL_PLANE',
         description="How rays around the hole are traced",

@@ -58,6 +58,8 @@ def _material(name: str, color=(0.8, 0.8, 0.8), image=None, interpolation="Linea
     import bpy
     mat = bpy.data.materials.new(name)
     mat.diffuse_color = (*color, 1.0)
+    if mat.node_tree is None:      # Blender 4.2-4.5 make new materials without nodes
+        mat.use_nodes = True
     tree = mat.node_tree
     bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
     bsdf.inputs["Base Color"].default_value = (*color, 1.0)
@@ -184,6 +186,8 @@ def _world(name: str, color=(0.05, 0.05, 0.05), strength=1.0, sky_image=None):
     import bpy
     world = bpy.data.worlds.new(name)
     world.color = color
+    if world.node_tree is None:    # Blender 4.2-4.5 make new worlds without nodes
+        world.use_nodes = True
     tree = world.node_tree
     background = next(n for n in tree.nodes if n.type == "BACKGROUND")
     background.inputs["Color"].default_value = (*color, 1.0)

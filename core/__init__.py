@@ -10,15 +10,16 @@ passed in by the caller (Embree inside Blender, exact shapes in tests).
     res = core.trace(field, origins=[[0, -8, 0]], directions=[[0.3, 1, 0]])
     res.status, res.direction        # escaped rays: direction at infinity
 """
-from . import (camera, diagnostics, dual, expression, fields,  # noqa: F401
-               integrators, intersect, orbital_plane, profiles, regions, result, shading)
+from . import (camera, diagnostics, disk, dual, expression, fields,  # noqa: F401
+               integrators, intersect, orbital_plane, profiles, regions, result, secondary,
+               shading)
 from .expression import ExpressionError  # noqa: F401
 from .intersect import Hits  # noqa: F401
 from .result import Status, TraceResult  # noqa: F401
 from .tracer import check_options, trace, trace_canonical  # noqa: F401
 from .orbital_plane import trace_plane  # noqa: F401
 
-__all__ = ["camera", "diagnostics", "dual", "expression", "fields", "profiles", "integrators", "intersect",
-           "orbital_plane", "regions", "result", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical", "check_options", "trace_plane",
+__all__ = ["camera", "diagnostics", "disk", "dual", "expression", "fields", "profiles", "integrators", "intersect",
+           "orbital_plane", "regions", "result", "secondary", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical", "check_options", "trace_plane",
            "ExpressionError"]
 

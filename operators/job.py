@@ -62,7 +62,7 @@ class RenderJob:
                  passes=False, transparent=False, object_pass_index=None,
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
                  frequency_shift=False, shadow_intersect=None,
-                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0):
+                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -71,7 +71,10 @@ class RenderJob:
         camera's Clip End, surfaces farther along the path show the world;
         ``secondary_depth``: generations of reflected / refracted rays of metallic and
         transmissive materials (traced by the same tracer through the same field,
-        ``core.secondary``), ``seed`` their random streams (rough surfaces)."""
+        ``core.secondary``), ``seed`` their random streams (rough surfaces); ``disk``: a
+        ``core.disk.AccretionDisk`` that ``intersect`` reports as geometry
+        ``disk_geometry``: its hits are shaded as its blackbody light (shifted by the
+        orbiting gas's g when ``frequency_shift`` is on), not as a material."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -102,6 +105,9 @@ class RenderJob:
                                        self.shadow_intersect, max_depth=secondary_depth,
                                        seed=seed)
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
+        self.disk = disk
+        self.disk_geometry = None if disk is None else int(disk_geometry)
+        self.disk_shift = bool(frequency_shift)
         self.passes = bool(passes)
         self.transparent = bool(transparent)
         self.object_pass_index = (np.zeros(0, np.int32) if object_pass_index is None
@@ -153,12 +159,21 @@ class RenderJob:
             far = (result.status == core.Status.HIT) & (result.path_length > self.clip_end)
             result.status[far] = core.Status.ESCAPED
         keys = self.secondary.keys(len(result), first=p0 * s)   # per ray of the image
+        on_disk = None
+        if self.disk is not None:
+            on_disk = ((np.asarray(result.status) == core.Status.HIT)
+                       & (np.asarray(result.hit.geometry) == self.disk_geometry))
+            result.status[on_disk] = core.Status.ESCAPED      # not a material: shaded below
         colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect,
                                                secondary=self.secondary, keys=keys),
                             np.float32)
+        if on_disk is not None:
+            result.status[on_disk] = core.Status.HIT
         if self.frequency_shift:  # gravitational blue/redshift of sky and surfaces
             g = self.field.frequency_shift(origins, result)
             colour[:, :3] = core.shading.shift_colour(colour[:, :3], g)
+        if on_disk is not None and on_disk.any():
+            colour[on_disk] = self._disk_light(result, origins, on_disk)
         if self.transparent:      # the world is seen through: premultiplied alpha 0
             colour[np.asarray(result.status) == core.Status.ESCAPED] = 0.0
         rgba = colour.reshape(p1 - p0, s, 4).mean(axis=1)
@@ -167,6 +182,21 @@ class RenderJob:
                            np.asarray(result.status, np.uint8),
                            np.asarray(result.hamiltonian_error, float),
                            time.perf_counter() - start, passes)
+
+    def _disk_light(self, result, origins, on_disk):
+        """RGBA of the rays that end on the accretion disk: its blackbody at g T(r),
+        g of the orbiting gas seen from the camera (1 with Frequency Shift off)."""
+        disk = self.disk
+        q = np.asarray(result.position, float)[on_disk]
+        if self.disk_shift:
+            g = disk.frequency_shift(q, np.asarray(result.momentum, float)[on_disk],
+                                     self.field, np.asarray(origins, float)[on_disk])
+            g = np.where(np.isfinite(g), g, 0.0)
+        else:
+            g = np.ones(len(q))
+        rgba = np.ones((len(q), 4), np.float32)
+        rgba[:, :3] = disk.emission(disk.areal_radius(q), g, disk.azimuth(q))
+        return rgba
 
     def _pixel_passes(self, result, pixels: int) -> dict:
         """Per-pixel passes of one slice from its rays (``samples`` per pixel): depth and
@@ -195,7 +225,8 @@ class RenderJob:
         ob = np.where(any_hit & (geom >= 0) & (geom < len(self.object_pass_index)),
                       self.object_pass_index[np.clip(geom, 0, max(len(self.object_pass_index) - 1, 0))]
                       if len(self.object_pass_index) else 0, 0)
-        ma = np.where(any_hit & (prim >= 0) & (prim < len(self.triangle_material_pass)),
+        ma = np.where(any_hit & (prim >= 0) & (prim < len(self.triangle_material_pass))
+                      & (geom != (-2 if self.disk_geometry is None else self.disk_geometry)),
                       self.triangle_material_pass[np.clip(prim, 0, max(len(self.triangle_material_pass) - 1, 0))]
                       if len(self.triangle_material_pass) else 0, 0)
         steps = np.asarray(result.steps, float).reshape(pixels, s).mean(axis=1)

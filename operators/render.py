@@ -104,6 +104,12 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
         # their rays on the clip plane already)
         intersect = core.intersect.NearClip(intersect, camera_model.location,
                                             camera_model.clip_start)
+    disk_geometry = None
+    if plan.disk is not None:
+        # the disk is one more geometry, after the scene's mesh instances; it emits and
+        # casts no shadow (shadow rays and secondary rays do not see it)
+        disk_geometry = len(exported.object_pass_index)
+        intersect = core.intersect.union(intersect, plan.disk.intersector(disk_geometry))
     if settings["phenomenon"] == "MEDIUM" and len(exported.triangles):
         # an air layer is unbounded, the scene is not: rays that have left the scene's
         # box for good are finished straight instead of running to max steps
@@ -111,8 +117,14 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     if plan.orbital_plane:
         # chords only where there is geometry, sized by the pixel footprint
         options = dict(options, pixel_angle=camera_model.pixel_angle())
+        boxes = []
         if len(exported.triangles):
-            options["bounds"] = settings_mod.padded_bounds(exported.triangles)
+            boxes.append(settings_mod.padded_bounds(exported.triangles))
+        if plan.disk is not None:
+            boxes.append(plan.disk.bounds)
+        if boxes:
+            options["bounds"] = np.stack([np.min([b[0] for b in boxes], axis=0),
+                                          np.max([b[1] for b in boxes], axis=0)])
     jw, jh = box[2] - box[0], box[3] - box[1]
     job = RenderJob(field, rays, None, jw, jh, plan.samples, options, intersect,
                     exported.shading, diagnostics=settings["diagnostics"] and not engine,
@@ -123,7 +135,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     row_aligned=engine, clip_end=camera_eval.data.clip_end,
                     frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
                                      and bool(settings.get("bh_frequency_shift", False))),
-                    shadow_intersect=shadow_intersect, seed=plan.seed)
+                    shadow_intersect=shadow_intersect, seed=plan.seed,
+                    disk=plan.disk, disk_geometry=disk_geometry)
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

@@ -26,6 +26,8 @@ MAX_RESOLUTION = 16384
 PRESET_PROPERTIES = (
     "phenomenon",
     "bh_radius", "bh_spin", "bh_form", "bh_tracer", "bh_influence", "bh_frequency_shift",
+    "bh_disk", "bh_disk_outer", "bh_disk_retrograde", "bh_disk_temperature",
+    "bh_disk_brightness", "bh_disk_texture",
     "profile",
     "ground_celsius", "air_celsius", "layer_height", "pressure_hpa", "ground_z",
     "turbulence_kelvin", "turbulence_scale", "wind",
@@ -260,10 +262,11 @@ class RenderPlan:
     (``core.trace``, or ``core.orbital_plane.trace_plane`` for a black hole), its keyword
     options, samples, seed, and one warning per setting that does not apply."""
 
-    def __init__(self, field, options, samples, seed, trace=None, warnings=()):
+    def __init__(self, field, options, samples, seed, trace=None, warnings=(), disk=None):
         self.field, self.options, self.samples, self.seed = field, options, samples, seed
         self.trace = core.trace if trace is None else trace
         self.warnings = list(warnings)
+        self.disk = disk            # a core.disk.AccretionDisk, or None
 
     @property
     def orbital_plane(self) -> bool:
@@ -302,6 +305,7 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
     tracer = settings.get("bh_tracer", "ORBITAL_PLANE")
     orbital = (settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0
                and tracer != "GENERAL" and not isinstance(field, core.fields.Kerr))
+    disk = build_disk(settings, field)
     if not orbital:        # the integration settings matter only to the general tracer
         _integ, default_step, _ = core.check_options(field, method=options["method"])
         if options["step"] is not None and options["step"] > STEP_LIMIT * default_step:
@@ -321,9 +325,10 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
             notes.append("Coordinates: a spinning hole is in Kerr-Schild coordinates (the "
                          "isotropic form exists for spin 0 only)")
         if settings.get("bh_frequency_shift", False):
-            notes.append("Frequency Shift is not modelled for spinning holes yet: colours "
-                         "are shown unshifted")
-        return RenderPlan(field, options, samples, seed, warnings=notes)
+            notes.append("Frequency Shift is not modelled for the sky and surfaces of "
+                         "spinning holes yet: they are shown unshifted"
+                         + (" (the accretion disk's shift is)" if disk is not None else ""))
+        return RenderPlan(field, options, samples, seed, warnings=notes, disk=disk)
     if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":
         _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")
         unused = [label for key, label, default in (
@@ -334,8 +339,42 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                      "distance, its own 6th-order Binet map); pick Tracer: General 3-D to use "
                      "them"] if unused else [])
         return RenderPlan(field, {}, samples, seed, trace=core.orbital_plane.trace_plane,
-                          warnings=warnings)
-    return RenderPlan(field, options, samples, seed)
+                          warnings=warnings, disk=disk)
+    return RenderPlan(field, options, samples, seed, disk=disk)
+
+
+def build_disk(settings: dict, field):
+    """The accretion disk of a BLACK_HOLE setting with Accretion Disk on (a
+    ``core.disk.AccretionDisk`` about the field's centre and spin axis), or None."""
+    if settings.get("phenomenon") != "BLACK_HOLE" or not settings.get("bh_disk", False) \
+            or not getattr(field, "r_g", 0) > 0:
+        return None
+    spinning = isinstance(field, core.fields.Kerr)
+    r_g = field.r_g
+    outer = _float(settings, "bh_disk_outer", 12.0)
+    prograde = not bool(settings.get("bh_disk_retrograde", False))
+    spin = field.spin if spinning else 0.0
+    isco = core.disk.isco_radius(r_g, spin, prograde)
+    if not outer * r_g > isco:
+        raise SettingsError(f"Disk Outer Radius must be > {isco / r_g:.4g} r_g (the innermost "
+                            f"stable circular orbit for this spin), got {outer:g}")
+    labels = {"peak_temperature": "Disk Peak Temperature", "brightness": "Disk Brightness",
+              "texture": "Disk Texture"}
+    try:
+        return core.disk.AccretionDisk(
+            r_g, center=field.center,
+            axis=tuple(field.axis) if spinning else tuple(settings.get("axis", (0.0, 0.0, 1.0))),
+            outer=outer * r_g, spin=spin, prograde=prograde,
+            form="kerr_schild" if spinning else field.form,
+            peak_temperature=_float(settings, "bh_disk_temperature", 8000.0),
+            brightness=_float(settings, "bh_disk_brightness", 1.0),
+            texture=_float(settings, "bh_disk_texture", 0.0))
+    except ValueError as exc:
+        text = str(exc)
+        for key, label in labels.items():
+            if text.startswith(key):
+                text = label + text[len(key):]
+        raise SettingsError(text) from None
 
 
 def check_settings(settings: dict, resolution=None, camera_location=None) -> str | None:

@@ -150,5 +150,5 @@ def test_split_methods_are_refused_up_front_for_fields_without_exact_flows():
     kerr = core.fields.kerr(1.0, 0.5)
     with pytest.raises(ValueError, match="needs a field with exact sub-flows"):
         core.check_options(kerr, method="split9")
-    with pytest.raises(ValueError, match="use 'yoshida4'"):
+    with pytest.raises(ValueError, match="use 'rk4'"):
         core.trace(kerr, [[0.0, -10.0, 0.0]], [[0.0, 1.0, 0.0]], method="split4")

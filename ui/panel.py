@@ -88,6 +88,17 @@ def draw_phenomenon(layout, scene):
         sub = col.column()
         sub.active = s.bh_tracer == 'GENERAL'
         sub.prop(s, "bh_influence")
+        col.prop(s, "bh_disk")
+        if s.bh_disk:
+            sub = col.column(align=True)
+            sub.prop(s, "bh_disk_outer")
+            row = sub.row()
+            row.active = s.bh_spin > 0.0       # without spin both senses are the same
+            row.prop(s, "bh_disk_retrograde")
+            sub = col.column(align=True)       # the artistic controls
+            sub.prop(s, "bh_disk_temperature")
+            sub.prop(s, "bh_disk_brightness")
+            sub.prop(s, "bh_disk_texture")
     elif s.phenomenon == 'MEDIUM':
         layout.prop(s, "profile")
         col = layout.column()

@@ -79,7 +79,8 @@ class Kerr(Field):
 
     name = "kerr"
     separable = False
-    preferred_method = "yoshida4"
+    #: explicit and 9x faster than Newton's yoshida4 at a smaller error (see kerr())
+    preferred_method = "rk4"
 
     def __init__(self, r_g, spin, center=(0, 0, 0), axis=(0, 0, 1), influence_radius=None,
                  capture="photon_sphere", observer="zamo"):
@@ -480,7 +481,10 @@ def kerr(r_g, spin, center=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), capture="photo
     Schwarzschild's): the ball outside which rays are straight. ``observer``: the
     camera, "zamo" (default, anywhere outside r_+) or "static" (outside the
     ergosphere). spin = 0 is the Schwarzschild Kerr-Schild field, ray for ray. The
-    explicit split9/split4 methods are refused (no exact sub-flows): use yoshida4
-    (``preferred_method``) or ninestage4."""
+    explicit split9/split4 methods are refused (no exact sub-flows): rk4 is the
+    ``preferred_method`` (explicit, with the written-out gradient: 1000 rays/s at
+    chi = 0.9 from 15 r_g, max error 1e-5 rad against ninestage4 at a quarter step,
+    where the Newton-implicit yoshida4 gives 110 rays/s and 1.4e-4 rad); yoshida4 and
+    ninestage4 stay for very long (orbiting) rays."""
     return Kerr(r_g, spin, center=center, axis=axis, influence_radius=influence_radius,
                 capture=capture, observer=observer)
