@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-DEMO_NAMES = ("schwarzschild", "heat_shimmer", "paper_mirage")
+DEMO_NAMES = ("schwarzschild", "heat_shimmer", "paper_mirage", "kerr_disk")
 TITLES = {"schwarzschild": "Schwarzschild", "heat_shimmer": "Heat Shimmer",
-          "paper_mirage": "Paper Mirage"}
+          "paper_mirage": "Paper Mirage", "kerr_disk": "Kerr Disk"}
 PREFIX = "Symplectic Demo"
 
 ROOM_SIZE = 10.0          # m, the black-hole room (r_g = 0.1 room size)
@@ -327,6 +327,51 @@ def _sky_world(name):
                   sky_image=_image(f"{name} Sky", sky_pixels()))
 
 
+def star_pixels(width: int = 1024, height: int = 512, stars: int = 2500,
+                seed: int = 3) -> np.ndarray:
+    """(h, w, 3) linear equirectangular star field: black, with stars of a few pixels
+    whose brightness follows a steep power law and whose colours range from red to blue
+    (uniform over the sphere: rows drawn by the cosine of elevation)."""
+    rng = np.random.default_rng(seed)
+    img = np.zeros((height, width, 3))
+    elevation = np.arcsin(rng.uniform(-1.0, 1.0, stars))
+    rows = np.clip(((elevation / np.pi + 0.5) * height).astype(int), 0, height - 1)
+    cols = rng.integers(0, width, stars)
+    bright = 0.05 * rng.pareto(2.0, stars) + 0.02
+    tint = rng.uniform(0.0, 1.0, stars)[:, None]
+    colour = (1 - tint) * np.array([1.0, 0.75, 0.55]) + tint * np.array([0.7, 0.8, 1.0])
+    np.add.at(img, (rows, cols), bright[:, None] * colour)
+    return img
+
+
+def _build_kerr_disk(scene, objects, lights):
+    """A hole spinning at a/M = 0.95 with its accretion disk (the preset turns the disk
+    on), seen from 25 r_g, 5 deg above the disk's plane, against a star field; a lit
+    moon behind the hole shows its lensed images."""
+    import bpy
+    hole = bpy.data.objects.new("Black Hole", None)
+    hole.empty_display_type = "SPHERE"
+    hole.empty_display_size = 1.0
+    scene.collection.objects.link(hole)
+    objects.append(hole)
+    rock = _material(f"{PREFIX} Moon", (0.55, 0.5, 0.45), roughness=0.9)
+    import bmesh
+    moon = _bmesh_mesh("Moon", lambda bm: bmesh.ops.create_uvsphere(
+        bm, u_segments=24, v_segments=12, radius=1.2), smooth=True, materials=[rock])
+    _object(scene, objects, "Moon", moon, (-9.0, 28.0, 3.0))
+    _light(scene, lights, "Sun", "SUN", (0.0, 0.0, 50.0),
+           direction=np.array([0.6, 0.5, -0.2]), energy=3.0, angle=np.radians(0.53))
+    tilt = np.radians(5.0)
+    camera = _camera(scene, "Camera", (0.0, -25.0 * np.cos(tilt), 25.0 * np.sin(tilt)),
+                     (0.0, 0.0, 0.0), lens=32.0, clip_end=1000.0)
+    scene.world = _world(f"{PREFIX} Star Field", color=(0.0, 0.0, 0.0), strength=1.0,
+                         sky_image=_image(f"{PREFIX} Stars", star_pixels()))
+    _render_settings(scene, 480, 270)
+    settings = {"phenomenon": "BLACK_HOLE", "bh_radius": 1.0, "bh_spin": 0.95,
+                "bh_disk": True}
+    return camera, hole, settings
+
+
 def _build_heat_shimmer(scene, objects, lights):
     length, half_width = 2000.0, 3.5
     grass = _material(f"{PREFIX} Dry Grass", (0.40, 0.33, 0.18))
@@ -432,7 +477,7 @@ def _build_paper_mirage(scene, objects, lights):
 
 
 _BUILDERS = {"schwarzschild": _build_schwarzschild, "heat_shimmer": _build_heat_shimmer,
-             "paper_mirage": _build_paper_mirage}
+             "paper_mirage": _build_paper_mirage, "kerr_disk": _build_kerr_disk}
 
 
 def build_demo_scene(name: str, scene=None) -> dict:

@@ -35,7 +35,7 @@ import time
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXTENSION_ID = "symplectic_raytracing"
 REPO = "user_default"
-DEMOS = ("schwarzschild", "heat_shimmer", "paper_mirage")
+DEMOS = ("schwarzschild", "heat_shimmer", "paper_mirage", "kerr_disk")
 
 
 def parse_args(argv: list[str], methods=()) -> argparse.Namespace:

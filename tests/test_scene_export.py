@@ -282,10 +282,11 @@ def test_demo_scenes_build_and_export(name):
     model = scene_export.camera_model(scene)
     assert (model.width, model.height) == (scene.render.resolution_x,
                                            scene.render.resolution_y)
-    if name == "schwarzschild":
+    if name in ("schwarzschild", "kerr_disk"):
         hole = built["black_hole"]
         assert hole.name == "Black Hole" and tuple(hole.location) == (0, 0, 0)
-        assert all(m.texture is not None for m in export.shading.materials)
+        if name == "schwarzschild":
+            assert all(m.texture is not None for m in export.shading.materials)
     else:
         assert built["black_hole"] is None
         assert export.shading.world.texture is not None
