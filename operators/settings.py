@@ -324,10 +324,6 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
         if settings.get("bh_form", "KERR_SCHILD") != "KERR_SCHILD":
             notes.append("Coordinates: a spinning hole is in Kerr-Schild coordinates (the "
                          "isotropic form exists for spin 0 only)")
-        if settings.get("bh_frequency_shift", False):
-            notes.append("Frequency Shift is not modelled for the sky and surfaces of "
-                         "spinning holes yet: they are shown unshifted"
-                         + (" (the accretion disk's shift is)" if disk is not None else ""))
         return RenderPlan(field, options, samples, seed, warnings=notes, disk=disk)
     if settings.get("phenomenon") == "BLACK_HOLE" and field.r_g > 0 and tracer != "GENERAL":
         _choice(settings, "bh_tracer", "tracer", ("ORBITAL_PLANE", "GENERAL"), "ORBITAL_PLANE")

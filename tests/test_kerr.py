@@ -11,43 +11,15 @@ import pytest
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
+from symplectic_raytracing.reference.kerr import (bardeen, critical_curve, photon_orbit,
+                                                  static_ut, to_constants, zamo)
 
 R_G = 2.0
 M = 1.0
 PX = 16.0 * M / 512
 
 
-# --- exact references ------------------------------------------------------------
-def photon_orbit(chi, prograde):
-    return 2 * M * (1 + math.cos(2 / 3 * math.acos(-chi if prograde else chi)))
-
-
-def bardeen(chi, r):
-    """(xi, eta) of the spherical photon orbit at Boyer-Lindquist r (Bardeen 1973)."""
-    a = chi * M
-    xi = -(r ** 3 - 3 * M * r ** 2 + a * a * r + a * a * M) / (a * (r - M))
-    eta = r ** 3 * (4 * a * a * M - r * (r - 3 * M) ** 2) / (a * a * (r - M) ** 2)
-    return xi, eta
-
-
-def critical_curve(chi, theta_o, n):
-    """n points (alpha, beta >= 0) of the shadow's edge for an observer at infinity at
-    inclination theta_o, spread over the visible photon-orbit radii."""
-    a = chi * M
-    rs = np.linspace(photon_orbit(chi, True), photon_orbit(chi, False), 20001)[1:-1]
-    xi, eta = bardeen(chi, rs)
-    b2 = eta + a * a * math.cos(theta_o) ** 2 - xi ** 2 / math.tan(theta_o) ** 2
-    vis = b2 >= 0
-    rs, xi, b2 = rs[vis], xi[vis], b2[vis]
-    pick = np.linspace(0, len(rs) - 1, n).round().astype(int)
-    return -xi[pick] / math.sin(theta_o), np.sqrt(b2[pick])
-
-
-def to_constants(chi, theta_o, alpha, beta):
-    a = chi * M
-    return -alpha * math.sin(theta_o), beta ** 2 + (alpha ** 2 - a * a) * math.cos(theta_o) ** 2
-
-
+# --- exact references: reference/kerr.py (Bardeen's curve, photon orbits, observers) --
 def mass_shell_energy(field, q, p):
     """E = -p_t solved from g^mn p_m p_n = 0 for given (q, p_i): what H = 0 says E is."""
     _, _, _, f, l = field._arrays(q)
@@ -435,3 +407,177 @@ def test_far_field_spin_error_of_the_asymptotic_direction_falls_as_one_over_r_sq
     print("far-field direction error [rad]", err)
     assert err[40] < 6e-4 and err[120] < 1e-4
     assert err[120] < err[40] / 4
+
+
+# --- frequency shift (issue 12 item 2) -----------------------------------------------------
+def bl_r_theta(field, q):
+    """Boyer-Lindquist (r, theta) of scene points (hole centred, spin axis scene z)."""
+    r = field.boyer_lindquist_radius(q)
+    return r, np.arccos(np.clip((q - field.center) @ field.axis / r, -1, 1))
+
+
+def b_at_camera(field, o, d):
+    """b_z = L_z / E of the light seen along d, from the camera's own momentum (exact)."""
+    p0 = field.momentum(o, d)
+    return -np.cross(o - field.center, p0) @ field.axis
+
+
+def test_frequency_shift_at_spin_zero_is_the_schwarzschild_fields_ray_for_ray():
+    """Sky, surface and captured rays at a = 0 (a plane behind the hole): the same g as
+    the Schwarzschild Kerr-Schild field (same rays to 1e-7 M), but 0 for captured light."""
+    kw = dict(center=(0.2, -0.1, 0.3), influence_radius=6 * R_G)
+    ks = core.fields.schwarzschild(R_G, form="kerr_schild", **kw)
+    k0 = core.fields.kerr(R_G, 0.0, **kw)
+    o = np.tile([[1.0, -10.0, 2.0]], (6, 1))
+    to_hole = -o[0] / np.linalg.norm(o[0])
+    side = np.cross(to_hole, [0.3, 0.2, 1.0])
+    side /= np.linalg.norm(side)
+    ang = np.radians([4.0, 9.0, 40.0, 60.0, 80.0, 150.0])
+    d = np.cos(ang)[:, None] * to_hole + np.sin(ang)[:, None] * side
+    plane = core.intersect.PlaneIntersector([0.0, 1.0, 0.0], 4.0)
+    a = core.trace(ks, o, d, method="yoshida4", step=0.1, intersect=plane)
+    b = core.trace(k0, o, d, method="yoshida4", step=0.1, intersect=plane)
+    assert set(a.status) == {Status.CAPTURED, Status.HIT, Status.ESCAPED}, a.counts()
+    np.testing.assert_array_equal(a.status, b.status)
+    ga, gb = ks.frequency_shift(o, a), k0.frequency_shift(o, b)
+    cap = b.status == Status.CAPTURED
+    np.testing.assert_allclose(gb[~cap], ga[~cap], rtol=0, atol=1e-9)
+    assert np.all(gb[cap] == 0.0)
+    lapse = math.sqrt(1 - R_G / np.linalg.norm(o[0] - k0.center))
+    np.testing.assert_allclose(gb[b.status == Status.ESCAPED], 1 / lapse, rtol=1e-13)
+
+
+def test_killing_observers_are_the_closed_form_zamo_and_static_and_the_cameras():
+    field = core.fields.kerr(R_G, 0.9)
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(20, 3)) * 4.0
+    q = q[field.boyer_lindquist_radius(q) > 2.2]
+    r, th = bl_r_theta(field, q)
+    ut, om = field.killing_observer(q)
+    ut_ref, om_ref = zamo(0.9, r, th)
+    np.testing.assert_allclose(ut, ut_ref, rtol=1e-12)
+    np.testing.assert_allclose(om, om_ref, rtol=1e-12)
+    u, _ = field.observer_frame(q)                  # the camera is this ZAMO
+    np.testing.assert_allclose(u[:, 0], ut, rtol=1e-12)
+    np.testing.assert_allclose(u[:, 1:], (ut * om)[:, None] * field._killing_phi(q), atol=1e-12)
+    np.testing.assert_allclose(field.killing_observer(q, zamo=False)[0],
+                               static_ut(0.9, r, th), rtol=1e-12)
+    inside = np.array([[1.9, 0.0, 0.0]])            # r < 2M on the equator: ergosphere
+    assert np.isnan(field.killing_observer(inside, zamo=False)[0][0])
+    assert np.isfinite(field.killing_observer(inside)[0][0])
+
+
+def test_the_sky_seen_by_a_zamo_is_blueshifted_ahead_of_its_rotation_and_tends_to_one():
+    """chi = 0.9, camera at r = 6M on the equator, looking along +phi (into the rotation:
+    the ZAMO moves that way), outward and along -phi: g = u^t (1 - Omega b_z) with the
+    closed-form ZAMO and b_z from the camera's own photon momentum; the static camera at
+    the same place sees 1/sqrt(1 - 2M/r) in every direction; far away g -> 1 + M/r_o."""
+    chi = 0.9
+    rho = math.sqrt(36.0 + chi ** 2)
+    o = np.tile([[rho, 0.0, 0.0]], (3, 1))
+    d = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    g, fields = {}, {}
+    for obs in ("zamo", "static"):
+        fields[obs] = core.fields.kerr(R_G, chi, observer=obs, influence_radius=20 * R_G)
+        res = core.trace(fields[obs], o, d)
+        assert np.all(res.status == Status.ESCAPED), res.counts()
+        g[obs] = fields[obs].frequency_shift(o, res)
+    ut, om = zamo(chi, 6.0, math.pi / 2)
+    b = b_at_camera(fields["zamo"], o, d)
+    np.testing.assert_allclose(g["zamo"], ut * (1 - om * b), rtol=1e-7)
+    assert g["zamo"][0] > g["zamo"][1] > g["zamo"][2]       # measured 1.301, 1.225, 1.153
+    np.testing.assert_allclose(g["static"], static_ut(chi, 6.0, math.pi / 2), rtol=1e-12)
+    assert g["zamo"][2] < g["static"][0] < g["zamo"][0]      # static: 1.2247
+    # far away: the closed form, 1 + M/r_o + O(M^2/r_o^2) (|b_z| <= r_o: Omega b_z
+    # <= 2 chi M^2/r_o^2, the lapse 1.5 M^2/r_o^2), any direction
+    field = core.fields.kerr(R_G, chi)
+    for r_o in (1e2, 1e3, 1e4):
+        oo = np.tile([[0.0, -r_o, 0.3 * r_o]], (2, 1))
+        dd = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+        gf = field.frequency_shift(oo, core.trace(field, oo, dd))
+        r_bl, th = bl_r_theta(field, oo)
+        ut, om = zamo(chi, r_bl, th)
+        np.testing.assert_allclose(gf, ut * (1 - om * b_at_camera(field, oo, dd)), rtol=1e-12)
+        dist = np.linalg.norm(oo[0])
+        assert np.all(np.abs(gf - 1 - M / dist) < (1.5 + 2 * chi) / dist ** 2), (r_o, gf)
+
+
+def test_static_emitters_are_seen_through_the_closed_form_lapse_and_ergosphere_zamos():
+    """chi = 0.9, a ball of Boyer-Lindquist r ~ 1.8-2 M around the hole (partly inside
+    the ergosphere, r_E = 2M on the equator) seen by a static and by a ZAMO camera:
+    static emitters give g = u^t_o (1 - Omega_o b_z) / u^t_static(r_e, theta_e), those
+    inside the ergosphere g = u^t_o (1 - Omega_o b_z) / (u^t_Z (1 - Omega_Z b_z))."""
+    chi = 0.9
+    ball = core.intersect.SphereIntersector((0.0, 0.0, 0.0), 2.0)
+    rng = np.random.default_rng(2)
+    o = np.tile([[0.5, -12.0, 4.0]], (24, 1))
+    d = -o[0] / np.linalg.norm(o[0]) + 0.06 * rng.standard_normal((24, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    seen_ergo = False
+    for obs in ("static", "zamo"):
+        field = core.fields.kerr(R_G, chi, observer=obs, influence_radius=15 * R_G)
+        res = core.trace(field, o, d, intersect=ball)
+        hit = res.status == Status.HIT
+        assert hit.sum() >= 16, res.counts()
+        g = field.frequency_shift(o, res)[hit]
+        q = res.position[hit]
+        r_e, th_e = bl_r_theta(field, q)
+        r_o, th_o = bl_r_theta(field, o[:1])
+        b = b_at_camera(field, o, d)[hit]
+        if obs == "zamo":
+            ut_o, om_o = zamo(chi, r_o, th_o)
+        else:
+            ut_o, om_o = static_ut(chi, r_o, th_o), 0.0
+        ergo = 1 - 2 * M * r_e / (r_e ** 2 + (chi * M * np.cos(th_e)) ** 2) <= 0
+        with np.errstate(invalid="ignore"):
+            ut_z, om_z = zamo(chi, r_e, th_e)
+            emit = np.where(ergo, ut_z * (1 - om_z * b), static_ut(chi, r_e, th_e))
+        np.testing.assert_allclose(g, ut_o * (1 - om_o * b) / emit, rtol=2e-6)
+        assert ergo.any() and (~ergo).any(), ergo
+        seen_ergo = True
+    assert seen_ergo
+
+
+def test_a_static_emitter_at_the_static_cameras_own_radius_is_seen_unshifted():
+    """Equatorial static camera just inside a sphere of its own scene radius (r = 8M);
+    equatorial rays dive in, turn and cross the sphere again at the same (r, theta):
+    g = 1. (The same light seen by the ZAMO there is Doppler shifted: g != 1.)"""
+    chi = 0.9
+    rho = math.sqrt(64.0 + chi ** 2)
+    ball = core.intersect.SphereIntersector((0.0, 0.0, 0.0), rho)
+    o = np.tile([[rho * (1 - 1e-9), 0.0, 0.0]], (2, 1))
+    d = np.array([[-0.35, 1.0, 0.0], [-0.35, -1.0, 0.0]])
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    field = core.fields.kerr(R_G, chi, observer="static", influence_radius=15 * R_G)
+    res = core.trace(field, o, d, intersect=ball)
+    assert np.all(res.status == Status.HIT), res.counts()
+    np.testing.assert_allclose(np.abs(res.position[:, 2]), 0.0, atol=1e-9)
+    np.testing.assert_allclose(field.frequency_shift(o, res), 1.0, atol=1e-8)
+    zamo_field = core.fields.kerr(R_G, chi, influence_radius=15 * R_G)
+    gz = zamo_field.frequency_shift(o, core.trace(zamo_field, o, d, intersect=ball))
+    assert gz[0] > 1.0 + 1e-3 and gz[1] < 1.0 - 1e-3, gz       # prograde light ahead
+
+
+def test_the_disks_shift_is_this_shift_with_the_gas_in_place_of_the_static_emitter():
+    """The same camera (core.disk.observer_terms is this ZAMO) and, on the disk's hits,
+    g_disk u^t_gas (1 - Omega_gas b_z) = g_static_emitter u^t_static (both = -k . u_o)."""
+    chi = 0.9
+    field = core.fields.kerr(R_G, chi, influence_radius=15 * R_G)
+    disk = core.disk.AccretionDisk(R_G, spin=chi, outer=12 * R_G)
+    rng = np.random.default_rng(5)
+    o = np.tile([[0.0, -14.0, 2.5]], (24, 1))
+    d = -o[0] / np.linalg.norm(o[0]) + 0.25 * rng.standard_normal((24, 3))
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    res = core.trace(field, o, d, intersect=disk.intersector())
+    hit = res.status == Status.HIT
+    assert hit.sum() >= 8, res.counts()
+    ut_o, om_o = disk.observer_terms(field, o[:1])
+    ut_f, om_f = field.killing_observer(o[:1])
+    np.testing.assert_allclose([ut_o[0], om_o[0]], [ut_f[0], om_f[0]], rtol=1e-12)
+    q, p = res.position[hit], res.momentum[hit]
+    g_disk = disk.frequency_shift(q, p, field, o[hit])
+    g_static = field.frequency_shift(o, res)[hit]
+    r = disk.areal_radius(q)
+    bz = disk.photon_lz(q, p)
+    np.testing.assert_allclose(g_disk * disk.u_t(r) * (1 - disk.omega(r) * bz),
+                               g_static * static_ut(chi, r, math.pi / 2), rtol=1e-10)

@@ -363,6 +363,76 @@ class Kerr(Field):
                 raise ValueError("camera position is inside the ergosphere, where no "
                                  "static observer exists; use observer='zamo'")
 
+    # -- frequency shift -------------------------------------------------------------------
+    def killing_observer(self, q, zamo=True):
+        """(u^t, Omega) (N,) of the observers u = u^t (d/dt + Omega d/dphi) at scene
+        points ``q`` (N,3), in the scene's (physical, spin +a) coordinates: the ZAMO
+        (``zamo``: Omega = -g_tphi / g_phiphi, the frame dragging; 0 on the axis) or
+        the static observer (Omega = 0, NaN u^t inside the ergosphere, where
+        g_tt >= 0). d/dt and d/dphi = axis x (x - c) are the Killing vectors, the same
+        as Boyer-Lindquist's, so these are the textbook u^t = 1/alpha,
+        Omega = 2 M a r / A (ZAMO) and u^t = 1/sqrt(1 - 2 M r / Sigma) (static)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        g = self.metric(q)
+        kv = self._killing_phi(q)
+        gtt = g[:, 0, 0]
+        gtp = np.einsum("ni,ni->n", g[:, 0, 1:], kv)
+        gpp = np.einsum("ni,nij,nj->n", kv, g[:, 1:, 1:], kv)
+        om = np.zeros(len(q))
+        if zamo:
+            on = gpp > 0
+            om[on] = -gtp[on] / gpp[on]
+        norm2 = gtt + 2.0 * om * gtp + om * om * gpp
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ut = np.where(norm2 < 0, 1.0 / np.sqrt(np.where(norm2 < 0, -norm2, 1.0)), np.nan)
+        return ut, om
+
+    def frequency_shift(self, origins, result):
+        """g = nu_camera / nu_emitter (N,) per ray of a TraceResult traced from a camera
+        at ``origins`` ((3,) or (N,3)), the camera this field's observer (ZAMO by
+        default, or static). With the light's conserved E = -k_t = 1 and
+        b_z = L_z / E = k_phi = -((x - c) x p) . axis (k = (-1, -p) in the scene's
+        coordinates, :meth:`photon_momentum`; read from the ray's last state, where
+        ``result.momentum`` is the photon's momentum at the end or hit point), an
+        observer u = u^t (d/dt + Omega d/dphi) measures -k . u = u^t (1 - Omega b_z):
+
+        * ESCAPED: the emitter is at rest at infinity (-k . u = E = 1):
+          g = u^t_o (1 - Omega_o b_z);
+        * HIT: the emitter is at rest in the scene, the static observer at the hit,
+          g = u^t_o (1 - Omega_o b_z) sqrt(1 - 2 M r_e / Sigma_e); inside the
+          ergosphere, where nothing can be at rest, the ZAMO at the hit instead:
+          g = u^t_o (1 - Omega_o b_z) / (u^t_e (1 - Omega_e b_z));
+        * CAPTURED: 0 (no light reaches the camera); MAX_STEPS, FAILED: 1.
+
+        At spin 0 this is the Schwarzschild field's frequency_shift (static camera,
+        g = sqrt(1 - r_g/r_e) / sqrt(1 - r_g/r_o), 1/sqrt(1 - r_g/r_o) for the sky)."""
+        pos = np.asarray(result.position, float)
+        mom = np.asarray(result.momentum, float)
+        n = len(pos)
+        o = np.broadcast_to(np.asarray(origins, float), pos.shape)
+        status = np.asarray(result.status)
+        g = np.ones(n)
+        g[status == 3] = 0.0                         # Status.CAPTURED
+        esc = status == 2                            # Status.ESCAPED
+        hit = status == 1                            # Status.HIT
+        use = esc | hit
+        if not np.any(use):
+            return g
+        bz = -np.cross(pos[use] - self.center, mom[use]) @ self.axis
+        ut_o, om_o = self.killing_observer(o[use], zamo=self.observer == "zamo")
+        with np.errstate(invalid="ignore", divide="ignore"):
+            seen = ut_o * (1.0 - om_o * bz)          # -k . u_camera
+            emitted = np.ones(len(bz))               # -k . u_emitter (1 at infinity)
+            h = hit[use]
+            if np.any(h):
+                ut_s, _ = self.killing_observer(pos[use][h], zamo=False)
+                ut_z, om_z = self.killing_observer(pos[use][h], zamo=True)
+                static = np.isfinite(ut_s)
+                emitted[h] = np.where(static, ut_s, ut_z * (1.0 - om_z * bz[h]))
+            shift = seen / emitted
+        g[use] = np.where(np.isfinite(shift), shift, 1.0)
+        return g
+
     # -- termination ----------------------------------------------------------------
     def captured(self, q, p):
         """Inside r_+ (a little, capture="horizon"), or (capture="photon_sphere")
