@@ -140,7 +140,7 @@ def test_install_enable_render_disable_uninstall(built_zip, tmp_path):
     assert installed.startswith(str(tmp_path)) and not installed.startswith(ROOT)
     assert report["enabled"] and report["scene_property"]
     assert all(report["registered"].values()), report["registered"]
-    assert report["presets"] == ["heat_shimmer.py", "paper_mirage.py", "schwarzschild.py"]
+    assert report["presets"] == ["heat_shimmer.py", "kerr_disk.py", "paper_mirage.py", "schwarzschild.py"]
     assert report["render"] == ["FINISHED"]
     stats = report["stats"]
     assert stats["symplectic_rays"] == 32 * 24 and stats["symplectic_complete"]
