@@ -19,7 +19,7 @@ timed in the same run:
 5. ``--end-to-end``: whole headless renders through ``scripts/render.py`` (Blender start,
    scene build, every core, shading, PNG), wall time and CPU share, for the issues'
    targets: Schwarzschild demo 1920x1080 (<= 60 s), heat shimmer 960x540 (<= 25 s),
-   paper mirage 960x540 (<= 30 s), heat shimmer without turbulence (the 3x budget).
+   paper mirage 960x540 (<= 30 s), the Kerr disk 960x540 (<= 3 min).
 """
 import argparse
 import json
@@ -298,6 +298,7 @@ END_TO_END = (
     ("schwarzschild_1080p", ["--preset", "schwarzschild", "--resolution", "1920", "1080"], 60),
     ("heat_shimmer_960x540", ["--preset", "heat_shimmer", "--resolution", "960", "540"], 25),
     ("paper_mirage_960x540", ["--preset", "paper_mirage", "--resolution", "960", "540"], 30),
+    ("kerr_disk_960x540", ["--preset", "kerr_disk", "--resolution", "960", "540"], 180),
 )
 
 
