@@ -59,3 +59,23 @@ def static_ut(chi, r, theta, m=1.0):
     """u^t = 1 / sqrt(1 - 2 M r / Sigma) of the static observer (outside the ergosphere)."""
     a = chi * m
     return 1.0 / np.sqrt(1.0 - 2 * m * r / (r * r + a * a * np.cos(theta) ** 2))
+
+
+def camera_rays(theta_o, points, r_o=1e4, m=1.0):
+    """(origin (3,), directions (N,3)) of a camera at scene distance r_o (hole at the
+    origin, spin axis = scene z = image up) at inclination theta_o, looking at
+    image-plane points (alpha right, beta up, in M): the direction at angle psi from
+    the hole with sin(psi) = b sqrt(1 - 2M/r_o) / r_o, b = |(alpha, beta)| (the
+    monopole's exact relation for a static observer; the spin's share is O(a M / r_o^2))."""
+    n = np.array([0.0, 0.0, 1.0])
+    o_hat = np.array([math.sin(theta_o), 0.0, math.cos(theta_o)])
+    e_beta = (n - math.cos(theta_o) * o_hat) / math.sin(theta_o)
+    e_alpha = np.cross(n, o_hat) / math.sin(theta_o)     # the camera's right
+    pts = np.atleast_2d(np.asarray(points, float))
+    b = pts[:, :1] * e_alpha + pts[:, 1:2] * e_beta
+    bn = np.linalg.norm(b, axis=1)
+    sin_psi = bn * math.sqrt(1 - 2 * m / r_o) / r_o
+    with np.errstate(invalid="ignore", divide="ignore"):
+        side = np.where(bn[:, None] > 0, b / bn[:, None], 0.0)
+    dirs = -np.sqrt(1 - sin_psi ** 2)[:, None] * o_hat + sin_psi[:, None] * side
+    return r_o * o_hat, dirs

@@ -11,8 +11,9 @@ import pytest
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
-from symplectic_raytracing.reference.kerr import (bardeen, critical_curve, photon_orbit,
-                                                  static_ut, to_constants, zamo)
+from symplectic_raytracing.reference.kerr import (bardeen, camera_rays, critical_curve,
+                                                  photon_orbit, static_ut, to_constants,
+                                                  zamo)
 
 R_G = 2.0
 M = 1.0
@@ -329,22 +330,6 @@ def test_spin_zero_shadow_is_the_schwarzschild_circle():
     assert np.abs(0.5 * (lo + hi) - b_c).max() / PX < 0.1
 
 
-def camera_rays(chi, theta_o, points, r_o=1e4 * M):
-    """Camera at r_o, inclination theta_o (spin axis = scene z = image up), looking at
-    image-plane points (alpha right, beta up), with the exact monopole |L| per point."""
-    n = np.array([0.0, 0.0, 1.0])
-    o_hat = np.array([math.sin(theta_o), 0.0, math.cos(theta_o)])
-    e_beta = (n - math.cos(theta_o) * o_hat) / math.sin(theta_o)
-    e_alpha = np.cross(n, o_hat) / math.sin(theta_o)     # the camera's right
-    dirs = []
-    for a0, b0 in points:
-        b = a0 * e_alpha + b0 * e_beta
-        bn = np.linalg.norm(b)
-        sin_psi = bn * math.sqrt(1 - R_G / r_o) / r_o
-        dirs.append(-math.sqrt(1 - sin_psi ** 2) * o_hat + sin_psi * b / bn)
-    return r_o * o_hat, np.array(dirs)
-
-
 def test_the_camera_sees_the_hole_spin_the_right_way():
     """Spin up (+z), the camera's left is the side approaching it: prograde light
     (L_z > 0) passes there and the shadow is flattened on the left. chi = 0.9, 80 deg:
@@ -352,7 +337,7 @@ def test_the_camera_sees_the_hole_spin_the_right_way():
     the right one is captured (a hole spinning the other way: the reverse)."""
     theta_o = math.radians(80)
     field = core.fields.kerr(R_G, 0.9, influence_radius=6 * R_G)
-    o, d = camera_rays(0.9, theta_o, [(-4.0, 0.0), (4.0, 0.0)])
+    o, d = camera_rays(theta_o, [(-4.0, 0.0), (4.0, 0.0)])
     res = core.trace(field, o, d, method="yoshida4", step=0.08)
     assert list(res.status) == [Status.ESCAPED, Status.CAPTURED], res.counts()
     # and the escaped ray's L_z is the image-plane one: xi = -alpha sin(theta_o)
@@ -380,7 +365,7 @@ def test_distant_camera_sees_the_shadow_on_bardeens_curve_with_the_right_handedn
         v /= np.linalg.norm(v)
         for s in (-0.1 * PX, 0.1 * PX):
             rows.append((a0 + s * v[0], b0 + s * v[1]))
-    o, d = camera_rays(chi, theta_o, rows)
+    o, d = camera_rays(theta_o, rows)
     res = core.trace(field, o, d, method="yoshida4", step=0.08)
     cap = res.status == Status.CAPTURED
     assert list(cap) == [True, False] * 3, (res.counts(), cap)
