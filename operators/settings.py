@@ -336,7 +336,11 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                      "them"] if unused else [])
         return RenderPlan(field, {}, samples, seed, trace=core.orbital_plane.trace_plane,
                           warnings=warnings, disk=disk)
-    return RenderPlan(field, options, samples, seed, disk=disk)
+    notes = []
+    if settings.get("phenomenon") == "BLACK_HOLE" and settings.get("bh_disk", False) \
+            and disk is None:
+        notes.append("Accretion Disk: there is no hole to orbit (r_g = 0); not rendered")
+    return RenderPlan(field, options, samples, seed, disk=disk, warnings=notes)
 
 
 def build_disk(settings: dict, field):

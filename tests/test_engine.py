@@ -494,9 +494,13 @@ def test_the_disk_is_refused_inside_its_innermost_orbit_and_off_by_default(ext):
     with pytest.raises(settings.SettingsError, match="Disk Peak Temperature"):
         settings.plan_render({**base, "bh_disk": True, "bh_disk_temperature": -5.0})
     spun = settings.plan_render({**base, "bh_spin": 0.9, "bh_disk": True,
-                                 "bh_disk_outer": 12.0, "bh_disk_retrograde": True})
+                                 "bh_disk_outer": 12.0, "bh_disk_retrograde": True,
+                                 "bh_frequency_shift": True})
     assert spun.disk.spin == pytest.approx(0.9) and not spun.disk.prograde
     assert spun.disk.inner > 4.0        # retrograde ISCO at a = 0.9: 8.7 M
+    assert not any("Frequency" in w for w in spun.warnings)    # modelled for Kerr too
+    none = settings.plan_render({**base, "bh_radius": 0.0, "bh_disk": True})
+    assert none.disk is None and any("Accretion Disk" in w for w in none.warnings)
 
 
 def test_the_disk_renders_its_doppler_glow_and_frequency_shift_turns_it_off(ext):
