@@ -459,11 +459,13 @@ def shift_colour(rgb, g) -> np.ndarray:
     frequencies of :data:`CHANNEL_NM`, interpolated linearly in log(nu) between them and
     held flat beyond; I_nu / nu^3 is invariant along a ray, so the observer sees
     I_obs(nu) = g^3 I_emit(nu / g) (Doppler/gravitational: blueshift moves red light into
-    green and blue, and brightens; g = 1 is the identity)."""
+    green and blue, and brightens; g = 1 is the identity). g = 0 (light that never
+    reaches the camera: a ray into a hole) gives black."""
     rgb = np.asarray(rgb, float)
     g = np.asarray(g, float).reshape(-1)
     log_nu = -np.log(np.asarray(CHANNEL_NM))          # increasing: R, G, B
-    x = log_nu[None, :] - np.log(g)[:, None]          # emitted frequency of each channel
+    with np.errstate(divide="ignore"):                # log 0 = -inf: clipped, then g^3 = 0
+        x = log_nu[None, :] - np.log(g)[:, None]      # emitted frequency of each channel
     out = np.empty_like(rgb)
     for c in range(3):
         xc = np.clip(x[:, c], log_nu[0], log_nu[2])

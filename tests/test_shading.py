@@ -274,3 +274,13 @@ def test_a_static_camera_sees_the_sky_blueshifted_by_the_lapse():
         np.testing.assert_allclose(got[0], g, rtol=1e-14)            # references.md: 1.054, 1.73
         np.testing.assert_allclose(got[1], np.sqrt(1 - 1 / (2 * r_o)) / np.sqrt(1 - 1 / r_o))
         assert got[2] == 1.0
+
+
+def test_a_zero_shift_is_black_without_a_warning():
+    """g = 0 (Kerr's captured rays) is black, silently: no log(0) warning in a render."""
+    import warnings
+    from symplectic_raytracing.core.shading import shift_colour
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = shift_colour(np.full((2, 3), 0.5), [0.0, 1.0])
+    np.testing.assert_array_equal(out, [[0, 0, 0], [0.5, 0.5, 0.5]])
