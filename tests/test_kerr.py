@@ -141,16 +141,24 @@ def test_velocity_is_dh_dp_of_the_physical_hamiltonian_and_capture_is_exact_radi
 
 
 # --- a = 0 is Schwarzschild ---------------------------------------------------------
-def test_spin_zero_reproduces_the_schwarzschild_kerr_schild_field_ray_for_ray():
+def _spin_zero_pair(angles_deg):
+    """The Schwarzschild Kerr-Schild field and Kerr at a = 0 about the same off-origin
+    centre, and camera rays at ``angles_deg`` from the direction to the hole."""
     kw = dict(center=(0.2, -0.1, 0.3), influence_radius=6 * R_G)
     ks = core.fields.schwarzschild(R_G, form="kerr_schild", **kw)
     k0 = core.fields.kerr(R_G, 0.0, **kw)
-    o = np.tile([[1.0, -10.0, 2.0]], (4, 1))
+    o = np.tile([[1.0, -10.0, 2.0]], (len(angles_deg), 1))
     to_hole = -o[0] / np.linalg.norm(o[0])
     side = np.cross(to_hole, [0.3, 0.2, 1.0])
     side /= np.linalg.norm(side)
-    ang = np.radians([4.0, 9.0, 25.0, 40.0])         # 2 captured, 2 escaped, none critical
+    ang = np.radians(angles_deg)
     d = np.cos(ang)[:, None] * to_hole + np.sin(ang)[:, None] * side
+    return ks, k0, o, d
+
+
+def test_spin_zero_reproduces_the_schwarzschild_kerr_schild_field_ray_for_ray():
+    # 2 captured, 2 escaped, none critical
+    ks, k0, o, d = _spin_zero_pair([4.0, 9.0, 25.0, 40.0])
     np.testing.assert_allclose(k0.momentum(o, d), ks.momentum(o, d), rtol=0, atol=1e-14)
     a = core.trace(ks, o, d, method="yoshida4", step=0.1)   # any step: the same one
     b = core.trace(k0, o, d, method="yoshida4", step=0.1)
@@ -410,15 +418,7 @@ def b_at_camera(field, o, d):
 def test_frequency_shift_at_spin_zero_is_the_schwarzschild_fields_ray_for_ray():
     """Sky, surface and captured rays at a = 0 (a plane behind the hole): the same g as
     the Schwarzschild Kerr-Schild field (same rays to 1e-7 M), but 0 for captured light."""
-    kw = dict(center=(0.2, -0.1, 0.3), influence_radius=6 * R_G)
-    ks = core.fields.schwarzschild(R_G, form="kerr_schild", **kw)
-    k0 = core.fields.kerr(R_G, 0.0, **kw)
-    o = np.tile([[1.0, -10.0, 2.0]], (6, 1))
-    to_hole = -o[0] / np.linalg.norm(o[0])
-    side = np.cross(to_hole, [0.3, 0.2, 1.0])
-    side /= np.linalg.norm(side)
-    ang = np.radians([4.0, 9.0, 40.0, 60.0, 80.0, 150.0])
-    d = np.cos(ang)[:, None] * to_hole + np.sin(ang)[:, None] * side
+    ks, k0, o, d = _spin_zero_pair([4.0, 9.0, 40.0, 60.0, 80.0, 150.0])
     plane = core.intersect.PlaneIntersector([0.0, 1.0, 0.0], 4.0)
     a = core.trace(ks, o, d, method="yoshida4", step=0.1, intersect=plane)
     b = core.trace(k0, o, d, method="yoshida4", step=0.1, intersect=plane)
