@@ -19,7 +19,8 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   the material's viewport display colour. Objects without material are grey 0.8
   (what Cycles shows).
 * Lights: point, sun, spot, area, with their world matrices (instanced lights too),
-  power * 2^exposure. Light temperature and light node trees are not read.
+  power * 2^exposure, and their sizes for soft shadows: point/spot Radius, sun Angle,
+  area shape and Size / Size Y (times the object's scale). Light temperature and light node trees are not read.
 * World: the Background node's Color (or an Environment Texture feeding it, with an
   optional Mapping node's rotation and scale) and Strength.
 * Visibility: a RENDER depsgraph (the one ``RenderEngine.render`` gets) already leaves
@@ -338,11 +339,21 @@ def _light(ob, matrix) -> Optional[Light]:
         size_y = data.size_y if data.shape in ("RECTANGLE", "ELLIPSE") else data.size
         area = data.size * size_y * (np.pi / 4 if data.shape in ("DISK", "ELLIPSE") else 1)
         power *= area
+    sizes = {}
+    if data.type == "SUN":
+        sizes["angle"] = float(getattr(data, "angle", 0.0))
+    elif data.type == "AREA":
+        # world-space extents: Cycles scales an area light with its object
+        shape = data.shape
+        size_y = data.size_y if shape in ("RECTANGLE", "ELLIPSE") else data.size
+        sizes.update(shape=shape, size=data.size * np.linalg.norm(m[:3, 0]),
+                     size_y=size_y * np.linalg.norm(m[:3, 1]),
+                     axis=m[:3, 0] if np.linalg.norm(m[:3, 0]) > 0 else (1.0, 0.0, 0.0))
     return Light(kind=data.type, position=m[:3, 3], direction=direction,
                  color=tuple(data.color), power=power,
                  radius=getattr(data, "shadow_soft_size", 0.0),
                  spot_size=getattr(data, "spot_size", np.pi / 4),
-                 spot_blend=getattr(data, "spot_blend", 0.15))
+                 spot_blend=getattr(data, "spot_blend", 0.15), **sizes)
 
 
 def _mapping_matrix(node) -> np.ndarray:

@@ -23,7 +23,8 @@ Radiometry (Cycles conventions, Blender's light units):
 * POINT of power P [W]: radiant intensity I = P / (4 pi) [W/sr], irradiance
   E = I cos(theta) / d^2. A Lambert surface of albedo a reflects radiance
   a E / pi, so a white surface facing the lamp at distance d shows
-  P / (4 pi^2 d^2). ``radius`` only stops the 1/d^2 blow-up (d >= radius).
+  P / (4 pi^2 d^2). With ``radius`` r > 0 it is Cycles' sphere light: uniform
+  radiance I / (pi r^2), which from outside gives the same I cos / d^2.
 * SPOT: a point light of the same power (Blender specifies spot power as if the lamp
   shone in every direction) masked by the cone, with Cycles' smooth edge:
   ``smoothstep((cos a - cos(size/2)) / ((1 - cos(size/2)) * blend))``.
@@ -31,7 +32,14 @@ Radiometry (Cycles conventions, Blender's light units):
   sun shows S / pi (so strength pi gives exactly 1).
 * AREA of power P: Cycles gives it radiance P / (4 A) from its front side; seen from
   afar that is a point emitter with intensity I = (P / 4) cos(theta_light) on the
-  side it points to. Its size is ignored (hard shadows from the centre).
+  side it points to; with a size (``shape``, ``size``, ``size_y``) it is sampled over
+  its area with the cosine at the emitter.
+
+Soft shadows (issue 13): a light with a size (:attr:`Light.sampled`: point/spot
+radius, sun ``angle``, area size) is sampled once per shading point and camera sample
+(:func:`light_sample`), from the camera ray's random stream, with one straight shadow
+ray to the sampled point; the pixel samples average the penumbra. A light of size 0
+takes the hard path of before, bit for bit.
 
 Shadow rays are straight segments from the hit point to the lamp. In curved space
 this is an approximation (light really arrives along a curved path); it is documented
@@ -58,6 +66,7 @@ UNFINISHED_COLOURS = {MAX_STEPS: (1.0, 0.35, 0.0), FAILED: (1.0, 0.0, 1.0)}
 
 LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
 INTERPOLATIONS = ("Linear", "Closest")
+AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 
 # Shadow-ray start offset, relative to the scale of the hit point, so that the ray
 # does not hit its own triangle in float32 (Embree) arithmetic.
@@ -137,9 +146,14 @@ class Light:
     direction: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -1.0]))
     color: np.ndarray = field(default_factory=lambda: np.ones(3))
     power: float = 1000.0          # W (POINT/SPOT/AREA) or W/m^2 (SUN strength)
-    radius: float = 0.0
+    radius: float = 0.0            # POINT/SPOT: sphere radius (Blender's Radius), m
     spot_size: float = np.pi / 4   # full cone angle, radians
     spot_blend: float = 0.15
+    angle: float = 0.0             # SUN: angular diameter (Blender's Angle), radians
+    shape: str = "SQUARE"          # AREA: SQUARE | RECTANGLE | DISK | ELLIPSE
+    size: float = 0.0              # AREA: extent along ``axis`` (world), m; 0: a point
+    size_y: float = 0.0            # AREA: extent across it (RECTANGLE, ELLIPSE), m
+    axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # AREA local X
 
     def __post_init__(self):
         if self.kind not in LIGHT_KINDS:
@@ -152,9 +166,42 @@ class Light:
         self.direction = self.direction / norm if norm > 0 else self.direction
         self.color = _vec3(self.color, "Light.color")
         self.power = float(self.power)
-        self.radius = float(self.radius)
+        self.radius = _fraction(self.radius, "Light.radius", 0.0, 1e30)
         self.spot_size = float(self.spot_size)
         self.spot_blend = float(self.spot_blend)
+        self.angle = _fraction(self.angle, "Light.angle", 0.0, np.pi)
+        if self.shape not in AREA_SHAPES:
+            raise ValueError(f"Light.shape must be one of {AREA_SHAPES}, got {self.shape!r}")
+        self.size = _fraction(self.size, "Light.size", 0.0, 1e30)
+        self.size_y = _fraction(self.size_y, "Light.size_y", 0.0, 1e30)
+        axis = _vec3(self.axis, "Light.axis")
+        if self.kind == "AREA":      # the light's local X, made perpendicular to its normal
+            axis = axis - (axis @ self.direction) * self.direction
+            if not np.linalg.norm(axis) > 1e-12:
+                raise ValueError("Light.axis must be a vector not parallel to Light.direction")
+            axis = axis / np.linalg.norm(axis)
+        self.axis = axis
+
+    @property
+    def extent_y(self) -> float:
+        """An area light's extent across ``axis`` (SQUARE and DISK: ``size``)."""
+        return self.size_y if self.shape in ("RECTANGLE", "ELLIPSE") else self.size
+
+    @property
+    def sampled(self) -> bool:
+        """Whether the light has a size (soft shadows, one sample per shading point);
+        False: the point / parallel light of before, exactly."""
+        if self.kind in ("POINT", "SPOT"):
+            return self.radius > 0
+        if self.kind == "SUN":
+            return self.angle > 0
+        return self.size > 0 and self.extent_y > 0
+
+    @property
+    def area(self) -> float:
+        """An area light's emitting area (m^2)."""
+        ellipse = self.shape in ("DISK", "ELLIPSE")
+        return self.size * self.extent_y * (np.pi / 4 if ellipse else 1.0)
 
 
 @dataclass
@@ -356,6 +403,17 @@ def _normals(scene: ShadingScene, hit, primitive, directions) -> tuple:
     return geometric, smooth
 
 
+def _spot_mask(light: Light, w) -> np.ndarray:
+    """A spot's cone with Cycles' smooth edge, for unit directions ``w`` (N,3) from the
+    shading points to the lamp."""
+    cos_half = np.cos(light.spot_size / 2)
+    cos_a = -(w @ light.direction)
+    smooth = (1.0 - cos_half) * light.spot_blend
+    if smooth > 0:
+        return _smoothstep((cos_a - cos_half) / smooth)
+    return (cos_a > cos_half).astype(np.float64)
+
+
 def _light_irradiance(light: Light, points, normals):
     """Unoccluded irradiance (N,3) from one lamp, plus the shadow segment to test.
 
@@ -379,15 +437,94 @@ def _light_irradiance(light: Light, points, normals):
     else:
         intensity = np.full(n, light.power / (4 * np.pi))
         if light.kind == "SPOT":
-            cos_half = np.cos(light.spot_size / 2)
-            cos_a = -(w @ light.direction)
-            smooth = (1.0 - cos_half) * light.spot_blend
-            if smooth > 0:
-                intensity = intensity * _smoothstep((cos_a - cos_half) / smooth)
-            else:
-                intensity = intensity * (cos_a > cos_half)
+            intensity = intensity * _spot_mask(light, w)
     scale = intensity * cos / dist2
     return scale[:, None] * light.color, vectors, np.full(n, 1.0 - 1e-4)
+
+
+def _point_keys(points) -> np.ndarray:
+    """(N,) uint64 random streams from the points' float64 bits: the streams of shading
+    points whose caller passes no ``keys`` (the same point always gets the same one,
+    however the rays are sliced)."""
+    from .secondary import _mix
+    bits = np.ascontiguousarray(points, np.float64).reshape(-1, 3).view(np.uint64)
+    return _mix(_mix(_mix(bits[:, 0]) ^ bits[:, 1]) ^ bits[:, 2])
+
+
+def _cone_directions(axis, one_minus_cos, u1, u2):
+    """Unit directions (N,3) uniform in solid angle within cones about unit ``axis``
+    (N,3) of half-angle with 1 - cos = ``one_minus_cos`` (N,); also their cosines."""
+    from .secondary import basis
+    cos_t = 1.0 - u1 * one_minus_cos
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
+    phi = 2.0 * np.pi * u2
+    tx, ty = basis(axis)
+    d = ((sin_t * np.cos(phi))[:, None] * tx + (sin_t * np.sin(phi))[:, None] * ty
+         + cos_t[:, None] * axis)
+    return d, cos_t
+
+
+def light_sample(light: Light, points, origins, normals, u1, u2):
+    """One sample of a light with a size (``light.sampled``) per shading point, from the
+    uniform numbers ``u1``, ``u2`` (N,). Returns ``(irradiance, vectors, tmax)``: the
+    unbiased one-sample estimate (N,3) of the unoccluded irradiance and the straight
+    shadow segment ``origins + t * vectors``, ``0 <= t <= tmax``, to the sampled point.
+
+    * POINT/SPOT of radius r: a sphere of uniform radiance L = I / (pi r^2),
+      I = P / (4 pi) (times the spot's cone mask, taken along the line from the centre),
+      sampled uniformly in the cone it subtends (solid angle Omega); estimate
+      L cos(theta) Omega. Seen from outside it gives I cos / d^2 exactly, the point light.
+    * SUN of angular diameter 2 alpha: radiance L = S / (pi sin^2 alpha) in the cone,
+      sampled uniformly; a surface facing the sun receives exactly S.
+    * AREA: uniform in area over the square / rectangle / disk / ellipse, radiance
+      L = P / (4 A) from its front side; estimate L cos cos' A / d^2.
+    """
+    n = len(points)
+    if light.kind == "SUN":
+        half = light.angle / 2
+        omc = np.full(n, 2.0 * np.sin(half / 2) ** 2)           # 1 - cos(alpha), exact
+        w, _ = _cone_directions(np.broadcast_to(-light.direction, (n, 3)), omc, u1, u2)
+        radiance = light.power / (np.pi * np.sin(half) ** 2)
+        cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
+        scale = radiance * cos * 2.0 * np.pi * omc
+        return scale[:, None] * light.color, w, np.full(n, np.inf)
+    if light.kind == "AREA":
+        x_axis = light.axis
+        y_axis = np.cross(-light.direction, x_axis)            # local Y = Z x X, Z = -dir
+        if light.shape in ("DISK", "ELLIPSE"):
+            r = np.sqrt(u1)
+            a = r * np.cos(2 * np.pi * u2) * light.size / 2
+            b = r * np.sin(2 * np.pi * u2) * light.extent_y / 2
+        else:
+            a = (u1 - 0.5) * light.size
+            b = (u2 - 0.5) * light.extent_y
+        target = light.position + a[:, None] * x_axis + b[:, None] * y_axis
+        vectors = target - points
+        dist2 = np.maximum(np.einsum("ij,ij->i", vectors, vectors), 1e-300)
+        w = vectors / np.sqrt(dist2)[:, None]
+        cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
+        facing = np.maximum(-(w @ light.direction), 0.0)
+        scale = light.power / 4.0 * cos * facing / dist2       # L A cos cos' / d^2
+        return scale[:, None] * light.color, target - origins, np.full(n, 1.0 - 1e-4)
+    r = light.radius
+    to_centre = light.position - points
+    d = np.sqrt(np.einsum("ij,ij->i", to_centre, to_centre))
+    axis = to_centre / np.where(d > 0, d, 1.0)[:, None]
+    axis[~(d > 0)] = (0.0, 0.0, 1.0)
+    outside = d > r
+    sin2 = np.where(outside, (r / np.where(outside, d, 1.0)) ** 2, 1.0)
+    omc = sin2 / (1.0 + np.sqrt(np.maximum(1.0 - sin2, 0.0)))  # 1 - cos(alpha), exact
+    w, cos_t = _cone_directions(axis, omc, u1, u2)
+    # distance to the sphere along w: the near crossing from outside, the far from inside
+    root = np.sqrt(np.maximum(r * r - d * d * (1.0 - cos_t * cos_t), 0.0))
+    t = d * cos_t + np.where(outside, -root, root)
+    intensity = np.full(n, light.power / (4 * np.pi))
+    if light.kind == "SPOT":
+        intensity = intensity * _spot_mask(light, axis)
+    cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
+    scale = intensity / (np.pi * r * r) * cos * 2.0 * np.pi * omc
+    return (scale[:, None] * light.color, points + t[:, None] * w - origins,
+            np.full(n, 1.0 - 1e-4))
 
 
 @dataclass
@@ -412,9 +549,15 @@ def material_index(scene: ShadingScene, primitive) -> np.ndarray:
 
 
 def surface(points, directions, hit, scene: ShadingScene,
-            intersect: Optional[Callable] = None, shadows: bool = True) -> Surface:
+            intersect: Optional[Callable] = None, shadows: bool = True,
+            keys=None) -> Surface:
     """The diffuse layer at hit points: direct light + ambient, plus emission, albedo and
-    normals (what :mod:`core.secondary` mixes with the specular layers)."""
+    normals (what :mod:`core.secondary` mixes with the specular layers).
+
+    Lights with a size (:attr:`Light.sampled`) are sampled once per point from the
+    point's random stream ``keys`` (N,) uint64 (the camera ray's, so the pixel samples
+    average the penumbra; default: from the points' coordinates), dimensions
+    ``2 + 2 k`` and ``3 + 2 k`` for the k-th light (0 and 1 are the rough surfaces')."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     directions = _normalise(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
     primitive = np.asarray(hit.primitive, dtype=np.int64)
@@ -425,12 +568,23 @@ def surface(points, directions, hit, scene: ShadingScene,
     eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
     origins = points + eps[:, None] * geometric
     irradiance = np.zeros((len(points), 3))
-    for light in scene.lights:
-        e, vectors, tmax = _light_irradiance(light, points, normals)
+    stream = None
+    for k, light in enumerate(scene.lights):
+        if light.sampled:
+            if stream is None:
+                from .secondary import _uniform
+                stream = (_point_keys(points) if keys is None
+                          else np.asarray(keys, np.uint64).reshape(-1))
+            e, vectors, tmax = light_sample(light, points, origins, normals,
+                                            _uniform(stream, 2 + 2 * k),
+                                            _uniform(stream, 3 + 2 * k))
+        else:
+            e, vectors, tmax = _light_irradiance(light, points, normals)
         lit = np.any(e > 0, axis=1)
         if shadows and intersect is not None and np.any(lit):
             idx = np.nonzero(lit)[0]
-            vec = light.position - origins[idx] if light.kind != "SUN" else vectors[idx]
+            vec = (light.position - origins[idx]
+                   if light.kind != "SUN" and not light.sampled else vectors[idx])
             blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
             e[idx[blocked]] = 0.0
         irradiance += e
@@ -442,9 +596,11 @@ def surface(points, directions, hit, scene: ShadingScene,
 
 
 def shade_hits(points, directions, hit, scene: ShadingScene,
-               intersect: Optional[Callable] = None, shadows: bool = True) -> np.ndarray:
-    """(N,3) outgoing radiance of hit points: direct light + ambient + emission."""
-    s = surface(points, directions, hit, scene, intersect, shadows)
+               intersect: Optional[Callable] = None, shadows: bool = True,
+               keys=None) -> np.ndarray:
+    """(N,3) outgoing radiance of hit points: direct light + ambient + emission
+    (``keys``: see :func:`surface`)."""
+    s = surface(points, directions, hit, scene, intersect, shadows, keys)
     return s.diffuse + s.emission
 
 
@@ -517,7 +673,9 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
                 None if throughput is None else np.asarray(throughput, float)[hit_rows])
         else:
             rgb[hit_rows] = shade_hits(position, direction[hit_rows], hits, scene,
-                                       intersect, shadows)
+                                       intersect, shadows,
+                                       None if keys is None
+                                       else np.asarray(keys, np.uint64)[hit_rows])
 
     sky_rows = np.nonzero((status != HIT) & (status != CAPTURED)
                           & (status != MAX_STEPS) & (status != FAILED))[0]

@@ -411,3 +411,35 @@ def test_a_principled_metallic_floor_renders_the_mirror_image(symplectic_extensi
     assert lit.sum() > 20 and (reflected[..., 0] > 0.5).sum() > 20
     same = np.all(np.abs(reflected - direct) < 1e-3, axis=2)
     assert same.mean() > 0.98, f"{(~same).sum()} pixels differ"
+
+
+def test_light_sizes_are_exported_for_soft_shadows():
+    """Point/spot Radius, sun Angle and an area light's shape and world-space size reach
+    the core Light (issue 13, soft shadows)."""
+    scene = bpy.context.scene
+
+    def lamp(name, kind, **attrs):
+        ob = bpy.data.objects.new(name, bpy.data.lights.new(name, kind))
+        for key, value in attrs.items():
+            setattr(ob.data, key, value)
+        scene.collection.objects.link(ob)
+        return ob
+
+    lamp("P", "POINT", shadow_soft_size=0.3, energy=10.0)
+    lamp("S", "SUN", angle=np.radians(5.0), energy=2.0)
+    rect = lamp("R", "AREA", shape="RECTANGLE", size=2.0, size_y=0.5, energy=50.0)
+    rect.scale = (1.5, 2.0, 1.0)
+    rect.rotation_euler = (0, 0, np.pi / 2)          # local X -> world +Y
+    lamp("D", "AREA", shape="DISK", size=0.8, size_y=3.0, energy=60.0)
+    bpy.context.view_layer.update()
+    lights = {round(light.power): light for light in viewport_export().shading.lights}
+    assert lights[10].kind == "POINT" and lights[10].radius == pytest.approx(0.3)
+    assert lights[2].kind == "SUN" and lights[2].angle == pytest.approx(np.radians(5.0))
+    areas = [light for light in lights.values() if light.kind == "AREA"]
+    r = next(a for a in areas if a.shape == "RECTANGLE")
+    d = next(a for a in areas if a.shape == "DISK")
+    assert r.size == pytest.approx(3.0) and r.size_y == pytest.approx(1.0)
+    np.testing.assert_allclose(r.axis, [0, 1, 0], atol=1e-6)
+    assert r.area == pytest.approx(3.0) and r.sampled
+    assert d.size == pytest.approx(0.8) and d.extent_y == pytest.approx(0.8)
+    assert d.area == pytest.approx(np.pi * 0.4 ** 2)

@@ -284,3 +284,170 @@ def test_a_zero_shift_is_black_without_a_warning():
         warnings.simplefilter("error")
         out = shift_colour(np.full((2, 3), 0.5), [0.0, 1.0])
     np.testing.assert_array_equal(out, [[0, 0, 0], [0.5, 0.5, 0.5]])
+
+
+# ------------------------------------------------------------- soft shadows (issue 13)
+
+from symplectic_raytracing.core.secondary import _mix  # noqa: E402
+from symplectic_raytracing.core.shading import light_sample  # noqa: E402
+
+N_SOFT = 20000
+
+
+def soft_keys(n, seed=1):
+    return _mix(np.arange(n, dtype=np.uint64) + np.uint64(seed) * np.uint64(1 << 40))
+
+
+def ground_estimates(light, n=N_SOFT, point=(0.0, 0.0, 0.0), intersect=None, seed=1):
+    """(n,) one-sample radiance estimates of a white ground point under ``light``."""
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    result = straight_trace(ground, np.tile(np.add(point, (0, 0, 1)), (n, 1)),
+                            np.tile((0, 0, -1.0), (n, 1)))
+    rgb = shade(result, plane_scene([light]), intersect or ground, keys=soft_keys(n, seed))
+    return rgb[:, 0].astype(np.float64)
+
+
+def within_noise(samples, expected, sigmas=4.0):
+    mean = samples.mean()
+    err = samples.std() / np.sqrt(len(samples))
+    assert abs(mean - expected) < sigmas * err + 1e-12 * abs(expected), (mean, expected, err)
+
+
+def test_lights_without_a_size_are_todays_hard_lights_bit_for_bit():
+    for light in (Light(kind="POINT", position=(0.3, 0, 2), power=100.0),
+                  Light(kind="SPOT", position=(0.3, 0, 2), power=100.0, spot_size=1.0),
+                  Light(kind="SUN", direction=(-0.3, 0, -1), power=2.0),
+                  Light(kind="AREA", position=(0, 0.2, 2), power=40.0, shape="DISK")):
+        assert not light.sampled
+        a = ground_estimates(light, 8, seed=1)
+        b = ground_estimates(light, 8, seed=2)
+        np.testing.assert_array_equal(a, b)          # no randomness: the old path
+    sun = ground_estimates(Light(kind="SUN", direction=(0, 0, -1), power=2.0), 4)
+    np.testing.assert_array_equal(sun, np.float32(2.0 / np.pi))
+
+
+def test_disk_light_on_axis_irradiance_closed_form():
+    # E = pi L R^2 / (R^2 + d^2), L = P / (4 A): radiance of a white ground E / pi
+    R, d, P = 0.7, 1.5, 300.0
+    disk = Light(kind="AREA", position=(0, 0, d), direction=(0, 0, -1), power=P,
+                 shape="DISK", size=2 * R)
+    L = P / (4 * np.pi * R * R)
+    within_noise(ground_estimates(disk), L * R * R / (R * R + d * d))
+    ellipse = Light(kind="AREA", position=(0, 0, d), power=P, shape="ELLIPSE",
+                    size=2 * R, size_y=2 * R)              # an ellipse with equal axes
+    within_noise(ground_estimates(ellipse), L * R * R / (R * R + d * d))
+
+
+def test_square_light_on_axis_irradiance_closed_form():
+    # E = 4 L X / sqrt(1 + X^2) atan(X / sqrt(1 + X^2)), X = a / (2 d)
+    a, d, P = 1.2, 0.8, 200.0
+    square = Light(kind="AREA", position=(0, 0, d), power=P, shape="SQUARE", size=a,
+                   axis=(1, 1, 0))
+    L = P / (4 * a * a)
+    x = a / (2 * d)
+    s = np.sqrt(1 + x * x)
+    within_noise(ground_estimates(square), 4 * L * x / s * np.arctan(x / s) / np.pi)
+    # a rectangle: the same formula per quadrant, X != Y
+    rect = Light(kind="AREA", position=(0, 0, d), power=P, shape="RECTANGLE", size=a,
+                 size_y=a / 3)
+    X, Y = a / (2 * d), a / (6 * d)
+    form = (X / np.sqrt(1 + X * X) * np.arctan(Y / np.sqrt(1 + X * X))
+            + Y / np.sqrt(1 + Y * Y) * np.arctan(X / np.sqrt(1 + Y * Y))) / (2 * np.pi)
+    within_noise(ground_estimates(rect), 4 * np.pi * P / (4 * a * a / 3) * form / np.pi)
+
+
+def test_sphere_light_and_sun_cone_give_the_point_and_parallel_values():
+    # a sphere of uniform radiance above the horizon: exactly the point light I cos / d^2
+    c = np.array([1.0, 0.0, 2.0])
+    P = 500.0
+    sphere = Light(kind="POINT", position=c, power=P, radius=0.5)
+    dist = np.linalg.norm(c)
+    within_noise(ground_estimates(sphere), P / (4 * np.pi) * (c[2] / dist) / dist ** 2 / np.pi)
+    spot = Light(kind="SPOT", position=c, direction=-c, power=P, radius=0.5, spot_size=0.5)
+    within_noise(ground_estimates(spot), P / (4 * np.pi) * (c[2] / dist) / dist ** 2 / np.pi)
+    # a sun of angular diameter 20 deg facing the surface gives exactly its strength
+    sun = Light(kind="SUN", direction=(0, 0, -1), power=3.0, angle=np.radians(20))
+    within_noise(ground_estimates(sun), 3.0 / np.pi)
+
+
+class HalfPlane:
+    """The occluder z = h, x < 0 (a straight edge along y)."""
+
+    def __init__(self, h):
+        self.h = h
+
+    def __call__(self, origins, vectors, tmax):
+        hits = Hits.misses(len(origins))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (self.h - origins[:, 2]) / vectors[:, 2]
+        x = origins[:, 0] + t * vectors[:, 0]
+        ok = np.isfinite(t) & (t >= 0) & (t <= tmax) & (x < 0)
+        hits.t[ok] = t[ok]
+        hits.geometry[ok] = 1
+        hits.primitive[ok] = 0
+        hits.normal[ok] = (0, 0, 1)
+        return hits
+
+
+def test_penumbra_of_a_straight_edge_under_a_disk_light():
+    """The visible fraction of a disk light (radius R, height H) behind the edge z = h,
+    x < 0, seen from (x0, 0, 0): the disk segment beyond c = x0 (h - H) / h,
+    (R^2 acos(c/R) - c sqrt(R^2 - c^2)) / (pi R^2); binomial noise sqrt(f(1-f)/N)."""
+    R, H, h = 0.5, 2.0, 1.0
+    disk = Light(kind="AREA", position=(0, 0, H), power=100.0, shape="DISK", size=2 * R)
+    edge = HalfPlane(h)
+    n = N_SOFT
+    keys = soft_keys(n)
+    from symplectic_raytracing.core.secondary import _uniform
+    u1, u2 = _uniform(keys, 2), _uniform(keys, 3)
+    for x0 in (-0.6, -0.3, -0.1, 0.0, 0.2, 0.45):
+        p = np.tile((x0, 0.0, 0.0), (n, 1))
+        normals = np.tile((0.0, 0.0, 1.0), (n, 1))
+        _, vec, tmax = light_sample(disk, p, p, normals, u1, u2)
+        seen = (edge(p, vec, tmax).geometry < 0).mean()
+        c = np.clip(x0 * (h - H) / h, -R, R)
+        f = (R * R * np.arccos(c / R) - c * np.sqrt(R * R - c * c)) / (np.pi * R * R)
+        assert abs(seen - f) <= 4 * np.sqrt(f * (1 - f) / n) + 1e-12, (x0, seen, f)
+
+    def both(o, v, t):
+        return PlaneIntersector((0, 0, 1), 0.0)(o, v, t).nearest(edge(o, v, t))
+    # right under the edge half the disk is hidden, and by symmetry half its irradiance
+    L = 100.0 / (4 * np.pi * R * R)
+    full = L * R * R / (R * R + H * H)
+    within_noise(ground_estimates(disk, intersect=both), full / 2)
+    assert np.all(ground_estimates(disk, 2000, point=(-2.0, 0, 0), intersect=both) == 0)
+
+
+def test_sample_average_converges_as_one_over_sqrt_n():
+    R, d = 0.7, 1.0
+    disk = Light(kind="AREA", position=(0, 0, d), power=300.0, shape="DISK", size=2 * R)
+    exact = 300.0 / (4 * np.pi * R * R) * R * R / (R * R + d * d)
+    single = ground_estimates(disk, 25600)
+    sigma = single.std()
+    for n in (16, 64, 256):
+        means = single[: 100 * n].reshape(100, n).mean(axis=1)
+        rms = np.sqrt(np.mean((means - exact) ** 2))
+        assert rms == pytest.approx(sigma / np.sqrt(n), rel=0.3), n
+
+
+def test_soft_shadows_do_not_depend_on_slicing():
+    sphere = Light(kind="POINT", position=(0.5, 0, 2), power=500.0, radius=0.4)
+    ground = PlaneIntersector((0, 0, 1), 0.0)
+    n = 64
+    result = straight_trace(ground, np.c_[np.linspace(-1, 1, n), np.zeros(n), np.ones(n)],
+                            np.tile((0, 0, -1.0), (n, 1)))
+    keys = soft_keys(n)
+    whole = shade(result, plane_scene([sphere]), ground, keys=keys)
+    part = SimpleNamespace(position=result.position[20:40], direction=result.direction[20:40],
+                           status=result.status[20:40], hit=result.hit.take(np.arange(20, 40)))
+    np.testing.assert_array_equal(shade(part, plane_scene([sphere]), ground,
+                                        keys=keys[20:40]), whole[20:40])
+
+
+def test_invalid_light_sizes_raise():
+    for kwargs, name in ((dict(radius=-0.1), "Light.radius"), (dict(angle=4.0), "Light.angle"),
+                         (dict(shape="TRIANGLE"), "Light.shape"),
+                         (dict(size=-1.0), "Light.size"), (dict(size_y=np.nan), "Light.size_y"),
+                         (dict(kind="AREA", axis=(0, 0, 1)), "Light.axis")):
+        with pytest.raises(ValueError, match=name):
+            Light(**kwargs)
