@@ -353,7 +353,7 @@ class SecondaryRays:
         directions = np.asarray(directions, float).reshape(-1, 3)
         if keys is None:
             keys = self.keys(len(points))
-        surf = shading.surface(points, directions, hit, scene, intersect, shadows)
+        surf = shading.surface(points, directions, hit, scene, intersect, shadows, keys=keys)
         mats = scene.materials
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
