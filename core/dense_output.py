@@ -94,8 +94,8 @@ def _short_chord(intersect, path, s, hits):
 def refine_hits(intersect, path: HermiteStep, t_chord, hits):
     """Move the chord hits (``hits`` at chord parameters ``t_chord``) onto ``path``.
 
-    Returns (s, position, unit tangent, hits record): ``s`` the path parameter of the
-    hit in [0, 1]. Where the short chord at the moved point misses (the path crosses the
+    Returns (s, position, hits record): ``s`` the path parameter of the hit in [0, 1]
+    (the tracer takes the direction there from the photon's momentum). Where the short chord at the moved point misses (the path crosses the
     plane off the triangle: near an edge, where chord and path meet different faces),
     the step is split into sub-chords on the path and the first that hits is refined
     the same way; a ray whose sub-chords all miss keeps the chord's hit (it grazes the
@@ -139,7 +139,4 @@ def refine_hits(intersect, path: HermiteStep, t_chord, hits):
         left = miss[~found]          # all sub-chords missed: the chord's hit stands
         pos[left] = point[left]
         s[left] = t_chord[left]
-    _, dx = path.at(s)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        tangent = dx / np.linalg.norm(dx, axis=1)[:, None]
-    return s, pos, tangent, rec
+    return s, pos, rec

@@ -34,7 +34,7 @@ import math
 import numpy as np
 
 from .fields.base import check_number, check_vector
-from .fields.kerr import Kerr, photon_orbit_radius
+from .fields.kerr import Kerr, axis_frame, photon_orbit_radius
 from .fields.schwarzschild import FORMS, Isotropic, KerrSchild
 from .intersect import Hits
 from .shading import CHANNEL_NM
@@ -189,15 +189,6 @@ def _luminance(rgb):
     return np.asarray(rgb, float) @ np.asarray(LUMINANCE)
 
 
-def _basis(axis):
-    """(e1, e2): the disk's in-plane basis, e2 = axis x e1; e1 = unit part of scene X
-    orthogonal to the axis (scene Y if the axis is within ~25 degrees of X)."""
-    t = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = t - np.dot(t, axis) * axis
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(axis, e1)
-
-
 # ------------------------------------------------------------------- the disk
 
 class AccretionDisk:
@@ -234,7 +225,7 @@ class AccretionDisk:
         if not n > 0:
             raise ValueError(f"axis must be a non-zero 3-vector (the disk normal), got {axis!r}")
         self.axis = ax / n
-        self.e1, self.e2 = _basis(self.axis)
+        self.e1, self.e2, _ = axis_frame(self.axis)
         self.spin = _spin(spin)
         if not isinstance(prograde, (bool, np.bool_)):
             raise ValueError(f"prograde must be True or False, got {prograde!r}")

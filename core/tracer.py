@@ -370,7 +370,7 @@ class _Run:
                 # chord's sagitta: core.dense_output)
                 path, mom = dense_output.step_path(field, q[hit], p[hit], qn[hit], pn[hit],
                                                    h if factor is None else hs[hit])
-                s_hit, x_hit, d_hit, rec_hit = dense_output.refine_hits(
+                s_hit, x_hit, rec_hit = dense_output.refine_hits(
                     self.intersect, path, hits.t[sel], hits.take(sel))
                 p_hit = mom.at(s_hit)[0]
                 # the direction there from the photon's momentum (4th order; the cubic's

@@ -63,6 +63,16 @@ def f12(scene, ext, tmp_path=None, name="still.png"):
     return last
 
 
+def engine_demo(name, width, height):
+    """Demo ``name`` built as a new scene, rendered by the engine at width x height."""
+    bpy.ops.symplectic.add_demo_scene(demo=name)
+    scene = bpy.context.window.scene if bpy.context.window else bpy.context.scene
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    return scene
+
+
 def load_pixels(path):
     image = bpy.data.images.load(str(path), check_existing=False)
     w, h = image.size
@@ -421,11 +431,7 @@ def test_straight_rays_match_cycles_direct_light(ext, tmp_path):
 @pytest.mark.slow
 def test_a_spinning_hole_renders_through_the_engine(ext):
     import time
-    bpy.ops.symplectic.add_demo_scene(demo="schwarzschild")
-    scene = bpy.context.window.scene if bpy.context.window else bpy.context.scene
-    scene.render.engine = "SYMPLECTIC"
-    scene.render.resolution_x, scene.render.resolution_y = 12, 8
-    scene.render.resolution_percentage = 100
+    scene = engine_demo("schwarzschild", 12, 8)
     scene.symplectic.bh_spin = 0.9
     t = time.perf_counter()
     last = f12(scene, ext)
@@ -436,11 +442,7 @@ def test_a_spinning_hole_renders_through_the_engine(ext):
 
 
 def test_frequency_shift_brightens_the_sky_for_a_camera_near_the_hole_and_can_be_off(ext):
-    bpy.ops.symplectic.add_demo_scene(demo="schwarzschild")
-    scene = bpy.context.window.scene if bpy.context.window else bpy.context.scene
-    scene.render.engine = "SYMPLECTIC"
-    scene.render.resolution_x, scene.render.resolution_y = 32, 18
-    scene.render.resolution_percentage = 100
+    scene = engine_demo("schwarzschild", 32, 18)
     scene.symplectic.bh_frequency_shift = False
     off = f12(scene, ext)["rgba"].copy()
     scene.symplectic.bh_frequency_shift = True

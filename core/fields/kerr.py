@@ -63,8 +63,10 @@ def outer_horizon_radius(r_g: float, spin: float) -> float:
     return m * (1.0 + math.sqrt(max(1.0 - float(spin) ** 2, 0.0)))
 
 
-def _basis(axis):
-    """Orthonormal (e1, e2, n) with n = axis (rows of the rotation scene -> hole frame)."""
+def axis_frame(axis):
+    """Orthonormal (e1, e2, n) with n = the unit ``axis`` (rows of the rotation scene ->
+    hole frame); e1 is the part of scene X orthogonal to the axis (scene Y if the axis
+    is within ~25 degrees of X), e2 = n x e1. The accretion disk uses it too."""
     n = axis
     t = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = t - np.dot(t, n) * n
@@ -99,7 +101,7 @@ class Kerr(Field):
             raise ValueError(f"axis must be a unit 3-vector (the spin axis), got {axis!r} "
                              f"of length {np.linalg.norm(ax):.6g}")
         self.axis = ax / np.linalg.norm(ax)
-        self._rot = _basis(self.axis)
+        self._rot = axis_frame(self.axis)
         self._aligned = bool(np.array_equal(self.axis, [0.0, 0.0, 1.0]))
         if influence_radius is None:
             # the spin's bending beyond R falls as 1/R^2 (asymptotic_direction)
