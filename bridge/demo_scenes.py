@@ -2,10 +2,13 @@
 
 * ``"schwarzschild"``: the paper's Fig. 7, a closed 10 m cube room with a black hole
   (r_g = 1 m) at its centre; each wall is a differently coloured checkerboard (1 m
-  squares) so the lensing is easy to read. The camera is inside, looking at the hole.
-* ``"heat_shimmer"``: a long straight road over flat dry ground under a blue sky,
-  seen with a low telephoto camera: over hot asphalt the road shows the sky (the
-  "wet road" inferior mirage) and distant posts and cars shimmer.
+  squares) so the lensing is easy to read. The camera is inside, looking at the hole;
+  a mirror ball and a glass ball on pedestals beside it show a lensed reflection and
+  a lensed refraction.
+* ``"heat_shimmer"``: a long straight road (textured asphalt, gravel shoulders, dry
+  grass) under a blue sky with the sun in it, seen with a low telephoto camera: over
+  hot asphalt the road shows the sky (the "wet road" inferior mirage) and distant
+  posts and cars (metallic paint, mirror-dark windows, tyres) shimmer.
 * ``"paper_mirage"``: the paper's Fig. 6, a paved park square with trees and benches
   seen from 1 m height, for the paper's exaggerated index profile (eq. 18).
 
@@ -53,8 +56,9 @@ def _image(name: str, linear_rgb: np.ndarray):
 
 
 def _material(name: str, color=(0.8, 0.8, 0.8), image=None, interpolation="Linear",
-              roughness=0.8):
-    """Principled material with a Base Color, or an Image Texture linked into it."""
+              roughness=0.8, metallic=0.0, transmission=0.0, ior=1.5):
+    """Principled material with a Base Color, or an Image Texture linked into it (and
+    Metallic, Transmission Weight and IOR for mirrors, paint and glass)."""
     import bpy
     mat = bpy.data.materials.new(name)
     mat.diffuse_color = (*color, 1.0)
@@ -64,6 +68,9 @@ def _material(name: str, color=(0.8, 0.8, 0.8), image=None, interpolation="Linea
     bsdf = next(n for n in tree.nodes if n.type == "BSDF_PRINCIPLED")
     bsdf.inputs["Base Color"].default_value = (*color, 1.0)
     bsdf.inputs["Roughness"].default_value = roughness
+    bsdf.inputs["Metallic"].default_value = metallic
+    bsdf.inputs["Transmission Weight"].default_value = transmission
+    bsdf.inputs["IOR"].default_value = ior
     if image is not None:
         tex = tree.nodes.new("ShaderNodeTexImage")
         tex.image = image
@@ -254,6 +261,80 @@ def paving_pixels(tiles: int = 2, pixels_per_tile: int = 32, seed: int = 1) -> n
     return img
 
 
+def _smooth_noise(rng, size: int, cells: int) -> np.ndarray:
+    """(size, size) value noise in [0, 1] that tiles: random values on a ``cells`` grid,
+    interpolated with a smoothstep (so a repeated texture shows no seam)."""
+    grid = rng.uniform(0.0, 1.0, (cells, cells))
+    x = np.arange(size) * cells / size
+    i = np.floor(x).astype(int)
+    f = x - i
+    f = f * f * (3 - 2 * f)
+    a, b = i % cells, (i + 1) % cells
+    rows = grid[a] * (1 - f)[:, None] + grid[b] * f[:, None]          # along rows
+    return rows[:, a] * (1 - f)[None, :] + rows[:, b] * f[None, :]
+
+
+def asphalt_pixels(size: int = 256, seed: int = 5) -> np.ndarray:
+    """(h, w, 3) linear asphalt (one tile is 8 m of road): dark grey with patches of
+    older, lighter surface, fine aggregate and a few tar-sealed cracks."""
+    rng = np.random.default_rng(seed)
+    patches = _smooth_noise(rng, size, 4)
+    grain = _smooth_noise(rng, size, 64)
+    tone = 0.045 + 0.03 * patches + 0.02 * grain
+    speck = rng.uniform(0, 1, (size, size)) > 0.985          # bright aggregate
+    tone = np.where(speck, tone + 0.05, tone)
+    crack = np.abs(_smooth_noise(rng, size, 6) - 0.5) < 0.006
+    tone = np.where(crack, 0.02, tone)
+    return np.repeat(tone[..., None], 3, axis=2) * np.array([1.0, 0.98, 0.95])
+
+
+def dry_grass_pixels(size: int = 256, seed: int = 7) -> np.ndarray:
+    """(h, w, 3) linear dry grass and earth (one tile is 16 m of verge)."""
+    rng = np.random.default_rng(seed)
+    clumps = _smooth_noise(rng, size, 8)
+    fine = _smooth_noise(rng, size, 64)
+    straw = np.array([0.42, 0.34, 0.17])
+    earth = np.array([0.24, 0.19, 0.12])
+    green = np.array([0.20, 0.24, 0.09])
+    mix = np.clip(clumps * 1.4 - 0.2, 0, 1)[..., None]
+    img = earth * (1 - mix) + straw * mix
+    img = img * (0.85 + 0.3 * fine[..., None])
+    patch = _smooth_noise(rng, size, 5)[..., None] > 0.7
+    return np.where(patch, 0.5 * img + 0.5 * green, img)
+
+
+def gravel_pixels(size: int = 128, seed: int = 11) -> np.ndarray:
+    """(h, w, 3) linear gravel of the road's shoulders (one tile is 2 m)."""
+    rng = np.random.default_rng(seed)
+    stones = _smooth_noise(rng, size, 48)
+    tone = 0.16 + 0.12 * stones + 0.04 * rng.uniform(-1, 1, (size, size))
+    return np.repeat(tone[..., None], 3, axis=2) * np.array([1.0, 0.95, 0.86])
+
+
+def sunny_sky_pixels(sun_direction, width: int = 2048, height: int = 1024) -> np.ndarray:
+    """:func:`sky_pixels` with the sun in it: a disk of 0.53 deg and its aureole where
+    the Sun lamp shines from (``sun_direction``: the direction its light travels).
+
+    The disk's radiance is artistic (20, not the sun's 10^4+): the Sun lamp lights
+    the scene, the sky only shows where the sun is (in reflections), so the world's
+    mean radiance (its ambient light) stays that of the sky.
+    """
+    img = sky_pixels(width, height)
+    to_sun = -np.asarray(sun_direction, float)
+    to_sun /= np.linalg.norm(to_sun)
+    u = (np.arange(width) + 0.5) / width
+    v = (np.arange(height) + 0.5) / height
+    azimuth = (0.5 - u) * 2 * np.pi                    # core.shading.equirectangular_uv
+    elevation = (v - 0.5) * np.pi
+    d = np.stack([np.cos(elevation)[:, None] * np.cos(azimuth)[None, :],
+                  np.cos(elevation)[:, None] * np.sin(azimuth)[None, :],
+                  np.repeat(np.sin(elevation)[:, None], width, axis=1)], axis=-1)
+    angle = np.arccos(np.clip(d @ to_sun, -1.0, 1.0))
+    aureole = 0.8 * np.exp(-angle / np.radians(4.0)) + 0.25 * np.exp(-angle / np.radians(20))
+    img = img + aureole[..., None] * np.array([1.0, 0.9, 0.7]) * (elevation[:, None, None] > 0)
+    return np.where((angle < np.radians(0.53 / 2))[..., None], 20.0, img)
+
+
 # ------------------------------------------------------------------- the scenes
 
 _WALLS = (  # (axis, side, colour): each wall of the room a different colour
@@ -286,6 +367,31 @@ def _room_mesh(name: str, size: float, materials):
                  materials=materials)
 
 
+#: (name, centre, radius, material keywords): a mirror ball and a glass ball beside the
+#: hole, each on a pedestal standing on the floor; the reflection and the refraction
+#: are traced through the hole's field (core.secondary), so both are lensed too
+_ROOM_SPHERES = (
+    ("Mirror Ball", (-2.4, 1.0, -1.4), 0.9,
+     dict(color=(0.95, 0.95, 0.95), metallic=1.0, roughness=0.02)),
+    ("Glass Ball", (1.7, 1.4, -0.9), 0.7,
+     dict(color=(1.0, 1.0, 1.0), transmission=1.0, roughness=0.0, ior=1.45)),
+)
+
+
+def _spheres_on_pedestals(scene, objects):
+    import bmesh
+    stone = _material(f"{PREFIX} Pedestal", (0.6, 0.58, 0.55), roughness=0.6)
+    floor = -ROOM_SIZE / 2
+    for name, centre, radius, keywords in _ROOM_SPHERES:
+        mat = _material(f"{PREFIX} {name}", **keywords)
+        ball = _bmesh_mesh(name, lambda bm, r=radius: bmesh.ops.create_uvsphere(
+            bm, u_segments=48, v_segments=24, radius=r), smooth=True, materials=[mat])
+        _object(scene, objects, name, ball, centre)
+        height = centre[2] - radius * 0.9 - floor
+        column = _box_mesh(f"{name} Pedestal", (0.6, 0.6, height), materials=[stone])
+        _object(scene, objects, f"{name} Pedestal", column, (centre[0], centre[1], floor))
+
+
 def _build_schwarzschild(scene, objects, lights):
     import bpy
     materials = []
@@ -299,6 +405,7 @@ def _build_schwarzschild(scene, objects, lights):
     hole.empty_display_size = BLACK_HOLE_RADIUS
     scene.collection.objects.link(hole)
     objects.append(hole)
+    _spheres_on_pedestals(scene, objects)
     _light(scene, lights, "Room Light", "POINT", (1.0, -2.0, 2.5), energy=800.0, radius=0.1)
     camera = _camera(scene, "Camera", (1.3, -4.3, 0.9), (-0.6, 0.0, 0.2), lens=16.0,
                      clip_end=100.0)
@@ -372,17 +479,58 @@ def _build_kerr_disk(scene, objects, lights):
     return camera, hole, settings
 
 
+def _tiled_uv(x0, x1, y0, y1, tile: float):
+    """Corner UVs of :func:`_quad` so that a texture repeats every ``tile`` metres."""
+    return [(x0 / tile, y0 / tile), (x1 / tile, y0 / tile), (x1 / tile, y1 / tile),
+            (x0 / tile, y1 / tile)]
+
+
+def _cars(scene, objects, cars):
+    """Cars of metallic paint with mirror-dark windows and tyres, ``(x, y, colour)``:
+    the paint and the glass reflect the (bent) sky and road through core.secondary."""
+    import bmesh
+    from mathutils import Matrix
+    glass = _material(f"{PREFIX} Car Window", (0.05, 0.06, 0.07), metallic=1.0,
+                      roughness=0.05)
+    rubber = _material(f"{PREFIX} Tyre", (0.03, 0.03, 0.03), roughness=0.9)
+    cabin = _box_mesh("Car Cabin", (1.6, 2.4, 0.6), materials=[glass])
+    turn = Matrix.Rotation(np.pi / 2, 4, "Y")
+    wheel = _bmesh_mesh("Car Wheel", lambda bm: bmesh.ops.create_cone(
+        bm, cap_ends=True, segments=16, radius1=0.33, radius2=0.33, depth=0.25,
+        matrix=turn), smooth=False, materials=[rubber])
+    for k, (x, y, colour) in enumerate(cars):
+        paint_k = _material(f"{PREFIX} Car {k + 1}", colour, roughness=0.3, metallic=0.6)
+        body = _box_mesh(f"Car {k + 1} Body", (1.8, 4.5, 0.7), materials=[paint_k])
+        _object(scene, objects, f"Car {k + 1}", body, (x, y, 0.3))
+        _object(scene, objects, f"Car {k + 1} Cabin", cabin, (x, y - 0.3, 1.0))
+        for dx in (-0.8, 0.8):
+            for dy in (-1.45, 1.45):
+                _object(scene, objects, f"Car {k + 1} Wheel {dx:+.1f} {dy:+.2f}", wheel,
+                        (x + dx, y + dy, 0.33))
+
+
 def _build_heat_shimmer(scene, objects, lights):
     length, half_width = 2000.0, 3.5
-    grass = _material(f"{PREFIX} Dry Grass", (0.40, 0.33, 0.18))
-    asphalt = _material(f"{PREFIX} Asphalt", (0.05, 0.05, 0.05))
+    grass = _material(f"{PREFIX} Dry Grass", (0.40, 0.33, 0.18),
+                      _image(f"{PREFIX} Dry Grass", dry_grass_pixels()))
+    asphalt = _material(f"{PREFIX} Asphalt", (0.05, 0.05, 0.05),
+                        _image(f"{PREFIX} Asphalt", asphalt_pixels()), roughness=0.9)
+    gravel = _material(f"{PREFIX} Gravel", (0.2, 0.19, 0.17),
+                       _image(f"{PREFIX} Gravel", gravel_pixels()))
     paint = _material(f"{PREFIX} Road Paint", (0.85, 0.85, 0.85))
     _object(scene, objects, "Ground",
             _mesh("Ground", _quad(-length, length, -length, length, 0.0), [range(4)],
-                  materials=[grass]))
+                  uvs=_tiled_uv(-length, length, -length, length, 16.0), materials=[grass]))
     _object(scene, objects, "Road",
             _mesh("Road", _quad(-half_width, half_width, -20.0, length, 0.02), [range(4)],
+                  uvs=_tiled_uv(-half_width, half_width, -20.0, length, 8.0),
                   materials=[asphalt]))
+    shoulders = [(-half_width - 1.2, -half_width, -20.0, length),
+                 (half_width, half_width + 1.2, -20.0, length)]
+    verts, faces = _strips(shoulders, 0.01)
+    uvs = [uv for x0, x1, y0, y1 in shoulders for uv in _tiled_uv(x0, x1, y0, y1, 2.0)]
+    _object(scene, objects, "Shoulders",
+            _mesh("Shoulders", verts, faces, uvs=uvs, materials=[gravel]))
     lines = [(-3.35, -3.2, -20.0, length), (3.2, 3.35, -20.0, length)]
     lines += [(-0.075, 0.075, y, y + 3.0) for y in np.arange(-20.0, length, 12.0)]
     verts, faces = _strips(lines, 0.03)
@@ -395,12 +543,7 @@ def _build_heat_shimmer(scene, objects, lights):
     # far enough to stand in the mirage (grazing angles under ~0.4 deg from the camera)
     cars = ((1.75, 300.0, (0.70, 0.05, 0.04)), (-1.75, 480.0, (0.05, 0.15, 0.6)),
             (1.75, 800.0, (0.85, 0.85, 0.85)))
-    for k, (x, y, colour) in enumerate(cars):
-        paint_k = _material(f"{PREFIX} Car {k + 1}", colour, roughness=0.4)
-        body = _box_mesh(f"Car {k + 1} Body", (1.8, 4.5, 0.9), materials=[paint_k])
-        cabin = _box_mesh(f"Car {k + 1} Cabin", (1.6, 2.4, 0.6), materials=[paint_k])
-        _object(scene, objects, f"Car {k + 1}", body, (x, y, 0.25))
-        _object(scene, objects, f"Car {k + 1} Cabin", cabin, (x, y - 0.3, 1.15))
+    _cars(scene, objects, cars)
     sun_dir = np.array([0.35, 0.55, -np.sin(np.radians(35))])
     _light(scene, lights, "Sun", "SUN", (0.0, 0.0, 50.0), direction=sun_dir, energy=4.0,
            angle=np.radians(0.53))
@@ -408,7 +551,8 @@ def _build_heat_shimmer(scene, objects, lights):
     pitch = np.radians(-0.3)   # horizon above the middle of the frame, mirage band below
     target = (1.5, 1000.0 * np.cos(pitch), 1.0 + 1000.0 * np.sin(pitch))
     camera = _camera(scene, "Camera", eye, target, lens=600.0, clip_end=5000.0)
-    scene.world = _sky_world(f"{PREFIX} Heat Shimmer World")
+    scene.world = _world(f"{PREFIX} Heat Shimmer World", color=(0.6, 0.7, 0.9),
+                         sky_image=_image(f"{PREFIX} Sunny Sky", sunny_sky_pixels(sun_dir)))
     _render_settings(scene, 480, 270)
     settings = {"phenomenon": "MEDIUM", "profile": "HEAT_SHIMMER", "ground_celsius": 55.0,
                 "air_celsius": 25.0, "layer_height": 0.15, "ground_z": 0.0}

@@ -63,10 +63,14 @@ def f12(scene, ext, tmp_path=None, name="still.png"):
     return last
 
 
-def engine_demo(name, width, height):
-    """Demo ``name`` built as a new scene, rendered by the engine at width x height."""
+def engine_demo(name, width, height, balls=True):
+    """Demo ``name`` built as a new scene, rendered by the engine at width x height
+    (``balls=False``: the room without its mirror and glass balls)."""
     bpy.ops.symplectic.add_demo_scene(demo=name)
     scene = bpy.context.window.scene if bpy.context.window else bpy.context.scene
+    for ob in scene.objects:
+        if "Ball" in ob.name:
+            ob.hide_render = not balls
     scene.render.engine = "SYMPLECTIC"
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
@@ -442,7 +446,7 @@ def test_a_spinning_hole_renders_through_the_engine(ext):
 
 
 def test_frequency_shift_brightens_the_sky_for_a_camera_near_the_hole_and_can_be_off(ext):
-    scene = engine_demo("schwarzschild", 32, 18)
+    scene = engine_demo("schwarzschild", 32, 18, balls=False)
     scene.symplectic.bh_frequency_shift = False
     off = f12(scene, ext)["rgba"].copy()
     scene.symplectic.bh_frequency_shift = True

@@ -30,10 +30,15 @@ def empty_file(ext):
     yield
 
 
-def demo(name, width, height, **settings):
-    """Build a demo through the operator, at ``width`` x ``height``; return its scene."""
+def demo(name, width, height, balls=True, **settings):
+    """Build a demo through the operator, at ``width`` x ``height``; return its scene.
+    ``balls=False``: the room without its mirror and glass balls (whose reflections of
+    the shadow would add black pixels that no captured camera ray made)."""
     assert bpy.ops.symplectic.add_demo_scene(demo=name) == {'FINISHED'}
     scene = bpy.context.window.scene
+    for ob in scene.objects:
+        if "Ball" in ob.name:
+            ob.hide_render = not balls
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     for key, value in settings.items():
@@ -157,7 +162,7 @@ def test_black_hole_shadow_has_the_photon_sphere_radius(ext, form, size, method)
     """A static observer at areal radius r_o sees a shadow of angular radius theta,
     sin(theta) = (b_c / r_o) sqrt(1 - r_g / r_o), b_c = 3 sqrt(3) / 2 r_g."""
     w, h = size
-    scene = demo("schwarzschild", w, h, bh_form=form, integrator=method)
+    scene = demo("schwarzschild", w, h, balls=False, bh_form=form, integrator=method)
     r_g = scene.symplectic.bh_radius
     hole = scene.symplectic.bh_center.matrix_world.translation
     cam = scene.camera
@@ -325,7 +330,7 @@ def test_cancelled_render_keeps_a_valid_partial_image(ext):
 def test_diagnostics_images_come_with_the_render(ext):
     core = ext.core
     w, h = 32, 24
-    scene = demo("schwarzschild", w, h, diagnostics=True)
+    scene = demo("schwarzschild", w, h, balls=False, diagnostics=True)
     pixels, stats = render(scene)
     name = scene.symplectic.image_name
     images = {}

@@ -285,11 +285,22 @@ def test_demo_scenes_build_and_export(name):
     if name in ("schwarzschild", "kerr_disk"):
         hole = built["black_hole"]
         assert hole.name == "Black Hole" and tuple(hole.location) == (0, 0, 0)
-        if name == "schwarzschild":
-            assert all(m.texture is not None for m in export.shading.materials)
+        if name == "schwarzschild":   # chequered walls; a mirror and a glass ball
+            walls = [m for m in export.shading.materials if "Wall" in m.name]
+            assert len(walls) == 6 and all(m.texture is not None for m in walls)
+            by_name = {m.name: m for m in export.shading.materials}
+            mirror = by_name["Symplectic Demo Mirror Ball"]
+            glass = by_name["Symplectic Demo Glass Ball"]
+            assert (mirror.metallic, glass.transmission, glass.ior) == \
+                pytest.approx((1.0, 1.0, 1.45))
     else:
         assert built["black_hole"] is None
         assert export.shading.world.texture is not None
+        if name == "heat_shimmer":    # textured road, verge and shoulders; shiny cars
+            textured = {m.name for m in export.shading.materials if m.texture is not None}
+            assert {"Symplectic Demo Asphalt", "Symplectic Demo Dry Grass",
+                    "Symplectic Demo Gravel"} <= textured
+            assert any(m.metallic > 0 for m in export.shading.materials)
 
 
 def test_demo_into_a_given_scene_and_bad_name():
@@ -319,6 +330,8 @@ def _straight_render(scene, export, width=48, height=36):
 
 def test_room_demo_renders_closed_walls():
     built = demo_scenes.build_demo_scene("schwarzschild")
+    for ob in built["objects"]:          # the walls alone (the balls stand in front)
+        ob.hide_render = "Ball" in ob.name
     export = render_export(built["scene"])
     rgba, hits = _straight_render(built["scene"], export)
     assert np.all(hits.hit)                      # a closed room: every ray hits a wall
