@@ -1,0 +1,142 @@
+"""What each material and light feature costs per camera sample (issue 13, item 6).
+
+    .venv/bin/python bench/feature_cost.py [--resolution W H] [--samples S] [--rounds N]
+
+Builds the demo scenes through Blender (bpy module) and renders them through the same
+``operators.render.build_job`` path as F12, on ONE core (``RenderJob.run(workers=1)``),
+switching one feature on at a time. Every configuration is timed in the same run, in
+interleaved rounds (best of N), so the ratios hold although this machine is shared; the table gives the compute time per 1000
+camera samples and each configuration's ratio to the first row of its scene.
+Writes bench/feature_cost.json.
+
+Room (Schwarzschild demo, orbital-plane tracer; secondary rays use it too):
+  diffuse walls, hard point light -> + image textures -> + soft shadow (sphere light
+  r = 0.1 m) -> + mirror ball -> + glass ball -> the mirror made rough (0.3).
+Road (heat-shimmer demo, general tracer through the turbulent layer):
+  diffuse cars -> cars of metallic paint and dark glass (the demo).
+"""
+import argparse
+import json
+import os
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.join(ROOT, "scripts"))
+
+
+def one_core_render(ext, scene):
+    """(cpu seconds, samples) of a whole render of ``scene`` on one core."""
+    import bpy
+    depsgraph = bpy.context.evaluated_depsgraph_get()
+    job, _warnings = ext.package.operators.render.build_job(scene, depsgraph)
+    job.run(workers=1)
+    return job.cpu_seconds, job.width * job.height * job.samples
+
+
+def principled(mat):
+    return next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+
+
+def room_configs(scene):
+    """(label, apply) for the room; each apply sets the whole state (so the rounds can
+    take them in any order), each row adding one feature to the row before."""
+    import bpy
+    objects = {ob.name: ob for ob in scene.objects}
+    walls = [m for m in bpy.data.materials if " Wall " in m.name]
+    sources = {}
+    for m in walls:
+        link = next(lk for lk in m.node_tree.links if lk.to_socket.name == "Base Color")
+        sources[m.name] = link.from_socket
+    mirror_bsdf = principled(objects["Mirror Ball"].material_slots[0].material)
+
+    def state(textures=False, soft=False, mirror=False, glass=False, rough=False):
+        def apply():
+            for m in walls:        # the chequer textures linked, or plain base colours
+                tree = m.node_tree
+                link = next((lk for lk in tree.links if lk.to_socket.name == "Base Color"),
+                            None)
+                if textures and link is None:
+                    tree.links.new(sources[m.name], principled(m).inputs["Base Color"])
+                elif not textures and link is not None:
+                    tree.links.remove(link)
+            objects["Room Light"].data.shadow_soft_size = 0.1 if soft else 0.0
+            for name, ob in objects.items():
+                if name.startswith("Mirror Ball"):
+                    ob.hide_render = not mirror
+                if name.startswith("Glass Ball"):
+                    ob.hide_render = not glass
+            mirror_bsdf.inputs["Roughness"].default_value = 0.3 if rough else 0.02
+        return apply
+
+    return [("diffuse walls, hard point light", state()),
+            ("+ image textures", state(textures=True)),
+            ("+ soft shadow (sphere light)", state(textures=True, soft=True)),
+            ("+ mirror ball", state(textures=True, soft=True, mirror=True)),
+            ("+ glass ball", state(textures=True, soft=True, mirror=True, glass=True)),
+            ("mirror made rough (0.3)", state(True, True, True, True, rough=True))]
+
+
+def road_configs(scene):
+    import bpy
+    cars = [m for m in bpy.data.materials if " Car " in m.name or m.name.endswith("Window")]
+    metal = {m.name: principled(m).inputs["Metallic"].default_value for m in cars}
+
+    def state(metallic):
+        def apply():
+            for m in cars:
+                principled(m).inputs["Metallic"].default_value = metal[m.name] * metallic
+        return apply
+
+    return [("diffuse cars", state(0.0)), ("+ metallic paint, dark glass (demo)", state(1.0))]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--resolution", nargs=2, type=int, default=(320, 180), metavar=("W", "H"))
+    ap.add_argument("--samples", type=int, default=4)
+    ap.add_argument("--rounds", type=int, default=3, help="best of this many rounds")
+    args = ap.parse_args()
+    import render as render_script
+    render_script.isolate_user_folders()
+    import bpy
+    ext = render_script.Extension()
+    rows = []
+    try:
+        for demo, configs_of in (("schwarzschild", room_configs),
+                                 ("heat_shimmer", road_configs)):
+            scene = render_script.build_demo(demo)
+            scene.render.resolution_x, scene.render.resolution_y = args.resolution
+            scene.render.resolution_percentage = 100
+            scene.symplectic.samples = args.samples
+            print(f"{demo} {args.resolution[0]}x{args.resolution[1]}, {args.samples} samples, "
+                  f"one core, best of {args.rounds} rounds", flush=True)
+            configs = configs_of(scene)
+            best = [None] * len(configs)
+            for _round in range(args.rounds):     # rounds interleave the configurations
+                for k, (label, apply) in enumerate(configs):
+                    apply()
+                    cpu, samples = one_core_render(ext, scene)
+                    if best[k] is None or cpu < best[k][0]:
+                        best[k] = (cpu, samples)
+            first = None
+            for (label, _apply), (cpu, samples) in zip(configs, best):
+                per_k = 1000 * 1000 * cpu / samples          # ms per 1000 samples
+                first = per_k if first is None else first
+                rows.append({"scene": demo, "config": label, "cpu_s": cpu,
+                             "samples": samples, "ms_per_1k_samples": per_k,
+                             "ratio": per_k / first})
+                print(f"   {label:38s} {per_k:8.2f} ms / 1k samples  x{per_k / first:5.2f}",
+                      flush=True)
+            bpy.data.scenes.remove(scene)
+    finally:
+        ext.close()
+    with open(os.path.join(HERE, "feature_cost.json"), "w") as fh:
+        json.dump({"resolution": list(args.resolution), "samples": args.samples,
+                   "note": "one core (RenderJob.run(workers=1)), same run", "rows": rows},
+                  fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
