@@ -44,6 +44,13 @@ a step of an 8-bit display of a white sky); rays past ``max_depth``
 generations (default :data:`DEFAULT_MAX_DEPTH`) are not traced and add nothing (as
 Cycles' bounce limits). Only rays whose material needs them are traced, all of one
 generation in one call of the tracer.
+
+Alpha (Principled Alpha < 1, or an Image Texture's alpha): as in Cycles the surface
+is alpha times the whole material plus 1 - alpha times a Transparent BSDF, whose ray
+goes on in the same direction from just past the surface, through the same field
+(:meth:`SecondaryRays.see_through`); up to ``transparent_depth`` surfaces per ray
+(default :data:`core.shading.TRANSPARENT_MAX_BOUNCES`, Cycles' Transparent bounces),
+counted apart from ``max_depth`` (a reflection starts its own count).
 """
 from __future__ import annotations
 
@@ -58,6 +65,8 @@ from . import shading
 DEFAULT_MAX_DEPTH = 4
 #: the most generations a SecondaryRays accepts
 MAX_DEPTH_LIMIT = 16
+#: the most alpha surfaces one ray may be continued through (``transparent_depth``)
+TRANSPARENT_DEPTH_LIMIT = 1024
 #: branches whose throughput (largest channel) falls below this are not traced
 MIN_WEIGHT = 1.0 / 256
 
@@ -204,7 +213,8 @@ def outward(scene, hit) -> np.ndarray:
 @dataclass
 class Spawned:
     """Secondary rays of one generation, M of them: ``parent`` (M,) the hit row each
-    came from, ``kind`` (M,) 0 reflected / 1 refracted, ``weight`` (M,3) what their
+    came from, ``kind`` (M,) 0 reflected / 1 refracted / 2 straight through an alpha
+    surface, ``weight`` (M,3) what their
     radiance is multiplied by, ``throughput`` (M,) the largest channel of the product
     of the weights from the camera, ``keys`` (M,) their random streams."""
 
@@ -227,11 +237,12 @@ class SecondaryRays:
     secondary rays (default: the one :func:`core.shading.shade` is given for shadow
     rays; never a camera's Clip Start). ``max_depth``: generations of secondary rays
     (0: none); ``seed``: the random streams of rough surfaces; ``min_weight``: see the
-    module text. Holds only what the render job holds (picklable when the field is)."""
+    module text; ``transparent_depth``: alpha surfaces one ray goes through. Holds only what the render job holds (picklable when the field is)."""
 
     def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
                  intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
-                 seed: int = 0, min_weight: float = MIN_WEIGHT):
+                 seed: int = 0, min_weight: float = MIN_WEIGHT,
+                 transparent_depth: int = shading.TRANSPARENT_MAX_BOUNCES):
         if trace is None:
             from .tracer import trace
         if not callable(trace):
@@ -245,6 +256,11 @@ class SecondaryRays:
                              f"got {max_depth!r}")
         if isinstance(seed, bool) or not float(seed).is_integer():
             raise ValueError(f"seed must be an integer, got {seed!r}")
+        if isinstance(transparent_depth, bool) or not float(transparent_depth).is_integer() \
+                or not 0 <= transparent_depth <= TRANSPARENT_DEPTH_LIMIT:
+            raise ValueError("transparent_depth must be an integer in "
+                             f"[0, {TRANSPARENT_DEPTH_LIMIT}], got {transparent_depth!r}")
+        self.transparent_depth = int(transparent_depth)
         min_weight = float(min_weight)
         if not 0.0 <= min_weight < 1.0:
             raise ValueError(f"min_weight must be in [0, 1), got {min_weight!r}")
@@ -367,6 +383,48 @@ class SecondaryRays:
                                      depth + 1, throughput=rays.throughput)
             np.add.at(colour, rays.parent, rays.weight * light)
         return colour
+
+    def see_through(self, rgb, rows, alpha, result, scene, intersect=None, shadows=True,
+                    keys=None, depth: int = 0, throughput=None, film=None,
+                    layer: int = 0) -> None:
+        """Mix the surfaces hit by ``rows`` of ``result`` with a Transparent BSDF, in
+        place: ``rgb[rows] = alpha rgb[rows] + (1 - alpha) L`` where L is what the ray
+        sees when it goes on straight (same direction, from just past the surface, the
+        same tracer and field), shaded by :func:`core.shading.radiance` at ``layer + 1``.
+        Rows past ``transparent_depth`` layers, or whose throughput falls below
+        ``min_weight``, add nothing behind. ``film`` (see ``radiance``): its ``rows``
+        become (1 - alpha) times the continued rays' own."""
+        rows = np.asarray(rows, np.int64)
+        alpha = np.asarray(alpha, float)
+        rgb[rows] *= alpha[:, None]
+        if layer >= self.transparent_depth:
+            return
+        n = len(np.asarray(result.status).reshape(-1))
+        keys = self.keys(n) if keys is None else np.asarray(keys, np.uint64).reshape(-1)
+        through = (1.0 - alpha) * (1.0 if throughput is None
+                                   else np.asarray(throughput, float).reshape(-1)[rows])
+        go = (alpha < 1) & (through > self.min_weight)
+        if not np.any(go):
+            return
+        r = rows[go]
+        weight = 1.0 - alpha[go]
+        hits = result.hit.take(r)
+        points = np.asarray(result.position, float).reshape(-1, 3)[r]
+        d = np.asarray(result.direction, float).reshape(-1, 3)[r]
+        d = d / np.linalg.norm(d, axis=1, keepdims=True)
+        geometric, _ = shading._normals(scene, hits, np.asarray(hits.primitive, np.int64), d)
+        eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
+        rays = Spawned(parent=r, kind=np.full(len(r), 2, np.int8),
+                       origins=points - eps[:, None] * geometric, directions=d,
+                       weight=np.repeat(weight[:, None], 3, axis=1),
+                       throughput=through[go], keys=_child(keys[r], 2))
+        traced = self.trace_rays(rays, intersect)
+        behind = None if film is None else np.zeros(len(r))
+        light = shading.radiance(traced, scene, intersect, shadows, self, rays.keys, depth,
+                                 throughput=rays.throughput, film=behind, layer=layer + 1)
+        rgb[r] += rays.weight * light
+        if film is not None:
+            film[r] = weight * behind
 
 
 def _no_rays() -> Spawned:

@@ -41,6 +41,14 @@ radius, sun ``angle``, area size) is sampled once per shading point and camera s
 ray to the sampled point; the pixel samples average the penumbra. A light of size 0
 takes the hard path of before, bit for bit.
 
+Normal maps and alpha (issue 13): a material's ``normal_map`` (Blender's Normal Map
+node: tangent space with the mesh's MikkTSpace tangents, or world space) replaces the
+shading normal the lights' cosines and the specular layers use (the geometric normal
+still places the shadow rays); ``alpha`` < 1 (Principled Alpha, or an Image Texture's
+alpha) mixes the surface with a Transparent BSDF as Cycles does: the ray goes on
+straight through it (:meth:`core.secondary.SecondaryRays.see_through`) and shadow rays
+see a transmittance 1 - alpha (:func:`shadow_transmittance`).
+
 Shadow rays are straight segments from the hit point to the lamp. In curved space
 this is an approximation (light really arrives along a curved path); it is documented
 in the user manual and is exact for the flat parts of a scene.
@@ -65,6 +73,11 @@ HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = (Status.HIT, Status.ESCAPED, Status.
 UNFINISHED_COLOURS = {MAX_STEPS: (1.0, 0.35, 0.0), FAILED: (1.0, 0.0, 1.0)}
 
 LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
+#: Normal Map node spaces read (Blender's names); Object space is not (a warning says so)
+NORMAL_MAP_SPACES = ("TANGENT", "WORLD", "BLENDER_WORLD")
+#: surfaces a ray (camera or shadow) passes through before it stops: Cycles' default
+#: Light Paths > Max Bounces > Transparent
+TRANSPARENT_MAX_BOUNCES = 8
 INTERPOLATIONS = ("Linear", "Closest")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 
@@ -118,6 +131,13 @@ class Material:
     roughness: float = 0.5                         # [0, 1], Blender's default
     transmission: float = 0.0                      # [0, 1] ("Transmission Weight")
     ior: float = 1.5                               # > 0, Blender's default
+    alpha: float = 1.0                             # [0, 1], Principled Alpha
+    alpha_texture: Optional[np.ndarray] = None     # (h, w, 4): alpha *= its channel 3
+    alpha_interpolation: str = "Linear"
+    normal_map: Optional[np.ndarray] = None        # (h, w, 4) Normal Map Color, as stored
+    normal_map_strength: float = 1.0               # [0, 10], the node's Strength
+    normal_map_space: str = "TANGENT"              # one of NORMAL_MAP_SPACES
+    normal_map_interpolation: str = "Linear"
 
     def __post_init__(self):
         self.base_color = _vec3(self.base_color, "Material.base_color")
@@ -130,11 +150,28 @@ class Material:
         self.roughness = _fraction(self.roughness, "Material.roughness")
         self.transmission = _fraction(self.transmission, "Material.transmission")
         self.ior = _fraction(self.ior, "Material.ior", 1e-3, 1e3)
+        self.alpha = _fraction(self.alpha, "Material.alpha")
+        self.alpha_texture = _texture(self.alpha_texture, "Material.alpha_texture")
+        self.normal_map = _texture(self.normal_map, "Material.normal_map")
+        self.normal_map_strength = _fraction(self.normal_map_strength,
+                                             "Material.normal_map_strength", 0.0, 10.0)
+        if self.normal_map_space not in NORMAL_MAP_SPACES:
+            raise ValueError(f"Material.normal_map_space must be one of {NORMAL_MAP_SPACES}, "
+                             f"got {self.normal_map_space!r}")
+        for attr in ("alpha_interpolation", "normal_map_interpolation"):
+            if getattr(self, attr) not in INTERPOLATIONS:
+                raise ValueError(f"Material.{attr} must be one of {INTERPOLATIONS}, "
+                                 f"got {getattr(self, attr)!r}")
 
     @property
     def specular(self) -> bool:
         """Whether the material needs secondary rays (metallic or transmission > 0)."""
         return self.metallic > 0 or self.transmission > 0
+
+    @property
+    def see_through(self) -> bool:
+        """Whether rays may pass through it (alpha < 1, or an alpha texture)."""
+        return self.alpha < 1 or self.alpha_texture is not None
 
 
 @dataclass
@@ -270,11 +307,19 @@ class ShadingScene:
     lights: List[Light] = field(default_factory=list)
     world: World = field(default_factory=World)
     triangle_normals: Optional[np.ndarray] = None  # (T,3) face or (T,3,3) corner normals
+    triangle_tangents: Optional[np.ndarray] = None  # (T,3,3) corner MikkTSpace tangents
+    triangle_tangent_sign: Optional[np.ndarray] = None  # (T,3) their bitangent signs
 
     @property
     def specular(self) -> bool:
         """Whether any material needs secondary rays (:mod:`core.secondary`)."""
         return any(m.specular for m in self.materials)
+
+    @property
+    def see_through(self) -> bool:
+        """Whether any material lets rays through (alpha): camera rays then go on past
+        it and shadow rays are attenuated, else neither costs anything."""
+        return any(m.see_through for m in self.materials)
 
     def __post_init__(self):
         if not self.materials:
@@ -287,6 +332,17 @@ class ShadingScene:
             if tn.ndim != 3:
                 tn = tn.reshape(-1, 3)
             self.triangle_normals = tn
+        if (self.triangle_tangents is None) != (self.triangle_tangent_sign is None):
+            raise ValueError("ShadingScene.triangle_tangents and triangle_tangent_sign "
+                             "must be given together")
+        if self.triangle_tangents is not None:
+            self.triangle_tangents = np.asarray(self.triangle_tangents,
+                                                np.float32).reshape(-1, 3, 3)
+            self.triangle_tangent_sign = np.asarray(self.triangle_tangent_sign,
+                                                    np.float32).reshape(-1, 3)
+            if len(self.triangle_tangent_sign) != len(self.triangle_tangents):
+                raise ValueError("ShadingScene.triangle_tangent_sign must have one row per "
+                                 "triangle of triangle_tangents")
 
 
 def equirectangular_uv(directions: np.ndarray):
@@ -527,6 +583,151 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
             np.full(n, 1.0 - 1e-4))
 
 
+# ------------------------------------------------------------- normal maps and alpha
+
+def _hit_uv(scene: ShadingScene, primitive, u, v):
+    """(N,) texture u, v at hits: the corner UVs interpolated (zeros without UVs)."""
+    if scene.triangle_uv is None:
+        return np.zeros(len(primitive)), np.zeros(len(primitive))
+    corners = scene.triangle_uv[primitive].astype(np.float64)        # (n,3,2)
+    bu, bv = np.asarray(u, float)[:, None], np.asarray(v, float)[:, None]
+    uv = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
+    return uv[:, 0], uv[:, 1]
+
+
+def hit_alpha(scene: ShadingScene, hit) -> np.ndarray:
+    """(N,) alpha of the surfaces at hits: the material's ``alpha`` times its alpha
+    texture's channel 3 at the hit UV, in [0, 1] (1 for every opaque material)."""
+    primitive = np.asarray(hit.primitive, np.int64)
+    alpha = np.ones(len(primitive))
+    if not len(primitive):
+        return alpha
+    mat_index = material_index(scene, primitive)
+    for k, mat in enumerate(scene.materials):
+        if not mat.see_through:
+            continue
+        sel = np.nonzero(mat_index == k)[0]
+        if not len(sel):
+            continue
+        alpha[sel] = mat.alpha
+        if mat.alpha_texture is not None:
+            tu, tv = _hit_uv(scene, primitive[sel], np.asarray(hit.u)[sel],
+                             np.asarray(hit.v)[sel])
+            alpha[sel] *= sample_texture(mat.alpha_texture, tu, tv,
+                                         mat.alpha_interpolation)[:, 3]
+    return np.clip(np.nan_to_num(alpha, nan=1.0), 0.0, 1.0)
+
+
+def _normal_mapped(scene: ShadingScene, hit, primitive, directions, normals) -> np.ndarray:
+    """The shading normals (N,3) with the materials' normal maps applied (Blender's
+    Normal Map node, as Cycles evaluates it); ``normals`` itself when no material has
+    one.
+
+    Tangent space: the map's colour c gives (x, y, z) = 2c - 1; Strength s scales
+    x, y by s and moves z to 1 - clamp(s, 0, 1) (1 - z), and the normal is
+    normalize(x T + y B + z N) with the interpolated (unnormalised) corner tangent T,
+    outward normal N (the face's on flat meshes) and B = sign N x T, turned to the side
+    the ray arrives from. World space: normalize(2c - 1) (BLENDER_WORLD negates y and
+    z), turned likewise, and blended as normalize(n + s (n' - n)). A zero or
+    non-finite result keeps the unmapped normal."""
+    if not any(m.normal_map is not None for m in scene.materials) or not len(primitive):
+        return normals
+    out = normals.copy()
+    mat_index = material_index(scene, primitive)
+    u = np.asarray(hit.u, np.float64)
+    v = np.asarray(hit.v, np.float64)
+    raw = np.asarray(hit.normal, np.float64)
+    tn = scene.triangle_normals
+    if tn is not None and tn.ndim == 2:
+        raw = tn[primitive].astype(np.float64)
+    side = np.where(np.einsum("ij,ij->i", raw, directions) > 0, -1.0, 1.0)
+    for k, mat in enumerate(scene.materials):
+        if mat.normal_map is None:
+            continue
+        sel = np.nonzero(mat_index == k)[0]
+        if not len(sel):
+            continue
+        prim = primitive[sel]
+        bu, bv = u[sel, None], v[sel, None]
+        tu, tv = _hit_uv(scene, prim, u[sel], v[sel])
+        c = 2.0 * (sample_texture(mat.normal_map, tu, tv,
+                                  mat.normal_map_interpolation)[:, :3] - 0.5)
+        s = mat.normal_map_strength
+        if mat.normal_map_space == "TANGENT":
+            if scene.triangle_tangents is None:
+                continue                     # Cycles: no tangents, the normal unmapped
+            tc = scene.triangle_tangents[prim].astype(np.float64)
+            t = (1 - bu - bv) * tc[:, 0] + bu * tc[:, 1] + bv * tc[:, 2]
+            sc = scene.triangle_tangent_sign[prim].astype(np.float64)
+            sign = (1 - bu - bv)[:, 0] * sc[:, 0] + bu[:, 0] * sc[:, 1] + bv[:, 0] * sc[:, 2]
+            if tn is not None and tn.ndim == 3:
+                nc = tn[prim].astype(np.float64)
+                n = (1 - bu - bv) * nc[:, 0] + bu * nc[:, 1] + bv * nc[:, 2]
+            else:
+                n = _normalise(raw[sel])
+            x = c[:, 0] * s
+            y = c[:, 1] * s
+            z = 1.0 + (c[:, 2] - 1.0) * min(max(s, 0.0), 1.0)
+            b = sign[:, None] * np.cross(n, t)
+            mapped = _normalise(x[:, None] * t + y[:, None] * b + z[:, None] * n)
+            mapped *= side[sel, None]
+        else:
+            if mat.normal_map_space == "BLENDER_WORLD":
+                c[:, 1:] *= -1.0
+            mapped = _normalise(c) * side[sel, None]
+            if s != 1.0:
+                mapped = _normalise(normals[sel] + (mapped - normals[sel]) * s)
+        good = np.all(np.isfinite(mapped), axis=1) & np.any(mapped != 0, axis=1)
+        out[sel[good]] = mapped[good]
+    return out
+
+
+def shadow_transmittance(scene: ShadingScene, intersect: Callable, origins, vectors,
+                         tmax, max_bounces: int = TRANSPARENT_MAX_BOUNCES) -> np.ndarray:
+    """(N,) fraction of light that crosses the straight segments ``origins + t *
+    vectors`` (0 <= t <= ``tmax``): Cycles' transparent shadows. Each surface on the
+    way multiplies it by 1 - alpha (0 for an opaque one); the segment is intersected
+    again past every see-through surface, up to ``max_bounces`` of them (beyond that
+    it counts as blocked, as in Cycles)."""
+    origins = np.asarray(origins, np.float64).reshape(-1, 3)
+    vectors = np.asarray(vectors, np.float64).reshape(-1, 3)
+    tmax = np.asarray(tmax, np.float64).reshape(-1)
+    ends = origins + np.where(np.isfinite(tmax), 1.0, 0.0)[:, None] * vectors
+    transmit = np.ones(len(origins))
+    rows = np.arange(len(origins))
+    o, vec, tm = origins, vectors, tmax
+    for crossing in range(max_bounces + 1):
+        hits = intersect(o, vec, tm)
+        hit = np.asarray(hits.geometry) >= 0
+        if not np.any(hit):
+            break
+        idx = np.nonzero(hit)[0]
+        h = hits.take(idx)
+        prim = np.asarray(h.primitive, np.int64)
+        known = (prim >= 0) & (prim < len(scene.triangle_material))
+        alpha = np.ones(len(idx))
+        if np.any(known):
+            alpha[known] = hit_alpha(scene, h.take(known))
+        if crossing == max_bounces:
+            alpha[:] = 1.0
+        transmit[rows[idx]] *= 1.0 - alpha
+        go = (alpha < 1) & (transmit[rows[idx]] > 0)
+        if not np.any(go):
+            break
+        idx, h = idx[go], h.take(go)
+        # restart just past the surface, on the far side, towards the same end point
+        p = o[idx] + np.asarray(h.t, np.float64)[:, None] * vec[idx]
+        n = _normalise(np.asarray(h.normal, np.float64))
+        n *= np.where(np.einsum("ij,ij->i", n, vec[idx]) > 0, 1.0, -1.0)[:, None]
+        eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(p), axis=1))
+        o = p + eps[:, None] * n
+        finite = np.isfinite(tm[idx])
+        vec = np.where(finite[:, None], ends[rows[idx]] - o, vec[idx])
+        tm = tm[idx]
+        rows = rows[idx]
+    return transmit
+
+
 @dataclass
 class Surface:
     """What shading found at N hit points (all (N,3) unless noted): ``diffuse`` is the
@@ -565,6 +766,7 @@ def surface(points, directions, hit, scene: ShadingScene,
     v = np.asarray(hit.v, dtype=np.float64)
     albedo, emission = _albedo(scene, primitive, u, v)
     geometric, normals = _normals(scene, hit, primitive, directions)
+    normals = _normal_mapped(scene, hit, primitive, directions, normals)
     eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
     origins = points + eps[:, None] * geometric
     irradiance = np.zeros((len(points), 3))
@@ -585,8 +787,12 @@ def surface(points, directions, hit, scene: ShadingScene,
             idx = np.nonzero(lit)[0]
             vec = (light.position - origins[idx]
                    if light.kind != "SUN" and not light.sampled else vectors[idx])
-            blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
-            e[idx[blocked]] = 0.0
+            if scene.see_through:      # alpha surfaces let 1 - alpha of the light by
+                e[idx] *= shadow_transmittance(scene, intersect, origins[idx], vec,
+                                               tmax[idx])[:, None]
+            else:
+                blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
+                e[idx[blocked]] = 0.0
         irradiance += e
     direct = albedo / np.pi * irradiance
     ambient = albedo * scene.world.mean_radiance()
@@ -634,8 +840,12 @@ def shift_colour(rgb, g) -> np.ndarray:
 
 
 def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
-          shadows: bool = True, secondary=None, keys=None) -> np.ndarray:
-    """Linear RGBA (N,4) float32 for a TraceResult; alpha is always 1.
+          shadows: bool = True, secondary=None, keys=None,
+          film_transparent: bool = False) -> np.ndarray:
+    """Linear RGBA (N,4) float32 for a TraceResult; alpha is 1 unless
+    ``film_transparent`` (Blender's Film > Transparent): then the world a ray sees,
+    directly or straight through alpha surfaces, is left out and alpha is 1 minus that
+    fraction (premultiplied colours, as Blender's Combined pass).
 
     ``intersect`` (the scene's intersector, see core.intersect) is used for the
     shadow rays; pass None or ``shadows=False`` to skip them. ``secondary``: a
@@ -644,24 +854,36 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     material is metallic or transmissive); ``keys`` (N,) uint64 seed its random numbers
     per ray (default: the ray's index; see ``SecondaryRays.keys``).
     """
-    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0)
+    film = np.zeros(len(np.asarray(result.status).reshape(-1))) if film_transparent else None
+    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0, film=film)
     out = np.ones((len(rgb), 4), dtype=np.float32)
     out[:, :3] = rgb
+    if film is not None:
+        out[:, 3] = 1.0 - film
     return out
 
 
 def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
              shadows: bool = True, secondary=None, keys=None, depth: int = 0,
-             throughput=None) -> np.ndarray:
+             throughput=None, film=None, layer: int = 0) -> np.ndarray:
     """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
     ``depth`` counts the reflections and refractions before this ray, ``throughput``
-    (N,) the weight they left it, see :mod:`core.secondary`)."""
+    (N,) the weight they left it, see :mod:`core.secondary`). Alpha surfaces are seen
+    through with ``secondary`` (:meth:`core.secondary.SecondaryRays.see_through`;
+    without it every surface is opaque); ``layer`` counts the ones this ray already
+    passed. ``film`` (N,) float64, when given, receives the fraction of each ray that
+    reaches the world straight through alpha surfaces only, and that world light is
+    left out (Film Transparent)."""
     status = np.asarray(result.status).reshape(-1)
     n = len(status)
     rgb = np.zeros((n, 3))
     direction = np.asarray(result.direction, dtype=np.float64).reshape(-1, 3)
 
     hit_rows = np.nonzero(status == HIT)[0]
+    see = None
+    if len(hit_rows) and secondary is not None and scene.see_through:
+        see = (hit_rows, hit_alpha(scene, result.hit.take(hit_rows)))
+        hit_rows = hit_rows[see[1] > 0]       # fully transparent: nothing to shade there
     if len(hit_rows):
         hits = result.hit.take(hit_rows)
         position = np.asarray(result.position, dtype=np.float64).reshape(-1, 3)[hit_rows]
@@ -676,11 +898,17 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
                                        intersect, shadows,
                                        None if keys is None
                                        else np.asarray(keys, np.uint64)[hit_rows])
+    if see is not None:
+        secondary.see_through(rgb, see[0], see[1], result, scene, intersect, shadows,
+                              keys, depth, throughput, film, layer)
 
     sky_rows = np.nonzero((status != HIT) & (status != CAPTURED)
                           & (status != MAX_STEPS) & (status != FAILED))[0]
     if len(sky_rows):
         rgb[sky_rows] = scene.world.radiance(direction[sky_rows])
+        if film is not None:          # Film Transparent: the world is the film's alpha
+            rgb[sky_rows] = 0.0
+            film[sky_rows] = 1.0
     for code, colour in UNFINISHED_COLOURS.items():
         rgb[status == code] = colour
     return rgb
