@@ -15,7 +15,12 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   node linked into it, directly or through reroutes), Emission Color * Emission
   Strength, and the default values of Metallic, Roughness, Transmission Weight and IOR
   (traced by core.secondary; a linked one is named in a warning and read as its
-  neutral value); a Diffuse BSDF's Color; an Emission shader. Any other surface shader uses
+  neutral value); its Alpha (the default value, or an Image Texture's Alpha output
+  linked into it: cut-outs) and a Normal Map node linked into its Normal (Tangent space
+  with the UV map it names, else the active render one, from the evaluated mesh's
+  MikkTSpace tangents, read only for meshes whose materials need them; World space;
+  its Strength, and its Color as a value or an Image Texture); a Diffuse BSDF's
+  Color; an Emission shader. Any other surface shader uses
   the material's viewport display colour. Objects without material are grey 0.8
   (what Cycles shows).
 * Lights: point, sun, spot, area, with their world matrices (instanced lights too),
@@ -123,6 +128,60 @@ def _mesh_arrays(me) -> _MeshArrays:
     return _MeshArrays(positions, slot, uv, normals)
 
 
+def _uv_layer(me, name: str):
+    """The UV map ``name`` of a mesh ('' : the active render one, as the Normal Map
+    node and the texture coordinates take it), or None."""
+    if not name:
+        return next((lay for lay in me.uv_layers if lay.active_render), me.uv_layers.active)
+    return me.uv_layers.get(name)
+
+
+def _mesh_tangents(me, uv_name: str, owner: str, warn) -> Optional[tuple]:
+    """Per-corner MikkTSpace tangents (T,3,3) and bitangent signs (T,3) of an evaluated
+    mesh for the UV map ``uv_name`` (Blender's own, ``calc_tangents``), or None (with a
+    warning) when it has no such UV map or they cannot be computed."""
+    n_tri = len(me.loop_triangles)
+    if n_tri == 0:
+        return np.zeros((0, 3, 3), np.float32), np.zeros((0, 3), np.float32)
+    layer = _uv_layer(me, uv_name)
+    if layer is None:
+        warn(f"object '{owner}': no UV map '{uv_name or '(active render)'}' for its normal "
+             "map: the normal map is not applied there")
+        return None
+    try:
+        me.calc_tangents(uvmap=layer.name)
+    except RuntimeError as error:
+        warn(f"object '{owner}': tangents for its normal map cannot be computed ({error}): "
+             "the normal map is not applied there")
+        return None
+    try:
+        n_loop = len(me.loops)
+        tangent = np.empty(n_loop * 3, np.float32)
+        me.loops.foreach_get("tangent", tangent)
+        sign = np.empty(n_loop, np.float32)
+        me.loops.foreach_get("bitangent_sign", sign)
+    finally:
+        me.free_tangents()
+    loops = np.empty(n_tri * 3, np.int32)
+    me.loop_triangles.foreach_get("loops", loops)
+    return (tangent.reshape(-1, 3)[loops].reshape(-1, 3, 3),
+            sign[loops].reshape(-1, 3))
+
+
+def _tangents_to_world(tangents: tuple, matrix) -> tuple:
+    """World-space unit corner tangents and signs for one instance matrix: tangents are
+    surface directions (they transform with the matrix); a mirroring matrix flips the
+    bitangent, so the sign flips with it."""
+    m = np.array(matrix, dtype=np.float64)
+    linear = m[:3, :3]
+    t = tangents[0].reshape(-1, 3).astype(np.float64) @ linear.T
+    length = np.linalg.norm(t, axis=1, keepdims=True)
+    t = np.where(length > 0, t / np.where(length > 0, length, 1), 0)
+    flip = -1.0 if np.linalg.det(linear) < 0 else 1.0
+    return (t.reshape(-1, 3, 3).astype(np.float32),
+            (tangents[1] * flip).astype(np.float32))
+
+
 def _to_world(arrays: _MeshArrays, matrix) -> tuple:
     """World-space corners and unit corner normals for one instance matrix."""
     m = np.array(matrix, dtype=np.float64)
@@ -172,6 +231,18 @@ def _follow(socket):
     return node
 
 
+def _follow_socket(socket):
+    """The output socket feeding ``socket`` (through reroutes), or None when unlinked."""
+    if not socket.is_linked:
+        return None
+    link = socket.links[0]
+    while link.from_node.type == "REROUTE":
+        if not link.from_node.inputs[0].is_linked:
+            return None
+        link = link.from_node.inputs[0].links[0]
+    return link.from_socket
+
+
 def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
@@ -209,6 +280,10 @@ class _Converter:
         self.materials: List[Material] = []
         self._index: Dict[object, int] = {}
         self._images: Dict[str, Optional[np.ndarray]] = {}
+        #: global material index -> the UV map its tangent-space normal map names
+        #: ('' : the active render one)
+        self.tangent_uv: Dict[int, str] = {}
+        self._pending_uv: Dict[object, str] = {}    # material pointer -> that UV map
 
     def warn(self, text: str) -> None:
         if text not in self.warnings:
@@ -230,7 +305,24 @@ class _Converter:
             self._index[key] = len(self.materials)
             self.materials.append(Material(name=DEFAULT_MATERIAL_NAME, base_color=DEFAULT_GREY)
                                   if material is None else self._convert(material))
+            uv = self._pending_uv.pop(key, None)
+            if uv is not None:
+                self.tangent_uv[self._index[key]] = uv
         return self._index[key]
+
+    def mesh_tangent_uv(self, material_slots, owner: str) -> Optional[str]:
+        """The UV map the tangents of a mesh with these slots are computed for (None:
+        no slot material has a tangent-space normal map: nothing is computed)."""
+        slots = [slot.material for slot in material_slots] or [None]
+        names = [self.tangent_uv[i] for i in dict.fromkeys(self.index(m) for m in slots)
+                 if i in self.tangent_uv]
+        if not names:
+            return None
+        if len(set(names)) > 1:
+            self.warn(f"object '{owner}': its materials' normal maps name different UV maps "
+                      f"({', '.join(repr(n or '(active render)') for n in dict.fromkeys(names))}); "
+                      f"tangents of '{names[0] or '(active render)'}' are used for all")
+        return names[0]
 
     def _convert(self, material) -> Material:
         name = material.original.name
@@ -252,7 +344,9 @@ class _Converter:
                           "(a linked input is read as its neutral value; the rest is "
                           "shaded as base colour + emission + metallic/transmission)")
             return replace(self._colour(name, surface.inputs["Base Color"], emission),
-                           **_principled_values(surface))
+                           **_principled_values(surface),
+                           **self._alpha(name, surface.inputs.get("Alpha")),
+                           **self._normal_map(material, name, surface.inputs.get("Normal")))
         if surface.type == "BSDF_DIFFUSE":
             return self._colour(name, surface.inputs["Color"], np.zeros(3))
         if surface.type == "EMISSION":
@@ -262,6 +356,80 @@ class _Converter:
         self.warn(f"material '{name}': {surface.bl_label} is shaded as a diffuse surface "
                   "in its viewport display colour")
         return fallback
+
+    def _alpha(self, name, socket) -> dict:
+        """Material fields of a Principled Alpha: its value, or an Image Texture's Alpha
+        output (a cut-out); anything else feeding it is named and read as 1."""
+        if socket is None:
+            return {}
+        source = _follow_socket(socket)
+        if source is None:
+            value = float(socket.default_value)
+            return {"alpha": min(max(value, 0.0), 1.0) if np.isfinite(value) else 1.0}
+        node = source.node
+        if node.type == "TEX_IMAGE" and source.name == "Alpha" and node.image is not None:
+            self._texture_vector(name, node)
+            if node.image.alpha_mode == "NONE":       # Blender: its Alpha output is 1
+                return {}
+            pixels = self.image(node.image)
+            if pixels is not None:
+                return {"alpha_texture": pixels,
+                        "alpha_interpolation": _interpolation(node)}
+            return {}
+        self.warn(f"material '{name}': '{node.bl_label}' ({source.name}) feeding Alpha is "
+                  "not evaluated; the surface is opaque")
+        return {}
+
+    def _normal_map(self, material, name, socket) -> dict:
+        """Material fields of a Normal Map node feeding a Principled Normal (Tangent or
+        World space); records the UV map its tangents need. Anything else (a Bump node,
+        Object space) is named in a warning and the normal is left as it is."""
+        if socket is None:
+            return {}
+        node = _follow(socket)
+        if node is None:
+            return {}
+        if node.type != "NORMAL_MAP":
+            self.warn(f"material '{name}': '{node.bl_label}' feeding Normal is not "
+                      "evaluated; the surface's own normal is used")
+            return {}
+        if node.space not in ("TANGENT", "WORLD", "BLENDER_WORLD"):
+            self.warn(f"material '{name}': a Normal Map in {node.space.replace('_', ' ')} "
+                      "space is not read; the surface's own normal is used")
+            return {}
+        strength = node.inputs["Strength"]
+        if strength.is_linked:
+            self.warn(f"material '{name}': a linked Normal Map Strength is not evaluated; "
+                      "its value is used")
+        value = float(strength.default_value)
+        fields = {"normal_map_strength": min(max(value, 0.0), 10.0) if np.isfinite(value)
+                  else 1.0, "normal_map_space": node.space}
+        colour = node.inputs["Color"]
+        source = _follow(colour)
+        pixels = None
+        if source is not None and source.type == "TEX_IMAGE" and source.image is not None:
+            self._texture_vector(name, source)
+            pixels = self.image(source.image)
+            fields["normal_map_interpolation"] = _interpolation(source)
+        elif source is not None:
+            self.warn(f"material '{name}': '{source.bl_label}' feeding the Normal Map's "
+                      "Color is not evaluated; its default colour is used")
+        if pixels is None:
+            pixels = np.array([[list(colour.default_value[:3]) + [1.0]]], np.float32)
+        fields["normal_map"] = pixels
+        if node.space == "TANGENT":
+            self._pending_uv[material.original.as_pointer()] = node.uv_map
+        return fields
+
+    def _texture_vector(self, name, node) -> None:
+        """Image Textures are read at the active render UV map: a node feeding their
+        Vector is named."""
+        vector = node.inputs.get("Vector")
+        source = _follow(vector) if vector is not None else None
+        if source is not None:
+            self.warn(f"material '{name}': '{source.bl_label}' feeding the Vector of image "
+                      f"'{node.image.name}' is not evaluated; the active render UV map is "
+                      "used")
 
     def _colour(self, name, socket, emission) -> Material:
         """Material whose albedo comes from ``socket`` (a colour or an Image Texture)."""
@@ -282,9 +450,15 @@ class _Converter:
 
 # -------------------------------------------------------------------- lights, world
 
+def _interpolation(node) -> str:
+    """An Image Texture node's interpolation as core.shading reads it."""
+    return "Closest" if node.interpolation == "Closest" else "Linear"
+
+
 #: Principled BSDF inputs the shading does not read, with the value at which they change
-#: nothing (a warning names every one that is set otherwise, or linked)
-_PRINCIPLED_NEUTRAL = {"Alpha": 1.0, "Coat Weight": 0.0, "Sheen Weight": 0.0,
+#: nothing (a warning names every one that is set otherwise, or linked); Alpha and
+#: Normal are read (Converter._alpha, _normal_map), which name what they cannot read
+_PRINCIPLED_NEUTRAL = {"Coat Weight": 0.0, "Sheen Weight": 0.0,
                        "Subsurface Weight": 0.0}
 #: Principled BSDF inputs read from their default values -> the core.shading.Material
 #: field and the value a *linked* one is read as (a warning names it: a texture or node
@@ -319,9 +493,6 @@ def _unread_principled_inputs(node) -> list:
         socket = node.inputs.get(key)
         if socket is not None and socket.is_linked:
             out.append(f"{key} (linked)")
-    normal = node.inputs.get("Normal")
-    if normal is not None and normal.is_linked:
-        out.append("Normal map")
     return out
 
 
@@ -419,9 +590,19 @@ def _instance_name(inst) -> str:
 
 def _converted_mesh(ob) -> Optional[_MeshArrays]:
     """Arrays of a curve/text/surface/metaball through ``to_mesh`` (freed at once)."""
+    return _converted_mesh_and_tangents(ob)[0]
+
+
+def _converted_mesh_and_tangents(ob, tangent_uv: Optional[str] = None, warn=None) -> tuple:
+    """:func:`_converted_mesh`, and its tangents when ``tangent_uv`` is not None (see
+    :func:`_mesh_tangents`)."""
     me = ob.to_mesh()
     try:
-        return None if me is None else _mesh_arrays(me)
+        if me is None:
+            return None, None
+        tangents = (None if tangent_uv is None
+                    else _mesh_tangents(me, tangent_uv, ob.name, warn))
+        return _mesh_arrays(me), tangents
     finally:
         ob.to_mesh_clear()
 
@@ -433,14 +614,15 @@ class _Collector:
         self.warnings: List[str] = []
         self.converter = _Converter(self.warnings)
         self.parts = {"tris": [], "normals": [], "uvs": [], "mats": [], "geoms": [],
-                      "mat_pass": []}
+                      "mat_pass": [], "tangents": [], "signs": []}
         self.names: List[str] = []
         self.pass_index: List[int] = []
         self.lights: List[Light] = []
 
     def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
-             pass_index: int = 0) -> None:
-        """Add one mesh instance: world-space corners, slot -> global material index."""
+             pass_index: int = 0, tangents: Optional[tuple] = None) -> None:
+        """Add one mesh instance: world-space corners, slot -> global material index
+        (``tangents``: its object-space (tangents, signs) for normal maps, or None)."""
         if arrays is None or len(arrays.positions) == 0:
             return
         corners, corner_normals = _to_world(arrays, matrix)
@@ -457,6 +639,10 @@ class _Collector:
         passes = np.array([getattr(m, "pass_index", 0) if m is not None else 0 for m in slots],
                           np.int32)
         self.parts["mat_pass"].append(passes[np.clip(arrays.slot, 0, len(passes) - 1)])
+        world_tangents = (None if tangents is None
+                          else _tangents_to_world(tangents, matrix))
+        self.parts["tangents"].append(None if world_tangents is None else world_tangents[0])
+        self.parts["signs"].append(None if world_tangents is None else world_tangents[1])
         self.names.append(name)
         self.pass_index.append(int(pass_index))
 
@@ -477,10 +663,20 @@ class _Collector:
         triangle_uv = join("uvs", (0, 3, 2), np.float32)
         materials = self.converter.materials or [
             Material(name=DEFAULT_MATERIAL_NAME, base_color=DEFAULT_GREY)]
+        tangents = signs = None
+        if any(t is not None for t in self.parts["tangents"]):
+            # meshes without normal-mapped materials get zero tangents (left unmapped)
+            tangents = np.concatenate([
+                np.zeros((len(c), 3, 3), np.float32) if t is None else t
+                for t, c in zip(self.parts["tangents"], self.parts["tris"])])
+            signs = np.concatenate([
+                np.zeros((len(c), 3), np.float32) if t is None else t
+                for t, c in zip(self.parts["signs"], self.parts["tris"])])
         shading = ShadingScene(materials=materials, triangle_material=triangle_material,
                                triangle_uv=triangle_uv, lights=self.lights,
                                world=_world(world, self.converter),
-                               triangle_normals=join("normals", (0, 3, 3), np.float32))
+                               triangle_normals=join("normals", (0, 3, 3), np.float32),
+                               triangle_tangents=tangents, triangle_tangent_sign=signs)
         return SceneExport(triangles=join("tris", (0, 3, 3), np.float32),
                            triangle_geometry=join("geoms", (0,), np.int32),
                            triangle_material=triangle_material, triangle_uv=triangle_uv,
@@ -500,6 +696,7 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
         for_render = depsgraph.mode == "RENDER"
     out = _Collector()
     cache: Dict[tuple, _MeshArrays] = {}
+    tangent_cache: Dict[tuple, Optional[tuple]] = {}
     # Blender >= 3.0 evaluates curves, text, surfaces and metaballs into a MESH
     # instance of the object itself; only where none comes is to_mesh() needed
     # (else the surface would be there twice).
@@ -518,8 +715,15 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
             key = (me.as_pointer(), len(me.vertices), len(me.loops), len(me.loop_triangles))
             if key not in cache:
                 cache[key] = _mesh_arrays(me)
+            uv = out.converter.mesh_tangent_uv(ob.material_slots, ob.name)
+            tangents = None
+            if uv is not None:          # MikkTSpace costs: only for normal-mapped meshes
+                if (key, uv) not in tangent_cache:
+                    tangent_cache[(key, uv)] = _mesh_tangents(me, uv, ob.name,
+                                                              out.converter.warn)
+                tangents = tangent_cache[(key, uv)]
             out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst),
-                     ob.pass_index)
+                     ob.pass_index, tangents)
         elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
             convertible[ob.original.as_pointer()] = (ob, np.array(inst.matrix_world))
         elif ob.type in UNSUPPORTED_TYPES:
@@ -527,7 +731,9 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
                                "and is left out")
     for key, (ob, matrix) in convertible.items():
         if key not in meshed:
-            out.mesh(_converted_mesh(ob), matrix, ob.material_slots, ob.name, ob.pass_index)
+            uv = out.converter.mesh_tangent_uv(ob.material_slots, ob.name)
+            arrays, tangents = _converted_mesh_and_tangents(ob, uv, out.converter.warn)
+            out.mesh(arrays, matrix, ob.material_slots, ob.name, ob.pass_index, tangents)
     return out.finish(depsgraph.scene.world)
 
 

@@ -671,6 +671,7 @@ def _normal_mapped(scene: ShadingScene, hit, primitive, directions, normals) -> 
             b = sign[:, None] * np.cross(n, t)
             mapped = _normalise(x[:, None] * t + y[:, None] * b + z[:, None] * n)
             mapped *= side[sel, None]
+            mapped[~np.any(t != 0, axis=1)] = 0.0      # no tangent there: left unmapped
         else:
             if mat.normal_map_space == "BLENDER_WORLD":
                 c[:, 1:] *= -1.0

@@ -164,8 +164,11 @@ class RenderJob:
             on_disk = ((np.asarray(result.status) == core.Status.HIT)
                        & (np.asarray(result.hit.geometry) == self.disk_geometry))
             result.status[on_disk] = core.Status.ESCAPED      # not a material: shaded below
+        # film_transparent: the world seen through alpha surfaces is alpha too (for the
+        # rest it changes nothing: escaped rays are cleared below as before)
         colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect,
-                                               secondary=self.secondary, keys=keys),
+                                               secondary=self.secondary, keys=keys,
+                                               film_transparent=self.transparent),
                             np.float32)
         if on_disk is not None:
             result.status[on_disk] = core.Status.HIT

@@ -282,12 +282,14 @@ def test_clip_start_and_end_hide_what_cycles_hides(ext):
 def test_unread_material_inputs_are_named(ext):
     scene, floor, _cam = floor_scene()
     bsdf = floor.data.materials[0].node_tree.nodes["Principled BSDF"]
-    bsdf.inputs["Alpha"].default_value = 0.5
+    bsdf.inputs["Sheen Weight"].default_value = 0.5
     bsdf.inputs["Coat Weight"].default_value = 0.5
     bsdf.inputs["Metallic"].default_value = 1.0          # honoured (core.secondary)
+    bsdf.inputs["Alpha"].default_value = 0.5             # honoured (alpha, issue 13)
     last = f12(scene, ext)
     line = next(w for w in last["warnings"] if "material 'Red'" in w)
-    assert "Alpha" in line and "Coat Weight" in line and "Metallic" not in line
+    assert "Sheen Weight" in line and "Coat Weight" in line and "Metallic" not in line
+    assert "Alpha" not in line
 
 
 def test_renders_that_cannot_fit_are_refused_before_allocating(ext):

@@ -355,14 +355,14 @@ def test_principled_metallic_roughness_transmission_and_ior_are_read():
     scene_export._Converter(warnings)._convert(glass)
     assert warnings == []                          # honoured inputs are not "unread" any more
     # a linked input is not evaluated: named in the warning, read as its neutral value
-    rough, bsdf = _principled("Noisy", **{"Metallic": 1.0, "Alpha": 0.5})
+    rough, bsdf = _principled("Noisy", **{"Metallic": 1.0, "Sheen Weight": 0.5})
     noise = rough.node_tree.nodes.new("ShaderNodeTexNoise")
     rough.node_tree.links.new(noise.outputs["Fac"], bsdf.inputs["Roughness"])
     warnings = []
     mat = scene_export._Converter(warnings)._convert(rough)
     assert mat.metallic == 1.0 and mat.roughness == 0.5
     assert len(warnings) == 1 and "Roughness (linked)" in warnings[0] \
-        and "Alpha" in warnings[0] and "Metallic," not in warnings[0]
+        and "Sheen Weight" in warnings[0] and "Metallic," not in warnings[0]
     # Blender's defaults give the diffuse material of before
     plain, _ = _principled("Plain")
     mat = scene_export._Converter([])._convert(plain)
