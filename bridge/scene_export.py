@@ -18,7 +18,8 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   neutral value); its Alpha (the default value, or an Image Texture's Alpha output
   linked into it: cut-outs) and a Normal Map node linked into its Normal (Tangent space
   with the UV map it names, else the active render one, from the evaluated mesh's
-  MikkTSpace tangents, read only for meshes whose materials need them; World space;
+  MikkTSpace tangents, read only for meshes whose materials need them; Object and
+  World space, Blender's too;
   its Strength, and its Color as a value or an Image Texture); a Diffuse BSDF's
   Color; an Emission shader. Any other surface shader uses
   the material's viewport display colour. Objects without material are grey 0.8
@@ -381,9 +382,9 @@ class _Converter:
         return {}
 
     def _normal_map(self, material, name, socket) -> dict:
-        """Material fields of a Normal Map node feeding a Principled Normal (Tangent or
-        World space); records the UV map its tangents need. Anything else (a Bump node,
-        Object space) is named in a warning and the normal is left as it is."""
+        """Material fields of a Normal Map node feeding a Principled Normal (any space);
+        records the UV map its tangents need. Anything else (a Bump node) is named in a
+        warning and the normal is left as it is."""
         if socket is None:
             return {}
         node = _follow(socket)
@@ -392,10 +393,6 @@ class _Converter:
         if node.type != "NORMAL_MAP":
             self.warn(f"material '{name}': '{node.bl_label}' feeding Normal is not "
                       "evaluated; the surface's own normal is used")
-            return {}
-        if node.space not in ("TANGENT", "WORLD", "BLENDER_WORLD"):
-            self.warn(f"material '{name}': a Normal Map in {node.space.replace('_', ' ')} "
-                      "space is not read; the surface's own normal is used")
             return {}
         strength = node.inputs["Strength"]
         if strength.is_linked:
@@ -617,6 +614,7 @@ class _Collector:
                       "mat_pass": [], "tangents": [], "signs": []}
         self.names: List[str] = []
         self.pass_index: List[int] = []
+        self.normal_matrices: List[np.ndarray] = []   # per instance, for object space
         self.lights: List[Light] = []
 
     def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
@@ -643,6 +641,9 @@ class _Collector:
                           else _tangents_to_world(tangents, matrix))
         self.parts["tangents"].append(None if world_tangents is None else world_tangents[0])
         self.parts["signs"].append(None if world_tangents is None else world_tangents[1])
+        linear = np.array(matrix, dtype=np.float64)[:3, :3]
+        self.normal_matrices.append(np.linalg.inv(linear).T if abs(np.linalg.det(linear))
+                                    > 1e-30 else linear)
         self.names.append(name)
         self.pass_index.append(int(pass_index))
 
@@ -676,7 +677,12 @@ class _Collector:
                                triangle_uv=triangle_uv, lights=self.lights,
                                world=_world(world, self.converter),
                                triangle_normals=join("normals", (0, 3, 3), np.float32),
-                               triangle_tangents=tangents, triangle_tangent_sign=signs)
+                               triangle_tangents=tangents, triangle_tangent_sign=signs,
+                               object_normal_matrices=(
+                                   np.array(self.normal_matrices).reshape(-1, 3, 3)
+                                   if any(m.normal_map is not None
+                                          and m.normal_map_space.endswith("OBJECT")
+                                          for m in materials) else None))
         return SceneExport(triangles=join("tris", (0, 3, 3), np.float32),
                            triangle_geometry=join("geoms", (0,), np.int32),
                            triangle_material=triangle_material, triangle_uv=triangle_uv,

@@ -73,8 +73,8 @@ HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = (Status.HIT, Status.ESCAPED, Status.
 UNFINISHED_COLOURS = {MAX_STEPS: (1.0, 0.35, 0.0), FAILED: (1.0, 0.0, 1.0)}
 
 LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
-#: Normal Map node spaces read (Blender's names); Object space is not (a warning says so)
-NORMAL_MAP_SPACES = ("TANGENT", "WORLD", "BLENDER_WORLD")
+#: Normal Map node spaces read (Blender's names)
+NORMAL_MAP_SPACES = ("TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD")
 #: surfaces a ray (camera or shadow) passes through before it stops: Cycles' default
 #: Light Paths > Max Bounces > Transparent
 TRANSPARENT_MAX_BOUNCES = 8
@@ -309,6 +309,9 @@ class ShadingScene:
     triangle_normals: Optional[np.ndarray] = None  # (T,3) face or (T,3,3) corner normals
     triangle_tangents: Optional[np.ndarray] = None  # (T,3,3) corner MikkTSpace tangents
     triangle_tangent_sign: Optional[np.ndarray] = None  # (T,3) their bitangent signs
+    #: (G,3,3) per mesh instance (``Hits.geometry``): object -> world for normals (the
+    #: inverse transpose), for Object-space normal maps
+    object_normal_matrices: Optional[np.ndarray] = None
 
     @property
     def specular(self) -> bool:
@@ -343,6 +346,12 @@ class ShadingScene:
             if len(self.triangle_tangent_sign) != len(self.triangle_tangents):
                 raise ValueError("ShadingScene.triangle_tangent_sign must have one row per "
                                  "triangle of triangle_tangents")
+        if self.object_normal_matrices is not None:
+            mats = np.asarray(self.object_normal_matrices, np.float64)
+            if mats.ndim != 3 or mats.shape[1:] != (3, 3):
+                raise ValueError("ShadingScene.object_normal_matrices must be (G,3,3), got "
+                                 f"shape {mats.shape}")
+            self.object_normal_matrices = mats
 
 
 def equirectangular_uv(directions: np.ndarray):
@@ -627,9 +636,10 @@ def _normal_mapped(scene: ShadingScene, hit, primitive, directions, normals) -> 
     x, y by s and moves z to 1 - clamp(s, 0, 1) (1 - z), and the normal is
     normalize(x T + y B + z N) with the interpolated (unnormalised) corner tangent T,
     outward normal N (the face's on flat meshes) and B = sign N x T, turned to the side
-    the ray arrives from. World space: normalize(2c - 1) (BLENDER_WORLD negates y and
-    z), turned likewise, and blended as normalize(n + s (n' - n)). A zero or
-    non-finite result keeps the unmapped normal."""
+    the ray arrives from. Object / world space: 2c - 1 (the BLENDER_ spaces negate y
+    and z), through the instance's normal matrix for object space, normalised, turned
+    likewise, and blended as normalize(n + s (n' - n)). A zero or non-finite result
+    (or no tangent / matrix there) keeps the unmapped normal."""
     if not any(m.normal_map is not None for m in scene.materials) or not len(primitive):
         return normals
     out = normals.copy()
@@ -673,11 +683,21 @@ def _normal_mapped(scene: ShadingScene, hit, primitive, directions, normals) -> 
             mapped *= side[sel, None]
             mapped[~np.any(t != 0, axis=1)] = 0.0      # no tangent there: left unmapped
         else:
-            if mat.normal_map_space == "BLENDER_WORLD":
+            if mat.normal_map_space.startswith("BLENDER_"):
                 c[:, 1:] *= -1.0
+            if mat.normal_map_space.endswith("OBJECT"):
+                geometry = np.asarray(hit.geometry, np.int64)[sel]
+                mats = scene.object_normal_matrices
+                known = ((geometry >= 0) & (geometry < len(mats)) if mats is not None
+                         else np.zeros(len(sel), bool))
+                if mats is not None and np.any(known):
+                    c[known] = np.einsum("nij,nj->ni", mats[geometry[known]], c[known])
+            else:
+                known = np.ones(len(sel), bool)
             mapped = _normalise(c) * side[sel, None]
             if s != 1.0:
                 mapped = _normalise(normals[sel] + (mapped - normals[sel]) * s)
+            mapped[~known] = 0.0                 # no matrix there: left unmapped
         good = np.all(np.isfinite(mapped), axis=1) & np.any(mapped != 0, axis=1)
         out[sel[good]] = mapped[good]
     return out

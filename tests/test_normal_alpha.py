@@ -143,6 +143,31 @@ def test_world_space_normal_map_and_its_strength_blend():
                                        max(n @ -sun.direction, 0), rtol=1e-6)
 
 
+def test_object_space_normal_map_goes_through_the_instances_normal_matrix():
+    colour = (0.62, 0.41, 0.93)
+    sun = Light(kind="SUN", direction=unit([-0.5, 0.3, -1]), power=np.pi)
+    o, d = down_rays(POINTS)
+    angle = 0.3                                  # the instance is turned about Z
+    turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0],
+                     [0, 0, 1.0]])
+    normal_matrix = np.linalg.inv(turn @ np.diag([1.0, 2.0, 1.0])).T
+    for space, flip in (("OBJECT", 1.0), ("BLENDER_OBJECT", -1.0)):
+        mat = Material(base_color=(1, 1, 1), normal_map=constant(colour),
+                       normal_map_space=space)
+        scene, tris = scene_of([quad()], [mat], [sun])
+        scene.object_normal_matrices = normal_matrix[None]
+        res = core.trace(FLAT, o, d, intersect=tris)
+        c = 2 * (np.asarray(colour, np.float32).astype(float) - 0.5)
+        c[1:] *= flip
+        n = unit(normal_matrix @ c)
+        np.testing.assert_allclose(shade(res, scene, tris)[:, 0], max(n @ -sun.direction, 0),
+                                   rtol=1e-6)
+        # no matrix for the instance: the normal is left as it is
+        scene.object_normal_matrices = None
+        np.testing.assert_allclose(shade(res, scene, tris)[:, 0], -sun.direction[2],
+                                   rtol=1e-6)
+
+
 def test_a_mirror_with_a_tilted_normal_map_reflects_about_the_tilted_normal():
     colour = (0.5 + 0.5 * 0.25, 0.5 - 0.5 * 0.1, 0.5 + 0.5 * 0.95)
     mirror = Material(base_color=(1, 1, 1), metallic=1.0, roughness=0.0,
@@ -286,7 +311,7 @@ def test_opaque_scenes_make_no_extra_intersector_calls():
 def test_bad_alpha_and_normal_map_values_are_refused_with_the_field_named():
     for kwargs, field in (({"alpha": 1.5}, "Material.alpha"),
                           ({"normal_map_strength": -1}, "normal_map_strength"),
-                          ({"normal_map_space": "OBJECT"}, "normal_map_space"),
+                          ({"normal_map_space": "CAMERA"}, "normal_map_space"),
                           ({"normal_map": np.zeros((2, 2))}, "Material.normal_map"),
                           ({"alpha_interpolation": "Cubic"}, "alpha_interpolation")):
         with pytest.raises(ValueError, match=field):

@@ -108,7 +108,7 @@ def test_export_reads_a_normal_map_image_and_an_image_alpha_without_warnings():
     assert out.shading.triangle_tangents is None
 
 
-def test_a_bump_node_object_space_or_a_math_alpha_are_named_and_not_applied():
+def test_a_bump_node_or_a_math_alpha_are_named_and_not_applied():
     ob = plane()
     mat, tree, bsdf = principled("Bumped")
     bump = tree.nodes.new("ShaderNodeBump")
@@ -116,15 +116,29 @@ def test_a_bump_node_object_space_or_a_math_alpha_are_named_and_not_applied():
     math_node = tree.nodes.new("ShaderNodeMath")
     tree.links.new(math_node.outputs["Value"], bsdf.inputs["Alpha"])
     ob.data.materials.append(mat)
-    objectspace, _ = normal_mapped("Object space", space="OBJECT")
-    ob.data.materials.append(objectspace)
     out = export()
     text = " | ".join(out.warnings)
     assert "'Bump' feeding Normal" in text and "'Math' (Value) feeding Alpha" in text
-    assert "OBJECT space" in text
     assert all(m.normal_map is None and m.alpha == 1.0 and m.alpha_texture is None
                for m in out.shading.materials)
     assert out.shading.triangle_tangents is None
+
+
+def test_an_object_space_normal_map_is_read_with_each_instances_normal_matrix():
+    from mathutils import Euler
+    ob = plane(location=(0, 0, 1), rotation=(0.4, 0.0, 0.7))
+    ob.scale = (1.0, 2.0, 1.0)
+    mat, _nm = normal_mapped("Object", colour=(0.6, 0.5, 0.9, 1.0), space="OBJECT")
+    ob.data.materials.append(mat)
+    plane(location=(5, 0, 0))                              # no normal map: no tangents
+    out = export()
+    assert out.warnings == [] and out.shading.triangle_tangents is None
+    m = out.shading.materials[0]
+    assert m.normal_map_space == "OBJECT"
+    linear = np.array(Euler((0.4, 0.0, 0.7), "XYZ").to_matrix()) @ np.diag([1.0, 2.0, 1.0])
+    index = out.object_names.index(ob.name)
+    np.testing.assert_allclose(out.shading.object_normal_matrices[index],
+                               np.linalg.inv(linear).T, atol=1e-6)    # float32 matrix_world
 
 
 def _set_uv(ob, fn):
