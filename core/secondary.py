@@ -213,10 +213,10 @@ def outward(scene, hit) -> np.ndarray:
 @dataclass
 class Spawned:
     """Secondary rays of one generation, M of them: ``parent`` (M,) the hit row each
-    came from, ``kind`` (M,) 0 reflected / 1 refracted / 2 straight through an alpha
-    surface, ``weight`` (M,3) what their
-    radiance is multiplied by, ``throughput`` (M,) the largest channel of the product
-    of the weights from the camera, ``keys`` (M,) their random streams."""
+    came from, ``kind`` (M,) 0 reflected / 1 refracted / 2 straight on through an
+    alpha surface, ``weight`` (M,3) what their radiance is multiplied by,
+    ``throughput`` (M,) the largest channel of the product of the weights from the
+    camera, ``keys`` (M,) their random streams."""
 
     parent: np.ndarray
     kind: np.ndarray
@@ -237,7 +237,8 @@ class SecondaryRays:
     secondary rays (default: the one :func:`core.shading.shade` is given for shadow
     rays; never a camera's Clip Start). ``max_depth``: generations of secondary rays
     (0: none); ``seed``: the random streams of rough surfaces; ``min_weight``: see the
-    module text; ``transparent_depth``: alpha surfaces one ray goes through. Holds only what the render job holds (picklable when the field is)."""
+    module text; ``transparent_depth``: alpha surfaces one ray goes on through. Holds
+    only what the render job holds (picklable when the field is)."""
 
     def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
                  intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
