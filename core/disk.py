@@ -479,6 +479,32 @@ class AccretionDisk:
             g = ut_o * (1.0 - om_o * bz) / (self.u_t(r) * (1.0 - self.omega(r) * bz))
         return np.where(np.isfinite(g) & (g > 0), g, np.nan)
 
+    # -------------------------------------------------------------- an emitter geometry
+    def light(self, points, momenta, field=None, origins=None, observer_energy=None):
+        """Observed RGB (M,3) of rays that ended on the disk at ``points`` with traced
+        ``momenta`` (the emitter hook of core.relativity / core.shading.radiance):
+        ``field`` None: unshifted (g = 1, Frequency Shift off); ``observer_energy`` None:
+        seen by the camera (the field's observer) at ``origins``, g =
+        :meth:`frequency_shift`; else g = observer_energy / (u^t (1 - Omega b_z)),
+        observer_energy the observer's -k . u (E = 1), e.g. of a mirror. g <= 0 or not
+        finite (no circular orbit there): black."""
+        q = np.asarray(points, float).reshape(-1, 3)
+        if field is None:
+            g = np.ones(len(q))
+        elif observer_energy is None:
+            g = self.frequency_shift(q, np.asarray(momenta, float).reshape(-1, 3), field,
+                                     np.asarray(origins, float))
+            g = np.where(np.isfinite(g), g, 0.0)
+        else:
+            self.check_field(field)
+            bz = self.photon_lz(q, np.asarray(momenta, float).reshape(-1, 3))
+            r = self.areal_radius(q)
+            e = np.asarray(observer_energy, float).reshape(-1)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                g = e / (self.u_t(r) * (1.0 - self.omega(r) * bz))
+            g = np.where(np.isfinite(g) & (g > 0), g, 0.0)
+        return self.emission(self.areal_radius(q), g, self.azimuth(q))
+
     # -------------------------------------------------------------- one call for a render
     def radiance(self, result, field, observer_origins, geometry=0):
         """Observed RGB (N,3) of every ray of a TraceResult: :meth:`emission` through

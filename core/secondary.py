@@ -364,7 +364,9 @@ class SecondaryRays:
         if len(rays):
             result = self.trace_rays(rays, intersect)
             light = shading.radiance(result, scene, intersect, shadows, self, rays.keys,
-                                     depth + 1, throughput=rays.throughput)
+                                     depth + 1, throughput=rays.throughput,
+                                     origins=rays.origins, directions=rays.directions,
+                                     observer_geometry=np.asarray(hit.geometry)[rays.parent])
             np.add.at(colour, rays.parent, rays.weight * light)
         return colour
 

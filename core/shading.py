@@ -270,6 +270,9 @@ class ShadingScene:
     lights: List[Light] = field(default_factory=list)
     world: World = field(default_factory=World)
     triangle_normals: Optional[np.ndarray] = None  # (T,3) face or (T,3,3) corner normals
+    #: a core.relativity.Relativity (emitter geometries, frequency shifts of secondary
+    #: rays, moving surfaces), or None: every surface at rest, nothing shifted here
+    relativity: Optional[object] = None
 
     @property
     def specular(self) -> bool:
@@ -634,7 +637,8 @@ def shift_colour(rgb, g) -> np.ndarray:
 
 
 def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
-          shadows: bool = True, secondary=None, keys=None) -> np.ndarray:
+          shadows: bool = True, secondary=None, keys=None, origins=None,
+          directions=None) -> np.ndarray:
     """Linear RGBA (N,4) float32 for a TraceResult; alpha is always 1.
 
     ``intersect`` (the scene's intersector, see core.intersect) is used for the
@@ -642,9 +646,13 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     :class:`core.secondary.SecondaryRays` that traces the reflected and refracted rays
     of metallic and transmissive materials (None: every surface is diffuse, as when no
     material is metallic or transmissive); ``keys`` (N,) uint64 seed its random numbers
-    per ray (default: the ray's index; see ``SecondaryRays.keys``).
+    per ray (default: the ray's index; see ``SecondaryRays.keys``). ``origins``,
+    ``directions``: the camera rays' starts, needed when ``scene.relativity`` has
+    emitter geometries to shift (the camera generation's shift of the sky and surfaces
+    is the caller's, ``Relativity.camera_shift``).
     """
-    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0)
+    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0,
+                   origins=origins, directions=directions)
     out = np.ones((len(rgb), 4), dtype=np.float32)
     out[:, :3] = rgb
     return out
@@ -652,16 +660,28 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
 
 def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
              shadows: bool = True, secondary=None, keys=None, depth: int = 0,
-             throughput=None) -> np.ndarray:
+             throughput=None, origins=None, directions=None,
+             observer_geometry=None) -> np.ndarray:
     """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
     ``depth`` counts the reflections and refractions before this ray, ``throughput``
-    (N,) the weight they left it, see :mod:`core.secondary`)."""
+    (N,) the weight they left it, see :mod:`core.secondary`).
+
+    With ``scene.relativity`` (a :class:`core.relativity.Relativity`) every generation
+    draws the rays that end on an emitter geometry (the accretion disk) as that
+    emitter's light, seen by the ray's observer, and from ``depth`` 1 on shifts the sky
+    and the surfaces by g relative to the observer at rest at the ray's start
+    (``origins``, ``directions`` (N,3); ``observer_geometry`` (N,) the geometry each
+    ray left, whose motion boosts that observer). Without it: as before, bit for bit."""
     status = np.asarray(result.status).reshape(-1)
     n = len(status)
     rgb = np.zeros((n, 3))
     direction = np.asarray(result.direction, dtype=np.float64).reshape(-1, 3)
+    rel = getattr(scene, "relativity", None)
+    on_emitter = rel.emitter_mask(result) if rel is not None else None
 
     hit_rows = np.nonzero(status == HIT)[0]
+    if on_emitter is not None and on_emitter.any():
+        hit_rows = np.nonzero((status == HIT) & ~on_emitter)[0]
     if len(hit_rows):
         hits = result.hit.take(hit_rows)
         position = np.asarray(result.position, dtype=np.float64).reshape(-1, 3)[hit_rows]
@@ -681,6 +701,17 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
                           & (status != MAX_STEPS) & (status != FAILED))[0]
     if len(sky_rows):
         rgb[sky_rows] = scene.world.radiance(direction[sky_rows])
+    if rel is not None:
+        if depth > 0 and rel.shift:
+            if origins is None:
+                raise ValueError("radiance needs the rays' origins and directions to shift "
+                                 "secondary rays (scene.relativity is set)")
+            g = rel.shift_from(origins, directions, result, observer_geometry)
+            rgb = shift_colour(rgb, g)
+        emit_rows = np.nonzero(on_emitter)[0]
+        if len(emit_rows):
+            rgb[emit_rows] = rel.emitter_light(result, emit_rows, origins, directions,
+                                               observer_geometry, camera=depth == 0)
     for code, colour in UNFINISHED_COLOURS.items():
         rgb[status == code] = colour
     return rgb

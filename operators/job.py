@@ -16,7 +16,7 @@ import multiprocessing
 import os
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,7 +62,8 @@ class RenderJob:
                  passes=False, transparent=False, object_pass_index=None,
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
                  frequency_shift=False, shadow_intersect=None,
-                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None):
+                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
+                 motion=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -74,7 +75,11 @@ class RenderJob:
         ``core.secondary``), ``seed`` their random streams (rough surfaces); ``disk``: a
         ``core.disk.AccretionDisk`` that ``intersect`` reports as geometry
         ``disk_geometry``: its hits are shaded as its blackbody light (shifted by the
-        orbiting gas's g when ``frequency_shift`` is on), not as a material."""
+        orbiting gas's g when ``frequency_shift`` is on), not as a material, by every
+        generation of rays (``core.relativity``); ``motion``: a
+        ``core.relativity.RigidMotion`` of the geometries (Emitter Velocity: Object
+        Motion), whose surfaces are moving emitters (Doppler); a black hole with
+        ``frequency_shift`` off shifts nothing, so it is not used there."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -108,6 +113,15 @@ class RenderJob:
         self.disk = disk
         self.disk_geometry = None if disk is None else int(disk_geometry)
         self.disk_shift = bool(frequency_shift)
+        if motion is not None and hasattr(field, "frequency_shift") and not frequency_shift:
+            motion = None                 # Frequency Shift off: colours as they are
+        self.relativity = None
+        if disk is not None or self.frequency_shift or motion is not None:
+            from ..core.relativity import Relativity
+            self.relativity = Relativity(
+                field, gravity=self.frequency_shift, motion=motion,
+                emitters={} if disk is None else {self.disk_geometry: disk})
+            self.shading_scene = replace(shading_scene, relativity=self.relativity)
         self.passes = bool(passes)
         self.transparent = bool(transparent)
         self.object_pass_index = (np.zeros(0, np.int32) if object_pass_index is None
@@ -159,21 +173,13 @@ class RenderJob:
             far = (result.status == core.Status.HIT) & (result.path_length > self.clip_end)
             result.status[far] = core.Status.ESCAPED
         keys = self.secondary.keys(len(result), first=p0 * s)   # per ray of the image
-        on_disk = None
-        if self.disk is not None:
-            on_disk = ((np.asarray(result.status) == core.Status.HIT)
-                       & (np.asarray(result.hit.geometry) == self.disk_geometry))
-            result.status[on_disk] = core.Status.ESCAPED      # not a material: shaded below
-        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect,
-                                               secondary=self.secondary, keys=keys),
-                            np.float32)
-        if on_disk is not None:
-            result.status[on_disk] = core.Status.HIT
-        if self.frequency_shift:  # gravitational blue/redshift of sky and surfaces
-            g = self.field.frequency_shift(origins, result)
-            colour[:, :3] = core.shading.shift_colour(colour[:, :3], g)
-        if on_disk is not None and on_disk.any():
-            colour[on_disk] = self._disk_light(result, origins, on_disk)
+        if self.relativity is not None:
+            colour = self._shade_relativistic(result, origins, directions, keys)
+        else:
+            colour = np.asarray(core.shading.shade(result, self.shading_scene,
+                                                   self.shadow_intersect,
+                                                   secondary=self.secondary, keys=keys),
+                                np.float32)
         if self.transparent:      # the world is seen through: premultiplied alpha 0
             colour[np.asarray(result.status) == core.Status.ESCAPED] = 0.0
         rgba = colour.reshape(p1 - p0, s, 4).mean(axis=1)
@@ -183,20 +189,24 @@ class RenderJob:
                            np.asarray(result.hamiltonian_error, float),
                            time.perf_counter() - start, passes)
 
-    def _disk_light(self, result, origins, on_disk):
-        """RGBA of the rays that end on the accretion disk: its blackbody at g T(r),
-        g of the orbiting gas seen from the camera (1 with Frequency Shift off)."""
-        disk = self.disk
-        q = np.asarray(result.position, float)[on_disk]
-        if self.disk_shift:
-            g = disk.frequency_shift(q, np.asarray(result.momentum, float)[on_disk],
-                                     self.field, np.asarray(origins, float)[on_disk])
-            g = np.where(np.isfinite(g), g, 0.0)
-        else:
-            g = np.ones(len(q))
-        rgba = np.ones((len(q), 4), np.float32)
-        rgba[:, :3] = disk.emission(disk.areal_radius(q), g, disk.azimuth(q))
-        return rgba
+    def _shade_relativistic(self, result, origins, directions, keys):
+        """Camera rays' RGBA with ``core.relativity``: emitter geometries (the disk) shaded
+        by ``core.shading.radiance`` at every generation, the camera generation's sky and
+        surfaces shifted here by ``Relativity.camera_shift`` (the static-emitter g of
+        before, over D of moving surfaces)."""
+        rel = self.relativity
+        origins = np.broadcast_to(np.asarray(origins, float), (len(result), 3))
+        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect,
+                                               secondary=self.secondary, keys=keys,
+                                               origins=origins, directions=directions),
+                            np.float32)
+        if rel.shift:
+            on = rel.emitter_mask(result)
+            own = colour[on]                       # emitters are shifted already
+            g = rel.camera_shift(origins, result)
+            colour[:, :3] = core.shading.shift_colour(colour[:, :3], g)
+            colour[on] = own
+        return colour
 
     def _pixel_passes(self, result, pixels: int) -> dict:
         """Per-pixel passes of one slice from its rays (``samples`` per pixel): depth and

@@ -106,10 +106,13 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                                             camera_model.clip_start)
     disk_geometry = None
     if plan.disk is not None:
-        # the disk is one more geometry, after the scene's mesh instances; it emits and
-        # casts no shadow (shadow rays and secondary rays do not see it)
+        # the disk is one more geometry, after the scene's mesh instances: an opaque
+        # emitter that camera rays, reflected / refracted rays (they use the shadow
+        # rays' scene) and shadow rays all see (it casts shadows on the scene)
         disk_geometry = len(exported.object_pass_index)
-        intersect = core.intersect.union(intersect, plan.disk.intersector(disk_geometry))
+        disk_intersect = plan.disk.intersector(disk_geometry)
+        intersect = core.intersect.union(intersect, disk_intersect)
+        shadow_intersect = core.intersect.union(shadow_intersect, disk_intersect)
     if settings["phenomenon"] == "MEDIUM" and len(exported.triangles):
         # an air layer is unbounded, the scene is not: rays that have left the scene's
         # box for good are finished straight instead of running to max steps

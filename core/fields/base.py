@@ -188,5 +188,20 @@ class Field(abc.ABC):
         """Direction at infinity of a ray that has left the region (straight there)."""
         return unit(self.velocity(q, p))
 
+    # -- observers and emitters (core.relativity) ---------------------------------
+    def rest_direction(self, q, p):
+        """(N,3) spatial momentum over energy, k / E, of the light received along the
+        traced state (q, p), in the orthonormal frame of the observer at rest at q
+        (axes: the scene's): its propagation direction, of length n in a medium. The
+        tracer follows light backwards with p = n (unit tangent), so it is -p here
+        (flat space and optical media: a static observer's frame is the scene's)."""
+        return -np.asarray(p, float)
+
+    def observer_energy(self, origins, q, p, observer="rest"):
+        """-k . u (N,) of an observer at rest at ``origins`` for the light whose traced
+        state is (q, p) at the other end of the ray, in the tracer's normalisation
+        E = 1: 1 without gravity (:mod:`core.relativity`)."""
+        return np.ones(len(np.atleast_2d(np.asarray(q, float))))
+
     def check_observer(self, origins):
         """Raise ``ValueError`` if a camera position is not allowed."""

@@ -274,14 +274,15 @@ class Kerr(Field):
         """d/dphi = axis x (x - c), spatial components (N,3)."""
         return np.cross(self.axis, q - self.center)
 
-    def _frame_internal(self, q):
+    def _frame_internal(self, q, observer=None):
         """(u, e, G): the camera's 4-velocity u (N,4), frame e (N,3,4) (e[:, i] the
-        image of scene axis i) and the metric, in the integrated (time-reversed) form."""
+        image of scene axis i) and the metric, in the integrated (time-reversed) form
+        (``observer``: "zamo" or "static", default the field's)."""
         g = self.metric(q, physical=False)
         n = len(q)
         u = np.zeros((n, 4))
         u[:, 0] = 1.0
-        if self.observer == "zamo" and self.a != 0.0:
+        if (self.observer if observer is None else observer) == "zamo" and self.a != 0.0:
             rel, r, r2, f, _ = self._arrays(q)
             s = -self.a                     # the integrated form's spin
             den = r2 + s * s
@@ -312,6 +313,53 @@ class Kerr(Field):
         u[:, 1:] *= -1.0                   # time reversal: (u^t, u^i) -> (u^t, -u^i)
         e[:, :, 0] *= -1.0                 # spatial vectors: (e^t, e^i) -> (-e^t, e^i)
         return u, e
+
+    def rest_frame(self, q):
+        """``(u, e)`` as :meth:`observer_frame`, of the observer *at rest* at scene points
+        ``q``: the static observer where one exists (g_tt < 0), the ZAMO inside the
+        ergosphere (core.relativity: the frame of emitters and of mirrors at rest)."""
+        q = np.atleast_2d(np.asarray(q, float))
+        u, e, g = self._frame_internal(q, "static")
+        inside = ~(g[:, 0, 0] < 0)
+        if np.any(inside):
+            uz, ez, _ = self._frame_internal(q[inside], "zamo")
+            u[inside], e[inside] = uz, ez
+        u[:, 1:] *= -1.0                   # physical coordinates, as observer_frame
+        e[:, :, 0] *= -1.0
+        return u, e
+
+    def rest_direction(self, q, p):
+        """k / E (N,3) of the received light (k = (-1, -p), :meth:`photon_momentum`) in
+        the orthonormal frame of the observer at rest at q (:meth:`rest_frame`):
+        components k . e_i over the energy -k . u."""
+        q = np.atleast_2d(np.asarray(q, float))
+        u, e = self.rest_frame(q)
+        k = self.photon_momentum(q, p)
+        energy = -np.einsum("ni,ni->n", k, u)
+        return np.einsum("ni,nji->nj", k, e) / energy[:, None]
+
+    def observer_energy(self, origins, q, p, observer="rest"):
+        """-k . u = u^t (1 - Omega b_z) (N,) at ``origins`` of the observer "rest" (static,
+        the ZAMO inside the ergosphere) or "camera" (the field's observer), for the light
+        whose traced state is (q, p) elsewhere on the ray (b_z is conserved; E = 1)."""
+        o = np.atleast_2d(np.asarray(origins, float))
+        bz = -np.cross(np.asarray(q, float) - self.center, np.asarray(p, float)) @ self.axis
+        return self._seen(o, bz, observer)
+
+    def _seen(self, o, bz, observer):
+        if observer not in (None, "camera", "rest"):
+            raise ValueError(f"observer must be None, 'camera' or 'rest', got {observer!r}")
+        if observer == "rest":
+            ut, om = self.killing_observer(o, zamo=False)
+            inside = ~np.isfinite(ut)
+            if np.any(inside):
+                ut_z, om_z = self.killing_observer(o[inside], zamo=True)
+                ut, om = ut.copy(), om.copy()
+                ut[inside], om[inside] = ut_z, om_z
+        else:
+            ut, om = self.killing_observer(o, zamo=self.observer == "zamo")
+        with np.errstate(invalid="ignore"):
+            return ut * (1.0 - om * bz)
 
     def momentum(self, origins, directions):
         """Canonical p (E = -p_t = 1) of the ray traced from a camera at ``origins``
@@ -389,7 +437,7 @@ class Kerr(Field):
             ut = np.where(norm2 < 0, 1.0 / np.sqrt(np.where(norm2 < 0, -norm2, 1.0)), np.nan)
         return ut, om
 
-    def frequency_shift(self, origins, result):
+    def frequency_shift(self, origins, result, observer=None):
         """g = nu_camera / nu_emitter (N,) per ray of a TraceResult traced from a camera
         at ``origins`` ((3,) or (N,3)), the camera this field's observer (ZAMO by
         default, or static). With the light's conserved E = -k_t = 1 and
@@ -406,6 +454,10 @@ class Kerr(Field):
           g = u^t_o (1 - Omega_o b_z) / (u^t_e (1 - Omega_e b_z));
         * CAPTURED: 0 (no light reaches the camera); MAX_STEPS, FAILED: 1.
 
+        ``observer``: None or "camera" (the field's observer, as above) or "rest" (the
+        observer at rest at ``origins``: static, the ZAMO inside the ergosphere; the
+        observer of a mirror's reflected rays, core.relativity).
+
         At spin 0 this is the Schwarzschild field's frequency_shift (static camera,
         g = sqrt(1 - r_g/r_e) / sqrt(1 - r_g/r_o), 1/sqrt(1 - r_g/r_o) for the sky)."""
         pos = np.asarray(result.position, float)
@@ -421,9 +473,16 @@ class Kerr(Field):
         if not np.any(use):
             return g
         bz = -np.cross(pos[use] - self.center, mom[use]) @ self.axis
-        ut_o, om_o = self.killing_observer(o[use], zamo=self.observer == "zamo")
+        if observer == "rest":
+            seen = self._seen(o[use], bz, observer)
+        else:
+            if observer not in (None, "camera"):
+                raise ValueError(f"observer must be None, 'camera' or 'rest', got "
+                                 f"{observer!r}")
+            ut_o, om_o = self.killing_observer(o[use], zamo=self.observer == "zamo")
         with np.errstate(invalid="ignore", divide="ignore"):
-            seen = ut_o * (1.0 - om_o * bz)          # -k . u_camera
+            if observer != "rest":
+                seen = ut_o * (1.0 - om_o * bz)      # -k . u_camera
             emitted = np.ones(len(bz))               # -k . u_emitter (1 at infinity)
             h = hit[use]
             if np.any(h):

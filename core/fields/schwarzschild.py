@@ -47,6 +47,11 @@ def photon_sphere_radius(r_g: float, form: str) -> float:
     return 1.5 * float(r_g) if form == "kerr_schild" else (2.0 + math.sqrt(3.0)) / 4.0 * float(r_g)
 
 
+def _check_observer_kind(observer):
+    if observer not in (None, "camera", "rest"):
+        raise ValueError(f"observer must be None, 'camera' or 'rest', got {observer!r}")
+
+
 def _check_form(form):
     if form not in FORMS:
         raise ValueError(f"form must be 'kerr_schild' or 'isotropic', got {form!r}")
@@ -75,12 +80,15 @@ class _Schwarzschild(Field):
     def areal_radius(self, rel):
         return norm(rel)
 
-    def frequency_shift(self, origins, result):
+    def frequency_shift(self, origins, result, observer=None):
         """g = nu_observed / nu_emitted per ray, for a static camera at ``origins``
         and emitters at rest in the scene (static): light from infinity (ESCAPED) is
         blueshifted by 1/sqrt(1 - r_g/r_o), light from a surface at areal radius r_e by
         sqrt(1 - r_g/r_e)/sqrt(1 - r_g/r_o) (p_t is conserved; references.md). 1 for
-        rays that did not reach an emitter (captured, failed)."""
+        rays that did not reach an emitter (captured, failed). ``observer``: None,
+        "camera" or "rest", all the static observer here (the Kerr field tells them
+        apart)."""
+        _check_observer_kind(observer)
         o = np.broadcast_to(np.asarray(origins, float), np.shape(result.position))
         n = len(o)
         if self.r_g == 0:
@@ -94,6 +102,16 @@ class _Schwarzschild(Field):
             r_e = self.areal_radius(np.asarray(result.position, float)[hit] - self.center)
             g[hit] = np.sqrt(np.clip(1.0 - self.r_g / r_e, 0, None)) / lapse_o[hit]
         return np.where(np.isfinite(g), g, 1.0)
+
+    def observer_energy(self, origins, q, p, observer="rest"):
+        """-k . u = 1/sqrt(1 - r_g/r_o) (N,) of the static observer at ``origins`` (E = 1:
+        p_t is conserved; the same expression as the disk's camera term)."""
+        _check_observer_kind(observer)
+        o = np.atleast_2d(np.asarray(origins, float))
+        if self.r_g == 0:
+            return np.ones(len(o))
+        r_o = self.areal_radius(o - self.center)
+        return 1.0 / np.sqrt(1.0 - self.r_g / r_o)
 
     def impact_parameter(self, q, p):
         """b = L/E for light (E = 1 in both forms' normalisation)."""
@@ -349,6 +367,24 @@ class KerrSchild(_Schwarzschild):
         lk = kt + np.einsum("ij,ij->i", rhat, kx)
         return kx + (eps * lk)[:, None] * rhat
 
+    def rest_direction(self, q, p):
+        """k / E of the received light in the static frame at q (unit, (N,3)): the traced
+        photon's local direction is m = sqrt(1 - eps) p_perp + (-eps + (1 - eps) p_r) rhat
+        (k . e_i / E_loc with the frame of :meth:`momentum`, E = 1), the received light
+        goes the other way, -m (normalised: core.trace's p is a hair off the shell)."""
+        q = np.asarray(q, float)
+        p = np.asarray(p, float)
+        if self.r_g == 0:
+            return -unit(p)
+        rel = q - self.center
+        r = norm(rel)
+        rhat = rel / r[:, None]
+        eps = self.r_g / r
+        pr = np.einsum("ij,ij->i", rhat, p)
+        perp = p - pr[:, None] * rhat
+        m = np.sqrt(1.0 - eps)[:, None] * perp + (-eps + (1.0 - eps) * pr)[:, None] * rhat
+        return -unit(m)
+
     def _inward_radial_momentum(self, r, c):
         # H = 0 with p = a rhat + c phat: (1 - e) a^2 - 2 e a + c^2 - (1 + e) = 0
         e = self.r_g / r
@@ -451,6 +487,11 @@ class Isotropic(_Schwarzschild):
         o = np.asarray(origins, float) - self.center
         n = self.index(o[:, 0], o[:, 1], o[:, 2]) if self.r_g > 0 else 1.0
         return np.asarray(directions, float) * np.reshape(n, (-1, 1))
+
+    def rest_direction(self, q, p):
+        """k / E of the received light in the static frame at q: the space is
+        conformally flat, local angles are coordinate angles, so -p / |p| ((N,3))."""
+        return -unit(np.asarray(p, float))
 
     def impact_parameter(self, q, p):
         # L = |rho x p| is conserved and |p| -> 1 at infinity on the shell.

@@ -1,0 +1,197 @@
+"""core/relativity.py: emitter geometries and frequency shifts at every generation of rays,
+moving emitters (issue 12). No bpy; the Blender side is in tests/test_engine.py."""
+import math
+
+import numpy as np
+import pytest
+
+from symplectic_raytracing import core
+from symplectic_raytracing.core import disk as cd
+from symplectic_raytracing.core.intersect import PlaneIntersector, TriangleIntersector, union
+from symplectic_raytracing.core.orbital_plane import trace_plane
+from symplectic_raytracing.core.relativity import Relativity, RigidMotion, doppler
+from symplectic_raytracing.core.shading import (SHADOW_EPSILON, Material, ShadingScene, World,
+                                                 radiance, shade, shift_colour)
+from symplectic_raytracing.operators.job import RenderJob
+
+DISK_ID = 5
+MIRROR_Z = 8.0
+
+
+def _fan(origin, target, w, h, fov):
+    """Unit pinhole directions (w*h, 3) from ``origin`` centred on ``target``."""
+    fwd = np.subtract(target, origin, dtype=float)
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, fwd)
+    t = math.tan(0.5 * fov)
+    xs = ((np.arange(w) + 0.5) / w * 2 - 1) * t
+    ys = ((np.arange(h) + 0.5) / h * 2 - 1) * t * h / w
+    x, y = np.meshgrid(xs, ys)
+    d = (fwd + x[..., None] * right + y[..., None] * up).reshape(-1, 3)
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def _mirror_scene(metallic=1.0):
+    """A horizontal square at z = 8 facing down onto a disk (3-10 r_g) of a hole with
+    r_g = 1; the camera at r ~ 25 below the mirror's edge looks up at it. The mirror is
+    white metal of roughness 0: its reflection weight is Schlick(F0 = 1) = 1 exactly."""
+    field = core.fields.schwarzschild(1.0)
+    disk = cd.AccretionDisk(1.0, outer=10.0, peak_temperature=8000.0)
+    s = 14.0
+    tri = np.array([[[-s, -s, MIRROR_Z], [s, -s, MIRROR_Z], [s, s, MIRROR_Z]],
+                    [[-s, -s, MIRROR_Z], [s, s, MIRROR_Z], [-s, s, MIRROR_Z]]])
+    mirror = TriangleIntersector(tri, geometry=[0, 0])
+    scene = union(mirror, disk.intersector(DISK_ID))
+    mat = Material(name="Mirror", base_color=(1, 1, 1), metallic=metallic, roughness=0.0)
+    shading = ShadingScene(materials=[mat], triangle_material=[0, 0],
+                           world=World(color=(1.0, 1.0, 1.0)),
+                           triangle_normals=np.array([[0, 0, 1.0], [0, 0, 1.0]]))
+    bounds = np.array([[-s, -s, -1.0], [s, s, MIRROR_Z + 1]])
+    origin = np.array([0.0, -24.0, 2.0])
+    return field, disk, scene, shading, bounds, origin
+
+
+def _mirror_job(shift, w=32, h=24):
+    field, disk, scene, shading, bounds, origin = _mirror_scene()
+    d = _fan(origin, (0.0, -2.0, MIRROR_Z), w, h, math.radians(70))
+    o = np.broadcast_to(origin, d.shape).copy()
+    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
+                    trace=trace_plane, frequency_shift=shift, shadow_intersect=scene,
+                    disk=disk, disk_geometry=DISK_ID)
+    job.run()
+    return job, field, disk, scene, bounds, o, d
+
+
+def _reflected(field, scene, bounds, o, d):
+    """The camera rays and, computed here by hand, their mirror images: rays that hit the
+    mirror are reflected about its normal (z -> -z) from the hit point, offset towards the
+    camera by the shading's SHADOW_EPSILON, and traced with the same tracer."""
+    cam = trace_plane(field, o, d, intersect=scene, bounds=bounds)
+    on_mirror = (cam.status == core.Status.HIT) & (cam.hit.geometry == 0)
+    q = cam.position[on_mirror]
+    dr = cam.direction[on_mirror] / np.linalg.norm(cam.direction[on_mirror], axis=1)[:, None]
+    dr[:, 2] *= -1.0
+    eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(q), axis=1))
+    start = q - eps[:, None] * np.array([0.0, 0.0, 1.0])
+    sec = trace_plane(field, start, dr, intersect=scene, bounds=bounds)
+    return cam, on_mirror, start, dr, sec
+
+
+@pytest.mark.parametrize("shift", [False, True])
+def test_a_mirror_facing_the_disk_shows_the_disks_emission(shift):
+    """Pixels whose mirror image ends on the disk show the disk's light at the mirrored
+    hit: Frequency Shift off, its emission at g = 1; on, its blackbody at g of the gas
+    seen from the static mirror (AccretionDisk.frequency_shift with the mirror points as
+    observers), then shifted to the camera as the mirror's own light
+    (sqrt(1 - r_g/r_m)/sqrt(1 - r_g/r_o), field.frequency_shift). Tolerance: the image is
+    float32 (relative 1e-6); the reference is computed in float64 from the same traces."""
+    job, field, disk, scene, bounds, o, d = _mirror_job(shift)
+    cam, on_mirror, start, dr, sec = _reflected(field, scene, bounds, o, d)
+    to_disk = (sec.status == core.Status.HIT) & (sec.hit.geometry == DISK_ID)
+    assert to_disk.sum() > 20                                     # the disk is in the mirror
+    q = sec.position[to_disk]
+    if shift:
+        g_m = disk.frequency_shift(q, sec.momentum[to_disk], field, start[to_disk])
+        light = disk.emission(disk.areal_radius(q), g_m, disk.azimuth(q))
+        g_c = field.frequency_shift(o, cam)[on_mirror][to_disk]
+        light = shift_colour(light, g_c)
+    else:
+        light = disk.emission(disk.areal_radius(q), np.ones(len(q)), disk.azimuth(q))
+    pixels = job.rgba[np.flatnonzero(on_mirror)[to_disk], :3]
+    assert np.all(light.sum(axis=1) > 0)
+    np.testing.assert_allclose(pixels, light, rtol=1e-6, atol=1e-9)
+
+
+def test_the_sky_in_a_static_mirror_is_shifted_by_the_chain_of_static_observers():
+    """A white sky seen in the white mirror at areal radius r_m by the static camera at
+    r_o: at the mirror it is blueshifted by 1/sqrt(1 - r_g/r_m) (radiance of the reflected
+    rays, float64, 1e-12: the g^3 of a flat spectrum), and the camera sees the mirror's
+    light shifted by sqrt(1 - r_g/r_m)/sqrt(1 - r_g/r_o): in all (1/sqrt(1 - r_g/r_o))^3,
+    the sky's own shift (float32 image: 1e-6) - not the (sqrt(1 - r_g/r_m)/
+    sqrt(1 - r_g/r_o))^3 the mirror would show unshifted at its own point."""
+    job, field, disk, scene, bounds, o, d = _mirror_job(True)
+    cam, on_mirror, start, dr, sec = _reflected(field, scene, bounds, o, d)
+    sky = sec.status == core.Status.ESCAPED
+    assert sky.sum() > 20
+    r_m = np.linalg.norm(cam.position[on_mirror], axis=1)    # the camera ray's hit
+    r_s = np.linalg.norm(start, axis=1)                       # the reflected ray's start
+    r_o = np.linalg.norm(o[0])
+    at_mirror = radiance(sec, job.shading_scene, depth=1, origins=start, directions=dr)
+    np.testing.assert_allclose(at_mirror[sky], (1.0 / np.sqrt(1 - 1.0 / r_s[sky])[:, None])
+                               ** 3 * np.ones(3), rtol=1e-12)
+    chain = (1.0 / np.sqrt(1 - 1.0 / r_s)) * (np.sqrt(1 - 1.0 / r_m) / np.sqrt(1 - 1.0 / r_o))
+    pixels = job.rgba[np.flatnonzero(on_mirror)[sky], :3]
+    np.testing.assert_allclose(pixels, (chain[sky] ** 3)[:, None] * np.ones(3), rtol=1e-6)
+    # r_s - r_m is the SHADOW_EPSILON offset, 1e-4 (1 + |q|) ~ 3e-3: the lapses differ by
+    # r_g (r_s - r_m) / (2 r^2) ~ 1e-5 relative, 3e-5 cubed
+    np.testing.assert_allclose(pixels, (1 - 1.0 / r_o) ** -1.5, rtol=1e-4)
+    wrong = (np.sqrt(1 - 1.0 / r_m[sky]) / np.sqrt(1 - 1.0 / r_o)) ** 3
+    assert np.all(np.abs(pixels[:, 0] / wrong - 1) > 0.05)
+
+
+def _before(job, origins, directions):
+    """The job's camera rays shaded the way operators/job.py did before the emitter hook:
+    disk hits flipped to ESCAPED for shade(), the whole colour shifted by
+    field.frequency_shift, then the disk's rays painted with its light."""
+    res = job.trace(job.field, origins, directions, intersect=job.intersect,
+                    **job.trace_options)
+    keys = job.secondary.keys(len(res), first=0)
+    on = (res.status == core.Status.HIT) & (res.hit.geometry == job.disk_geometry)
+    res.status[on] = core.Status.ESCAPED
+    scene = ShadingScene(**{k: getattr(job.shading_scene, k) for k in (
+        "materials", "triangle_material", "triangle_uv", "lights", "world",
+        "triangle_normals")})
+    colour = np.asarray(shade(res, scene, job.shadow_intersect, secondary=job.secondary,
+                              keys=keys), np.float32)
+    res.status[on] = core.Status.HIT
+    if job.frequency_shift:
+        g = job.field.frequency_shift(origins, res)
+        colour[:, :3] = shift_colour(colour[:, :3], g)
+    q = res.position[on]
+    if job.disk_shift:
+        g = job.disk.frequency_shift(q, res.momentum[on], job.field, origins[on])
+        g = np.where(np.isfinite(g), g, 0.0)
+    else:
+        g = np.ones(len(q))
+    colour[on, :3] = job.disk.emission(job.disk.areal_radius(q), g, job.disk.azimuth(q))
+    return colour
+
+
+@pytest.mark.parametrize("shift", [False, True])
+def test_a_disk_scene_without_mirrors_renders_as_before_bit_for_bit(shift):
+    """A diffuse (grey) version of the mirror scene with the disk: the image through the
+    emitter hook equals the old job's algorithm (_before) exactly, Frequency Shift on and
+    off."""
+    field, disk, scene, _shading, bounds, origin = _mirror_scene()
+    shading = ShadingScene(materials=[Material(name="Grey", base_color=(0.4, 0.5, 0.6))],
+                           triangle_material=[0, 0], world=World(color=(0.2, 0.3, 0.9)))
+    w, h = 20, 14
+    d = _fan(origin, (0.0, 0.0, 0.0), w, h, math.radians(80))
+    o = np.broadcast_to(origin, d.shape).copy()
+    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
+                    trace=trace_plane, frequency_shift=shift, shadow_intersect=scene,
+                    disk=disk, disk_geometry=DISK_ID)
+    job.run()
+    before = _before(job, o, d)
+    assert np.sum(job.rgba[:, 0] != job.rgba[0, 0]) > 10
+    assert np.array_equal(job.rgba, before)
+
+
+def test_the_disk_casts_shadows_on_the_scene():
+    """The disk is opaque: a floor point under the annulus lit by a sun straight above is
+    in the disk's shadow (only the ambient world light), one beyond its outer edge is lit
+    (ambient + albedo S / pi)."""
+    disk = cd.AccretionDisk(1.0, outer=10.0)
+    floor = PlaneIntersector((0, 0, 1), -2.0, geometry=0)
+    scene = ShadingScene(materials=[Material(base_color=(1, 1, 1))], triangle_material=[0],
+                         world=World(color=(0.1, 0.1, 0.1)),
+                         lights=[core.shading.Light(kind="SUN", direction=(0, 0, -1),
+                                                    power=math.pi)])
+    pts = np.array([[6.0, 0.0, 0.5], [15.0, 0.0, 0.5]])
+    down = np.array([[0.0, 0.0, -1.0]] * 2)
+    hits = floor(pts, down, np.full(2, 10.0))
+    both = union(floor, disk.intersector(DISK_ID))
+    rgb = core.shading.shade_hits(pts + 2.5 * down, down, hits, scene, both)
+    np.testing.assert_allclose(rgb, [[0.1] * 3, [1.1] * 3], rtol=1e-12)
