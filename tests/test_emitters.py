@@ -195,3 +195,172 @@ def test_the_disk_casts_shadows_on_the_scene():
     both = union(floor, disk.intersector(DISK_ID))
     rgb = core.shading.shade_hits(pts + 2.5 * down, down, hits, scene, both)
     np.testing.assert_allclose(rgb, [[0.1] * 3, [1.1] * 3], rtol=1e-12)
+
+
+# ---------------------------------------------------------------- moving emitters
+
+C = 10.0     # an artistic light speed (scene units per second)
+
+
+def _moving(velocity, geometries=1, moving=0):
+    off = np.zeros((geometries, 3))
+    off[moving] = velocity
+    return RigidMotion(np.zeros((geometries, 3, 3)), off, C)
+
+
+def _plane_hits(field, origin, d, x=5.0, **options):
+    """Rays from ``origin`` along ``d`` to the plane x = ``x`` (geometry 0)."""
+    o = np.broadcast_to(origin, d.shape).copy()
+    res = core.trace(field, o, d, intersect=PlaneIntersector((1, 0, 0), x), **options)
+    assert np.all(res.status == core.Status.HIT)
+    return o, res
+
+
+def test_special_relativistic_doppler_of_a_moving_surface_in_flat_space():
+    """Flat space, a plane moving with beta = 0.6 in a skew direction: the camera sees
+    g = 1/(gamma (1 - beta cos theta)), theta between the velocity and the light's path
+    from the surface to the camera (-d): the closed form, to 1e-10 (double rounding)."""
+    rng = np.random.default_rng(4)
+    d = np.column_stack([np.ones(40), rng.uniform(-1, 1, 40), rng.uniform(-1, 1, 40)])
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    o, res = _plane_hits(core.fields.flat(), np.zeros(3), d, method="strang")
+    v_hat = np.array([-0.48, 0.6, 0.64])
+    beta = 0.6
+    rel = Relativity(core.fields.flat(), motion=_moving(beta * C * v_hat))
+    g = rel.camera_shift(o, res)
+    cos_t = -d @ v_hat
+    np.testing.assert_allclose(g, np.sqrt(1 - beta ** 2) / (1 - beta * cos_t), rtol=1e-10)
+    # towards the camera along the line of sight: sqrt((1 + beta)/(1 - beta))
+    head_on = Relativity(core.fields.flat(), motion=_moving((-beta * C, 0, 0)))
+    axis = np.array([[1.0, 0.0, 0.0]])
+    o1, r1 = _plane_hits(core.fields.flat(), np.zeros(3), axis, method="strang")
+    assert head_on.camera_shift(o1, r1)[0] == pytest.approx(math.sqrt(1.6 / 0.4), rel=1e-14)
+
+
+def test_doppler_in_a_medium_uses_the_index_and_a_far_black_hole_tends_to_flat():
+    """In a medium at rest of index n the light's momentum over its energy is n (unit
+    direction): g = 1/(gamma (1 - n beta cos theta)) (to 1e-10). Far from a hole
+    (r ~ 1e8 r_g) both Schwarzschild forms and Kerr give the flat value up to the
+    gravitational corrections ~ r_g / r = 1e-8 (asserted 1e-7)."""
+    d = np.array([[1.0, 0.3, -0.2], [1.0, -0.5, 0.1], [1.0, 0.0, 0.0]])
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    beta = np.array([0.3, -0.2, 0.1])
+    motion = _moving(beta * C)
+    field = core.fields.medium(core.profiles.expression("1.5"))
+    o, res = _plane_hits(field, np.zeros(3), d, method="strang", step=0.5)
+    g = Relativity(field, motion=motion).camera_shift(o, res)
+    gamma = 1 / math.sqrt(1 - beta @ beta)
+    np.testing.assert_allclose(g, 1 / (gamma * (1 - 1.5 * (-d @ beta))), rtol=1e-10)
+    flat = 1 / (gamma * (1 - (-d @ beta)))
+    far = np.array([2e8, 0.0, 0.0])
+    for field in (core.fields.schwarzschild(1.0), core.fields.schwarzschild(1.0, form="isotropic"),
+                  core.fields.kerr(1.0, 0.9)):
+        o, res = _plane_hits(field, far, d, x=far[0] + 5.0)
+        g = Relativity(field, gravity=True, motion=motion).camera_shift(o, res)
+        np.testing.assert_allclose(g, flat, rtol=1e-7)
+
+
+@pytest.mark.parametrize("form", ["kerr_schild", "isotropic"])
+def test_radial_and_transverse_doppler_next_to_a_schwarzschild_hole(form):
+    """A radial ray from a static camera at r_o = 12 r_g to a plane at r_e = 4 r_g: moving
+    along the ray towards the camera with beta, g = sqrt(1 - r_g/r_e)/sqrt(1 - r_g/r_o)
+    sqrt((1 + beta)/(1 - beta)); moving across it, the transverse Doppler 1/gamma times
+    the static g (closed forms, 1e-12: the ray stays exactly radial)."""
+    field = core.fields.schwarzschild(1.0, form=form)
+    iso = form == "isotropic"
+    rho = (lambda r: 0.5 * (r - 0.5 + math.sqrt(r * r - r))) if iso else (lambda r: r)
+    r_o, r_e, beta = 12.0, 4.0, 0.4
+    o, res = _plane_hits(field, np.array([rho(r_o), 0, 0]), np.array([[-1.0, 0, 0]]),
+                         x=rho(r_e), method="ninestage4" if iso else "split9")
+    static = math.sqrt(1 - 1 / r_e) / math.sqrt(1 - 1 / r_o)
+    towards = Relativity(field, gravity=True, motion=_moving((beta * C, 0, 0)))
+    across = Relativity(field, gravity=True, motion=_moving((0, beta * C, 0)))
+    assert towards.camera_shift(o, res)[0] == pytest.approx(
+        static * math.sqrt((1 + beta) / (1 - beta)), rel=1e-12)
+    assert across.camera_shift(o, res)[0] == pytest.approx(
+        static * math.sqrt(1 - beta ** 2), rel=1e-12)
+
+
+def test_a_static_object_gets_todays_g_exactly_and_the_frames_agree():
+    """With a moving geometry in the scene, the rays to a static one (and to the sky) keep
+    field.frequency_shift's g bit for bit; Kerr at spin 0 and the Schwarzschild
+    Kerr-Schild form give the same rest-frame light direction (independent formulas,
+    1e-12) and Kerr's rest frame is orthonormal, static outside the ergosphere, the ZAMO
+    inside (1e-12)."""
+    field = core.fields.schwarzschild(1.0)
+    rng = np.random.default_rng(1)
+    d = np.column_stack([-np.ones(30), rng.uniform(-0.6, 0.6, 30), rng.uniform(-0.6, 0.6, 30)])
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    o = np.broadcast_to([15.0, 0, 0], d.shape).copy()
+    planes = union(PlaneIntersector((1, 0, 0), 6.0, geometry=0),
+                   PlaneIntersector((0, 1, 0), 3.0, geometry=1))
+    res = trace_plane(field, o, d, intersect=planes, bounds=np.array([[-20.0] * 3, [20.0] * 3]))
+    assert {0, 1} <= set(res.hit.geometry.tolist())
+    rel = Relativity(field, gravity=True, motion=_moving((0, 0.3 * C, 0), 2, moving=1))
+    g, g0 = rel.camera_shift(o, res), field.frequency_shift(o, res)
+    rest = res.hit.geometry != 1
+    assert np.array_equal(g[rest], g0[rest]) and not np.any(g[~rest] == g0[~rest])
+    kerr0 = core.fields.kerr(1.0, 0.0)
+    q = rng.uniform(-6, 6, (20, 3))
+    q = q[np.linalg.norm(q, axis=1) > 2.0]
+    look = rng.normal(size=q.shape)
+    look /= np.linalg.norm(look, axis=1)[:, None]
+    p = field.momentum(q, look)                       # light seen along ``look``
+    np.testing.assert_allclose(field.rest_direction(q, p), -look, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(kerr0.rest_direction(q, p), -look, rtol=0, atol=1e-12)
+    kerr = core.fields.kerr(1.0, 0.9)
+    pts = np.array([[0.9, 0.0, 0.1], [3.0, 1.0, 2.0]])    # in the ergosphere; outside it
+    u, e = kerr.rest_frame(pts)
+    gm = kerr.metric(pts)
+    basis = np.concatenate([u[:, None], e], axis=1)
+    np.testing.assert_allclose(np.einsum("nai,nij,nbj->nab", basis, gm, basis),
+                               np.broadcast_to(np.diag([-1.0, 1, 1, 1]), (2, 4, 4)), atol=1e-12)
+    ut_s, _ = kerr.killing_observer(pts[1:], zamo=False)
+    ut_z, om_z = kerr.killing_observer(pts[:1], zamo=True)
+    assert u[1, 0] == pytest.approx(ut_s[0], rel=1e-12) and np.allclose(u[1, 1:], 0)
+    assert u[0, 0] == pytest.approx(ut_z[0], rel=1e-12)
+    # -k . u of the observers at rest for light of b_z = 0: u^t (static; the ZAMO inside)
+    e_rest = kerr.observer_energy(pts, pts, np.zeros((2, 3)), observer="rest")
+    assert e_rest[1] == pytest.approx(ut_s[0], rel=1e-12)
+    assert e_rest[0] == pytest.approx(ut_z[0], rel=1e-12)
+
+
+def test_a_mirror_moving_along_its_normal_shows_the_double_doppler_shift():
+    """Flat space, a white sky in a white mirror receding or approaching along its normal
+    with beta: the camera on the normal sees the sky shifted by (1 + beta)/(1 - beta)
+    (approaching; Einstein's mirror), g^3 in brightness; off the normal, at angle theta,
+    (1 + beta cos theta)/(1 - beta cos theta) (the reflection is taken in the scene's
+    frame: the aberration of the reflected direction, O(beta), is left out). The image is
+    float32 (1e-6)."""
+    w, h = 5, 3
+    d = _fan(np.zeros(3), (1.0, 0, 0), w, h, math.radians(40))
+    o = np.zeros_like(d)
+    mat = Material(name="Mirror", base_color=(1, 1, 1), metallic=1.0, roughness=0.0)
+    shading = ShadingScene(materials=[mat], triangle_material=[0],
+                           world=World(color=(1.0, 1.0, 1.0)))
+    for beta in (0.3, -0.5):              # approaching, receding
+        motion = _moving((-beta * C, 0, 0))
+        job = RenderJob(core.fields.flat(), o, d, w, h, 1, {"method": "strang"},
+                        PlaneIntersector((1, 0, 0), 5.0), shading, motion=motion)
+        job.run()
+        cos_t = d[:, 0]
+        g = (1 + beta * cos_t) / (1 - beta * cos_t)
+        np.testing.assert_allclose(job.rgba[:, :3], (g ** 3)[:, None] * np.ones(3), rtol=1e-6)
+    centre = (h // 2) * w + w // 2
+    assert d[centre, 0] == pytest.approx(1.0)
+
+
+def test_moving_emitters_refuse_bad_input_and_light_speed_objects():
+    with pytest.raises(ValueError, match="light_speed"):
+        RigidMotion(np.zeros((1, 3, 3)), np.zeros((1, 3)), 0.0)
+    with pytest.raises(ValueError, match="one entry per geometry"):
+        RigidMotion(np.zeros((2, 3, 3)), np.zeros((1, 3)), 1.0)
+    with pytest.raises(ValueError, match="finite"):
+        RigidMotion(np.zeros((1, 3, 3)), np.full((1, 3), np.nan), 1.0)
+    fast = RigidMotion(np.zeros((1, 3, 3)), [[2.0, 0, 0]], 1.0)
+    with pytest.raises(ValueError, match="slower than light"):
+        fast.beta(np.zeros((1, 3)), [0])
+    # a spinning object (v = omega x r) is fastest at its farthest vertex
+    spin = RigidMotion([[[0, -1.0, 0], [1.0, 0, 0], [0, 0, 0]]], [[0, 0, 0]], 10.0)
+    assert spin.max_speed([[1.0, 0, 0], [0, 3.0, 4.0]], [0, 0])[0] == pytest.approx(3.0)
+    assert np.array_equal(doppler(np.zeros((2, 3)), np.ones((2, 3))), [1.0, 1.0])

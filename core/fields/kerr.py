@@ -319,11 +319,11 @@ class Kerr(Field):
         ``q``: the static observer where one exists (g_tt < 0), the ZAMO inside the
         ergosphere (core.relativity: the frame of emitters and of mirrors at rest)."""
         q = np.atleast_2d(np.asarray(q, float))
-        u, e, g = self._frame_internal(q, "static")
-        inside = ~(g[:, 0, 0] < 0)
-        if np.any(inside):
-            uz, ez, _ = self._frame_internal(q[inside], "zamo")
-            u[inside], e[inside] = uz, ez
+        inside = ~(self.metric(q, physical=False)[:, 0, 0] < 0)
+        u, e = np.zeros((len(q), 4)), np.zeros((len(q), 3, 4))
+        for rows, kind in ((~inside, "static"), (inside, "zamo")):
+            if np.any(rows):
+                u[rows], e[rows], _ = self._frame_internal(q[rows], kind)
         u[:, 1:] *= -1.0                   # physical coordinates, as observer_frame
         e[:, :, 0] *= -1.0
         return u, e
