@@ -49,6 +49,14 @@ PROFILES = (
     ('EXPRESSION', "Expression", "Refractive index n(x, y, z, t) typed as a formula"),
 )
 
+EMITTER_VELOCITIES = (
+    ('REST', "At Rest",
+     "Surfaces emit and reflect light at rest in the scene (no Doppler shift)"),
+    ('OBJECT', "Object Motion",
+     "Each object's animation velocity (from the half frames around the current one) "
+     "Doppler-shifts the light it emits and reflects, with the Light Speed below"),
+)
+
 #: generated from the integrator registry (core.integrators.METHODS), led by Automatic
 INTEGRATORS = tuple(integrators.enum_items(automatic=True))
 
@@ -132,6 +140,20 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Influence Radius", default=0.0, min=0.0, soft_max=200.0, max=1.0e6,
         description="Radius, as a multiple of r_g, beyond which rays are traced straight "
                     "(0 = automatic)",
+    )
+
+    # Moving emitters (issue 12) ------------------------------------------------------
+    emitter_velocity: EnumProperty(
+        name="Emitter Velocity", items=EMITTER_VELOCITIES, default='REST',
+        description="How fast the surfaces that emit and reflect light move, for the "
+                    "Doppler shift of their light",
+    )
+    light_speed: FloatProperty(
+        name="Light Speed", default=0.0, min=0.0, soft_max=1.0e9, precision=3,
+        description="Speed of light in scene units per second for the Doppler shift of "
+                    "moving emitters (0 = physical: 299 792 458 m/s through the scene's "
+                    "Unit Scale). Artistic when lowered: everyday motion becomes "
+                    "relativistic",
     )
 
     # Medium --------------------------------------------------------------------

@@ -62,6 +62,10 @@ class SceneExport:
     object_pass_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     #: per triangle: its material's Pass Index (0 without a material)
     triangle_material_pass: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    #: per mesh instance: a key that finds it again at another time (instance_matrices)
+    instance_keys: List[tuple] = field(default_factory=list)
+    #: per mesh instance: its (4, 4) world matrix at the exported time
+    instance_matrices: np.ndarray = field(default_factory=lambda: np.zeros((0, 4, 4)))
 
     @property
     def triangle_count(self) -> int:
@@ -437,9 +441,11 @@ class _Collector:
         self.names: List[str] = []
         self.pass_index: List[int] = []
         self.lights: List[Light] = []
+        self.keys: List[tuple] = []
+        self.matrices: List[np.ndarray] = []
 
     def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
-             pass_index: int = 0) -> None:
+             pass_index: int = 0, key: Optional[tuple] = None) -> None:
         """Add one mesh instance: world-space corners, slot -> global material index."""
         if arrays is None or len(arrays.positions) == 0:
             return
@@ -459,6 +465,8 @@ class _Collector:
         self.parts["mat_pass"].append(passes[np.clip(arrays.slot, 0, len(passes) - 1)])
         self.names.append(name)
         self.pass_index.append(int(pass_index))
+        self.keys.append(key if key is not None else ("object", name))
+        self.matrices.append(np.array(matrix, dtype=np.float64))
 
     def light(self, ob, matrix) -> None:
         light = _light(ob, matrix)
@@ -487,7 +495,10 @@ class _Collector:
                            object_names=self.names, shading=shading,
                            warnings=self.warnings,
                            object_pass_index=np.array(self.pass_index, np.int32),
-                           triangle_material_pass=join("mat_pass", (0,), np.int32))
+                           triangle_material_pass=join("mat_pass", (0,), np.int32),
+                           instance_keys=list(self.keys),
+                           instance_matrices=(np.array(self.matrices) if self.matrices
+                                              else np.zeros((0, 4, 4))))
 
 
 def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
@@ -519,7 +530,7 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
             if key not in cache:
                 cache[key] = _mesh_arrays(me)
             out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst),
-                     ob.pass_index)
+                     ob.pass_index, key=_instance_key(inst))
         elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
             convertible[ob.original.as_pointer()] = (ob, np.array(inst.matrix_world))
         elif ob.type in UNSUPPORTED_TYPES:
@@ -527,8 +538,89 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
                                "and is left out")
     for key, (ob, matrix) in convertible.items():
         if key not in meshed:
-            out.mesh(_converted_mesh(ob), matrix, ob.material_slots, ob.name, ob.pass_index)
+            out.mesh(_converted_mesh(ob), matrix, ob.material_slots, ob.name, ob.pass_index,
+                     key=("object", ob.original.name))
     return out.finish(depsgraph.scene.world)
+
+
+# ------------------------------------------------------------------------ motion
+
+def _instance_key(inst) -> tuple:
+    """What finds a mesh instance again in the depsgraph at another time: an object by
+    its name, an instance by its instancer and persistent id."""
+    if inst.is_instance and inst.parent is not None:
+        return ("instance", inst.parent.original.name, inst.object.name,
+                tuple(inst.persistent_id))
+    return ("object", inst.object.original.name)
+
+
+def instance_matrices(depsgraph, for_render: Optional[bool] = None) -> Dict[tuple, np.ndarray]:
+    """{key: (4, 4) world matrix} of the mesh instances :func:`export_scene` exports (keys
+    as its ``instance_keys``), plus ("camera", name) and ("light", name) entries: one pass
+    over the instances, no mesh is read."""
+    if for_render is None:
+        for_render = depsgraph.mode == "RENDER"
+    out = {}
+    for inst in depsgraph.object_instances:
+        if not inst.show_self or _hidden(inst, depsgraph, for_render):
+            continue
+        ob = inst.object
+        if ob.type == "MESH":
+            out[_instance_key(inst)] = np.array(inst.matrix_world, dtype=np.float64)
+        elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
+            out.setdefault(("object", ob.original.name),
+                           np.array(inst.matrix_world, dtype=np.float64))
+        elif ob.type in ("CAMERA", "LIGHT") and not inst.is_instance:
+            out[(ob.type.lower(), ob.original.name)] = np.array(inst.matrix_world,
+                                                               dtype=np.float64)
+    return out
+
+
+#: the half-width, in frames, of the central difference that gives velocities
+MOTION_HALF_FRAMES = 0.5
+
+
+def read_motion(scene, depsgraph, exported: SceneExport, set_time=None,
+                for_render: Optional[bool] = None):
+    """Rigid velocity fields of the exported mesh instances, v(x) = V x + w (scene units
+    per second), from their world matrices half a frame before and after the current
+    time (a central difference: exact for motion linear in time over that frame, as
+    LINEAR keyframes; second order otherwise). ``set_time(frame, subframe)`` re-evaluates
+    ``depsgraph`` there (default ``scene.frame_set``; the render engine passes its own
+    ``frame_set``); the scene's frame and subframe are restored before returning.
+
+    Returns ``(linear (G,3,3), offset (G,3), moved)``: ``moved`` the names of the camera
+    and lights whose matrices change (their motion is not applied; they are named in the
+    render's warnings). Instances not found at both times are taken as at rest."""
+    if set_time is None:
+        def set_time(frame, subframe):
+            scene.frame_set(frame, subframe=subframe)
+    render = scene.render
+    fps = render.fps / (render.fps_base or 1.0)
+    frame, sub = scene.frame_current, float(scene.frame_subframe)
+    t = frame + sub
+    seen = []
+    try:
+        for tt in (t - MOTION_HALF_FRAMES, t + MOTION_HALF_FRAMES):
+            f = int(np.floor(tt))
+            set_time(f, float(tt - f))
+            seen.append(instance_matrices(depsgraph, for_render))
+    finally:
+        set_time(frame, sub)
+    dt = 2.0 * MOTION_HALF_FRAMES / fps
+    n = len(exported.instance_keys)
+    linear, offset = np.zeros((n, 3, 3)), np.zeros((n, 3))
+    for g, (key, m0) in enumerate(zip(exported.instance_keys, exported.instance_matrices)):
+        before, after = seen[0].get(key), seen[1].get(key)
+        if before is None or after is None or abs(np.linalg.det(m0[:3, :3])) < 1e-30:
+            continue
+        a = (after - before) / dt @ np.linalg.inv(m0)
+        linear[g], offset[g] = a[:3, :3], a[:3, 3]
+    moved = sorted(name for kind, name in (k[:2] for k in seen[0] if k[0] in
+                                            ("camera", "light"))
+                   if (kind, name) in seen[1]
+                   and not np.array_equal(seen[0][(kind, name)], seen[1][(kind, name)]))
+    return linear, offset, moved
 
 
 def camera_model(scene, camera=None):

@@ -11,8 +11,8 @@ passed in by the caller (Embree inside Blender, exact shapes in tests).
     res.status, res.direction        # escaped rays: direction at infinity
 """
 from . import (camera, diagnostics, disk, dual, expression, fields,  # noqa: F401
-               integrators, intersect, orbital_plane, profiles, regions, result, secondary,
-               shading)
+               integrators, intersect, orbital_plane, profiles, regions, relativity, result,
+               secondary, shading)
 from .expression import ExpressionError  # noqa: F401
 from .intersect import Hits  # noqa: F401
 from .result import Status, TraceResult  # noqa: F401
@@ -20,6 +20,6 @@ from .tracer import check_options, trace, trace_canonical  # noqa: F401
 from .orbital_plane import trace_plane  # noqa: F401
 
 __all__ = ["camera", "diagnostics", "disk", "dual", "expression", "fields", "profiles", "integrators", "intersect",
-           "orbital_plane", "regions", "result", "secondary", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical", "check_options", "trace_plane",
+           "orbital_plane", "regions", "relativity", "result", "secondary", "shading", "Hits", "Status", "TraceResult", "trace", "trace_canonical", "check_options", "trace_plane",
            "ExpressionError"]
 

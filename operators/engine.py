@@ -68,7 +68,8 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
         LAST_RENDER.clear()
         LAST_RENDER.update(frame=scene.frame_current, ok=False)
         try:
-            job, warnings = build_job(scene, depsgraph, engine=True)
+            job, warnings = build_job(scene, depsgraph, engine=True,
+                                      set_time=lambda f, sub: self.frame_set(f, subframe=sub))
         except RenderError as exc:
             LAST_RENDER["error"] = str(exc)
             self.report({'ERROR'}, str(exc))

@@ -36,12 +36,15 @@ def prepare_job(context, slice_rays=None):
     return build_job(context.scene, context.evaluated_depsgraph_get(), slice_rays=slice_rays)
 
 
-def build_job(scene, depsgraph, slice_rays=None, engine=False):
+def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
     """The ``RenderJob`` of ``scene`` as ``depsgraph`` evaluates it (the evaluated camera
     and centre object: animation moves them), and the warnings to report.
 
     ``engine``: for the Render Engine: no Image datablock is involved, slices are whole
     rows (tiles), the passes and Film Transparent are filled, the border is honoured.
+    ``set_time(frame, subframe)``: re-evaluates ``depsgraph`` at another time (the
+    engine's ``frame_set``; default ``scene.frame_set``), for the velocities of moving
+    emitters (Emitter Velocity: Object Motion); the time is restored afterwards.
     Raises RenderError, having changed nothing.
     """
     camera = scene.camera
@@ -54,6 +57,7 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     width = int(render.resolution_x * pct / 100)
     height = int(render.resolution_y * pct / 100)
     settings = settings_mod.settings_from_scene(scene)
+    settings["unit_scale"] = scene.unit_settings.scale_length     # Light Speed 0: physical
     center = scene.symplectic.bh_center
     if center is not None:
         matrix = center.evaluated_get(depsgraph).matrix_world
@@ -91,8 +95,13 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
         raise RenderError(str(exc)) from None
     field, options = plan.field, plan.options
 
+    clip_end = camera_eval.data.clip_end
     exported = scene_export.export_scene(depsgraph, for_render=True)
     warnings = list(exported.warnings) + plan.warnings
+    motion = None
+    if plan.moving_emitters and len(exported.instance_keys):
+        motion, notes = emitter_motion(scene, depsgraph, exported, plan.light_speed, set_time)
+        warnings += notes
     if engine:
         warnings += engine_warnings(scene, camera_eval)
     if len(exported.triangles) == 0:
@@ -135,17 +144,39 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     transparent=engine and render.film_transparent,
                     object_pass_index=exported.object_pass_index,
                     triangle_material_pass=exported.triangle_material_pass,
-                    row_aligned=engine, clip_end=camera_eval.data.clip_end,
+                    row_aligned=engine, clip_end=clip_end,
                     frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
                                      and bool(settings.get("bh_frequency_shift", False))),
                     shadow_intersect=shadow_intersect, seed=plan.seed,
-                    disk=plan.disk, disk_geometry=disk_geometry)
+                    disk=plan.disk, disk_geometry=disk_geometry, motion=motion)
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take
     job.workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
                    else default_workers())
     return job, warnings
+
+
+def emitter_motion(scene, depsgraph, exported, light_speed, set_time=None):
+    """The ``core.relativity.RigidMotion`` of the exported mesh instances (velocities from
+    ``scene_export.read_motion``, the scene's time restored), and the warnings: the
+    camera's and lights' own motion is not applied. RenderError for an object whose
+    vertices move as fast as light (at the Light Speed)."""
+    linear, offset, moved = scene_export.read_motion(scene, depsgraph, exported, set_time,
+                                                     for_render=True)
+    motion = core.relativity.RigidMotion(linear, offset, light_speed)
+    corners = np.asarray(exported.triangles, float).reshape(-1, 3)
+    fastest = motion.max_speed(corners, np.repeat(exported.triangle_geometry, 3))
+    if np.any(fastest >= light_speed):
+        g = int(np.argmax(fastest))
+        raise RenderError("Object '{}' moves at up to {:.4g} scene units/s, not slower than "
+                          "the Light Speed {:.4g}: raise Light Speed (0 = physical) or slow "
+                          "it down".format(exported.object_names[g], fastest[g], light_speed))
+    notes = []
+    if moved:
+        notes.append("Emitter Velocity: the motion of {} is not applied (the camera is an "
+                     "observer at rest, lamps shine at rest)".format(", ".join(moved)))
+    return motion, notes
 
 
 class RaySource:

@@ -267,6 +267,8 @@ class RenderPlan:
         self.trace = core.trace if trace is None else trace
         self.warnings = list(warnings)
         self.disk = disk            # a core.disk.AccretionDisk, or None
+        self.moving_emitters = False   # Emitter Velocity: Object Motion, and it applies
+        self.light_speed = None        # c in scene units per second (moving emitters)
 
     @property
     def orbital_plane(self) -> bool:
@@ -282,6 +284,49 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
     camera's world position (a static observer cannot be inside a horizon, nor stand
     where n <= 0); ``camera_height`` its height above Ground Z (the paper mirage).
     """
+    plan = _plan_render(settings, resolution, camera_location, camera_height)
+    plan_emitters(plan, settings)
+    return plan
+
+
+#: physical light speed, m/s
+SPEED_OF_LIGHT = 299792458.0
+
+
+def light_speed(settings: dict) -> float:
+    """c in scene units per second: Light Speed, or (0) the physical 299 792 458 m/s in
+    scene units (``unit_scale``: metres per scene unit, the scene's Unit Scale)."""
+    c = _float(settings, "light_speed", 0.0)
+    if c < 0:
+        raise SettingsError(f"Light Speed must be >= 0 scene units per second (0 = physical), "
+                            f"got {c:g}")
+    scale = _float(settings, "unit_scale", 1.0)
+    if not scale > 0:
+        raise SettingsError(f"Unit Scale must be > 0 (metres per scene unit), got {scale:g}")
+    return c if c > 0 else SPEED_OF_LIGHT / scale
+
+
+def plan_emitters(plan: RenderPlan, settings: dict) -> None:
+    """Emitter Velocity and Light Speed into ``plan`` (``moving_emitters``,
+    ``light_speed``), with a warning for each that does not apply: a Light Speed with
+    emitters at rest, moving emitters under a black hole whose Frequency Shift is off
+    (nothing is shifted then)."""
+    kind = _choice(settings, "emitter_velocity", "emitter velocity", ("REST", "OBJECT"), "REST")
+    c = light_speed(settings)
+    if kind == "REST":
+        if _float(settings, "light_speed", 0.0) != 0:
+            plan.warnings.append("Light Speed: used only with Emitter Velocity: Object "
+                                 "Motion (every emitter is at rest)")
+        return
+    if (hasattr(plan.field, "frequency_shift")
+            and not settings.get("bh_frequency_shift", False)):
+        plan.warnings.append("Emitter Velocity: Frequency Shift is off, so the light of "
+                             "moving objects is not shifted either")
+        return
+    plan.moving_emitters, plan.light_speed = True, c
+
+
+def _plan_render(settings, resolution, camera_location, camera_height) -> RenderPlan:
     if resolution is not None:
         w, h = resolution
         if not (1 <= w <= MAX_RESOLUTION and 1 <= h <= MAX_RESOLUTION):

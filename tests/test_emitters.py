@@ -364,3 +364,37 @@ def test_moving_emitters_refuse_bad_input_and_light_speed_objects():
     spin = RigidMotion([[[0, -1.0, 0], [1.0, 0, 0], [0, 0, 0]]], [[0, 0, 0]], 10.0)
     assert spin.max_speed([[1.0, 0, 0], [0, 3.0, 4.0]], [0, 0])[0] == pytest.approx(3.0)
     assert np.array_equal(doppler(np.zeros((2, 3)), np.ones((2, 3))), [1.0, 1.0])
+
+
+# ---------------------------------------------------------------- settings
+def _settings(**changes):
+    s = {"phenomenon": "NONE", "samples": 1, "seed": 0, "integrator": "AUTO", "step": 0.0,
+         "max_steps": 0, "center": (0.0, 0.0, 0.0), "time": 0.0}
+    s.update(changes)
+    return s
+
+
+def test_light_speed_and_emitter_velocity_settings():
+    """Light Speed 0 is the physical c through the Unit Scale; negative is refused naming
+    it; a Light Speed with emitters at rest and moving emitters under a hole whose
+    Frequency Shift is off are named in the warnings (and not used)."""
+    from symplectic_raytracing.operators import settings as st
+    assert st.light_speed(_settings()) == 299792458.0
+    assert st.light_speed(_settings(unit_scale=0.01)) == pytest.approx(2.99792458e10)
+    assert st.light_speed(_settings(light_speed=12.5)) == 12.5
+    with pytest.raises(st.SettingsError, match="Light Speed must be >= 0"):
+        st.plan_render(_settings(light_speed=-1.0))
+    with pytest.raises(st.SettingsError, match="Unknown emitter velocity"):
+        st.plan_render(_settings(emitter_velocity="FAST"))
+    plan = st.plan_render(_settings(emitter_velocity="OBJECT", light_speed=3.0))
+    assert plan.moving_emitters and plan.light_speed == 3.0 and not plan.warnings
+    plan = st.plan_render(_settings(light_speed=3.0))
+    assert not plan.moving_emitters
+    assert plan.warnings == ["Light Speed: used only with Emitter Velocity: Object Motion "
+                             "(every emitter is at rest)"]
+    hole = _settings(phenomenon="BLACK_HOLE", bh_radius=1.0, bh_form="KERR_SCHILD",
+                     bh_influence=0.0, emitter_velocity="OBJECT", bh_frequency_shift=False)
+    plan = st.plan_render(hole)
+    assert not plan.moving_emitters and any("Frequency Shift is off" in w for w in plan.warnings)
+    plan = st.plan_render(dict(hole, bh_frequency_shift=True))
+    assert plan.moving_emitters and plan.light_speed == 299792458.0

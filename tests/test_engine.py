@@ -525,3 +525,92 @@ def test_the_disk_renders_its_doppler_glow_and_frequency_shift_turns_it_off(ext)
     flat = f12(scene, ext)["rgba"][..., :3].sum(axis=2)
     left, right = flat[:, : w // 2].sum(), flat[:, w // 2:].sum()
     assert abs(left / right - 1.0) < 0.05, (left, right)      # no beaming: symmetric
+
+
+# ------------------------------------------------- moving emitters (issue 12, item 2)
+def _linear_keys(ob):
+    """Make every keyframe of ``ob``'s (layered, Blender 4.4+; or legacy) action LINEAR."""
+    action = ob.animation_data.action
+    bags = ([bag for layer in action.layers for strip in layer.strips
+             for bag in strip.channelbags] if hasattr(action, "layers") and action.layers
+            else [action])
+    for bag in bags:
+        for fc in bag.fcurves:
+            for k in fc.keyframe_points:
+                k.interpolation = 'LINEAR'
+
+
+def moving_plane_scene(velocity_per_frame=(0.0, 0.0, 0.25)):
+    """floor_scene with the floor a white emitter (black base colour) that moves by
+    ``velocity_per_frame`` scene units per frame (LINEAR keys at frames 1 and 21),
+    seen at frame 9, 24 fps."""
+    scene, floor, cam = floor_scene(width=9, height=7)
+    mat = floor.data.materials[0]
+    bsdf = mat.node_tree.nodes["Principled BSDF"]
+    bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1)
+    bsdf.inputs["Emission Color"].default_value = (1, 1, 1, 1)
+    bsdf.inputs["Emission Strength"].default_value = 1.0
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    floor.location = (0.0, 0.0, 0.0)
+    floor.keyframe_insert("location", frame=1)
+    floor.location = tuple(20 * np.asarray(velocity_per_frame))
+    floor.keyframe_insert("location", frame=21)
+    _linear_keys(floor)
+    scene.frame_set(9)
+    return scene, floor, cam
+
+
+def test_object_velocity_is_read_from_keyframes_and_the_frame_is_restored(ext):
+    """LINEAR location keys: the central difference over +-half a frame is exact,
+    v = (keyed displacement per frame) * fps (float32 matrices: 1e-6); LINEAR rotation
+    about Z of w_f rad/frame: V = J 2 sin(w_f / 2) / (1 frame / fps) (R(a) - R(-a) =
+    2 sin(a) J: the closed form of the central difference of a rotation, J the
+    generator; 1e-5 absolute for float32 matrices); the scene's frame, subframe and
+    the object's location are as before."""
+    scene, floor, _cam = moving_plane_scene((0.3, -0.1, 0.25))
+    floor.rotation_euler = (0, 0, 0)
+    floor.keyframe_insert("rotation_euler", frame=1)
+    floor.rotation_euler = (0, 0, 2.0)
+    floor.keyframe_insert("rotation_euler", frame=21)
+    _linear_keys(floor)
+    scene.frame_set(9)
+    before = tuple(floor.matrix_world.translation)
+    dg = bpy.context.evaluated_depsgraph_get()
+    exported = ext.bridge.scene_export.export_scene(dg, for_render=True)
+    lin, off, moved = ext.bridge.scene_export.read_motion(scene, dg, exported)
+    assert scene.frame_current == 9 and scene.frame_subframe == 0.0
+    assert tuple(floor.matrix_world.translation) == before and moved == []
+    w_f = 0.1                                          # rad per frame
+    spin = 2.0 * math.sin(w_f / 2) * 24.0             # 2 sin(w_f/2) / (1 frame / fps)
+    np.testing.assert_allclose(lin[0], [[0, -spin, 0], [spin, 0, 0], [0, 0, 0]], atol=1e-5)
+    # the keyed centre moves with (0.3, -0.1, 0.25) * 24: v(centre) = V c + w
+    centre = np.array(before)
+    np.testing.assert_allclose(lin[0] @ centre + off[0], np.array([0.3, -0.1, 0.25]) * 24,
+                               rtol=1e-6, atol=1e-5)
+
+
+def test_f12_doppler_shifts_a_moving_emitter_with_the_light_speed(ext):
+    """A white emitting floor rising towards the camera at 6 units/s (0.25 per frame at 24
+    fps) with Light Speed 10: each pixel shows g^3 (a flat spectrum), g = 1/(gamma (1 -
+    beta cos theta)), theta between the velocity and the light's way to the camera (the
+    closed form, float32 image: 1e-5); At Rest, or the physical light speed (g - 1 ~
+    2e-8): white; the user's frame is back."""
+    scene, floor, _cam = moving_plane_scene()
+    s = scene.symplectic
+    s.emitter_velocity, s.light_speed = 'OBJECT', 10.0
+    last = f12(scene, ext)
+    assert scene.frame_current == 9 and scene.frame_subframe == 0.0
+    cam = ext.bridge.scene_export.camera_model(scene)
+    _o, d = cam.rays(1, seed=0)
+    beta = np.array([0.0, 0.0, 0.6])
+    g = np.sqrt(1 - 0.36) / (1 - (-d) @ beta)
+    rgb = last["rgba"][..., :3].reshape(-1, 3)
+    np.testing.assert_allclose(rgb, (g ** 3)[:, None] * np.ones(3), rtol=1e-5)
+    assert not any("Light Speed" in w for w in last["warnings"])
+    s.light_speed = 0.0
+    np.testing.assert_allclose(f12(scene, ext)["rgba"][..., :3], 1.0, rtol=1e-6)
+    s.emitter_velocity = 'REST'
+    s.light_speed = 10.0
+    last = f12(scene, ext)
+    assert np.all(last["rgba"][..., :3] == 1.0)
+    assert any("Light Speed: used only with" in w for w in last["warnings"])

@@ -127,12 +127,39 @@ def draw_phenomenon(layout, scene):
                     box.label(text=line)
 
 
+def draw_emitters(layout, scene):
+    """Emitter Velocity and Light Speed (sidebar and Render Properties); a lowered
+    Light Speed is labelled artistic."""
+    s = scene.symplectic
+    layout = _form(layout)
+    layout.prop(s, "emitter_velocity")
+    col = layout.column()
+    col.active = s.emitter_velocity == 'OBJECT'
+    col.prop(s, "light_speed")
+    if s.emitter_velocity == 'OBJECT':
+        from ..core.relativity import SPEED_OF_LIGHT
+        physical = SPEED_OF_LIGHT / (scene.unit_settings.scale_length or 1.0)
+        if 0.0 < s.light_speed < physical:
+            col.label(text="Artistic: slower than light", icon='INFO')
+        elif s.light_speed == 0.0:
+            col.label(text="Physical: {:.4g} units/s".format(physical))
+
+
 class SYMPLECTIC_PT_phenomenon(_SidebarPanel, bpy.types.Panel):
     bl_label = "Phenomenon"
     bl_parent_id = SYMPLECTIC_PT_main.__name__
 
     def draw(self, context):
         draw_phenomenon(self.layout, context.scene)
+
+
+class SYMPLECTIC_PT_emitters(_SidebarPanel, bpy.types.Panel):
+    bl_label = "Moving Emitters"
+    bl_parent_id = SYMPLECTIC_PT_main.__name__
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        draw_emitters(self.layout, context.scene)
 
 
 def draw_integrator(layout, scene):
@@ -178,6 +205,7 @@ classes = (
     SYMPLECTIC_MT_demo_scenes,
     SYMPLECTIC_PT_main,
     SYMPLECTIC_PT_phenomenon,
+    SYMPLECTIC_PT_emitters,
     SYMPLECTIC_PT_integrator,
     SYMPLECTIC_PT_output,
 )

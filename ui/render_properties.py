@@ -6,7 +6,7 @@ plus Blender's own Film Transparent and Threads, which the engine honours.
 import bpy
 
 from ..operators.engine import SymplecticRenderEngine
-from .panel import _form, draw_integrator, draw_phenomenon
+from .panel import _form, draw_emitters, draw_integrator, draw_phenomenon
 
 
 class _EnginePanel:
@@ -26,6 +26,14 @@ class SYMPLECTIC_RENDER_PT_phenomenon(_EnginePanel, bpy.types.Panel):
 
     def draw(self, context):
         draw_phenomenon(self.layout, context.scene)
+
+
+class SYMPLECTIC_RENDER_PT_emitters(_EnginePanel, bpy.types.Panel):
+    bl_label = "Moving Emitters"
+    bl_options = {'DEFAULT_CLOSED'}
+
+    def draw(self, context):
+        draw_emitters(self.layout, context.scene)
 
 
 class SYMPLECTIC_RENDER_PT_integrator(_EnginePanel, bpy.types.Panel):
@@ -69,6 +77,7 @@ class SYMPLECTIC_RENDER_PT_performance(_EnginePanel, bpy.types.Panel):
 
 classes = (
     SYMPLECTIC_RENDER_PT_phenomenon,
+    SYMPLECTIC_RENDER_PT_emitters,
     SYMPLECTIC_RENDER_PT_integrator,
     SYMPLECTIC_RENDER_PT_sampling,
     SYMPLECTIC_RENDER_PT_film,
