@@ -398,3 +398,36 @@ def test_light_speed_and_emitter_velocity_settings():
     assert not plan.moving_emitters and any("Frequency Shift is off" in w for w in plan.warnings)
     plan = st.plan_render(dict(hole, bh_frequency_shift=True))
     assert plan.moving_emitters and plan.light_speed == 299792458.0
+
+
+def test_the_sky_in_a_static_mirror_next_to_a_kerr_hole_and_the_plain_job():
+    """Kerr a/M = 0.9, the ZAMO camera at 14 r_g, a white mirror (x = 5) at rest: the
+    reflected rays' observer is the static one at their start, so the white sky in the
+    mirror is (u^t_cam (1 - omega_cam b_z) u^t_s(start) / u^t_s(hit))^3 (the camera's
+    sky factor times the static observers' ratio across the SHADOW_EPSILON offset;
+    closed forms from Kerr.killing_observer, float32 image: 1e-6). A job with neither
+    disk, Frequency Shift nor motion has no Relativity (the code of before)."""
+    field = core.fields.kerr(1.0, 0.9)
+    mat = Material(name="Mirror", base_color=(1, 1, 1), metallic=1.0, roughness=0.0)
+    shading = ShadingScene(materials=[mat], triangle_material=[0],
+                           world=World(color=(1.0, 1.0, 1.0)))
+    w, h = 4, 3
+    origin = np.array([14.0, 0.0, 2.0])
+    d = _fan(origin, (5.0, 1.0, 0.0), w, h, math.radians(20))
+    o = np.broadcast_to(origin, d.shape).copy()
+    mirror = PlaneIntersector((1, 0, 0), 5.0)
+    job = RenderJob(field, o, d, w, h, 1, {"method": "rk4"}, mirror, shading,
+                    frequency_shift=True)
+    job.run()
+    cam = core.trace(field, o, d, intersect=mirror, method="rk4")
+    assert np.all(cam.status == core.Status.HIT)
+    start = cam.position + SHADOW_EPSILON * (1 + np.max(np.abs(cam.position), 1))[:, None] \
+        * np.array([1.0, 0, 0])
+    bz = -np.cross(cam.position - field.center, cam.momentum) @ field.axis
+    ut_c, om_c = field.killing_observer(o, zamo=True)
+    ut_hit, _ = field.killing_observer(cam.position, zamo=False)
+    ut_start, _ = field.killing_observer(start, zamo=False)
+    g = ut_c * (1 - om_c * bz) * ut_start / ut_hit
+    np.testing.assert_allclose(job.rgba[:, :3], (g ** 3)[:, None] * np.ones(3), rtol=1e-6)
+    plain = RenderJob(field, o, d, w, h, 1, {"method": "rk4"}, mirror, shading)
+    assert plain.relativity is None and plain.shading_scene is shading
