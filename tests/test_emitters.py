@@ -139,6 +139,8 @@ def _before(job, origins, directions):
                     **job.trace_options)
     keys = job.secondary.keys(len(res), first=0)
     on = (res.status == core.Status.HIT) & (res.hit.geometry == job.disk_geometry)
+    if job.disk is None:
+        on[:] = False
     res.status[on] = core.Status.ESCAPED
     scene = ShadingScene(**{k: getattr(job.shading_scene, k) for k in (
         "materials", "triangle_material", "triangle_uv", "lights", "world",
@@ -149,6 +151,8 @@ def _before(job, origins, directions):
     if job.frequency_shift:
         g = job.field.frequency_shift(origins, res)
         colour[:, :3] = shift_colour(colour[:, :3], g)
+    if job.disk is None:
+        return colour
     q = res.position[on]
     if job.disk_shift:
         g = job.disk.frequency_shift(q, res.momentum[on], job.field, origins[on])
@@ -177,6 +181,26 @@ def test_a_disk_scene_without_mirrors_renders_as_before_bit_for_bit(shift):
     before = _before(job, o, d)
     assert np.sum(job.rgba[:, 0] != job.rgba[0, 0]) > 10
     assert np.array_equal(job.rgba, before)
+
+
+def test_frequency_shift_without_disk_or_mirrors_renders_as_before_bit_for_bit():
+    """Frequency Shift on, a diffuse scene lit by a point lamp, no disk: the job (which now
+    builds a Relativity) equals the old algorithm (shade, then field.frequency_shift)
+    exactly."""
+    field, _disk, _scene, _shading, bounds, origin = _mirror_scene()
+    floor = union(PlaneIntersector((0, 0, 1), -1.0, geometry=0))
+    shading = ShadingScene(materials=[Material(name="Grey", base_color=(0.4, 0.5, 0.6))],
+                           triangle_material=[0], world=World(color=(0.2, 0.3, 0.9)),
+                           lights=[core.shading.Light(position=(0.0, -10.0, 6.0))])
+    w, h = 16, 12
+    d = _fan(origin, (0.0, 0.0, -1.0), w, h, math.radians(80))
+    o = np.broadcast_to(origin, d.shape).copy()
+    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, floor, shading,
+                    trace=trace_plane, frequency_shift=True)
+    assert job.relativity is not None
+    job.run()
+    assert job.status_counts[core.Status.HIT] > 50 and job.status_counts[core.Status.ESCAPED] > 0
+    assert np.array_equal(job.rgba, _before(job, o, d))
 
 
 def test_the_disk_casts_shadows_on_the_scene():
