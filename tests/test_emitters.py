@@ -455,3 +455,36 @@ def test_the_sky_in_a_static_mirror_next_to_a_kerr_hole_and_the_plain_job():
     np.testing.assert_allclose(job.rgba[:, :3], (g ** 3)[:, None] * np.ones(3), rtol=1e-6)
     plain = RenderJob(field, o, d, w, h, 1, {"method": "rk4"}, mirror, shading)
     assert plain.relativity is None and plain.shading_scene is shading
+
+
+def test_the_disk_in_a_moving_mirror_chains_both_doppler_factors():
+    """The mirror of the disk test rising at beta = 0.3 (Light Speed 10): a mirrored disk
+    pixel is the disk's blackbody at g_m D_obs (D_obs = gamma (1 + beta . dr): the light
+    the mirror receives travels against the reflected ray dr, which is the local
+    direction at the mirror), shifted to the camera by g_c / D_em (D_em = gamma (1 -
+    beta . n_e), n_e the rest-frame direction of the light leaving the mirror, checked
+    against the camera frame in test_a_static_object_...). float32 image: 1e-6."""
+    beta = np.array([0.0, 0.0, 0.3])
+    motion = RigidMotion(np.zeros((1, 3, 3)), [beta * C], C)
+    field, disk, scene, shading, bounds, origin = _mirror_scene()
+    w, h = 32, 24
+    d = _fan(origin, (0.0, -2.0, MIRROR_Z), w, h, math.radians(70))
+    o = np.broadcast_to(origin, d.shape).copy()
+    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
+                    trace=trace_plane, frequency_shift=True, shadow_intersect=scene,
+                    disk=disk, disk_geometry=DISK_ID, motion=motion)
+    job.run()
+    cam, on_mirror, start, dr, sec = _reflected(field, scene, bounds, o, d)
+    to_disk = (sec.status == core.Status.HIT) & (sec.hit.geometry == DISK_ID)
+    assert to_disk.sum() > 20
+    gamma = 1 / math.sqrt(1 - beta @ beta)
+    d_obs = gamma * (1 + dr[to_disk] @ beta)
+    q = sec.position[to_disk]
+    g_m = disk.frequency_shift(q, sec.momentum[to_disk], field, start[to_disk]) * d_obs
+    light = disk.emission(disk.areal_radius(q), g_m, disk.azimuth(q))
+    hit_q, hit_p = cam.position[on_mirror][to_disk], cam.momentum[on_mirror][to_disk]
+    d_em = gamma * (1 - field.rest_direction(hit_q, hit_p) @ beta)
+    g_c = field.frequency_shift(o, cam)[on_mirror][to_disk] / d_em
+    pixels = job.rgba[np.flatnonzero(on_mirror)[to_disk], :3]
+    np.testing.assert_allclose(pixels, shift_colour(light, g_c), rtol=1e-6, atol=1e-9)
+    assert np.all(np.abs(d_obs / d_em - 1) > 0.05)              # a real change
