@@ -576,6 +576,30 @@ def instance_matrices(depsgraph, for_render: Optional[bool] = None) -> Dict[tupl
     return out
 
 
+#: modifiers that may move vertices over time (their motion is not read, only the
+#: object's transform: named in the warnings with Emitter Velocity: Object Motion)
+DEFORMING_MODIFIERS = {"ARMATURE", "LATTICE", "CAST", "WAVE", "SIMPLE_DEFORM",
+                       "MESH_DEFORM", "SURFACE_DEFORM", "HOOK", "DISPLACE", "NODES",
+                       "CLOTH", "SOFT_BODY", "OCEAN", "DYNAMIC_PAINT", "EXPLODE"}
+
+
+def deforming_objects(scene, exported: SceneExport) -> list:
+    """Names of exported objects whose vertices may move by themselves (a deforming
+    modifier, animated shape keys): their velocity is read as the rigid motion of their
+    transform only."""
+    out = []
+    for key in exported.instance_keys:
+        name = key[1]
+        ob = scene.objects.get(name)
+        if ob is None or name in out:
+            continue
+        keys = getattr(getattr(ob, "data", None), "shape_keys", None)
+        if (any(m.type in DEFORMING_MODIFIERS for m in ob.modifiers)
+                or (keys is not None and keys.animation_data is not None)):
+            out.append(name)
+    return out
+
+
 #: the half-width, in frames, of the central difference that gives velocities
 MOTION_HALF_FRAMES = 0.5
 

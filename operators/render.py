@@ -173,6 +173,10 @@ def emitter_motion(scene, depsgraph, exported, light_speed, set_time=None):
                           "the Light Speed {:.4g}: raise Light Speed (0 = physical) or slow "
                           "it down".format(exported.object_names[g], fastest[g], light_speed))
     notes = []
+    deforming = scene_export.deforming_objects(scene, exported)
+    if deforming:
+        notes.append("Emitter Velocity: only the transform's motion of {} is read (their "
+                     "deformation is not)".format(", ".join(deforming)))
     if moved:
         notes.append("Emitter Velocity: the motion of {} is not applied (the camera is an "
                      "observer at rest, lamps shine at rest)".format(", ".join(moved)))

@@ -617,8 +617,9 @@ def test_f12_doppler_shifts_a_moving_emitter_with_the_light_speed(ext):
 
 
 def test_a_moving_camera_is_named_and_an_object_as_fast_as_light_is_refused(ext):
-    """Object Motion: the camera's own motion is not applied (a warning names it); a
-    floor moving at 6 units/s with Light Speed 5 is refused before any work."""
+    """Object Motion: the camera's own motion is not applied and a deforming modifier's
+    motion is not read (warnings name them); a floor moving at 6 units/s with Light
+    Speed 5 is refused before any work."""
     scene, _floor, cam = moving_plane_scene()
     s = scene.symplectic
     s.emitter_velocity, s.light_speed = 'OBJECT', 10.0
@@ -626,8 +627,10 @@ def test_a_moving_camera_is_named_and_an_object_as_fast_as_light_is_refused(ext)
     cam.location = (0.5, 0.0, 4.0)
     cam.keyframe_insert("location", frame=21)
     scene.frame_set(9)
+    _floor.modifiers.new("Wave", 'WAVE')
     last = f12(scene, ext)
     assert any("the motion of Cam is not applied" in w for w in last["warnings"])
+    assert any("only the transform's motion of Plane is read" in w for w in last["warnings"])
     s.light_speed = 5.0
     with pytest.raises(RuntimeError, match="not slower than the Light Speed 5"):
         bpy.ops.render.render()               # error_set: the operator fails
