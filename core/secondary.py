@@ -381,7 +381,9 @@ class SecondaryRays:
         if len(rays):
             result = self.trace_rays(rays, intersect)
             light = shading.radiance(result, scene, intersect, shadows, self, rays.keys,
-                                     depth + 1, throughput=rays.throughput)
+                                     depth + 1, throughput=rays.throughput,
+                                     origins=rays.origins, directions=rays.directions,
+                                     observer_geometry=np.asarray(hit.geometry)[rays.parent])
             np.add.at(colour, rays.parent, rays.weight * light)
         return colour
 
@@ -422,7 +424,9 @@ class SecondaryRays:
         traced = self.trace_rays(rays, intersect)
         behind = None if film is None else np.zeros(len(r))
         light = shading.radiance(traced, scene, intersect, shadows, self, rays.keys, depth,
-                                 throughput=rays.throughput, film=behind, layer=layer + 1)
+                                 throughput=rays.throughput, film=behind, layer=layer + 1,
+                                 origins=rays.origins, directions=rays.directions,
+                                 observer_geometry=np.asarray(hits.geometry))
         rgb[r] += rays.weight * light
         if film is not None:
             film[r] = weight * behind

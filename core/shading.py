@@ -312,6 +312,9 @@ class ShadingScene:
     #: (G,3,3) per mesh instance (``Hits.geometry``): object -> world for normals (the
     #: inverse transpose), for Object-space normal maps
     object_normal_matrices: Optional[np.ndarray] = None
+    #: a core.relativity.Relativity (emitter geometries, frequency shifts of secondary
+    #: rays, moving surfaces), or None: every surface at rest, nothing shifted here
+    relativity: Optional[object] = None
 
     @property
     def specular(self) -> bool:
@@ -862,7 +865,7 @@ def shift_colour(rgb, g) -> np.ndarray:
 
 def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
           shadows: bool = True, secondary=None, keys=None,
-          film_transparent: bool = False) -> np.ndarray:
+          film_transparent: bool = False, origins=None, directions=None) -> np.ndarray:
     """Linear RGBA (N,4) float32 for a TraceResult; alpha is 1 unless
     ``film_transparent`` (Blender's Film > Transparent): then the world a ray sees,
     directly or straight through alpha surfaces, is left out and alpha is 1 minus that
@@ -873,10 +876,14 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     :class:`core.secondary.SecondaryRays` that traces the reflected and refracted rays
     of metallic and transmissive materials (None: every surface is diffuse, as when no
     material is metallic or transmissive); ``keys`` (N,) uint64 seed its random numbers
-    per ray (default: the ray's index; see ``SecondaryRays.keys``).
+    per ray (default: the ray's index; see ``SecondaryRays.keys``). ``origins``,
+    ``directions``: the camera rays' starts, needed when ``scene.relativity`` has
+    emitter geometries to shift (the camera generation's shift of the sky and surfaces
+    is the caller's, ``Relativity.camera_shift``).
     """
     film = np.zeros(len(np.asarray(result.status).reshape(-1))) if film_transparent else None
-    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0, film=film)
+    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0, film=film,
+                   origins=origins, directions=directions)
     out = np.ones((len(rgb), 4), dtype=np.float32)
     out[:, :3] = rgb
     if film is not None:
@@ -886,7 +893,8 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
 
 def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
              shadows: bool = True, secondary=None, keys=None, depth: int = 0,
-             throughput=None, film=None, layer: int = 0) -> np.ndarray:
+             throughput=None, film=None, layer: int = 0, origins=None, directions=None,
+             observer_geometry=None) -> np.ndarray:
     """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
     ``depth`` counts the reflections and refractions before this ray, ``throughput``
     (N,) the weight they left it, see :mod:`core.secondary`). Alpha surfaces are seen
@@ -894,13 +902,26 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     without it every surface is opaque); ``layer`` counts the ones this ray already
     passed. ``film`` (N,) float64, when given, receives the fraction of each ray that
     reaches the world straight through alpha surfaces only, and that world light is
-    left out (Film Transparent)."""
+    left out (Film Transparent).
+
+    With ``scene.relativity`` (a :class:`core.relativity.Relativity`) every generation
+    draws the rays that end on an emitter geometry (the accretion disk) as that
+    emitter's light, seen by the ray's observer, and every ray but the camera's own
+    (``depth`` or ``layer`` > 0) has its sky and surfaces shifted by g relative to the
+    observer at rest at the ray's start (``origins``, ``directions`` (N,3);
+    ``observer_geometry`` (N,) the geometry each ray left, whose motion boosts that
+    observer; a ray going on through an alpha surface starts from that surface, and the
+    g's of observers at rest chain). Without it: as before, bit for bit."""
     status = np.asarray(result.status).reshape(-1)
     n = len(status)
     rgb = np.zeros((n, 3))
     direction = np.asarray(result.direction, dtype=np.float64).reshape(-1, 3)
+    rel = getattr(scene, "relativity", None)
+    on_emitter = rel.emitter_mask(result) if rel is not None else None
 
     hit_rows = np.nonzero(status == HIT)[0]
+    if on_emitter is not None and on_emitter.any():
+        hit_rows = np.nonzero((status == HIT) & ~on_emitter)[0]
     see = None
     if len(hit_rows) and secondary is not None and scene.see_through:
         see = (hit_rows, hit_alpha(scene, result.hit.take(hit_rows)))
@@ -930,6 +951,18 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
         if film is not None:          # Film Transparent: the world is the film's alpha
             rgb[sky_rows] = 0.0
             film[sky_rows] = 1.0
+    if rel is not None:
+        camera = depth == 0 and layer == 0
+        if not camera and rel.shift:
+            if origins is None:
+                raise ValueError("radiance needs the rays' origins and directions to shift "
+                                 "secondary rays (scene.relativity is set)")
+            g = rel.shift_from(origins, directions, result, observer_geometry)
+            rgb = shift_colour(rgb, g)
+        emit_rows = np.nonzero(on_emitter)[0]
+        if len(emit_rows):
+            rgb[emit_rows] = rel.emitter_light(result, emit_rows, origins, directions,
+                                               observer_geometry, camera=camera)
     for code, colour in UNFINISHED_COLOURS.items():
         rgb[status == code] = colour
     return rgb
