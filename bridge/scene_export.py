@@ -22,7 +22,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   power * 2^exposure, and their sizes for soft shadows: point/spot Radius, sun Angle,
   area shape and Size / Size Y (times the object's scale). Light temperature and light node trees are not read.
 * World: the Background node's Color (or an Environment Texture feeding it, with an
-  optional Mapping node's rotation and scale) and Strength.
+  optional Mapping node's rotation and scale) and Strength are read exactly; any other
+  set-up is flattened and listed in ``SceneExport.world_flattened``, and the render path
+  has Cycles bake it into an equirectangular map instead (``bridge.world_bake``).
 * Visibility: a RENDER depsgraph (the one ``RenderEngine.render`` gets) already leaves
   out ``hide_render`` objects. For a VIEWPORT depsgraph, objects hidden in the
   viewport are also skipped here; ``for_render=True`` additionally skips objects (or
@@ -62,6 +64,9 @@ class SceneExport:
     object_pass_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     #: per triangle: its material's Pass Index (0 without a material)
     triangle_material_pass: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    #: the warnings (also in ``warnings``) of a world set-up that is not read exactly;
+    #: empty when the world is read exactly (``bridge.world_bake`` bakes the others)
+    world_flattened: List[str] = field(default_factory=list)
 
     @property
     def triangle_count(self) -> int:
@@ -368,10 +373,21 @@ def _mapping_matrix(node) -> np.ndarray:
     return rotation @ scale
 
 
-def _world(world, converter: _Converter) -> World:
-    """The scene's World as a core World (None -> black, like Cycles)."""
+def _world(world, converter: _Converter, flattened: Optional[List[str]] = None) -> World:
+    """The scene's World as a core World (None -> black, like Cycles).
+
+    Only a Background node's Color (or an equirectangular Environment Texture, through
+    an optional Mapping node) and unlinked Strength are read exactly; every other set-up
+    is flattened here and named in a warning that is also appended to ``flattened``
+    (the render path then has Cycles bake the world instead: ``bridge.world_bake``)."""
     if world is None:
         return World(color=(0, 0, 0), strength=0.0)
+
+    def flatten(text):
+        converter.warn(text)
+        if flattened is not None and text not in flattened:
+            flattened.append(text)
+
     fallback = World(color=tuple(world.color), strength=1.0)
     tree = world.node_tree
     if tree is None:
@@ -382,29 +398,36 @@ def _world(world, converter: _Converter) -> World:
     if background is None:
         return World(color=(0, 0, 0), strength=0.0)
     if background.type != "BACKGROUND":
-        converter.warn(f"world '{world.name}': {background.bl_label} is not read; "
-                       "the world colour is used")
+        flatten(f"world '{world.name}': {background.bl_label} is not read; "
+                "the world colour is used")
         return fallback
     color = background.inputs["Color"]
     strength = background.inputs["Strength"]
     if strength.is_linked:
-        converter.warn(f"world '{world.name}': a linked Strength is not evaluated")
+        flatten(f"world '{world.name}': a linked Strength is not evaluated")
     source = _follow(color)
     texture = rotation = None
     if source is not None and source.type == "TEX_ENVIRONMENT" and source.image is not None:
         if source.projection != "EQUIRECTANGULAR":
-            converter.warn(f"world '{world.name}': {source.projection} projection is "
-                           "read as equirectangular")
+            flatten(f"world '{world.name}': {source.projection} projection is "
+                    "read as equirectangular")
         texture = converter.image(source.image)
         mapping = _follow(source.inputs["Vector"])
         if mapping is not None and mapping.type == "MAPPING":
             rotation = _mapping_matrix(mapping)
+            if (mapping.vector_type in ("POINT", "TEXTURE") and any(
+                    abs(x) > 0 for x in mapping.inputs["Location"].default_value)) or any(
+                    mapping.inputs[k].is_linked for k in ("Location", "Rotation", "Scale")
+                    if k in mapping.inputs):
+                # a translated point is no longer a direction: not a pure matrix
+                flatten(f"world '{world.name}': the Mapping node's location or linked "
+                        "inputs are not evaluated")
         elif mapping is not None:
-            converter.warn(f"world '{world.name}': '{mapping.bl_label}' feeding the "
-                           "environment's Vector is not evaluated")
+            flatten(f"world '{world.name}': '{mapping.bl_label}' feeding the "
+                    "environment's Vector is not evaluated")
     elif source is not None:
-        converter.warn(f"world '{world.name}': '{source.bl_label}' feeding the "
-                       "background colour is not evaluated; its default is used")
+        flatten(f"world '{world.name}': '{source.bl_label}' feeding the "
+                "background colour is not evaluated; its default is used")
     return World(color=color.default_value[:3], strength=strength.default_value,
                  texture=texture, texture_rotation_matrix=rotation)
 
@@ -437,6 +460,7 @@ class _Collector:
         self.names: List[str] = []
         self.pass_index: List[int] = []
         self.lights: List[Light] = []
+        self.world_flattened: List[str] = []
 
     def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
              pass_index: int = 0) -> None:
@@ -479,7 +503,7 @@ class _Collector:
             Material(name=DEFAULT_MATERIAL_NAME, base_color=DEFAULT_GREY)]
         shading = ShadingScene(materials=materials, triangle_material=triangle_material,
                                triangle_uv=triangle_uv, lights=self.lights,
-                               world=_world(world, self.converter),
+                               world=_world(world, self.converter, self.world_flattened),
                                triangle_normals=join("normals", (0, 3, 3), np.float32))
         return SceneExport(triangles=join("tris", (0, 3, 3), np.float32),
                            triangle_geometry=join("geoms", (0,), np.int32),
@@ -487,7 +511,8 @@ class _Collector:
                            object_names=self.names, shading=shading,
                            warnings=self.warnings,
                            object_pass_index=np.array(self.pass_index, np.int32),
-                           triangle_material_pass=join("mat_pass", (0,), np.int32))
+                           triangle_material_pass=join("mat_pass", (0,), np.int32),
+                           world_flattened=self.world_flattened)
 
 
 def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:

@@ -18,7 +18,7 @@ import os
 import numpy as np
 
 from .. import core
-from ..bridge import embree, scene_export
+from ..bridge import embree, scene_export, world_bake
 from ..bridge import image as bridge_image
 from . import settings as settings_mod
 from .job import (UNFINISHED_HINT, ParallelRun, RenderJob, default_workers, report_level,
@@ -92,6 +92,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     field, options = plan.field, plan.options
 
     exported = scene_export.export_scene(depsgraph, for_render=True)
+    # a world set-up not read exactly is baked by Cycles, once per render and frame
+    world_bake.bake_into(exported, scene)
     warnings = list(exported.warnings) + plan.warnings
     if engine:
         warnings += engine_warnings(scene, camera_eval)

@@ -1,0 +1,205 @@
+"""The World as Blender evaluates it: baked by Cycles into an equirectangular map.
+
+``scene_export`` reads a few world set-ups exactly (a Background colour, an
+equirectangular Environment Texture through an optional Mapping node, an unlinked
+Strength). Any other node set-up (Sky Texture, gradients, Mix nodes, a linked Strength,
+mirror-ball projections, ...) would otherwise be flattened; instead, once per render
+and frame, Cycles renders the world alone through an equirectangular panoramic camera
+at the origin, and the float map becomes ``World(texture=map, strength=1)``: escaped
+rays look it up in their direction at infinity (``core.shading.equirectangular_uv``)
+and the diffuse ambient takes its solid-angle mean.
+
+How: a temporary scene that links the same World (nothing else in it), a panoramic
+camera turned so that the map is in ``equirectangular_uv``'s orientation (Cycles'
+panorama looks along the camera's -Z with +Y up and u growing to the camera's +X;
+:data:`CAMERA_ROTATION` puts world +X at the centre, +Z up, +Y a quarter to the left),
+a box pixel filter one pixel wide (each texel is its pixel's mean radiance, so a sun
+smaller than a texel keeps its power), a 32-bit EXR in a temporary folder read back
+with ``bpy.data.images.load``; then the scene, camera, images and files are removed
+and the user's data is as it was.
+
+Limits: what is baked is what a camera ray sees (a Light Path node's "Is Camera Ray"
+is 1); a Sky Texture's sun is a few texels at 1024 x 512 (0.35 deg each, the sun disc
+0.5 deg): its power is kept, its shape is blurred by the bilinear lookup, and it lights
+surfaces only through the ambient mean (no sun shadow). ``render_pre``/``render_post``
+handlers of the user run for the bake's render too.
+"""
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+import threading
+
+import numpy as np
+
+#: the baked map's size and Cycles samples per texel (a smooth sky is clean at 16 with
+#: a box filter: the only noise is a texel's own variation; 1.7 s on 2 cores)
+BAKE_WIDTH, BAKE_HEIGHT, BAKE_SAMPLES = 1024, 512, 16
+#: Euler XYZ of the panoramic camera: camera -Z -> world +X, camera +Y -> world +Z
+CAMERA_ROTATION = (math.pi / 2, 0.0, -math.pi / 2)
+#: how long a render thread waits for the main thread to bake (seconds)
+MAIN_THREAD_TIMEOUT = 300.0
+_TEMP_NAME = "Symplectic World Bake"
+
+
+class WorldBakeError(RuntimeError):
+    """Cycles could not bake the world (the reason is in the message)."""
+
+
+def _check(value, name, low, high) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) \
+            or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+    return int(value)
+
+
+def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_WIDTH,
+               height: int = BAKE_HEIGHT, samples: int = BAKE_SAMPLES, seed: int = 0,
+               threads: int = 0) -> np.ndarray:
+    """(height, width, 4) float32 linear radiance of ``world`` (alpha 1), row 0 = bottom,
+    in ``core.shading.equirectangular_uv``'s orientation, as Cycles renders it at
+    ``frame`` + ``subframe``. ``threads`` 0: Cycles' automatic count. Off Blender's main
+    thread (F12 in the UI renders in a thread of its own) the bake is handed to the
+    main thread through a timer and waited for. Raises WorldBakeError."""
+    width = _check(width, "width", 2, 16384)
+    height = _check(height, "height", 1, 8192)
+    samples = _check(samples, "samples", 1, 65536)
+    _check(threads, "threads", 0, 1024)
+    if world is None:
+        raise ValueError("world must be a World datablock, got None")
+    world = getattr(world, "original", world)
+    args = (world, int(frame), float(subframe), width, height, samples, int(seed),
+            int(threads))
+    if threading.current_thread() is threading.main_thread():
+        return _bake(*args)
+    return _on_main_thread(args)
+
+
+def _on_main_thread(args) -> np.ndarray:
+    """Run the bake in a timer on the main thread and wait for it."""
+    import bpy
+    done = threading.Event()
+    box = {}
+
+    def run():
+        try:
+            box["pixels"] = _bake(*args)
+        except Exception as exc:            # handed to the waiting thread as a reason
+            box["error"] = exc
+        done.set()
+        return None
+
+    bpy.app.timers.register(run, first_interval=0.0)
+    if not done.wait(MAIN_THREAD_TIMEOUT):
+        raise WorldBakeError("the main thread did not run the bake within "
+                             f"{MAIN_THREAD_TIMEOUT:.0f} s")
+    if "error" in box:
+        error = box["error"]
+        raise error if isinstance(error, WorldBakeError) else WorldBakeError(str(error))
+    return box["pixels"]
+
+
+def _bake(world, frame, subframe, width, height, samples, seed, threads) -> np.ndarray:
+    import bpy
+    before = {kind: set(getattr(bpy.data, kind)) for kind in
+              ("scenes", "objects", "cameras", "images")}
+    folder = tempfile.mkdtemp(prefix="symplectic-world-")
+    path = os.path.join(folder, "world.exr")
+    try:
+        scene = bpy.data.scenes.new(_TEMP_NAME)
+        scene.world = world
+        try:
+            scene.render.engine = "CYCLES"
+        except TypeError:
+            raise WorldBakeError("Cycles is not available in this Blender") from None
+        cycles = scene.cycles
+        cycles.device = "CPU"
+        cycles.samples = samples
+        cycles.use_adaptive_sampling = False
+        cycles.use_denoising = False
+        cycles.seed = seed
+        cycles.use_animated_seed = False
+        cycles.pixel_filter_type = "BOX"
+        cycles.filter_width = 1.0
+        cycles.sample_clamp_direct = 0.0
+        cycles.sample_clamp_indirect = 0.0
+        render = scene.render
+        render.resolution_x, render.resolution_y = width, height
+        render.resolution_percentage = 100
+        render.pixel_aspect_x = render.pixel_aspect_y = 1.0
+        render.use_border = False
+        render.film_transparent = False
+        render.use_motion_blur = False
+        render.use_compositing = False
+        render.use_sequencer = False
+        if threads:
+            render.threads_mode, render.threads = "FIXED", threads
+        render.filepath = path
+        render.use_file_extension = False
+        settings = render.image_settings
+        settings.file_format = "OPEN_EXR"
+        settings.color_depth = "32"
+        scene.frame_current = frame
+        scene.frame_subframe = subframe
+
+        data = bpy.data.cameras.new(_TEMP_NAME)
+        data.type = "PANO"
+        data.panorama_type = "EQUIRECTANGULAR"
+        data.latitude_min, data.latitude_max = -math.pi / 2, math.pi / 2
+        data.longitude_min, data.longitude_max = -math.pi, math.pi
+        camera = bpy.data.objects.new(_TEMP_NAME, data)
+        camera.location = (0.0, 0.0, 0.0)
+        camera.rotation_mode = "XYZ"
+        camera.rotation_euler = CAMERA_ROTATION
+        scene.collection.objects.link(camera)
+        scene.camera = camera
+
+        result = bpy.ops.render.render(write_still=True, scene=scene.name)
+        if "FINISHED" not in result or not os.path.exists(path):
+            raise WorldBakeError(f"the Cycles render did not finish ({sorted(result)})")
+        image = bpy.data.images.load(path, check_existing=False)
+        w, h = image.size
+        if (w, h) != (width, height) or image.channels != 4:
+            raise WorldBakeError(f"the baked map is {w}x{h}x{image.channels}, "
+                                 f"not {width}x{height}x4")
+        flat = np.empty(w * h * 4, np.float32)
+        image.pixels.foreach_get(flat)
+        pixels = flat.reshape(h, w, 4)
+        if not np.all(np.isfinite(pixels[:, :, :3])):
+            raise WorldBakeError("the baked map has NaN or infinite texels")
+        pixels[:, :, 3] = 1.0
+        return pixels
+    finally:
+        for kind in ("images", "objects", "cameras", "scenes"):
+            collection = getattr(bpy.data, kind)
+            for block in [b for b in collection if b not in before[kind]]:
+                collection.remove(block)
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def bake_into(exported, scene, **options) -> bool:
+    """Replace the flattened world of a ``SceneExport`` by Cycles' bake of it.
+
+    Nothing happens when the world was read exactly (``exported.world_flattened`` is
+    empty). On success the world becomes the baked map (strength 1) and the flattening
+    warnings are dropped; on failure they stay, with one more line saying why the bake
+    failed. Returns whether a map was baked."""
+    if not exported.world_flattened or scene.world is None:
+        return False
+    from ..core.shading import World
+    world = scene.world
+    render = scene.render
+    threads = int(render.threads) if getattr(render, "threads_mode", "AUTO") == "FIXED" else 0
+    try:
+        texture = bake_world(world, scene.frame_current, scene.frame_subframe,
+                             threads=threads, **options)
+    except WorldBakeError as exc:
+        exported.warnings.append(f"world '{world.name}': Cycles could not bake it ({exc}); "
+                                 "it is flattened as said above")
+        return False
+    exported.shading.world = World(color=(0.0, 0.0, 0.0), strength=1.0, texture=texture)
+    exported.warnings[:] = [w for w in exported.warnings if w not in exported.world_flattened]
+    exported.world_flattened = []
+    return True
