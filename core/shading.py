@@ -30,8 +30,10 @@ Radiometry (Cycles conventions, Blender's light units):
   ``smoothstep((cos a - cos(size/2)) / ((1 - cos(size/2)) * blend))``.
 * SUN of strength S [W/m^2]: irradiance E = S cos(theta); a white surface facing the
   sun shows S / pi (so strength pi gives exactly 1).
-* AREA of power P: Cycles gives it radiance P / (4 A) from its front side; seen from
-  afar that is a point emitter with intensity I = (P / 4) cos(theta_light) on the
+* AREA of power P: Cycles gives it radiance P / (pi A) from its front side (a
+  Lambertian emitter of total power P; measured against Cycles 5.0,
+  tests/test_cycles.py); seen from afar that is a point emitter with intensity
+  I = (P / pi) cos(theta_light) on the
   side it points to; with a size (``shape``, ``size``, ``size_y``) it is sampled over
   its area with the cosine at the emitter.
 
@@ -433,7 +435,7 @@ def _light_irradiance(light: Light, points, normals):
     cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
     if light.kind == "AREA":
         facing = np.maximum(-(w @ light.direction), 0.0)
-        intensity = light.power / 4.0 * facing
+        intensity = light.power / np.pi * facing
     else:
         intensity = np.full(n, light.power / (4 * np.pi))
         if light.kind == "SPOT":
@@ -477,7 +479,7 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     * SUN of angular diameter 2 alpha: radiance L = S / (pi sin^2 alpha) in the cone,
       sampled uniformly; a surface facing the sun receives exactly S.
     * AREA: uniform in area over the square / rectangle / disk / ellipse, radiance
-      L = P / (4 A) from its front side; estimate L cos cos' A / d^2.
+      L = P / (pi A) from its front side; estimate L cos cos' A / d^2.
     """
     n = len(points)
     if light.kind == "SUN":
@@ -504,7 +506,7 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
         w = vectors / np.sqrt(dist2)[:, None]
         cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
         facing = np.maximum(-(w @ light.direction), 0.0)
-        scale = light.power / 4.0 * cos * facing / dist2       # L A cos cos' / d^2
+        scale = light.power / np.pi * cos * facing / dist2     # L A cos cos' / d^2
         return scale[:, None] * light.color, target - origins, np.full(n, 1.0 - 1e-4)
     r = light.radius
     to_centre = light.position - points

@@ -1,0 +1,159 @@
+"""Straight rays against Cycles: same scene, same camera, same materials (issue 13,
+item 4). The harness is tests/cycles_compare.py (its docstring says how a case reads);
+each case states its Cycles light paths, sample counts and systematic allowance."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import EnabledPackage  # noqa: E402
+
+bpy = pytest.importorskip("bpy")
+
+import cycles_compare as cc  # noqa: E402
+
+pytestmark = pytest.mark.bpy
+
+
+@pytest.fixture(scope="module")
+def ext(symplectic_extension):
+    e = EnabledPackage(symplectic_extension)
+    yield e
+    e.operators.engine.KEEP_BUFFERS = False
+
+
+def floor_and_ball(colour=(0.8, 0.8, 0.8), ball=(0.7, 0.3, 0.2)):
+    scene = cc.new_scene()
+    cc.add_plane(scene, size=8, material=cc.diffuse("Floor", colour), pass_index=1)
+    cc.add_sphere(scene, radius=0.8, location=(0.3, 0.4, 0.8),
+                  material=cc.diffuse("Ball", ball), pass_index=2)
+    return scene
+
+
+LIGHTS = {
+    "point": dict(kind="POINT", location=(-1.5, -1.0, 3.0), power=600.0),
+    "sun": dict(kind="SUN", location=(0, 0, 5), power=3.0,
+                rotation=(math.radians(35), 0.0, math.radians(-30))),
+    "spot": dict(kind="SPOT", location=(-1.0, -1.5, 3.5), power=900.0,
+                 rotation=(math.radians(25), 0.0, math.radians(-20)),
+                 spot_size=math.radians(50), spot_blend=0.3),
+    "area": dict(kind="AREA", location=(-1.0, -0.5, 3.0), power=500.0,
+                 rotation=(math.radians(15), 0.0, 0.0), size=0.5, shape="SQUARE"),
+}
+
+
+#: stated allowances (fraction of the region mean) beyond 4.5 standard errors. The sun
+#: case: its shadow's far edge grazes the ball and lies 0.1-0.2 px further out in
+#: Cycles along one image row (sub-pixel, unexplained), 0.7 % of one region's mean.
+SYSTEMATIC_DIRECT = {"point": 0.0, "spot": 0.0, "area": 0.0, "sun": 0.01}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("light", sorted(LIGHTS))
+def test_direct_light(ext, light):
+    """Diffuse floor and ball under one light, Cycles at 0 bounces."""
+    scene = floor_and_ball()
+    cc.add_light(scene, **LIGHTS[light])
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    print(light, report.labels(), report.mask_mismatches, report.worst())
+    report.check(systematic=SYSTEMATIC_DIRECT[light])
+
+
+
+def emissive_room(scene):
+    """Three emitting planes of different colours around the origin (below, behind,
+    left): an asymmetric surround that mirrors and glass show, lit by nothing."""
+    cc.add_plane(scene, size=10, location=(0, 0, -1.2),
+                 material=cc.emission("Below", (0.2, 0.5, 1.0), 1.0), pass_index=1)
+    cc.add_plane(scene, size=10, location=(0, 4, 2), rotation=(math.pi / 2, 0, 0),
+                 material=cc.emission("Behind", (1.0, 0.6, 0.2), 2.0), pass_index=3)
+    cc.add_plane(scene, size=6, location=(-3, 0, 1), rotation=(0, math.pi / 2, 0),
+                 material=cc.emission("Left", (0.3, 1.0, 0.3), 3.0), pass_index=4)
+
+
+@pytest.mark.slow
+def test_mirror_sphere(ext):
+    """A metallic 1, roughness 0 sphere (tinted) among emitters: Cycles' glossy bounces
+    4. Ours: Schlick's Fresnel with F0 = the base colour; Cycles' metal uses the F82
+    tint model (white tint): they differ by up to a few % at grazing angles only."""
+    scene = cc.new_scene(camera=(0.0, -6.0, 1.5), target=(0.0, 0.0, 0.6))
+    emissive_room(scene)
+    cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2,
+                  material=cc.principled("Mirror", (0.9, 0.7, 0.5), Metallic=1.0,
+                                         Roughness=0.0))
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.MIRROR)
+    print("mirror", report.labels(), report.mask_mismatches, report.worst({2}))
+    print("\n".join(report.failures(labels={2})))
+    report.check(systematic=0.02)
+
+
+@pytest.mark.slow
+def test_glass_sphere(ext):
+    """A transmission 1, IOR 1.45, roughness 0 sphere among emitters: Cycles' glossy and
+    transmission bounces 4, ours 4 generations of secondary rays."""
+    scene = cc.new_scene(camera=(0.0, -6.0, 1.5), target=(0.0, 0.0, 0.6))
+    emissive_room(scene)
+    cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2,
+                  material=cc.principled("Glass", (1.0, 1.0, 1.0), Transmission_Weight=1.0,
+                                         IOR=1.45, Roughness=0.0, Specular_IOR_Level=0.5))
+    report = cc.compare(scene, ext, cycles_samples=128, samples=8, bounces=cc.GLASS)
+    print("glass", report.labels(), report.mask_mismatches, report.worst({2}))
+    print("\n".join(report.failures(labels={2})))
+    report.check(systematic=0.02)
+
+
+@pytest.mark.slow
+def test_image_textured_plane(ext):
+    """A float image (a smooth pattern and a checker) on a diffuse plane under a point
+    light: UVs, bilinear lookups and the light as Cycles has them."""
+    scene = cc.new_scene(camera=(0.0, -4.0, 3.0), target=(0.0, 0.0, 0.0))
+    w = h = 16
+    image = bpy.data.images.new("Compare Texture", w, h, float_buffer=True)
+    jj, ii = np.mgrid[0:h, 0:w]
+    px = np.ones((h, w, 4), np.float32)
+    px[:, :, 0] = 0.2 + 0.7 * ii / (w - 1)
+    px[:, :, 1] = 0.2 + 0.7 * jj / (h - 1)
+    px[:, :, 2] = np.where((ii // 4 + jj // 4) % 2 == 0, 0.9, 0.1)
+    image.pixels.foreach_set(px.ravel())
+    mat = cc.diffuse("Textured")
+    tree = mat.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tree.links.new(tex.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    cc.add_plane(scene, size=4, material=mat, pass_index=1)
+    cc.add_light(scene, "POINT", (0.5, -1.0, 2.5), power=500.0)
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    print("texture", report.labels(), report.mask_mismatches, report.worst())
+    report.check(systematic=0.0)
+
+
+@pytest.mark.slow
+def test_soft_shadows_from_an_area_light(ext):
+    """A 1.5 m disk light close above the ball: a wide penumbra on the floor."""
+    scene = floor_and_ball()
+    cc.add_light(scene, "AREA", (0.0, 0.5, 2.6), power=400.0, shape="DISK", size=1.5)
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.DIRECT)
+    print("soft", report.labels(), report.mask_mismatches, report.worst())
+    report.check(systematic=0.0)
+
+
+@pytest.mark.slow
+def test_sky_texture_world_seen_directly(ext):
+    """A Sky Texture world (not read exactly: baked by Cycles at 1024 x 512) seen by the
+    camera from 7 to 43 deg above the horizon: the sky pixels against Cycles' own
+    evaluation. Systematic 1 %: the bilinear lookup of a 0.35 deg texel map against
+    the exact sky. (At the horizon the Nishita sky drops to its dark ground: that step
+    is blurred over a texel in the map, 2-3 % in pixels straddling it.)"""
+    scene = cc.new_scene(camera=(0.0, -6.0, 1.0), target=(0.0, 0.0, 1.0 + 6 * math.tan(
+        math.radians(25))))
+    world = scene.world
+    tree = world.node_tree
+    sky = tree.nodes.new("ShaderNodeTexSky")
+    sky.sun_elevation, sky.sun_rotation = math.radians(50), math.radians(200)
+    tree.links.new(sky.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    cc.add_sphere(scene, radius=0.5, location=(1.5, 0.0, 3.2), pass_index=1,
+                  material=cc.diffuse("Ball"))
+    report = cc.compare(scene, ext, cycles_samples=32, samples=4, bounces=cc.DIRECT)
+    assert not [w for w in report.warnings if "world" in w], report.warnings
+    print("sky", report.labels(), report.mask_mismatches, report.worst({0}))
+    report.check(systematic=0.01, labels={0})
