@@ -141,8 +141,7 @@ def _bake(world, frame, subframe, width, height, samples, seed, threads) -> np.n
         settings = render.image_settings
         settings.file_format = "OPEN_EXR"
         settings.color_depth = "32"
-        scene.frame_current = frame
-        scene.frame_subframe = subframe
+        scene.frame_set(frame, subframe=subframe)
 
         data = bpy.data.cameras.new(_TEMP_NAME)
         data.type = "PANO"
@@ -156,7 +155,10 @@ def _bake(world, frame, subframe, width, height, samples, seed, threads) -> np.n
         scene.collection.objects.link(camera)
         scene.camera = camera
 
-        result = bpy.ops.render.render(write_still=True, scene=scene.name)
+        # the scene through the context, not the operator's ``scene`` argument: with the
+        # argument Blender evaluates the world's animation at frame 1 whatever the frame
+        with bpy.context.temp_override(scene=scene):
+            result = bpy.ops.render.render(write_still=True)
         if "FINISHED" not in result or not os.path.exists(path):
             raise WorldBakeError(f"the Cycles render did not finish ({sorted(result)})")
         image = bpy.data.images.load(path, check_existing=False)

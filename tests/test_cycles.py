@@ -45,7 +45,7 @@ LIGHTS = {
 #: stated allowances (fraction of the region mean) beyond 4.5 standard errors. The sun
 #: case: its shadow's far edge grazes the ball and lies 0.1-0.2 px further out in
 #: Cycles along one image row (sub-pixel, unexplained), 0.7 % of one region's mean.
-SYSTEMATIC_DIRECT = {"point": 0.0, "spot": 0.0, "area": 0.0, "sun": 0.01}
+SYSTEMATIC_DIRECT = {"point": 0.0, "spot": 0.0, "area": 0.0, "sun": 0.0}
 
 
 @pytest.mark.slow
@@ -54,7 +54,7 @@ def test_direct_light(ext, light):
     """Diffuse floor and ball under one light, Cycles at 0 bounces."""
     scene = floor_and_ball()
     cc.add_light(scene, **LIGHTS[light])
-    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    report = cc.compare(scene, ext, cycles_samples=64, samples=16, bounces=cc.DIRECT)
     print(light, report.labels(), report.mask_mismatches, report.worst())
     report.check(systematic=SYSTEMATIC_DIRECT[light])
 

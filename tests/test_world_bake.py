@@ -185,3 +185,108 @@ def test_bad_bake_sizes_name_the_field(field, value):
     world = bpy.data.worlds.new("W")
     with pytest.raises(ValueError, match=field):
         world_bake.bake_world(world, **{field: value})
+
+
+def gradient_world(name="Gradient"):
+    """Gradient Texture (linear, on the view direction): colour clamp(x, 0, 1), times a
+    Value node (keyframes can animate it)."""
+    world = bpy.data.worlds.new(name)
+    tree = world.node_tree
+    coords = tree.nodes.new("ShaderNodeTexCoord")
+    gradient = tree.nodes.new("ShaderNodeTexGradient")
+    scale = tree.nodes.new("ShaderNodeValue")
+    scale.outputs[0].default_value = 1.0
+    tree.links.new(coords.outputs["Generated"], gradient.inputs["Vector"])
+    tree.links.new(gradient.outputs["Color"], tree.nodes["Background"].inputs["Color"])
+    tree.links.new(scale.outputs[0], tree.nodes["Background"].inputs["Strength"])
+    return world, scale
+
+
+def test_an_animated_world_is_baked_at_the_frame_asked_for():
+    """A Strength keyframed 1 at frame 1 and 3 at frame 5: the bakes of frames 1 and 3
+    differ by the keyframed factor (2 at frame 3: the Bezier between two keys is
+    symmetric), texel for texel (same seed, same samples: the noise cancels in the
+    ratio; rtol 1e-5 is float32 rounding)."""
+    world, value = gradient_world()
+    socket = value.outputs[0]
+    socket.default_value = 1.0
+    socket.keyframe_insert("default_value", frame=1)
+    socket.default_value = 3.0
+    socket.keyframe_insert("default_value", frame=5)
+    one = world_bake.bake_world(world, frame=1, width=64, height=32, samples=4)
+    three = world_bake.bake_world(world, frame=3, width=64, height=32, samples=4)
+    lit = one[:, :, 0] > 0.05
+    assert lit.sum() > 100
+    np.testing.assert_allclose(three[:, :, :3][lit], 2.0 * one[:, :, :3][lit], rtol=1e-5)
+
+
+@pytest.fixture
+def ext(symplectic_extension):
+    from conftest import EnabledPackage
+    return EnabledPackage(symplectic_extension)
+
+
+def test_the_sidebar_render_bakes_the_world_once_and_leaves_nothing_behind(ext, capfd,
+                                                                           monkeypatch):
+    """The sidebar Render of a camera looking along +X into a gradient world: one bake,
+    no world warning, the centre pixel is clamp(x) = 1 of the gradient, and only the
+    render's own image is new afterwards."""
+    scene = bpy.context.scene
+    scene.world, _value = gradient_world()
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    cam.rotation_euler = (math.pi / 2, 0.0, -math.pi / 2)      # looks along +X
+    scene.camera = cam
+    scene.render.resolution_x = scene.render.resolution_y = 9
+    scene.render.resolution_percentage = 100
+    scene.symplectic.phenomenon = "NONE"
+    module = ext.bridge.world_bake
+    calls = []
+    real = module._bake
+    monkeypatch.setattr(module, "_bake", lambda *a: calls.append(a[1:3]) or real(*a))
+    before = {kind: sorted(b.name for b in getattr(bpy.data, kind))
+              for kind in ("scenes", "objects", "cameras", "images", "worlds")}
+    capfd.readouterr()
+    assert bpy.ops.symplectic.render() == {"FINISHED"}
+    out = capfd.readouterr().out
+    assert calls == [(scene.frame_current, 0.0)]
+    assert "world '" not in out, out
+    after = {kind: sorted(b.name for b in getattr(bpy.data, kind)) for kind in before}
+    assert after.pop("images") == sorted(before.pop("images") + ["Symplectic Render"])
+    assert after == before
+    image = bpy.data.images["Symplectic Render"]
+    px = np.empty(9 * 9 * 4, np.float32)
+    image.pixels.foreach_get(px)
+    # the centre pixel's rays are within 2.2 deg of +X: x >= cos(3.1 deg) = 0.9985; the
+    # map's bilinear rounding of the gradient there is below 0.01 (a texel of 0.35 deg)
+    assert px.reshape(9, 9, 4)[4, 4, 0] == pytest.approx(1.0, abs=0.01)
+
+
+def test_f12_bakes_the_world_at_the_frame_rendered(ext, monkeypatch):
+    """F12 through the Symplectic engine at frame 4: one bake, at frame 4, no world
+    warning, and nothing of the bake's left (Blender's own Render Result aside)."""
+    scene = bpy.context.scene
+    scene.world, _value = gradient_world()
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x = scene.render.resolution_y = 8
+    scene.render.resolution_percentage = 100
+    scene.symplectic.phenomenon = "NONE"
+    scene.frame_set(4)
+    module = ext.bridge.world_bake
+    calls = []
+    real = module._bake
+    monkeypatch.setattr(module, "_bake", lambda *a: calls.append(a[1:3]) or real(*a))
+    before = {kind: sorted(b.name for b in getattr(bpy.data, kind))
+              for kind in ("scenes", "objects", "cameras", "worlds")}
+    images = {b.name for b in bpy.data.images}
+    assert bpy.ops.render.render() == {"FINISHED"}
+    last = ext.operators.engine.LAST_RENDER
+    assert last.get("ok"), last.get("error")
+    assert calls == [(4, 0.0)]
+    assert not [w for w in last["warnings"] if "world '" in w], last["warnings"]
+    assert {kind: sorted(b.name for b in getattr(bpy.data, kind)) for kind in before} == before
+    assert {b.name for b in bpy.data.images} - images <= {"Render Result"}
+    assert scene.frame_current == 4
