@@ -472,10 +472,11 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     unbiased one-sample estimate (N,3) of the unoccluded irradiance and the straight
     shadow segment ``origins + t * vectors``, ``0 <= t <= tmax``, to the sampled point.
 
-    * POINT/SPOT of radius r: a sphere of uniform radiance L = I / (pi r^2),
-      I = P / (4 pi) (times the spot's cone mask, taken along the line from the centre),
-      sampled uniformly in the cone it subtends (solid angle Omega); estimate
-      L cos(theta) Omega. Seen from outside it gives I cos / d^2 exactly, the point light.
+    * POINT/SPOT of radius r: a sphere of uniform radiance L = I / (pi r^2) times
+      d^2 / (d^2 + r^2) (Cycles' normalisation), I = P / (4 pi) (times the spot's cone
+      mask, taken along each sampled direction, as Cycles), sampled uniformly in the cone it
+      subtends (solid angle Omega); estimate L cos(theta) Omega. Seen from outside it
+      gives I cos / (d^2 + r^2), as Cycles.
     * SUN of angular diameter 2 alpha: radiance L = S / (pi sin^2 alpha) in the cone,
       sampled uniformly; a surface facing the sun receives exactly S.
     * AREA: uniform in area over the square / rectangle / disk / ellipse, radiance
@@ -522,9 +523,13 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     t = d * cos_t + np.where(outside, -root, root)
     intensity = np.full(n, light.power / (4 * np.pi))
     if light.kind == "SPOT":
-        intensity = intensity * _spot_mask(light, axis)
+        intensity = intensity * _spot_mask(light, w)
     cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
-    scale = intensity / (np.pi * r * r) * cos * 2.0 * np.pi * omc
+    # Cycles (4.x, 5.0) keeps a sphere light as bright as the disk of radius r facing
+    # the shading point that it replaced: d^2 / (d^2 + r^2) of the uniform sphere
+    # (measured: tests/test_cycles.py, within 0.3 % for r/d from 0.25 to 0.75)
+    scale = (intensity / (np.pi * r * r) * cos * 2.0 * np.pi * omc
+             * (d * d / (d * d + r * r)))
     return (scale[:, None] * light.color, points + t[:, None] * w - origins,
             np.full(n, 1.0 - 1e-4))
 

@@ -39,16 +39,28 @@ LIGHTS = {
                  spot_size=math.radians(50), spot_blend=0.3),
     "area": dict(kind="AREA", location=(-1.0, -0.5, 3.0), power=500.0,
                  rotation=(math.radians(15), 0.0, 0.0), size=0.5, shape="SQUARE"),
+    # lights with a size: a sphere light (Radius), a wide sun (Angle 10 deg), a
+    # rectangle turned about its normal
+    "sphere": dict(kind="POINT", location=(-1.5, -1.0, 3.0), power=600.0,
+                   shadow_soft_size=0.5),
+    "spot_sphere": dict(kind="SPOT", location=(-1.0, -1.5, 3.5), power=900.0,
+                        rotation=(math.radians(25), 0.0, math.radians(-20)),
+                        spot_size=math.radians(50), spot_blend=0.3, shadow_soft_size=0.4),
+    "sun_angle": dict(kind="SUN", location=(0, 0, 5), power=3.0, angle=math.radians(10),
+                      rotation=(math.radians(35), 0.0, math.radians(-30))),
+    "rectangle": dict(kind="AREA", location=(-0.5, -0.5, 2.8), power=500.0,
+                      rotation=(math.radians(10), 0.0, math.radians(30)), size=1.2,
+                      size_y=0.4, shape="RECTANGLE"),
 }
 
 
-#: stated allowances (fraction of the region mean) beyond 4.5 standard errors. The sun
-#: case: its shadow's far edge grazes the ball and lies 0.1-0.2 px further out in
-#: Cycles along one image row (sub-pixel, unexplained), 0.7 % of one region's mean.
-SYSTEMATIC_DIRECT = {"point": 0.0, "spot": 0.0, "area": 0.0, "sun": 0.0}
+#: stated allowances (fraction of the region mean) beyond 4.5 standard errors: none.
+#: Found by these cases and fixed in core/shading.py: area lights were 4/pi too dark
+#: (radiance P / (4 A) instead of Cycles' P / (pi A)), sphere lights 2-5 % too bright
+#: (Cycles' d^2 / (d^2 + r^2) normalisation).
+SYSTEMATIC_DIRECT = dict.fromkeys(LIGHTS, 0.0)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("light", sorted(LIGHTS))
 def test_direct_light(ext, light):
     """Diffuse floor and ball under one light, Cycles at 0 bounces."""
@@ -71,23 +83,29 @@ def emissive_room(scene):
                  material=cc.emission("Left", (0.3, 1.0, 0.3), 3.0), pass_index=4)
 
 
-@pytest.mark.slow
 def test_mirror_sphere(ext):
     """A metallic 1, roughness 0 sphere (tinted) among emitters: Cycles' glossy bounces
     4. Ours: Schlick's Fresnel with F0 = the base colour; Cycles' metal uses the F82
-    tint model (white tint): they differ by up to a few % at grazing angles only."""
+    tint model (white tint): they differ by a few % only at grazing angles, on the
+    silhouette's edge pixels, which the comparison leaves out: no allowance."""
     scene = cc.new_scene(camera=(0.0, -6.0, 1.5), target=(0.0, 0.0, 0.6))
     emissive_room(scene)
     cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2,
                   material=cc.principled("Mirror", (0.9, 0.7, 0.5), Metallic=1.0,
                                          Roughness=0.0))
-    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.MIRROR)
+    report = cc.compare(scene, ext, cycles_samples=256, samples=16, bounces=cc.MIRROR)
     print("mirror", report.labels(), report.mask_mismatches, report.worst({2}))
     print("\n".join(report.failures(labels={2})))
-    report.check(systematic=0.02)
+
+    report.check(systematic=0.0)
 
 
-@pytest.mark.slow
+#: ours leaves out branches whose throughput falls below core.secondary.MIN_WEIGHT
+#: (1/256 = 0.39 %): measured 0.43 % darker in blue (the internal reflections that see
+#: the blue floor), 5.8 standard errors; the allowance is that cut-off, rounded up
+GLASS_CUTOFF = 0.005
+
+
 def test_glass_sphere(ext):
     """A transmission 1, IOR 1.45, roughness 0 sphere among emitters: Cycles' glossy and
     transmission bounces 4, ours 4 generations of secondary rays."""
@@ -96,13 +114,11 @@ def test_glass_sphere(ext):
     cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2,
                   material=cc.principled("Glass", (1.0, 1.0, 1.0), Transmission_Weight=1.0,
                                          IOR=1.45, Roughness=0.0, Specular_IOR_Level=0.5))
-    report = cc.compare(scene, ext, cycles_samples=128, samples=8, bounces=cc.GLASS)
+    report = cc.compare(scene, ext, cycles_samples=256, samples=16, bounces=cc.GLASS)
     print("glass", report.labels(), report.mask_mismatches, report.worst({2}))
-    print("\n".join(report.failures(labels={2})))
-    report.check(systematic=0.02)
+    report.check(systematic=GLASS_CUTOFF)
 
 
-@pytest.mark.slow
 def test_image_textured_plane(ext):
     """A float image (a smooth pattern and a checker) on a diffuse plane under a point
     light: UVs, bilinear lookups and the light as Cycles has them."""
@@ -127,7 +143,6 @@ def test_image_textured_plane(ext):
     report.check(systematic=0.0)
 
 
-@pytest.mark.slow
 def test_soft_shadows_from_an_area_light(ext):
     """A 1.5 m disk light close above the ball: a wide penumbra on the floor."""
     scene = floor_and_ball()
@@ -137,7 +152,6 @@ def test_soft_shadows_from_an_area_light(ext):
     report.check(systematic=0.0)
 
 
-@pytest.mark.slow
 def test_sky_texture_world_seen_directly(ext):
     """A Sky Texture world (not read exactly: baked by Cycles at 1024 x 512) seen by the
     camera from 7 to 43 deg above the horizon: the sky pixels against Cycles' own

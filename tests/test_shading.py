@@ -357,14 +357,16 @@ def test_square_light_on_axis_irradiance_closed_form():
 
 
 def test_sphere_light_and_sun_cone_give_the_point_and_parallel_values():
-    # a sphere of uniform radiance above the horizon: exactly the point light I cos / d^2
+    # a sphere above the horizon: the point light's I cos / d^2 times Cycles'
+    # d^2 / (d^2 + r^2) (the facing disk it keeps the brightness of), I cos / (d^2 + r^2)
     c = np.array([1.0, 0.0, 2.0])
-    P = 500.0
-    sphere = Light(kind="POINT", position=c, power=P, radius=0.5)
+    P, r = 500.0, 0.5
+    sphere = Light(kind="POINT", position=c, power=P, radius=r)
     dist = np.linalg.norm(c)
-    within_noise(ground_estimates(sphere), P / (4 * np.pi) * (c[2] / dist) / dist ** 2 / np.pi)
-    spot = Light(kind="SPOT", position=c, direction=-c, power=P, radius=0.5, spot_size=0.5)
-    within_noise(ground_estimates(spot), P / (4 * np.pi) * (c[2] / dist) / dist ** 2 / np.pi)
+    exact = P / (4 * np.pi) * (c[2] / dist) / (dist ** 2 + r * r) / np.pi
+    within_noise(ground_estimates(sphere), exact)
+    spot = Light(kind="SPOT", position=c, direction=-c, power=P, radius=r, spot_size=0.5)
+    within_noise(ground_estimates(spot), exact)
     # a sun of angular diameter 20 deg facing the surface gives exactly its strength
     sun = Light(kind="SUN", direction=(0, 0, -1), power=3.0, angle=np.radians(20))
     within_noise(ground_estimates(sun), 3.0 / np.pi)
@@ -451,3 +453,18 @@ def test_invalid_light_sizes_raise():
                          (dict(kind="AREA", axis=(0, 0, 1)), "Light.axis")):
         with pytest.raises(ValueError, match=name):
             Light(**kwargs)
+
+
+def test_a_sized_spot_masks_each_sample_as_cycles_does():
+    """A spot of radius r whose cone edge (blend 0) passes through the shading point:
+    Cycles masks each sampled point of the sphere (tests/test_cycles.py, the
+    spot_sphere case), so about half the sphere lights the point. Masking along the
+    centre line instead gave all or nothing there. The cone's edge is curved across the
+    sphere's 2.9 deg (r/d = 0.05 at 30 deg off axis): the half is off by < 2 %."""
+    r, d, beta = 0.1, 2.0, np.radians(30)
+    direction = (np.sin(beta), 0.0, -np.cos(beta))      # the point (0,0,0) on the edge
+    spot = Light(kind="SPOT", position=(0, 0, d), direction=direction, power=300.0,
+                 radius=r, spot_size=2 * beta, spot_blend=0.0)
+    full = 300.0 / (4 * np.pi) / (d * d + r * r) / np.pi    # the unmasked sphere
+    est = ground_estimates(spot)
+    assert abs(est.mean() / full - 0.5) < 0.02 * 0.5 + 4 * est.std() / np.sqrt(len(est)) / full
