@@ -137,7 +137,7 @@ def add_light(scene, kind: str, location, power: float, rotation=(0.0, 0.0, 0.0)
               color=(1.0, 1.0, 1.0), **settings):
     """A light object; ``settings`` are attributes of its data (``shadow_soft_size``,
     ``spot_size``, ``size``, ``angle`` ...). Point and spot lights get radius 0 and a
-    sun angle 0 unless given (hard lights)."""
+    sun angle 0 unless given (hard lights). Not visible to Cycles' camera rays."""
     data = bpy.data.lights.new(f"Compare {kind}", kind)
     data.energy = power
     data.color = color
@@ -150,6 +150,9 @@ def add_light(scene, kind: str, location, power: float, rotation=(0.0, 0.0, 0.0)
     ob = bpy.data.objects.new(f"Compare {kind}", data)
     ob.location = location
     ob.rotation_euler = rotation
+    # ours draws no light source itself (camera rays pass through lamps): Cycles' lamp
+    # seen by the camera would be a difference no case is about
+    ob.visible_camera = False
     scene.collection.objects.link(ob)
     return ob
 
