@@ -22,7 +22,9 @@ Limits: what is baked is what a camera ray sees (a Light Path node's "Is Camera 
 is 1); a Sky Texture's sun is a few texels at 1024 x 512 (0.35 deg each, the sun disc
 0.5 deg): its power is kept, its shape is blurred by the bilinear lookup, and it lights
 surfaces only through the ambient mean (no sun shadow). ``render_pre``/``render_post``
-handlers of the user run for the bake's render too.
+handlers of the user run for the bake's render too. Only on Blender's main thread: F12
+in Blender's window renders in a thread of its own, where the world stays flattened
+with a warning saying so (the sidebar's Render button and ``blender -b`` bake).
 """
 from __future__ import annotations
 
@@ -39,8 +41,6 @@ import numpy as np
 BAKE_WIDTH, BAKE_HEIGHT, BAKE_SAMPLES = 1024, 512, 16
 #: Euler XYZ of the panoramic camera: camera -Z -> world +X, camera +Y -> world +Z
 CAMERA_ROTATION = (math.pi / 2, 0.0, -math.pi / 2)
-#: how long a render thread waits for the main thread to bake (seconds)
-MAIN_THREAD_TIMEOUT = 300.0
 _TEMP_NAME = "Symplectic World Bake"
 
 
@@ -60,9 +60,9 @@ def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_W
                threads: int = 0) -> np.ndarray:
     """(height, width, 4) float32 linear radiance of ``world`` (alpha 1), row 0 = bottom,
     in ``core.shading.equirectangular_uv``'s orientation, as Cycles renders it at
-    ``frame`` + ``subframe``. ``threads`` 0: Cycles' automatic count. Off Blender's main
-    thread (F12 in the UI renders in a thread of its own) the bake is handed to the
-    main thread through a timer and waited for. Raises WorldBakeError."""
+    ``frame`` + ``subframe``. ``threads`` 0: Cycles' automatic count. Raises
+    WorldBakeError, also off Blender's main thread (F12 in Blender's window renders in
+    a thread of its own, where a nested render is not safe)."""
     width = _check(width, "width", 2, 16384)
     height = _check(height, "height", 1, 8192)
     samples = _check(samples, "samples", 1, 65536)
@@ -72,33 +72,13 @@ def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_W
     world = getattr(world, "original", world)
     args = (world, int(frame), float(subframe), width, height, samples, int(seed),
             int(threads))
-    if threading.current_thread() is threading.main_thread():
-        return _bake(*args)
-    return _on_main_thread(args)
-
-
-def _on_main_thread(args) -> np.ndarray:
-    """Run the bake in a timer on the main thread and wait for it."""
-    import bpy
-    done = threading.Event()
-    box = {}
-
-    def run():
-        try:
-            box["pixels"] = _bake(*args)
-        except Exception as exc:            # handed to the waiting thread as a reason
-            box["error"] = exc
-        done.set()
-        return None
-
-    bpy.app.timers.register(run, first_interval=0.0)
-    if not done.wait(MAIN_THREAD_TIMEOUT):
-        raise WorldBakeError("the main thread did not run the bake within "
-                             f"{MAIN_THREAD_TIMEOUT:.0f} s")
-    if "error" in box:
-        error = box["error"]
-        raise error if isinstance(error, WorldBakeError) else WorldBakeError(str(error))
-    return box["pixels"]
+    if threading.current_thread() is not threading.main_thread():
+        # Blender starts a render only from its main thread; a render job's thread (F12
+        # in Blender's window) calling the operator would race the UI's own render state
+        raise WorldBakeError("Cycles bakes the world only when the render runs on "
+                             "Blender's main thread: the sidebar's Render button or a "
+                             "command-line render (blender -b), not F12 in the window")
+    return _bake(*args)
 
 
 def _bake(world, frame, subframe, width, height, samples, seed, threads) -> np.ndarray:

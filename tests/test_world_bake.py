@@ -290,3 +290,23 @@ def test_f12_bakes_the_world_at_the_frame_rendered(ext, monkeypatch):
     assert {kind: sorted(b.name for b in getattr(bpy.data, kind)) for kind in before} == before
     assert {b.name for b in bpy.data.images} - images <= {"Render Result"}
     assert scene.frame_current == 4
+
+
+def test_off_the_main_thread_the_world_stays_flattened_with_a_reason():
+    """F12 in Blender's window calls the engine from a render thread: no nested render
+    there; the flattening warnings stay and one more says why."""
+    import threading
+    scene = bpy.context.scene
+    scene.world = sky_world()
+    _w, warnings, flattened = export_of(scene.world)
+    exported = type("E", (), {})()
+    exported.warnings, exported.world_flattened = list(warnings), list(flattened)
+    exported.shading = type("S", (), {"world": "flattened"})()
+    n_scenes = len(bpy.data.scenes)
+    out = {}
+    worker = threading.Thread(target=lambda: out.update(
+        baked=world_bake.bake_into(exported, scene)))
+    worker.start()
+    worker.join()
+    assert out["baked"] is False and exported.shading.world == "flattened"
+    assert "main thread" in exported.warnings[-1] and len(bpy.data.scenes) == n_scenes
