@@ -51,6 +51,10 @@ LIGHTS = {
     "rectangle": dict(kind="AREA", location=(-0.5, -0.5, 2.8), power=500.0,
                       rotation=(math.radians(10), 0.0, math.radians(30)), size=1.2,
                       size_y=0.4, shape="RECTANGLE"),
+    # Normalize off: the power is per square metre of the light
+    "disk_unnormalised": dict(kind="AREA", location=(-1.0, -0.5, 3.0), power=900.0,
+                              rotation=(math.radians(15), 0.0, 0.0), size=0.7,
+                              shape="DISK", normalize=False),
 }
 
 
