@@ -156,6 +156,7 @@ def test_soft_shadows_from_an_area_light(ext):
     report.check(systematic=0.0)
 
 
+@pytest.mark.slow
 def test_sky_texture_world_seen_directly(ext):
     """A Sky Texture world (not read exactly: baked by Cycles at 1024 x 512) seen by the
     camera from 7 to 43 deg above the horizon: the sky pixels against Cycles' own
