@@ -26,7 +26,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   (what Cycles shows).
 * Lights: point, sun, spot, area, with their world matrices (instanced lights too),
   power * 2^exposure, and their sizes for soft shadows: point/spot Radius, sun Angle,
-  area shape and Size / Size Y (times the object's scale). Light temperature and light node trees are not read.
+  area shape and Size / Size Y (times the object's scale), an area light's Spread, the
+  Temperature (Blender's ``temperature_color`` times the colour, as Cycles) and Cast
+  Shadow. Light node trees are not read.
 * World: the Background node's Color (or an Environment Texture feeding it, with an
   optional Mapping node's rotation and scale) and Strength.
 * Visibility: a RENDER depsgraph (the one ``RenderEngine.render`` gets) already leaves
@@ -517,8 +519,15 @@ def _light(ob, matrix) -> Optional[Light]:
         sizes.update(shape=shape, size=data.size * np.linalg.norm(m[:3, 0]),
                      size_y=size_y * np.linalg.norm(m[:3, 1]),
                      axis=m[:3, 0] if np.linalg.norm(m[:3, 0]) > 0 else (1.0, 0.0, 0.0))
+    if data.type == "AREA":
+        sizes["spread"] = float(getattr(data, "spread", np.pi))
+    color = np.array(data.color, dtype=np.float64)
+    if getattr(data, "use_temperature", False):
+        # what Cycles does (blender/light.cpp): Blender's own blackbody colour of the
+        # temperature (scene linear, normalised as Blender normalises it)
+        color = color * np.array(data.temperature_color, dtype=np.float64)
     return Light(kind=data.type, position=m[:3, 3], direction=direction,
-                 color=tuple(data.color), power=power,
+                 color=color, power=power, cast_shadow=bool(getattr(data, "use_shadow", True)),
                  radius=getattr(data, "shadow_soft_size", 0.0),
                  spot_size=getattr(data, "spot_size", np.pi / 4),
                  spot_blend=getattr(data, "spot_blend", 0.15), **sizes)
@@ -651,9 +660,6 @@ class _Collector:
         light = _light(ob, matrix)
         if light is not None and light.power > 0:
             self.lights.append(light)
-        if getattr(ob.data, "use_temperature", False):
-            self.converter.warn(f"light '{ob.name}': its temperature is not read, "
-                                "only its colour")
 
     def finish(self, world) -> SceneExport:
         def join(key, shape, dtype):

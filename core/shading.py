@@ -191,6 +191,8 @@ class Light:
     size: float = 0.0              # AREA: extent along ``axis`` (world), m; 0: a point
     size_y: float = 0.0            # AREA: extent across it (RECTANGLE, ELLIPSE), m
     axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # AREA local X
+    spread: float = np.pi          # AREA: Cycles' Spread, radians in [0, pi]; pi: no effect
+    cast_shadow: bool = True       # Cast Shadow (``use_shadow``); False: never occluded
 
     def __post_init__(self):
         if self.kind not in LIGHT_KINDS:
@@ -218,6 +220,16 @@ class Light:
                 raise ValueError("Light.axis must be a vector not parallel to Light.direction")
             axis = axis / np.linalg.norm(axis)
         self.axis = axis
+        # Blender's 180 deg is float32(pi), a hair above np.pi: both mean "no spread"
+        self.spread = min(_fraction(self.spread, "Light.spread", 0.0, np.pi + 1e-6), np.pi)
+        if not isinstance(self.cast_shadow, (bool, np.bool_)):
+            raise ValueError(f"Light.cast_shadow must be True or False, got {self.cast_shadow!r}")
+        self.cast_shadow = bool(self.cast_shadow)
+
+    @property
+    def has_spread(self) -> bool:
+        """Whether an area light's Spread narrows its emission (below 180 degrees)."""
+        return self.kind == "AREA" and self.spread < np.pi
 
     @property
     def extent_y(self) -> float:
@@ -499,6 +511,8 @@ def _light_irradiance(light: Light, points, normals):
     if light.kind == "AREA":
         facing = np.maximum(-(w @ light.direction), 0.0)
         intensity = light.power / 4.0 * facing
+        if light.has_spread:
+            intensity = intensity * spread_attenuation(facing, light.spread)
     else:
         intensity = np.full(n, light.power / (4 * np.pi))
         if light.kind == "SPOT":
@@ -553,6 +567,8 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
         cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
         scale = radiance * cos * 2.0 * np.pi * omc
         return scale[:, None] * light.color, w, np.full(n, np.inf)
+    if light.kind == "AREA" and light.has_spread:
+        return _area_spread_sample(light, points, origins, normals, u1, u2)
     if light.kind == "AREA":
         x_axis = light.axis
         y_axis = np.cross(-light.direction, x_axis)            # local Y = Z x X, Z = -dir
@@ -590,6 +606,88 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     scale = intensity / (np.pi * r * r) * cos * 2.0 * np.pi * omc
     return (scale[:, None] * light.color, points + t[:, None] * w - origins,
             np.full(n, 1.0 - 1e-4))
+
+
+# ------------------------------------------------------------- area light Spread
+
+#: Cycles' cos(0.05 deg): a Spread of 0 emits only this close to the light's normal
+SPREAD_ZERO_COS = 0.9999997
+
+
+def spread_normalisation(spread: float) -> float:
+    """Cycles' ``normalize_spread`` (scene/light.cpp) for a Spread (radians, < pi):
+    1 / (tan h - h), h = spread / 2 (3 / h^3, its Taylor form, for h <= 0.05), which makes
+    the cosine-weighted integral of :func:`spread_attenuation` over the hemisphere pi:
+    the light's power does not change with its Spread."""
+    half = 0.5 * max(float(spread), 0.0)
+    if half <= 0.0:
+        return np.inf
+    return 1.0 / (np.tan(half) - half) if half > 0.05 else 3.0 / half ** 3
+
+
+def spread_attenuation(cos_a, spread: float) -> np.ndarray:
+    """(N,) Cycles' area-light Spread factor (kernel/light/area.h, a soft-box grid) for
+    the cosines ``cos_a`` between the light's normal and the directions it emits in:
+    max((tan(spread/2) - tan a) * :func:`spread_normalisation`, 0); a Spread of 0 gives
+    pi within 0.05 deg of the normal and 0 elsewhere; pi (180 deg) gives 1."""
+    cos_a = np.asarray(cos_a, np.float64)
+    if spread >= np.pi:
+        return np.ones_like(cos_a)
+    half = 0.5 * max(float(spread), 0.0)
+    if half <= 0.0:
+        return np.where(cos_a > SPREAD_ZERO_COS, np.pi, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tan_a = np.sqrt(np.maximum(1.0 - cos_a * cos_a, 0.0)) / cos_a
+    att = (np.tan(half) - tan_a) * spread_normalisation(spread)
+    return np.where((cos_a > 0) & (att > 0), att, 0.0)
+
+
+def _area_spread_sample(light: Light, points, origins, normals, u1, u2):
+    """:func:`light_sample` of an area light with a Spread below 180 deg. Only the part
+    of the light within ``d tan(spread/2)`` of the point's foot on the light's plane
+    (``d`` its distance from the plane) reaches the point, so, as Cycles does, the
+    sample is drawn uniformly in the rectangle that covers that disk clipped to the
+    light (an ellipse's points outside it weigh 0): estimate L att cos cos' |R| / d^2.
+    A Spread of 0 is Cycles' collimated limit: irradiance L pi cos below the light,
+    from its point straight above, 0 elsewhere."""
+    n = len(points)
+    x_axis = light.axis
+    y_axis = np.cross(-light.direction, x_axis)
+    rel = points - light.position
+    height = rel @ light.direction                     # > 0 in front of the light
+    foot_u = rel @ x_axis
+    foot_v = rel @ y_axis
+    half_u, half_v = light.size / 2, light.extent_y / 2
+    ellipse = light.shape in ("DISK", "ELLIPSE")
+    radiance = light.power / (4.0 * light.area)
+    tmax = np.full(n, 1.0 - 1e-4)
+    if light.spread <= 0.0:
+        inside = ((foot_u / half_u) ** 2 + (foot_v / half_v) ** 2 <= 1.0 if ellipse
+                  else (np.abs(foot_u) <= half_u) & (np.abs(foot_v) <= half_v))
+        target = light.position + foot_u[:, None] * x_axis + foot_v[:, None] * y_axis
+        cos = np.maximum(normals @ -light.direction, 0.0)
+        scale = np.where(inside & (height > 0), radiance * np.pi * cos, 0.0)
+        return scale[:, None] * light.color, target - origins, tmax
+    reach = np.maximum(height, 0.0) * np.tan(light.spread / 2)
+    lo_u = np.maximum(foot_u - reach, -half_u)
+    hi_u = np.minimum(foot_u + reach, half_u)
+    lo_v = np.maximum(foot_v - reach, -half_v)
+    hi_v = np.minimum(foot_v + reach, half_v)
+    rect = np.maximum(hi_u - lo_u, 0.0) * np.maximum(hi_v - lo_v, 0.0)
+    a = lo_u + u1 * (hi_u - lo_u)
+    b = lo_v + u2 * (hi_v - lo_v)
+    target = light.position + a[:, None] * x_axis + b[:, None] * y_axis
+    vectors = target - points
+    dist2 = np.maximum(np.einsum("ij,ij->i", vectors, vectors), 1e-300)
+    w = vectors / np.sqrt(dist2)[:, None]
+    cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
+    facing = np.maximum(-(w @ light.direction), 0.0)
+    scale = (radiance * rect * cos * facing * spread_attenuation(facing, light.spread)
+             / dist2)
+    if ellipse:
+        scale = np.where((a / half_u) ** 2 + (b / half_v) ** 2 <= 1.0, scale, 0.0)
+    scale = np.where((height > 0) & (rect > 0), scale, 0.0)
+    return scale[:, None] * light.color, target - origins, tmax
 
 
 # ------------------------------------------------------------- normal maps and alpha
@@ -804,7 +902,7 @@ def surface(points, directions, hit, scene: ShadingScene,
         else:
             e, vectors, tmax = _light_irradiance(light, points, normals)
         lit = np.any(e > 0, axis=1)
-        if shadows and intersect is not None and np.any(lit):
+        if shadows and light.cast_shadow and intersect is not None and np.any(lit):
             idx = np.nonzero(lit)[0]
             vec = (light.position - origins[idx]
                    if light.kind != "SUN" and not light.sampled else vectors[idx])
