@@ -21,10 +21,13 @@ class EmbreeIntersector:
     """``intersect(origins, vectors, tmax) -> Hits`` over a static triangle soup.
 
     ``triangles`` (T,3,3) world-space corners; ``geometry`` (T,) the mesh-instance
-    index reported as ``Hits.geometry`` (defaults to 0 for every triangle).
+    index reported as ``Hits.geometry`` (defaults to 0 for every triangle);
+    ``primitive`` (T,) the index reported as ``Hits.primitive`` for each triangle
+    (default: its own): a scene of some of the triangles (ray visibility) then reports
+    the whole scene's triangle indices, which shading looks materials up by.
     """
 
-    def __init__(self, triangles, geometry=None):
+    def __init__(self, triangles, geometry=None, primitive=None):
         tri = np.ascontiguousarray(np.asarray(triangles, dtype=np.float32).reshape(-1, 3, 3))
         self.triangle_count = len(tri)
         if geometry is None:
@@ -33,6 +36,11 @@ class EmbreeIntersector:
         if len(self.geometry_of) != self.triangle_count:
             raise ValueError(f"geometry must have one entry per triangle "
                              f"({self.triangle_count}), got {len(self.geometry_of)}")
+        self.primitive_of = (None if primitive is None
+                             else np.asarray(primitive, dtype=np.int32).reshape(-1))
+        if self.primitive_of is not None and len(self.primitive_of) != self.triangle_count:
+            raise ValueError(f"primitive must have one entry per triangle "
+                             f"({self.triangle_count}), got {len(self.primitive_of)}")
         self._scene = None
         if self.triangle_count:
             from embreex import rtcore_scene
@@ -89,7 +97,9 @@ class EmbreeIntersector:
             t *= scale
         return Hits(t=np.where(ok, t, np.inf),
                     geometry=np.where(ok, self.geometry_of[np.where(ok, prim, 0)], -1).astype(np.int32),
-                    primitive=np.where(ok, prim, -1).astype(np.int32),
+                    primitive=np.where(ok, prim if self.primitive_of is None
+                                       else self.primitive_of[np.where(ok, prim, 0)],
+                                       -1).astype(np.int32),
                     u=np.where(ok, out["u"].astype(np.float64), 0.0),
                     v=np.where(ok, out["v"].astype(np.float64), 0.0),
                     normal=np.where(ok[:, None], out["Ng"].astype(np.float64), 0.0))

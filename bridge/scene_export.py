@@ -31,6 +31,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   Shadow. Light node trees are not read.
 * World: the Background node's Color (or an Environment Texture feeding it, with an
   optional Mapping node's rotation and scale) and Strength.
+* Ray visibility: each mesh instance's Camera, Diffuse, Glossy, Transmission and
+  Shadow flags (``SceneExport.visibility``, see ``SceneExport.ray_intersectors``); a
+  light's Diffuse flag (off: it lights nothing). Holdout and Shadow Catcher are named.
 * Visibility: a RENDER depsgraph (the one ``RenderEngine.render`` gets) already leaves
   out ``hide_render`` objects. For a VIEWPORT depsgraph, objects hidden in the
   viewport are also skipped here; ``for_render=True`` additionally skips objects (or
@@ -44,6 +47,7 @@ from typing import Dict, List, Optional
 import numpy as np
 
 from ..core.camera import CameraModel
+from ..core.intersect import RAY_TYPES, RayIntersectors, RayVisibility
 from ..core.shading import Light, Material, ShadingScene, World
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)
@@ -70,6 +74,9 @@ class SceneExport:
     object_pass_index: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
     #: per triangle: its material's Pass Index (0 without a material)
     triangle_material_pass: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    #: per mesh instance: which kinds of ray see it (Object > Visibility > Ray
+    #: Visibility, and'ed with its instancer's, as Cycles); None: all of them
+    visibility: Optional[RayVisibility] = None
 
     @property
     def triangle_count(self) -> int:
@@ -79,6 +86,22 @@ class SceneExport:
         """An Embree intersector over these triangles (imports embreex)."""
         from .embree import EmbreeIntersector
         return EmbreeIntersector(self.triangles, self.triangle_geometry)
+
+    def ray_intersectors(self, intersect=None) -> RayIntersectors:
+        """The scene as each kind of ray sees it (``core.intersect.RayIntersectors``):
+        ``intersect`` (default: :meth:`intersector`) for the kinds that see every
+        object, and for each other set of hidden objects an Embree scene of the rest of
+        the triangles, which reports the whole scene's triangle indices (exact, and as
+        fast as the full scene). Nothing hidden: every member is ``intersect`` itself."""
+        from .embree import EmbreeIntersector
+        full = self.intersector() if intersect is None else intersect
+
+        def without(hidden):
+            keep = ~np.isin(self.triangle_geometry, hidden)
+            return EmbreeIntersector(self.triangles[keep], self.triangle_geometry[keep],
+                                     primitive=np.flatnonzero(keep))
+
+        return RayIntersectors.build(full, self.visibility, without)
 
 
 # --------------------------------------------------------------------------- meshes
@@ -221,6 +244,39 @@ def _hidden(inst, depsgraph, for_render: bool) -> bool:
 
 
 # ------------------------------------------------------------------ materials/images
+
+def _ray_flags(ob, parent=None, view_layer=None, warn=None) -> tuple:
+    """(camera, diffuse, glossy, transmission, shadow) of Object > Visibility > Ray
+    Visibility, and'ed with the instancer's as Cycles does; a view layer's Indirect Only
+    collection hides it from the camera (Cycles). Holdout and Shadow Catcher are named
+    in a warning (not rendered as such)."""
+    attrs = ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission",
+             "visible_shadow")
+    flags = [bool(getattr(ob, a, True)) for a in attrs]
+    if parent is not None and parent.original != ob.original:
+        flags = [f and bool(getattr(parent, a, True)) for f, a in zip(flags, attrs)]
+    owner = (parent if parent is not None else ob).original
+    if view_layer is not None and flags[0]:
+        try:
+            if owner.indirect_only_get(view_layer=view_layer):
+                flags[0] = False
+        except (RuntimeError, TypeError, ValueError):
+            pass               # not in this view layer: nothing to ask
+    if warn is not None:
+        holdout = bool(getattr(ob, "is_holdout", False))
+        if not holdout and view_layer is not None:
+            try:
+                holdout = bool(owner.holdout_get(view_layer=view_layer))
+            except (RuntimeError, TypeError, ValueError):
+                pass
+        if holdout:
+            warn(f"object '{ob.name}': Holdout is not supported yet, rendered as a normal "
+                 "object")
+        if getattr(ob, "is_shadow_catcher", False):
+            warn(f"object '{ob.name}': Shadow Catcher is not supported yet, rendered as a "
+                 "normal object")
+    return tuple(flags)
+
 
 def _follow(socket):
     """The node feeding ``socket`` (through reroutes), or None when unlinked."""
@@ -625,9 +681,11 @@ class _Collector:
         self.pass_index: List[int] = []
         self.normal_matrices: List[np.ndarray] = []   # per instance, for object space
         self.lights: List[Light] = []
+        self.ray_flags: List[tuple] = []              # per instance, RAY_TYPES order
 
     def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
-             pass_index: int = 0, tangents: Optional[tuple] = None) -> None:
+             pass_index: int = 0, tangents: Optional[tuple] = None,
+             ray_flags: tuple = (True,) * len(RAY_TYPES)) -> None:
         """Add one mesh instance: world-space corners, slot -> global material index
         (``tangents``: its object-space (tangents, signs) for normal maps, or None)."""
         if arrays is None or len(arrays.positions) == 0:
@@ -655,8 +713,13 @@ class _Collector:
                                     > 1e-30 else linear)
         self.names.append(name)
         self.pass_index.append(int(pass_index))
+        self.ray_flags.append(tuple(bool(f) for f in ray_flags))
 
     def light(self, ob, matrix) -> None:
+        if not getattr(ob, "visible_diffuse", True):
+            # Ray Visibility > Diffuse off: the light lights no diffuse surface, and
+            # the diffuse layer is all that lights light here (Cycles' meaning)
+            return
         light = _light(ob, matrix)
         if light is not None and light.power > 0:
             self.lights.append(light)
@@ -695,7 +758,15 @@ class _Collector:
                            object_names=self.names, shading=shading,
                            warnings=self.warnings,
                            object_pass_index=np.array(self.pass_index, np.int32),
-                           triangle_material_pass=join("mat_pass", (0,), np.int32))
+                           triangle_material_pass=join("mat_pass", (0,), np.int32),
+                           visibility=self._visibility())
+
+    def _visibility(self) -> Optional[RayVisibility]:
+        """The instances' ray visibility; None when every ray sees every instance."""
+        if all(all(f) for f in self.ray_flags):
+            return None
+        flags = np.array(self.ray_flags, bool).reshape(-1, len(RAY_TYPES))
+        return RayVisibility(*flags.T)
 
 
 def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
@@ -714,6 +785,7 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
     # (else the surface would be there twice).
     convertible = {}          # original pointer -> (evaluated object, matrix)
     meshed = set()            # original pointers of objects that produced a mesh instance
+    view_layer = getattr(depsgraph, "view_layer", None)
     for inst in depsgraph.object_instances:
         if not inst.show_self or _hidden(inst, depsgraph, for_render):
             continue
@@ -734,8 +806,10 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
                     tangent_cache[(key, uv)] = _mesh_tangents(me, uv, ob.name,
                                                               out.converter.warn)
                 tangents = tangent_cache[(key, uv)]
+            parent = inst.parent if inst.is_instance else None
             out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst),
-                     ob.pass_index, tangents)
+                     ob.pass_index, tangents,
+                     _ray_flags(ob, parent, view_layer, out.converter.warn))
         elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
             convertible[ob.original.as_pointer()] = (ob, np.array(inst.matrix_world))
         elif ob.type in UNSUPPORTED_TYPES:
@@ -745,7 +819,8 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
         if key not in meshed:
             uv = out.converter.mesh_tangent_uv(ob.material_slots, ob.name)
             arrays, tangents = _converted_mesh_and_tangents(ob, uv, out.converter.warn)
-            out.mesh(arrays, matrix, ob.material_slots, ob.name, ob.pass_index, tangents)
+            out.mesh(arrays, matrix, ob.material_slots, ob.name, ob.pass_index, tangents,
+                     _ray_flags(ob, None, view_layer, out.converter.warn))
     return out.finish(depsgraph.scene.world)
 
 

@@ -8,6 +8,7 @@ the exact analytic ones below.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -218,3 +219,122 @@ class union:
         for it in self.members[1:]:
             out = out.nearest(it(origins, vectors, tmax))
         return out
+
+
+# ------------------------------------------------------------ ray visibility (issue 13)
+
+#: the kinds of ray whose visibility Blender sets per object (Object Properties >
+#: Visibility > Ray Visibility: Camera, Diffuse, Glossy, Transmission, Shadow)
+RAY_TYPES = ("camera", "diffuse", "glossy", "transmission", "shadow")
+
+
+class LookPast:
+    """An intersector that does not see the geometries ``hidden`` (ids as in
+    ``Hits.geometry``): a hit on one is looked past, the rest of the segment is
+    intersected again from just beyond it (as :class:`NearClip`), up to ``passes``
+    hidden surfaces per segment (beyond that the segment counts as a miss).
+    For any intersector; the Blender side builds scenes without the hidden triangles
+    instead (``bridge.scene_export.SceneExport.ray_intersectors``), which is exact and
+    costs no second pass."""
+
+    def __init__(self, intersect, hidden, passes: int = 64):
+        self.intersect = intersect
+        self.hidden = np.unique(np.asarray(hidden, np.int64).reshape(-1))
+        self.passes = int(passes)
+        self.triangle_count = getattr(intersect, "triangle_count", None)
+
+    def _masked(self, hits) -> np.ndarray:
+        return np.flatnonzero(np.isin(hits.geometry, self.hidden))
+
+    def __call__(self, origins, vectors, tmax) -> Hits:
+        origins = np.asarray(origins, float)
+        vectors = np.asarray(vectors, float)
+        tmax = np.broadcast_to(np.asarray(tmax, float), (len(origins),)).copy()
+        out = self.intersect(origins, vectors, tmax)
+        for _ in range(self.passes):
+            idx = self._masked(out)
+            if not len(idx):
+                return out
+            nudge = out.t[idx] + 1e-6 * np.maximum(1.0, out.t[idx])
+            again = self.intersect(origins[idx] + nudge[:, None] * vectors[idx],
+                                   vectors[idx], tmax[idx] - nudge)
+            again.t = np.where(again.hit, again.t + nudge, np.inf)
+            out.put(idx, again)
+        idx = self._masked(out)
+        out.put(idx, Hits.misses(len(idx)))
+        return out
+
+
+@dataclass
+class RayVisibility:
+    """Per mesh instance (``Hits.geometry``), whether each kind of ray (:data:`RAY_TYPES`)
+    sees it: (G,) bool arrays. Built at export from Blender's Ray Visibility."""
+
+    camera: np.ndarray
+    diffuse: np.ndarray
+    glossy: np.ndarray
+    transmission: np.ndarray
+    shadow: np.ndarray
+
+    def __post_init__(self):
+        for ray in RAY_TYPES:
+            setattr(self, ray, np.asarray(getattr(self, ray), bool).reshape(-1))
+        if len({len(getattr(self, ray)) for ray in RAY_TYPES}) != 1:
+            raise ValueError("RayVisibility masks must all have one entry per geometry, got "
+                             + ", ".join(f"{r} {len(getattr(self, r))}" for r in RAY_TYPES))
+
+    @classmethod
+    def everywhere(cls, geometries: int) -> "RayVisibility":
+        """Every geometry seen by every ray (what a scene without the flags is)."""
+        return cls(*(np.ones(int(geometries), bool) for _ in RAY_TYPES))
+
+    def hidden(self, ray: str) -> np.ndarray:
+        """The ids of the geometries rays of kind ``ray`` do not see."""
+        if ray not in RAY_TYPES:
+            raise ValueError(f"ray must be one of {RAY_TYPES}, got {ray!r}")
+        return np.flatnonzero(~getattr(self, ray))
+
+    @property
+    def all_visible(self) -> bool:
+        return all(bool(np.all(getattr(self, ray))) for ray in RAY_TYPES)
+
+
+@dataclass
+class RayIntersectors:
+    """The scene as each kind of ray sees it: one intersector per :data:`RAY_TYPES`
+    entry. Kinds that hide the same geometries share one object, and where nothing is
+    hidden it is the full scene's own intersector, so a scene without hidden objects
+    costs nothing. Route: camera rays (and their continuation through alpha surfaces)
+    ``camera``; shadow rays ``shadow``; metallic and dielectric reflections ``glossy``;
+    refractions ``transmission``; a diffuse bounce ``diffuse``."""
+
+    camera: Callable
+    diffuse: Callable
+    glossy: Callable
+    transmission: Callable
+    shadow: Callable
+
+    @classmethod
+    def build(cls, intersect, visibility: Optional[RayVisibility] = None,
+              without: Optional[Callable] = None) -> "RayIntersectors":
+        """From the full scene's ``intersect`` and ``visibility`` (None: all visible);
+        ``without(hidden_ids) -> intersector`` makes the scene without some geometries
+        (default :class:`LookPast` over ``intersect``)."""
+        if without is None:
+            def without(hidden):
+                return LookPast(intersect, hidden)
+        made = {}
+        members = []
+        for ray in RAY_TYPES:
+            hidden = (np.zeros(0, np.int64) if visibility is None
+                      else visibility.hidden(ray))
+            key = tuple(int(g) for g in hidden)
+            if key not in made:
+                made[key] = intersect if not key else without(hidden)
+            members.append(made[key])
+        return cls(*members)
+
+    def of(self, ray: str) -> Callable:
+        if ray not in RAY_TYPES:
+            raise ValueError(f"ray must be one of {RAY_TYPES}, got {ray!r}")
+        return getattr(self, ray)

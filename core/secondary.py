@@ -54,6 +54,7 @@ counted apart from ``max_depth`` (a reflection starts its own count).
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -243,7 +244,9 @@ class SecondaryRays:
     def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
                  intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
                  seed: int = 0, min_weight: float = MIN_WEIGHT,
-                 transparent_depth: int = shading.TRANSPARENT_MAX_BOUNCES):
+                 transparent_depth: int = shading.TRANSPARENT_MAX_BOUNCES,
+                 glossy: Optional[Callable] = None, transmission: Optional[Callable] = None,
+                 diffuse: Optional[Callable] = None):
         if trace is None:
             from .tracer import trace
         if not callable(trace):
@@ -268,7 +271,16 @@ class SecondaryRays:
         self.field = field
         self.trace = trace
         self.trace_options = dict(trace_options or {})
+        for name, it in (("glossy", glossy), ("transmission", transmission),
+                         ("diffuse", diffuse)):
+            if it is not None and not callable(it):
+                raise ValueError(f"{name} must be a callable (origins, vectors, tmax) -> Hits")
         self.intersect = intersect
+        # ray visibility (core.intersect.RayIntersectors): the scene reflected and
+        # refracted rays see, None: ``intersect``'s; ``diffuse``: for a diffuse bounce
+        self.glossy = glossy
+        self.transmission = transmission
+        self.diffuse = diffuse
         self.max_depth = int(max_depth)
         self.seed = int(seed)
         self.min_weight = min_weight
@@ -378,12 +390,35 @@ class SecondaryRays:
         if depth >= self.max_depth:
             return colour
         rays = self.spawn(points, directions, hit, scene, keys, surf, throughput)
-        if len(rays):
-            result = self.trace_rays(rays, intersect)
-            light = shading.radiance(result, scene, intersect, shadows, self, rays.keys,
-                                     depth + 1, throughput=rays.throughput)
-            np.add.at(colour, rays.parent, rays.weight * light)
+        for tracer, group in self._by_visibility(rays):
+            result = tracer.trace_rays(group, intersect)
+            light = shading.radiance(result, scene, intersect, shadows, tracer, group.keys,
+                                     depth + 1, throughput=group.throughput)
+            np.add.at(colour, group.parent, group.weight * light)
         return colour
+
+    def _by_visibility(self, rays: Spawned):
+        """(tracer, rays) pairs: all of ``rays`` with ``self`` when reflections and
+        refractions see the scene ``self.intersect`` does (no hidden objects: the path
+        of before); else the reflected ones with a copy whose scene is ``glossy``, the
+        refracted ones with one whose scene is ``transmission`` (their own continuation
+        through alpha surfaces, and their reflections, then see what that kind sees)."""
+        if not len(rays):
+            return []
+        scenes = {0: self.glossy, 1: self.transmission}
+        if all(it is None or it is self.intersect for it in scenes.values()):
+            return [(self, rays)]
+        out = []
+        for kind, scene in scenes.items():
+            sel = np.flatnonzero(rays.kind == kind)
+            if not len(sel):
+                continue
+            tracer = self
+            if scene is not None and scene is not self.intersect:
+                tracer = copy.copy(self)
+                tracer.intersect = scene
+            out.append((tracer, _take(rays, sel)))
+        return out
 
     def see_through(self, rgb, rows, alpha, result, scene, intersect=None, shadows=True,
                     keys=None, depth: int = 0, throughput=None, film=None,
@@ -426,6 +461,11 @@ class SecondaryRays:
         rgb[r] += rays.weight * light
         if film is not None:
             film[r] = weight * behind
+
+
+def _take(rays: Spawned, sel) -> Spawned:
+    return Spawned(rays.parent[sel], rays.kind[sel], rays.origins[sel], rays.directions[sel],
+                   rays.weight[sel], rays.throughput[sel], rays.keys[sel])
 
 
 def _no_rays() -> Spawned:

@@ -62,7 +62,8 @@ class RenderJob:
                  passes=False, transparent=False, object_pass_index=None,
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
                  frequency_shift=False, shadow_intersect=None,
-                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None):
+                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
+                 ray_intersectors=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -74,7 +75,13 @@ class RenderJob:
         ``core.secondary``), ``seed`` their random streams (rough surfaces); ``disk``: a
         ``core.disk.AccretionDisk`` that ``intersect`` reports as geometry
         ``disk_geometry``: its hits are shaded as its blackbody light (shifted by the
-        orbiting gas's g when ``frequency_shift`` is on), not as a material."""
+        orbiting gas's g when ``frequency_shift`` is on), not as a material;
+        ``ray_intersectors``: a ``core.intersect.RayIntersectors``, the scene each kind
+        of ray sees (objects hidden from some rays): its ``shadow`` member is the shadow
+        rays' scene (unless ``shadow_intersect`` is given), ``camera`` the scene a camera
+        ray goes on in through alpha surfaces, ``glossy`` / ``transmission`` the
+        reflections' and refractions' (``intersect`` stays the camera rays' own, with
+        Clip Start and the disk); ``diffuse`` is kept as ``self.secondary.diffuse``."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -98,12 +105,22 @@ class RenderJob:
             per_slice = max(self.width, per_slice // self.width * self.width)
         self.clip_end = None if clip_end is None else float(clip_end)
         # shadow rays see the whole scene (Clip Start hides surfaces from the camera only)
+        self.ray_intersectors = ray_intersectors
+        if shadow_intersect is None and ray_intersectors is not None:
+            shadow_intersect = ray_intersectors.shadow
         self.shadow_intersect = intersect if shadow_intersect is None else shadow_intersect
         # reflections and refractions: the camera rays' tracer, options and field, the
         # whole scene (Clip Start, like Clip End, is the camera's only)
-        self.secondary = SecondaryRays(field, self.trace, self.trace_options,
-                                       self.shadow_intersect, max_depth=secondary_depth,
-                                       seed=seed)
+        if ray_intersectors is None:
+            self.secondary = SecondaryRays(field, self.trace, self.trace_options,
+                                           self.shadow_intersect, max_depth=secondary_depth,
+                                           seed=seed)
+        else:
+            self.secondary = SecondaryRays(field, self.trace, self.trace_options,
+                                           ray_intersectors.camera, max_depth=secondary_depth,
+                                           seed=seed, glossy=ray_intersectors.glossy,
+                                           transmission=ray_intersectors.transmission,
+                                           diffuse=ray_intersectors.diffuse)
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.disk = disk
         self.disk_geometry = None if disk is None else int(disk_geometry)

@@ -99,6 +99,12 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
         warnings.append("The scene has no visible geometry: rendering only the world")
     intersect = embree.EmbreeIntersector(exported.triangles, exported.triangle_geometry)
     shadow_intersect = intersect
+    ray_intersectors = None
+    if exported.visibility is not None:
+        # objects hidden from some kinds of ray: a scene per set of hidden objects
+        ray_intersectors = exported.ray_intersectors(intersect)
+        intersect = ray_intersectors.camera
+        shadow_intersect = ray_intersectors.shadow
     if camera_model.type != "ORTHO" and camera_model.clip_start > 0:
         # Clip Start: surfaces nearer the camera are not seen (orthographic cameras start
         # their rays on the clip plane already)
@@ -136,7 +142,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
                                      and bool(settings.get("bh_frequency_shift", False))),
                     shadow_intersect=shadow_intersect, seed=plan.seed,
-                    disk=plan.disk, disk_geometry=disk_geometry)
+                    disk=plan.disk, disk_geometry=disk_geometry,
+                    ray_intersectors=ray_intersectors)
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take
