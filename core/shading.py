@@ -41,6 +41,10 @@ radius, sun ``angle``, area size) is sampled once per shading point and camera s
 ray to the sampled point; the pixel samples average the penumbra. A light of size 0
 takes the hard path of before, bit for bit.
 
+Light settings (issue 13): an area light's ``spread`` below 180 deg narrows its
+emission by Cycles' soft-box factor at the same power (:func:`spread_attenuation`);
+``cast_shadow`` False skips its shadow rays (never occluded).
+
 Normal maps and alpha (issue 13): a material's ``normal_map`` (Blender's Normal Map
 node: tangent space with the mesh's MikkTSpace tangents, or world space) replaces the
 shading normal the lights' cosines and the specular layers use (the geometric normal
@@ -556,7 +560,8 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     * SUN of angular diameter 2 alpha: radiance L = S / (pi sin^2 alpha) in the cone,
       sampled uniformly; a surface facing the sun receives exactly S.
     * AREA: uniform in area over the square / rectangle / disk / ellipse, radiance
-      L = P / (4 A) from its front side; estimate L cos cos' A / d^2.
+      L = P / (4 A) from its front side; estimate L cos cos' A / d^2. With a Spread
+      below 180 deg: :func:`_area_spread_sample`.
     """
     n = len(points)
     if light.kind == "SUN":

@@ -278,3 +278,31 @@ def test_f12_honours_camera_and_shadow_visibility(ext):
     cube.visible_shadow = True
     bpy.data.objects["Sun"].data.use_shadow = False     # Cast Shadow off: nothing blocks it
     centre_is(white)
+
+
+def test_indirect_only_and_holdout_collections(ext):
+    """A view layer's Indirect Only collection hides its objects from the camera only
+    (Cycles); a Holdout one, or an object's own Holdout, is named in a warning."""
+    scene = bpy.context.scene
+    for name in ("Indirect", "Held"):
+        coll = bpy.data.collections.new(name)
+        scene.collection.children.link(coll)
+        bpy.ops.mesh.primitive_cube_add()
+        ob = bpy.context.active_object
+        ob.name = name + " Cube"
+        scene.collection.objects.unlink(ob)
+        coll.objects.link(ob)
+    layer = scene.view_layers[0].layer_collection.children
+    layer["Indirect"].indirect_only = True
+    layer["Held"].holdout = True
+    bpy.ops.mesh.primitive_cube_add()
+    bpy.context.active_object.is_holdout = True
+    bpy.context.active_object.name = "Own Holdout"
+    bpy.context.view_layer.update()
+    out = export(ext)
+    rows = {name: k for k, name in enumerate(out.object_names)}
+    assert not out.visibility.camera[rows["Indirect Cube"]]
+    assert out.visibility.shadow[rows["Indirect Cube"]]
+    assert out.visibility.camera[rows["Held Cube"]]
+    assert any("'Held Cube'" in w and "Holdout" in w for w in out.warnings)
+    assert any("'Own Holdout'" in w and "Holdout" in w for w in out.warnings)
