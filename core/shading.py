@@ -30,8 +30,10 @@ Radiometry (Cycles conventions, Blender's light units):
   ``smoothstep((cos a - cos(size/2)) / ((1 - cos(size/2)) * blend))``.
 * SUN of strength S [W/m^2]: irradiance E = S cos(theta); a white surface facing the
   sun shows S / pi (so strength pi gives exactly 1).
-* AREA of power P: Cycles gives it radiance P / (4 A) from its front side; seen from
-  afar that is a point emitter with intensity I = (P / 4) cos(theta_light) on the
+* AREA of power P: Cycles (4.x/5.0, kernel/light/area.h: eval_fac = invarea / pi)
+  gives it radiance P / (pi A) from its front side, so it emits P in all (measured
+  against a Cycles render, tests/test_visibility_bpy.py); seen from
+  afar that is a point emitter with intensity I = (P / pi) cos(theta_light) on the
   side it points to; with a size (``shape``, ``size``, ``size_y``) it is sampled over
   its area with the cosine at the emitter.
 
@@ -514,7 +516,7 @@ def _light_irradiance(light: Light, points, normals):
     cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
     if light.kind == "AREA":
         facing = np.maximum(-(w @ light.direction), 0.0)
-        intensity = light.power / 4.0 * facing
+        intensity = light.power / np.pi * facing
         if light.has_spread:
             intensity = intensity * spread_attenuation(facing, light.spread)
     else:
@@ -560,7 +562,7 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     * SUN of angular diameter 2 alpha: radiance L = S / (pi sin^2 alpha) in the cone,
       sampled uniformly; a surface facing the sun receives exactly S.
     * AREA: uniform in area over the square / rectangle / disk / ellipse, radiance
-      L = P / (4 A) from its front side; estimate L cos cos' A / d^2. With a Spread
+      L = P / (pi A) from its front side; estimate L cos cos' A / d^2. With a Spread
       below 180 deg: :func:`_area_spread_sample`.
     """
     n = len(points)
@@ -590,7 +592,7 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
         w = vectors / np.sqrt(dist2)[:, None]
         cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
         facing = np.maximum(-(w @ light.direction), 0.0)
-        scale = light.power / 4.0 * cos * facing / dist2       # L A cos cos' / d^2
+        scale = light.power / np.pi * cos * facing / dist2     # L A cos cos' / d^2
         return scale[:, None] * light.color, target - origins, np.full(n, 1.0 - 1e-4)
     r = light.radius
     to_centre = light.position - points
@@ -664,7 +666,7 @@ def _area_spread_sample(light: Light, points, origins, normals, u1, u2):
     foot_v = rel @ y_axis
     half_u, half_v = light.size / 2, light.extent_y / 2
     ellipse = light.shape in ("DISK", "ELLIPSE")
-    radiance = light.power / (4.0 * light.area)
+    radiance = light.power / (np.pi * light.area)
     tmax = np.full(n, 1.0 - 1e-4)
     if light.spread <= 0.0:
         inside = ((foot_u / half_u) ** 2 + (foot_v / half_v) ** 2 <= 1.0 if ellipse

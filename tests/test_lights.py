@@ -70,8 +70,8 @@ def test_spread_rejects_bad_values():
 @pytest.mark.parametrize("spread_deg", [20.0, 60.0, 120.0])
 def test_spread_keeps_a_point_like_lights_power(spread_deg):
     """Cycles' normalisation keeps the power: a size-0 area light of power P at height D
-    above a plane facing it puts P pi / 4 on the plane (integral of (P/4) cos a att over
-    the hemisphere) whatever the Spread; everything lands within D tan(spread/2)."""
+    above a plane facing it puts all of P on the plane (the integral of (P / pi) cos a
+    att over the hemisphere) whatever the Spread; all of it within D tan(spread/2)."""
     spread = np.radians(spread_deg)
     light = sh.Light("AREA", (0.0, 0.0, 2.0), (0.0, 0.0, -1.0), power=100.0, spread=spread)
     reach = 2.0 * np.tan(spread / 2)
@@ -82,7 +82,7 @@ def test_spread_keeps_a_point_like_lights_power(spread_deg):
     p = np.c_[rho, np.zeros_like(rho), np.zeros_like(rho)]
     e, _, _ = sh._light_irradiance(light, p, np.tile([0.0, 0.0, 1.0], (len(rho), 1)))
     total = np.sum(0.5 * reach * w * e[:, 0] * 2 * np.pi * rho)
-    assert total == pytest.approx(100.0 * np.pi / 4, rel=1e-7)
+    assert total == pytest.approx(100.0, rel=1e-7)
     # nothing beyond the spread's cone
     far = np.array([[reach * 1.001, 0.0, 0.0]])
     assert sh._light_irradiance(light, far, np.array([[0.0, 0.0, 1.0]]))[0][0, 0] == 0.0
@@ -101,7 +101,7 @@ def test_spread_power_taylor_branch_for_narrow_spreads():
                                               ("RECTANGLE", 120.0)])
 def test_spread_sampled_light_keeps_its_power(shape, spread_deg):
     """A sampled area light with Spread: irradiance summed over a plane facing it,
-    one random sample per point of a fine grid, equals P pi / 4 within 4 standard errors
+    one random sample per point of a fine grid, equals P within 4 standard errors
     (the spread of the per-point estimates); and it is 0 beyond reach."""
     spread = np.radians(spread_deg)
     light = sh.Light("AREA", (0.0, 0.0, 1.0), (0.0, 0.0, -1.0), power=50.0, shape=shape,
@@ -117,7 +117,7 @@ def test_spread_sampled_light_keeps_its_power(shape, spread_deg):
     cell = (2 * half / k) ** 2
     total = e[:, 0].sum() * cell
     sigma = e[:, 0].std() * cell * np.sqrt(len(p))
-    assert abs(total - 50.0 * np.pi / 4) < 4 * sigma
+    assert abs(total - 50.0) < 4 * sigma
     assert sigma < 0.02 * total                     # the test has teeth
     # the shadow segments end on the light
     ends = p + vec
@@ -125,14 +125,14 @@ def test_spread_sampled_light_keeps_its_power(shape, spread_deg):
 
 
 def test_spread_zero_is_a_collimated_beam():
-    """Spread 0: radiance P / (4 A) times pi straight down below the light (Cycles'
-    collimated limit), nothing outside its footprint."""
+    """Spread 0: radiance P / (pi A) times pi straight down below the light (Cycles'
+    collimated limit: irradiance P / A), nothing outside its footprint."""
     light = sh.Light("AREA", (0.0, 0.0, 3.0), (0.0, 0.0, -1.0), power=40.0, shape="SQUARE",
                      size=2.0, spread=0.0)
     p = np.array([[0.3, -0.9, 0.0], [1.2, 0.0, 0.0], [0.0, 0.0, 0.0]])
     n = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.6, 0.8]])
     e, vec, _ = sh.light_sample(light, p, p, n, np.full(3, 0.3), np.full(3, 0.8))
-    want = 40.0 / (4 * 4.0) * np.pi
+    want = 40.0 / 4.0
     assert e[:, 0] == pytest.approx([want, 0.0, want * 0.8], rel=1e-12)
     assert np.allclose(vec[0], (0.0, 0.0, 3.0))
 

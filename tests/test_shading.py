@@ -79,7 +79,7 @@ def test_area_light_faces_its_direction():
     down = Light(kind="AREA", position=(0, 0, 2), direction=(0, 0, -1), power=40.0)
     up = Light(kind="AREA", position=(0, 0, 2), direction=(0, 0, 1), power=40.0)
     np.testing.assert_allclose(shade(result, plane_scene([down]), ground)[0, 0],
-                               40.0 / 4 / 4 / np.pi, rtol=1e-6)
+                               40.0 / np.pi / 4 / np.pi, rtol=1e-6)
     assert shade(result, plane_scene([up]), ground)[0, 0] == 0
 
 
@@ -327,11 +327,11 @@ def test_lights_without_a_size_are_todays_hard_lights_bit_for_bit():
 
 
 def test_disk_light_on_axis_irradiance_closed_form():
-    # E = pi L R^2 / (R^2 + d^2), L = P / (4 A): radiance of a white ground E / pi
+    # E = pi L R^2 / (R^2 + d^2), L = P / (pi A): radiance of a white ground E / pi
     R, d, P = 0.7, 1.5, 300.0
     disk = Light(kind="AREA", position=(0, 0, d), direction=(0, 0, -1), power=P,
                  shape="DISK", size=2 * R)
-    L = P / (4 * np.pi * R * R)
+    L = P / (np.pi * np.pi * R * R)
     within_noise(ground_estimates(disk), L * R * R / (R * R + d * d))
     ellipse = Light(kind="AREA", position=(0, 0, d), power=P, shape="ELLIPSE",
                     size=2 * R, size_y=2 * R)              # an ellipse with equal axes
@@ -343,7 +343,7 @@ def test_square_light_on_axis_irradiance_closed_form():
     a, d, P = 1.2, 0.8, 200.0
     square = Light(kind="AREA", position=(0, 0, d), power=P, shape="SQUARE", size=a,
                    axis=(1, 1, 0))
-    L = P / (4 * a * a)
+    L = P / (np.pi * a * a)
     x = a / (2 * d)
     s = np.sqrt(1 + x * x)
     within_noise(ground_estimates(square), 4 * L * x / s * np.arctan(x / s) / np.pi)
@@ -353,7 +353,7 @@ def test_square_light_on_axis_irradiance_closed_form():
     X, Y = a / (2 * d), a / (6 * d)
     form = (X / np.sqrt(1 + X * X) * np.arctan(Y / np.sqrt(1 + X * X))
             + Y / np.sqrt(1 + Y * Y) * np.arctan(X / np.sqrt(1 + Y * Y))) / (2 * np.pi)
-    within_noise(ground_estimates(rect), 4 * np.pi * P / (4 * a * a / 3) * form / np.pi)
+    within_noise(ground_estimates(rect), 4 * np.pi * P / (np.pi * a * a / 3) * form / np.pi)
 
 
 def test_sphere_light_and_sun_cone_give_the_point_and_parallel_values():
@@ -412,7 +412,7 @@ def test_penumbra_of_a_straight_edge_under_a_disk_light():
     def both(o, v, t):
         return PlaneIntersector((0, 0, 1), 0.0)(o, v, t).nearest(edge(o, v, t))
     # right under the edge half the disk is hidden, and by symmetry half its irradiance
-    L = 100.0 / (4 * np.pi * R * R)
+    L = 100.0 / (np.pi * np.pi * R * R)
     full = L * R * R / (R * R + H * H)
     within_noise(ground_estimates(disk, intersect=both), full / 2)
     assert np.all(ground_estimates(disk, 2000, point=(-2.0, 0, 0), intersect=both) == 0)
@@ -421,7 +421,7 @@ def test_penumbra_of_a_straight_edge_under_a_disk_light():
 def test_sample_average_converges_as_one_over_sqrt_n():
     R, d = 0.7, 1.0
     disk = Light(kind="AREA", position=(0, 0, d), power=300.0, shape="DISK", size=2 * R)
-    exact = 300.0 / (4 * np.pi * R * R) * R * R / (R * R + d * d)
+    exact = 300.0 / (np.pi * np.pi * R * R) * R * R / (R * R + d * d)
     single = ground_estimates(disk, 25600)
     sigma = single.std()
     for n in (16, 64, 256):

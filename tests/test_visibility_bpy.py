@@ -306,3 +306,74 @@ def test_indirect_only_and_holdout_collections(ext):
     assert out.visibility.camera[rows["Held Cube"]]
     assert any("'Held Cube'" in w and "Holdout" in w for w in out.warnings)
     assert any("'Own Holdout'" in w and "Holdout" in w for w in out.warnings)
+
+
+def _exr(path):
+    img = bpy.data.images.load(str(path))
+    w, h = img.size
+    px = np.array(img.pixels[:], np.float32).reshape(h, w, 4)
+    bpy.data.images.remove(img)
+    return px
+
+
+@pytest.mark.parametrize("spread_deg", [60.0, 180.0])
+def test_area_light_spread_matches_cycles(ext, tmp_path, spread_deg):
+    """A 1 m square area light 1 m above a grey floor, seen straight down through an
+    orthographic camera; Cycles with no bounces is the floor's direct light (area
+    lights: radiance P / (pi A), Spread as area.h). Ours against it: the whole image's
+    light within 2 % (the power kept), and 4x4-pixel blocks of the lit part within 8 %
+    in 90 % of them (both are Monte Carlo estimates, Cycles 256 samples, ours 64: a
+    pixel's own noise is ~10 % at 60 deg)."""
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 24
+    scene.render.resolution_percentage = 100
+    scene.view_settings.view_transform = "Standard"
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    bpy.ops.mesh.primitive_plane_add(size=10.0)
+    floor = bpy.context.active_object
+    mat = bpy.data.materials.new("Grey")
+    mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    nodes.remove(nodes["Principled BSDF"])
+    bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (0.8, 0.8, 0.8, 1.0)
+    mat.node_tree.links.new(bsdf.outputs["BSDF"], nodes["Material Output"].inputs["Surface"])
+    floor.data.materials.append(mat)
+    light = lamp("Box", "AREA", energy=100.0, size=1.0, spread=math.radians(spread_deg))
+    bpy.data.objects["Box"].location = (0.0, 0.0, 1.0)
+    cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
+    cam.data.type = "ORTHO"
+    cam.data.ortho_scale = 4.0
+    scene.collection.objects.link(cam)
+    cam.location = (0.0, 0.0, 3.0)
+    scene.camera = cam
+    world = bpy.data.worlds.new("Black")
+    world.use_nodes = True
+    world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+    scene.world = world
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = 256
+    scene.cycles.max_bounces = 0
+    scene.cycles.use_denoising = False
+    scene.cycles.filter_width = 0.01
+    scene.cycles.seed = 1
+    scene.render.filepath = str(tmp_path / "cycles.exr")
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    cycles = _exr(tmp_path / "cycles.exr")[..., 0].astype(np.float64)
+    scene.render.engine = "SYMPLECTIC"
+    scene.symplectic.phenomenon = "NONE"
+    scene.symplectic.samples = 64
+    assert light.data.spread == pytest.approx(math.radians(spread_deg))
+    assert bpy.ops.render.render() == {"FINISHED"}
+    last = ext.operators.engine.LAST_RENDER
+    assert last.get("ok"), last.get("error")
+    ours = np.asarray(last["rgba"], np.float64)[..., 0]
+    assert ours.sum() == pytest.approx(cycles.sum(), rel=0.02)
+    blocks_c = cycles.reshape(6, 4, 6, 4).sum(axis=(1, 3))
+    blocks_o = ours.reshape(6, 4, 6, 4).sum(axis=(1, 3))
+    lit = blocks_c > 0.2 * blocks_c.max()
+    assert lit.sum() >= 4
+    ratio = blocks_o[lit] / blocks_c[lit]
+    assert np.percentile(np.abs(ratio - 1.0), 90) < 0.08
