@@ -190,3 +190,16 @@ def test_the_diffuse_mask_is_exposed_for_a_diffuse_bounce():
     h = rays.diffuse(np.array([[0, 0, 0.1]]), up, np.inf)
     assert list(h.geometry) == [-1]                # the ball is not there for it
     assert list(rays.camera(np.array([[0, 0, 0.1]]), up, np.inf).geometry) == [1]
+
+
+def test_an_embree_scene_of_some_triangles_reports_the_whole_scenes_indices():
+    embree = pytest.importorskip("symplectic_raytracing.bridge.embree")
+    pytest.importorskip("embreex")
+    tri = np.array([[[-1, -1, 1], [1, -1, 1], [0, 1, 1]],       # z = 1, instance 0
+                    [[-1, -1, 2], [1, -1, 2], [0, 1, 2]]], float)  # z = 2, instance 1
+    back = embree.EmbreeIntersector(tri[1:], geometry=[1], primitive=[1])
+    h = back(np.zeros((1, 3)), np.array([[0, 0, 1.0]]), np.inf)
+    assert (h.geometry[0], h.primitive[0]) == (1, 1)
+    assert h.t[0] == pytest.approx(2.0, rel=1e-6)                 # float32 Embree
+    with pytest.raises(ValueError, match="primitive must have one entry per triangle"):
+        embree.EmbreeIntersector(tri, primitive=[0])
