@@ -243,8 +243,6 @@ def _hidden(inst, depsgraph, for_render: bool) -> bool:
     return original.hide_get(view_layer=view_layer)
 
 
-# ------------------------------------------------------------------ materials/images
-
 def _ray_flags(ob, parent=None, view_layer=None, warn=None) -> tuple:
     """(camera, diffuse, glossy, transmission, shadow) of Object > Visibility > Ray
     Visibility, and'ed with the instancer's as Cycles does; a view layer's Indirect Only
@@ -277,6 +275,8 @@ def _ray_flags(ob, parent=None, view_layer=None, warn=None) -> tuple:
                  "normal object")
     return tuple(flags)
 
+
+# ------------------------------------------------------------------ materials/images
 
 def _follow(socket):
     """The node feeding ``socket`` (through reroutes), or None when unlinked."""
