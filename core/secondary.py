@@ -227,11 +227,16 @@ class SecondaryRays:
     secondary rays (default: the one :func:`core.shading.shade` is given for shadow
     rays; never a camera's Clip Start). ``max_depth``: generations of secondary rays
     (0: none); ``seed``: the random streams of rough surfaces; ``min_weight``: see the
-    module text. Holds only what the render job holds (picklable when the field is)."""
+    module text. Holds only what the render job holds (picklable when the field is).
+    ``diffuse_bounces`` (None: the unoccluded ambient world of before, no bounce rays)
+    and ``pixel_angle`` (rad; None: straight shadow rays as before, else shadow and
+    bounce segments are bent where the field bends them by more than the pixel
+    footprint): see :mod:`core.indirect`."""
 
     def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
                  intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
-                 seed: int = 0, min_weight: float = MIN_WEIGHT):
+                 seed: int = 0, min_weight: float = MIN_WEIGHT, diffuse_bounces=None,
+                 pixel_angle=None):
         if trace is None:
             from .tracer import trace
         if not callable(trace):
@@ -255,6 +260,20 @@ class SecondaryRays:
         self.max_depth = int(max_depth)
         self.seed = int(seed)
         self.min_weight = min_weight
+        from . import indirect
+        self.diffuse_bounces = indirect.check_bounces(diffuse_bounces)
+        if pixel_angle is not None:
+            pixel_angle = float(pixel_angle)
+            if not (np.isfinite(pixel_angle) and pixel_angle > 0):
+                raise ValueError(f"pixel_angle must be a finite angle > 0 (rad), "
+                                 f"got {pixel_angle!r}")
+        self.pixel_angle = pixel_angle
+        self.bent_shadows = pixel_angle is not None and getattr(field, "name", "") != "flat"
+
+    @property
+    def active(self) -> bool:
+        """Whether diffuse hits need this object (bounces or bent shadows)."""
+        return self.diffuse_bounces is not None or self.bent_shadows
 
     def keys(self, n: int, first: int = 0) -> np.ndarray:
         """(n,) uint64 random streams of rays ``first .. first + n - 1`` (the ray's
@@ -346,13 +365,19 @@ class SecondaryRays:
 
     # ------------------------------------------------------------------- shading
     def surface(self, points, directions, hit, scene, intersect=None, shadows=True,
-                keys=None, depth: int = 0, throughput=None) -> np.ndarray:
+                keys=None, depth: int = 0, throughput=None, diffuse_depth=None,
+                distance=None) -> np.ndarray:
         """(N,3) radiance leaving hit points towards the rays that found them: the
-        diffuse layer, emission, and the traced reflections and refractions."""
+        diffuse layer, emission, and the traced reflections and refractions (and,
+        when :attr:`active`, diffuse bounces and bent shadows: ``diffuse_depth``,
+        ``distance``, see :meth:`surface_indirect`)."""
         points = np.asarray(points, float).reshape(-1, 3)
         directions = np.asarray(directions, float).reshape(-1, 3)
         if keys is None:
             keys = self.keys(len(points))
+        if self.active:
+            return self.surface_indirect(points, directions, hit, scene, intersect, shadows,
+                                         keys, depth, throughput, diffuse_depth, distance)
         surf = shading.surface(points, directions, hit, scene, intersect, shadows, keys=keys)
         mats = scene.materials
         metallic = np.array([m.metallic for m in mats])[surf.material]
@@ -367,6 +392,124 @@ class SecondaryRays:
                                      depth + 1, throughput=rays.throughput)
             np.add.at(colour, rays.parent, rays.weight * light)
         return colour
+
+
+    def surface_indirect(self, points, directions, hit, scene, intersect, shadows, keys,
+                         depth=0, throughput=None, diffuse_depth=None,
+                         distance=None) -> np.ndarray:
+        """:meth:`surface` with diffuse bounces and bent shadows (:mod:`core.indirect`):
+        ``diffuse_depth`` (N,) the diffuse bounces before each hit (default 0; a hit
+        past ``diffuse_bounces`` adds only its emission), ``distance`` (N,) the path
+        length from the camera (the pixel footprint of the straight criterion).
+        Reflected, refracted and bounce rays of one generation share one tracer call
+        (bounce rays the straight criterion passes go to Embree alone)."""
+        from . import indirect
+        from .result import TraceResult
+        n = len(points)
+        keys = np.asarray(keys, np.uint64).reshape(-1)
+        dd = (np.zeros(n, np.int64) if diffuse_depth is None
+              else np.asarray(diffuse_depth, np.int64).reshape(-1))
+        dist = np.zeros(n) if distance is None else np.asarray(distance, float).reshape(-1)
+        through = np.ones(n) if throughput is None else np.asarray(throughput, float).reshape(-1)
+        bounces = self.diffuse_bounces
+        colour = np.zeros((n, 3))
+        live = np.ones(n, bool) if bounces is None else dd <= bounces
+        dead = np.flatnonzero(~live)
+        if len(dead):        # reached after the last bounce: its emission only (Cycles)
+            colour[dead] = shading._albedo(scene, np.asarray(hit.primitive, np.int64)[dead],
+                                           np.asarray(hit.u, float)[dead],
+                                           np.asarray(hit.v, float)[dead])[1]
+        rows = np.flatnonzero(live)
+        if not len(rows):
+            return colour
+        occluded = None
+        if self.bent_shadows and shadows and intersect is not None:
+            occluded = indirect.BentShadows(self.field, self.trace, self.trace_options,
+                                            intersect, self.pixel_angle * dist[rows])
+        lhit = hit.take(rows)
+        surf = shading.surface(points[rows], directions[rows], lhit, scene, intersect,
+                               shadows, keys=keys[rows], ambient=bounces is None,
+                               occluded=occluded)
+        mats = scene.materials
+        metallic = np.array([m.metallic for m in mats])[surf.material]
+        transmission = np.array([m.transmission for m in mats])[surf.material]
+        diffuse_w = (1 - metallic) * (1 - transmission)
+        colour[rows] = surf.diffuse * diffuse_w[:, None] + surf.emission
+        parts = []
+        specular = np.flatnonzero((depth - dd[rows]) < self.max_depth)
+        if len(specular) and scene.specular:
+            rays = self.spawn(points[rows[specular]], directions[rows[specular]],
+                              lhit.take(specular), scene, keys[rows[specular]],
+                              _take_surface(surf, specular), through[rows[specular]])
+            rays.parent = rows[specular][rays.parent]
+            parts.append((rays, dd[rays.parent], False))
+        if bounces is not None:
+            w = np.clip(surf.albedo, 0.0, None) * diffuse_w[:, None]
+            th = through[rows] * np.max(w, axis=1)
+            b = np.flatnonzero(th > self.min_weight)
+            if len(b):
+                r = rows[b]
+                d = indirect.cosine_directions(
+                    surf.normal[b], _uniform(keys[r], indirect.BOUNCE_DIMENSIONS[0]),
+                    _uniform(keys[r], indirect.BOUNCE_DIMENSIONS[1]))
+                ng = surf.geometric[b]
+                eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[r]), axis=1))
+                rays = Spawned(parent=r, kind=np.full(len(r), 2, np.int8),
+                               origins=points[r] + eps[:, None] * ng, directions=d,
+                               weight=w[b] * (_dot(d, ng) > 0)[:, None], throughput=th[b],
+                               keys=_child(keys[r], indirect.BOUNCE_BRANCH))
+                parts.append((rays, dd[r] + 1, True))
+        if not parts:
+            return colour
+        rays = Spawned(*(np.concatenate([getattr(p[0], f) for p in parts]) for f in
+                         ("parent", "kind", "origins", "directions", "weight",
+                          "throughput", "keys")))
+        child_dd = np.concatenate([p[1] for p in parts])
+        bounce = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
+        scene_isect = self.intersect if self.intersect is not None else intersect
+        traced = np.ones(len(rays), bool)
+        result = TraceResult.empty(len(rays))
+        if self.bent_shadows and bounce.any():
+            from .fields import flat
+            from .tracer import trace as straight_trace
+            bi = np.flatnonzero(bounce)
+            line = straight_trace(flat(), rays.origins[bi], rays.directions[bi],
+                                  intersect=scene_isect)
+            ends = np.where((np.asarray(line.status) == shading.HIT)[:, None],
+                            np.asarray(line.position, float),
+                            indirect.segment_ends(rays.origins[bi], rays.directions[bi],
+                                                  np.full(len(bi), np.inf),
+                                                  self.trace_options.get("bounds")))
+            ok = indirect.straight_enough(self.field, rays.origins[bi], ends,
+                                          self.pixel_angle * dist[rays.parent[bi]])
+            indirect.merge_results(result, _take_result(line, ok), bi[ok])
+            traced[bi[ok]] = False
+        ti = np.flatnonzero(traced)
+        if len(ti):
+            sub = Spawned(*(getattr(rays, f)[ti] for f in
+                            ("parent", "kind", "origins", "directions", "weight",
+                             "throughput", "keys")))
+            indirect.merge_results(result, self.trace_rays(sub, intersect), ti)
+        light = shading.radiance(result, scene, intersect, shadows, self, rays.keys,
+                                 depth + 1, throughput=rays.throughput,
+                                 diffuse_depth=child_dd, distance=dist[rays.parent])
+        np.add.at(colour, rays.parent, rays.weight * light)
+        return colour
+
+
+def _take_surface(surf, idx):
+    """The rows ``idx`` of a :class:`core.shading.Surface`."""
+    return shading.Surface(*(getattr(surf, f)[idx] for f in
+                             ("diffuse", "emission", "albedo", "geometric", "normal",
+                              "material")))
+
+
+def _take_result(res, mask):
+    """The rows ``mask`` of a TraceResult."""
+    from .result import TraceResult
+    return TraceResult(res.position[mask], res.direction[mask], res.momentum[mask],
+                       res.status[mask], res.steps[mask], res.hit.take(np.flatnonzero(mask)),
+                       res.hamiltonian_error[mask], res.path_length[mask])
 
 
 def _no_rays() -> Spawned:

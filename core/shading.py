@@ -550,14 +550,17 @@ def material_index(scene: ShadingScene, primitive) -> np.ndarray:
 
 def surface(points, directions, hit, scene: ShadingScene,
             intersect: Optional[Callable] = None, shadows: bool = True,
-            keys=None) -> Surface:
+            keys=None, ambient: bool = True, occluded: Optional[Callable] = None) -> Surface:
     """The diffuse layer at hit points: direct light + ambient, plus emission, albedo and
     normals (what :mod:`core.secondary` mixes with the specular layers).
 
     Lights with a size (:attr:`Light.sampled`) are sampled once per point from the
     point's random stream ``keys`` (N,) uint64 (the camera ray's, so the pixel samples
     average the penumbra; default: from the points' coordinates), dimensions
-    ``2 + 2 k`` and ``3 + 2 k`` for the k-th light (0 and 1 are the rough surfaces')."""
+    ``2 + 2 k`` and ``3 + 2 k`` for the k-th light (0 and 1 are the rough surfaces').
+    ``ambient`` False leaves out the unoccluded world term (diffuse bounces see the
+    world instead, ``core.indirect``); ``occluded(rows, origins, vectors, tmax)`` ->
+    blocked replaces the straight shadow test (``core.indirect.BentShadows``)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     directions = _normalise(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
     primitive = np.asarray(hit.primitive, dtype=np.int64)
@@ -585,12 +588,16 @@ def surface(points, directions, hit, scene: ShadingScene,
             idx = np.nonzero(lit)[0]
             vec = (light.position - origins[idx]
                    if light.kind != "SUN" and not light.sampled else vectors[idx])
-            blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
+            if occluded is not None:
+                blocked = np.asarray(occluded(idx, origins[idx], vec, tmax[idx]), bool)
+            else:
+                blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
             e[idx[blocked]] = 0.0
         irradiance += e
     direct = albedo / np.pi * irradiance
-    ambient = albedo * scene.world.mean_radiance()
-    return Surface(direct + ambient, emission, albedo, geometric, normals,
+    if ambient:
+        direct = direct + albedo * scene.world.mean_radiance()
+    return Surface(direct, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else
                    np.zeros(0, np.int64))
 
@@ -652,10 +659,12 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
 
 def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
              shadows: bool = True, secondary=None, keys=None, depth: int = 0,
-             throughput=None) -> np.ndarray:
+             throughput=None, diffuse_depth=None, distance=None) -> np.ndarray:
     """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
     ``depth`` counts the reflections and refractions before this ray, ``throughput``
-    (N,) the weight they left it, see :mod:`core.secondary`)."""
+    (N,) the weight they left it, see :mod:`core.secondary`; ``diffuse_depth`` (N,) the
+    diffuse bounces before it and ``distance`` (N,) the path length from the camera to
+    its origin, :mod:`core.indirect`)."""
     status = np.asarray(result.status).reshape(-1)
     n = len(status)
     rgb = np.zeros((n, 3))
@@ -665,12 +674,21 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     if len(hit_rows):
         hits = result.hit.take(hit_rows)
         position = np.asarray(result.position, dtype=np.float64).reshape(-1, 3)[hit_rows]
-        if secondary is not None and scene.specular:
+        if secondary is not None and (scene.specular or getattr(secondary, "active", False)):
             ray_keys = secondary.keys(n) if keys is None else np.asarray(keys, np.uint64)
+            extra = {}
+            if getattr(secondary, "active", False):
+                travelled = np.asarray(result.path_length, float).reshape(-1)[hit_rows]
+                if distance is not None:
+                    travelled = travelled + np.asarray(distance, float)[hit_rows]
+                extra = {"distance": travelled, "diffuse_depth":
+                         None if diffuse_depth is None else
+                         np.asarray(diffuse_depth, np.int64)[hit_rows]}
             rgb[hit_rows] = secondary.surface(
                 position, direction[hit_rows], hits, scene, intersect, shadows,
                 ray_keys[hit_rows], depth,
-                None if throughput is None else np.asarray(throughput, float)[hit_rows])
+                None if throughput is None else np.asarray(throughput, float)[hit_rows],
+                **extra)
         else:
             rgb[hit_rows] = shade_hits(position, direction[hit_rows], hits, scene,
                                        intersect, shadows,

@@ -96,6 +96,39 @@ def gradient(fn, xs):
     return v, dual_gradient(out, len(xs), 3)
 
 
+#: a segment passing nearer a hole than this (multiples of r_g) is always traced: the
+#: weak-field bound of :func:`hole_deviation` is not trusted there
+WEAK_FIELD_RADIUS = 10.0
+#: :func:`hole_deviation`'s margin over the first-order deflection 2 r_g / b: covers the
+#: second-order term (< 0.15 of the first at b >= 10 r_g), the spin's frame dragging,
+#: and the tilt of the static observer's frame against the Kerr-Schild coordinates
+#: (<= r_g / 2r); tests/test_indirect.py measures the traced paths below it
+HOLE_DEVIATION_FACTOR = 3.0
+
+
+def hole_deviation(a, b, center, r_g) -> np.ndarray:
+    """(N,) bound on the sideways stray of a ray leaving ``a`` along the chord to ``b``
+    near a hole of Schwarzschild radius ``r_g``: it turns by at most the whole line's
+    deflection 2 r_g / d (d: the chord's closest distance to the centre), so it strays
+    by at most that angle times the length L, with the margin HOLE_DEVIATION_FACTOR:
+    ``3 * 2 r_g L / d``; inf nearer than WEAK_FIELD_RADIUS r_g (always traced)."""
+    a = np.asarray(a, float).reshape(-1, 3)
+    b = np.asarray(b, float).reshape(-1, 3)
+    if not r_g > 0:
+        return np.zeros(len(a))
+    seg = b - a
+    length2 = np.einsum("ij,ij->i", seg, seg)
+    rel = np.asarray(center, float) - a
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.clip(np.einsum("ij,ij->i", rel, seg) / length2, 0.0, 1.0)
+    t = np.where(np.isfinite(t), t, 0.0)
+    closest = np.linalg.norm(a + t[:, None] * seg - np.asarray(center, float), axis=1)
+    length = np.sqrt(length2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dev = HOLE_DEVIATION_FACTOR * 2.0 * r_g * length / closest
+    return np.where((closest >= WEAK_FIELD_RADIUS * r_g) & np.isfinite(dev), dev, np.inf)
+
+
 class Field(abc.ABC):
     """A Hamiltonian for light and what the tracer needs around it (module docstring)."""
 
@@ -187,6 +220,13 @@ class Field(abc.ABC):
     def asymptotic_direction(self, q, p):
         """Direction at infinity of a ray that has left the region (straight there)."""
         return unit(self.velocity(q, p))
+
+    def path_deviation(self, a, b) -> np.ndarray:
+        """(N,) bound on how far a ray leaving ``a`` along the chord to ``b`` strays
+        sideways from the chord before it has come that far (scene units): what decides
+        whether a shadow or bounce segment may be tested straight (``core.indirect``).
+        A field that cannot bound it says inf: its segments are always traced."""
+        return np.full(len(np.asarray(a).reshape(-1, 3)), np.inf)
 
     def check_observer(self, origins):
         """Raise ``ValueError`` if a camera position is not allowed."""

@@ -29,6 +29,10 @@ class Flat(Field):
     def momentum(self, origins, directions):
         return np.array(directions, float)
 
+    def path_deviation(self, a, b):
+        """Straight rays stray by nothing."""
+        return np.zeros(len(np.asarray(a).reshape(-1, 3)))
+
 
 def flat() -> Flat:
     return Flat()

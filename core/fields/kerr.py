@@ -43,7 +43,7 @@ import math
 import numpy as np
 
 from .. import regions
-from .base import Field, check_number, check_vector, norm, unit
+from .base import Field, check_number, check_vector, hole_deviation, norm, unit
 from .schwarzschild import asymptote
 
 OBSERVERS = ("zamo", "static")
@@ -132,6 +132,11 @@ class Kerr(Field):
         # yoshida4 at 0.02 r_g: 8e-6 rad on escaping camera rays at chi = 0.9 (most of
         # it where the ray leaves the ball); nine stages need 2.5x for the same
         self.step_scale = {"ninestage4": 2.5}
+
+    def path_deviation(self, a, b):
+        """Weak-field bound (:func:`core.fields.base.hole_deviation`; the spin's own
+        bending is O(a r_g / d^2), inside its margin)."""
+        return hole_deviation(a, b, self.center, self.r_g)
 
     # -- geometry ----------------------------------------------------------------
     def _hole(self, c):

@@ -61,6 +61,35 @@ class Medium(Field):
             d[up] = unit(v)
         return d
 
+    #: points per segment at which :meth:`path_deviation` reads the index gradient
+    DEVIATION_SAMPLES = 9
+    #: its margin over the largest sampled curvature (the samples can miss a peak)
+    DEVIATION_FACTOR = 2.0
+
+    def path_deviation(self, a, b):
+        """A ray's curvature is at most |grad n| / n, so over a chord of length L it
+        strays by at most max(|grad n| / n) L^2 / 2; the maximum is estimated from
+        DEVIATION_SAMPLES points along the chord, times DEVIATION_FACTOR (an estimate,
+        not a strict bound: features of n thinner than L / 8 can be missed)."""
+        a = np.asarray(a, float).reshape(-1, 3)
+        b = np.asarray(b, float).reshape(-1, 3)
+        if not len(a):
+            return np.zeros(0)
+        seg = b - a
+        length = np.linalg.norm(seg, axis=1)
+        s = np.linspace(0.0, 1.0, self.DEVIATION_SAMPLES)
+        q = (a[:, None, :] + s[None, :, None] * seg[:, None, :]).reshape(-1, 3)
+        n = np.asarray(value(self.index(q[:, 0], q[:, 1], q[:, 2])), float)
+        n = np.broadcast_to(n, (len(q),))
+        force = self.grad_q(q, np.zeros_like(q))          # -n grad n
+        with np.errstate(invalid="ignore", divide="ignore"):
+            curvature = np.linalg.norm(force, axis=1) / (n * n)
+        curvature = np.where(np.isfinite(curvature), curvature, np.inf)
+        kappa = curvature.reshape(len(a), -1).max(axis=1)
+        with np.errstate(invalid="ignore"):
+            dev = self.DEVIATION_FACTOR * kappa * length * length / 2.0
+        return np.where(np.isfinite(dev), dev, np.inf)
+
     def index(self, x, y, z):
         return self.profile(x, y, z, self.time)
 

@@ -21,7 +21,7 @@ import numpy as np
 from .. import regions
 from ..dual import variables
 from ..dual import gradient as dual_gradient
-from .base import Field, check_number, check_vector, norm, unit
+from .base import Field, check_number, check_vector, hole_deviation, norm, unit
 
 # Gauss-Legendre nodes on [0, 1] for the exact Schwarzschild tails (smooth integrands).
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(48)
@@ -70,6 +70,10 @@ class _Schwarzschild(Field):
         self.region = (regions.Ball(self.center, self.influence_radius) if self.r_g > 0
                        else regions.Nowhere())
         self.b_c = 1.5 * math.sqrt(3.0) * self.r_g
+
+    def path_deviation(self, a, b):
+        """Weak-field bound (:func:`core.fields.base.hole_deviation`)."""
+        return hole_deviation(a, b, self.center, self.r_g)
 
     # areal radius of scene points (overridden by the isotropic form)
     def areal_radius(self, rel):

@@ -1,0 +1,196 @@
+"""Diffuse bounces and bent shadow rays (issue 13): the light a surface receives along
+curved paths.
+
+**Diffuse bounces.** Per camera sample a diffuse hit sends one cosine-weighted ray
+(:func:`cosine_directions`, from the ray's own random stream, dimensions
+:data:`BOUNCE_DIMENSIONS`), weighted by ``albedo (1 - metallic)(1 - transmission)``
+(cosine sampling cancels the Lambert BRDF's cos / pi). What it reaches is shaded as a
+camera ray would be, through the same tracer and field (``core.secondary``): the world
+along the asymptotic direction if it escapes (the *occluded* world light, which
+replaces the unoccluded ambient term ``albedo * World.mean_radiance()``), black if a
+hole captures it, a surface's emission, and, while the bounce count allows, that
+surface's own direct light and bounce. "Diffuse Bounces = k" is Cycles' Max Bounces >
+Diffuse: the surface a camera ray finds and those after up to k diffuse bounces get
+the lamps' direct light and a bounce ray; a surface reached after k + 1 bounces adds
+only its emission (Cycles' "terminate on next surface"). So k = 0 still lights a
+surface by the world it sees (occluded) and by emitting meshes, as Cycles does with 0
+diffuse bounces. ``None`` (the core default) keeps the old unoccluded ambient term.
+
+**The straight criterion.** A shadow or bounce segment from a shading point a to b
+(the light's sample point; for a sun or a bounce ray the straight ray's first hit,
+else where it leaves the scene's box) is tested straight (Embree only) when the
+field's bound on the path's sideways stray from the chord
+(``field.path_deviation(a, b)``: 0 for flat space, ``3 * 2 r_g L / d`` near a hole,
+``2 max(|grad n|/n) L^2 / 2`` in a medium) is at most the pixel footprint at a:
+``pixel_angle * D``, D the path length from the camera to a (through earlier
+bounces: the camera pixel's footprint, a proxy that ignores the spreading at a
+bounce, so it errs towards tracing). Otherwise the segment is traced through the
+field (:meth:`BentShadows.blocked`).
+
+**A bent shadow ray** leaves the shading point along the chord and the light is
+blocked when the curved path hits the scene before its length reaches the chord's
+length L, or falls into a hole. Towards a sun (at infinity) the start direction is
+first corrected once so that the path's direction at infinity is the sun's
+(``d1 = d0 + (s - a(d0))``, a(d0) the traced asymptotic direction; the residual is
+second order in the deflection). For a light at a finite distance the path ends
+beside the light by at most the deviation bound: the visibility of a point lamp is
+that of the ray aimed at it (documented approximation; the same for each sample of a
+sized light).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .result import Status
+
+#: Diffuse Bounces of a new scene (the setting's default; docs/indirect.md has why)
+DEFAULT_DIFFUSE_BOUNCES = 1
+#: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
+MAX_DIFFUSE_BOUNCES = 16
+#: random-stream dimensions of the bounce direction: clear of the rough lobes' 0, 1 and
+#: the lights' 2 + 2k, 3 + 2k for up to 499 lights
+BOUNCE_DIMENSIONS = (1000, 1001)
+#: ``core.secondary._child`` branch of a bounce ray's stream (0, 1: reflected, refracted)
+BOUNCE_BRANCH = 2
+#: the pixel angle (rad) when a caller gives none: a 1000-pixel-wide 60 degree view
+DEFAULT_PIXEL_ANGLE = 1.0e-3
+
+
+def check_bounces(value, name: str = "diffuse_bounces"):
+    """``value`` as an int in [0, MAX_DIFFUSE_BOUNCES], or None; else ValueError."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not float(value).is_integer() \
+            or not 0 <= value <= MAX_DIFFUSE_BOUNCES:
+        raise ValueError(f"{name} must be an integer in [0, {MAX_DIFFUSE_BOUNCES}] "
+                         f"(or None: unoccluded ambient world), got {value!r}")
+    return int(value)
+
+
+def cosine_directions(normals, u1, u2) -> np.ndarray:
+    """Unit directions (N,3) about unit ``normals`` with density cos(theta) / pi
+    (Malley: uniform on the disk, lifted to the hemisphere)."""
+    from .secondary import basis
+    n = np.asarray(normals, float)
+    r = np.sqrt(u1)
+    phi = 2.0 * np.pi * u2
+    tx, ty = basis(n)
+    z = np.sqrt(np.maximum(1.0 - u1, 0.0))
+    d = (r * np.cos(phi))[:, None] * tx + (r * np.sin(phi))[:, None] * ty + z[:, None] * n
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def box_exit(origins, directions, bounds) -> np.ndarray:
+    """(N,) distance along unit ``directions`` to where each ray leaves the (2,3) box
+    ``bounds`` (inf without a box; 0 for a ray starting outside and moving away)."""
+    o = np.asarray(origins, float).reshape(-1, 3)
+    if bounds is None:
+        return np.full(len(o), np.inf)
+    d = np.asarray(directions, float).reshape(-1, 3)
+    lo, hi = np.asarray(bounds, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (lo - o) / d
+        t2 = (hi - o) / d
+    far = np.where(d > 0, t2, np.where(d < 0, t1, np.inf))
+    return np.maximum(np.min(far, axis=1), 0.0)
+
+
+def segment_ends(origins, vectors, tmax, bounds) -> np.ndarray:
+    """(N,3) far ends of segments ``origins + t vectors``, t <= tmax; an infinite one
+    ends where it leaves the box (nothing beyond it to hit; inf without a box)."""
+    o = np.asarray(origins, float).reshape(-1, 3)
+    v = np.asarray(vectors, float).reshape(-1, 3)
+    tmax = np.asarray(tmax, float).reshape(-1)
+    ends = np.empty_like(o)
+    finite = np.isfinite(tmax)
+    ends[finite] = o[finite] + tmax[finite, None] * v[finite]
+    inf = ~finite
+    if inf.any():
+        d = v[inf] / np.linalg.norm(v[inf], axis=1, keepdims=True)
+        t = box_exit(o[inf], d, bounds)
+        with np.errstate(invalid="ignore"):
+            ends[inf] = o[inf] + np.where(np.isfinite(t), t, np.inf)[:, None] * d
+    return ends
+
+
+def straight_enough(field, origins, ends, footprint) -> np.ndarray:
+    """(N,) True where the field bends a segment by no more than ``footprint`` (the
+    criterion of the module text); infinite ends are never straight unless the field
+    is flat."""
+    o = np.asarray(origins, float).reshape(-1, 3)
+    e = np.asarray(ends, float).reshape(-1, 3)
+    ok = np.all(np.isfinite(e), axis=1)
+    dev = np.full(len(o), np.inf)
+    if ok.any():
+        dev[ok] = field.path_deviation(o[ok], e[ok])
+    flat = getattr(field, "name", "") == "flat"
+    if flat:
+        dev[:] = 0.0
+    return dev <= np.asarray(footprint, float).reshape(-1)
+
+
+class BentShadows:
+    """Shadow tests for the shading points of one :func:`core.shading.surface` call:
+    ``occluded(rows, origins, vectors, tmax)`` -> (M,) blocked, ``rows`` into the
+    points; straight (the intersector, bit for bit as before) where
+    :func:`straight_enough` says so for ``footprint[rows]``, traced elsewhere."""
+
+    def __init__(self, field, trace, trace_options, intersect, footprint):
+        self.field = field
+        self.trace = trace
+        self.options = dict(trace_options or {})
+        self.intersect = intersect
+        self.footprint = np.asarray(footprint, float).reshape(-1)
+        self.traced = 0            # segments traced through the field (statistics)
+
+    def __call__(self, rows, origins, vectors, tmax) -> np.ndarray:
+        blocked = np.asarray(self.intersect(origins, vectors, tmax).geometry) >= 0
+        ends = segment_ends(origins, vectors, tmax, self.options.get("bounds"))
+        bent = ~straight_enough(self.field, origins, ends, self.footprint[rows])
+        if bent.any():
+            idx = np.flatnonzero(bent)
+            blocked[idx] = self.blocked(origins[idx], vectors[idx], tmax[idx],
+                                        blocked[idx])
+        return blocked
+
+    def blocked(self, origins, vectors, tmax, straight=None) -> np.ndarray:
+        """(M,) whether the curved path from ``origins`` towards ``origins + tmax
+        vectors`` (tmax inf: a sun along ``vectors``) is blocked (module text).
+        Rays that do not finish (max steps, failed) keep the ``straight`` answer."""
+        o = np.asarray(origins, float).reshape(-1, 3)
+        v = np.asarray(vectors, float).reshape(-1, 3)
+        tmax = np.asarray(tmax, float).reshape(-1)
+        norm = np.linalg.norm(v, axis=1)
+        d = v / norm[:, None]
+        length = np.where(np.isfinite(tmax), norm * tmax, np.inf)
+        captured = np.zeros(len(o), bool)
+        sun = np.flatnonzero(~np.isfinite(tmax))
+        if len(sun):        # aim so that the direction at infinity is the sun's
+            free = self.trace(self.field, o[sun], d[sun], intersect=None, **self.options)
+            esc = np.asarray(free.status) == Status.ESCAPED
+            aim = d[sun] + (d[sun] - np.asarray(free.direction, float))
+            aim /= np.linalg.norm(aim, axis=1, keepdims=True)
+            d[sun[esc]] = aim[esc]
+            captured[sun] = np.asarray(free.status) == Status.CAPTURED
+        res = self.trace(self.field, o, d, intersect=self.intersect, **self.options)
+        self.traced += len(o)
+        status = np.asarray(res.status)
+        out = (captured | (status == Status.CAPTURED)
+               | ((status == Status.HIT) & (np.asarray(res.path_length) < length)))
+        unfinished = (status == Status.MAX_STEPS) | (status == Status.FAILED)
+        if straight is not None and unfinished.any():
+            out[unfinished] = np.asarray(straight, bool)[unfinished]
+        return out
+
+
+def merge_results(straight, bent, rows):
+    """``straight`` (a TraceResult of all rays) with rows ``rows`` replaced by
+    ``bent``'s (a TraceResult of len(rows) rays); returns ``straight``."""
+    rows = np.asarray(rows, np.int64)
+    if not len(rows):
+        return straight
+    for name in ("position", "direction", "momentum", "status", "steps",
+                 "hamiltonian_error", "path_length"):
+        getattr(straight, name)[rows] = getattr(bent, name)
+    straight.hit.put(rows, bent.hit)
+    return straight
