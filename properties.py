@@ -210,6 +210,13 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Samples", default=1, min=1, max=4096, soft_max=64,
         description="Rays per pixel (jittered inside the pixel, averaged)",
     )
+    diffuse_bounces: IntProperty(
+        name="Diffuse Bounces", default=1, min=0, max=16, soft_max=8,
+        description="Diffuse bounces of indirect light, as Cycles' Light Paths > Max "
+                    "Bounces > Diffuse: each costs one ray per sample, traced through the "
+                    "same curved space as the camera rays. 0 still lights surfaces by the "
+                    "world and emitting objects they see (occluded), as Cycles does",
+    )
     seed: IntProperty(
         name="Seed", default=0, min=0,
         description="Seed of the pixel jitter and of the turbulence",

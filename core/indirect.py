@@ -20,7 +20,7 @@ diffuse bounces. ``None`` (the core default) keeps the old unoccluded ambient te
 (the light's sample point; for a sun or a bounce ray the straight ray's first hit,
 else where it leaves the scene's box) is tested straight (Embree only) when the
 field's bound on the path's sideways stray from the chord
-(``field.path_deviation(a, b)``: 0 for flat space, ``3 * 2 r_g L / d`` near a hole,
+(``field.path_deviation(a, b)``: 0 for flat space, ``1.5 * 2 r_g L / d`` near a hole,
 ``2 max(|grad n|/n) L^2 / 2`` in a medium) is at most the pixel footprint at a:
 ``pixel_angle * D``, D the path length from the camera to a (through earlier
 bounces: the camera pixel's footprint, a proxy that ignores the spreading at a
@@ -30,9 +30,9 @@ field (:meth:`BentShadows.blocked`).
 **A bent shadow ray** leaves the shading point along the chord and the light is
 blocked when the curved path hits the scene before its length reaches the chord's
 length L, or falls into a hole. Towards a sun (at infinity) the start direction is
-first corrected once so that the path's direction at infinity is the sun's
-(``d1 = d0 + (s - a(d0))``, a(d0) the traced asymptotic direction; the residual is
-second order in the deflection). For a light at a finite distance the path ends
+first corrected so that the path's direction at infinity is the sun's (a fixed-point
+step ``d1 = d0 + (s - a(d0))``, a the traced asymptotic direction, then a secant step:
+:meth:`BentShadows.aim_at_infinity`). For a light at a finite distance the path ends
 beside the light by at most the deviation bound: the visibility of a point lamp is
 that of the ray aimed at it (documented approximation; the same for each sample of a
 sized light).
@@ -129,6 +129,32 @@ def straight_enough(field, origins, ends, footprint) -> np.ndarray:
     return dev <= np.asarray(footprint, float).reshape(-1)
 
 
+def startable(field, origins) -> np.ndarray:
+    """(N,) whether a ray can start at each origin in the field (a static observer can
+    stand there: n finite and > 0 in a medium, outside a horizon); the others are
+    left to the straight test."""
+    o = np.asarray(origins, float).reshape(-1, 3)
+    index = getattr(field, "index", None)
+    if callable(index):
+        from .dual import value
+        with np.errstate(invalid="ignore"):
+            n = np.broadcast_to(np.asarray(value(index(o[:, 0], o[:, 1], o[:, 2])), float),
+                                (len(o),))
+        return np.isfinite(n) & (n > 0)
+    try:
+        field.check_observer(o)
+        return np.ones(len(o), bool)
+    except ValueError:
+        ok = np.zeros(len(o), bool)
+        for i in range(len(o)):
+            try:
+                field.check_observer(o[i:i + 1])
+                ok[i] = True
+            except ValueError:
+                pass
+        return ok
+
+
 class BentShadows:
     """Shadow tests for the shading points of one :func:`core.shading.surface` call:
     ``occluded(rows, origins, vectors, tmax)`` -> (M,) blocked, ``rows`` into the
@@ -148,6 +174,8 @@ class BentShadows:
         ends = segment_ends(origins, vectors, tmax, self.options.get("bounds"))
         bent = ~straight_enough(self.field, origins, ends, self.footprint[rows])
         if bent.any():
+            bent[bent] = startable(self.field, origins[bent])
+        if bent.any():
             idx = np.flatnonzero(bent)
             blocked[idx] = self.blocked(origins[idx], vectors[idx], tmax[idx],
                                         blocked[idx])
@@ -165,13 +193,8 @@ class BentShadows:
         length = np.where(np.isfinite(tmax), norm * tmax, np.inf)
         captured = np.zeros(len(o), bool)
         sun = np.flatnonzero(~np.isfinite(tmax))
-        if len(sun):        # aim so that the direction at infinity is the sun's
-            free = self.trace(self.field, o[sun], d[sun], intersect=None, **self.options)
-            esc = np.asarray(free.status) == Status.ESCAPED
-            aim = d[sun] + (d[sun] - np.asarray(free.direction, float))
-            aim /= np.linalg.norm(aim, axis=1, keepdims=True)
-            d[sun[esc]] = aim[esc]
-            captured[sun] = np.asarray(free.status) == Status.CAPTURED
+        if len(sun):
+            d[sun], captured[sun] = self.aim_at_infinity(o[sun], d[sun])
         res = self.trace(self.field, o, d, intersect=self.intersect, **self.options)
         self.traced += len(o)
         status = np.asarray(res.status)
@@ -181,6 +204,41 @@ class BentShadows:
         if straight is not None and unfinished.any():
             out[unfinished] = np.asarray(straight, bool)[unfinished]
         return out
+
+
+    def aim_at_infinity(self, origins, directions):
+        """Start directions whose paths leave towards the unit ``directions`` s at
+        infinity: a fixed-point step ``d1 = d0 + (s - a(d0))`` (a: the traced
+        asymptotic direction, no scene), then a secant step along d1 - d0 (near a hole
+        the problem is planar, so the secant line holds the answer). Also whether the
+        path along s falls into a hole (such rays keep s and count as blocked).
+        Returns ``(aimed (M,3), captured (M,))``; two traces per ray."""
+        s = np.asarray(directions, float).reshape(-1, 3)
+        free = self.trace(self.field, origins, s, intersect=None, **self.options)
+        ok = np.asarray(free.status) == Status.ESCAPED
+        captured = np.asarray(free.status) == Status.CAPTURED
+        a0 = np.asarray(free.direction, float)
+        d1 = _unit(s + (s - a0))
+        out = np.where(ok[:, None], d1, s)
+        idx = np.flatnonzero(ok)
+        if not len(idx):
+            return out, captured
+        second = self.trace(self.field, origins[idx], d1[idx], intersect=None, **self.options)
+        ok1 = np.asarray(second.status) == Status.ESCAPED
+        a1 = np.asarray(second.direction, float)
+        dd = d1[idx] - s[idx]
+        da = a1 - a0[idx]
+        denom = np.einsum("ij,ij->i", da, da)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            lam = np.einsum("ij,ij->i", da, s[idx] - a1) / denom
+        good = ok1 & np.isfinite(lam) & (denom > 0)
+        d2 = _unit(d1[idx] + np.where(good, lam, 0.0)[:, None] * dd)
+        out[idx] = np.where(ok1[:, None], d2, s[idx])
+        return out, captured
+
+
+def _unit(v):
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
 def merge_results(straight, bent, rows):

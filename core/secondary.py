@@ -469,21 +469,25 @@ class SecondaryRays:
         scene_isect = self.intersect if self.intersect is not None else intersect
         traced = np.ones(len(rays), bool)
         result = TraceResult.empty(len(rays))
-        if self.bent_shadows and bounce.any():
+        if bounce.any() and getattr(self.field, "name", "") != "flat":
             from .fields import flat
             from .tracer import trace as straight_trace
             bi = np.flatnonzero(bounce)
-            line = straight_trace(flat(), rays.origins[bi], rays.directions[bi],
-                                  intersect=scene_isect)
-            ends = np.where((np.asarray(line.status) == shading.HIT)[:, None],
-                            np.asarray(line.position, float),
-                            indirect.segment_ends(rays.origins[bi], rays.directions[bi],
-                                                  np.full(len(bi), np.inf),
-                                                  self.trace_options.get("bounds")))
-            ok = indirect.straight_enough(self.field, rays.origins[bi], ends,
-                                          self.pixel_angle * dist[rays.parent[bi]])
-            indirect.merge_results(result, _take_result(line, ok), bi[ok])
-            traced[bi[ok]] = False
+            ok = ~indirect.startable(self.field, rays.origins[bi])   # left straight
+            if self.bent_shadows or ok.any():
+                line = straight_trace(flat(), rays.origins[bi], rays.directions[bi],
+                                      intersect=scene_isect)
+                if self.bent_shadows:
+                    ends = np.where(
+                        (np.asarray(line.status) == shading.HIT)[:, None],
+                        np.asarray(line.position, float),
+                        indirect.segment_ends(rays.origins[bi], rays.directions[bi],
+                                              np.full(len(bi), np.inf),
+                                              self.trace_options.get("bounds")))
+                    ok |= indirect.straight_enough(self.field, rays.origins[bi], ends,
+                                                   self.pixel_angle * dist[rays.parent[bi]])
+                indirect.merge_results(result, _take_result(line, ok), bi[ok])
+                traced[bi[ok]] = False
         ti = np.flatnonzero(traced)
         if len(ti):
             sub = Spawned(*(getattr(rays, f)[ti] for f in

@@ -62,7 +62,8 @@ class RenderJob:
                  passes=False, transparent=False, object_pass_index=None,
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
                  frequency_shift=False, shadow_intersect=None,
-                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None):
+                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
+                 diffuse_bounces=None, pixel_angle=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -74,7 +75,9 @@ class RenderJob:
         ``core.secondary``), ``seed`` their random streams (rough surfaces); ``disk``: a
         ``core.disk.AccretionDisk`` that ``intersect`` reports as geometry
         ``disk_geometry``: its hits are shaded as its blackbody light (shifted by the
-        orbiting gas's g when ``frequency_shift`` is on), not as a material."""
+        orbiting gas's g when ``frequency_shift`` is on), not as a material;
+        ``diffuse_bounces`` (None: the unoccluded ambient world) and ``pixel_angle``
+        (None: straight shadow rays): ``core.indirect`` via ``SecondaryRays``."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -103,7 +106,8 @@ class RenderJob:
         # whole scene (Clip Start, like Clip End, is the camera's only)
         self.secondary = SecondaryRays(field, self.trace, self.trace_options,
                                        self.shadow_intersect, max_depth=secondary_depth,
-                                       seed=seed)
+                                       seed=seed, diffuse_bounces=diffuse_bounces,
+                                       pixel_angle=pixel_angle)
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.disk = disk
         self.disk_geometry = None if disk is None else int(disk_geometry)

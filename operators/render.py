@@ -136,7 +136,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     frequency_shift=(settings["phenomenon"] == "BLACK_HOLE"
                                      and bool(settings.get("bh_frequency_shift", False))),
                     shadow_intersect=shadow_intersect, seed=plan.seed,
-                    disk=plan.disk, disk_geometry=disk_geometry)
+                    disk=plan.disk, disk_geometry=disk_geometry,
+                    diffuse_bounces=settings_mod.diffuse_bounces(settings),
+                    pixel_angle=camera_model.pixel_angle())
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

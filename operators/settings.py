@@ -17,6 +17,7 @@ import os
 import numpy as np
 
 from .. import core
+from ..core import indirect as core_indirect
 
 #: Largest image side the operator accepts (Blender itself allows 65536).
 MAX_RESOLUTION = 16384
@@ -87,6 +88,7 @@ LIMITS = {
     "max_steps": ("Max steps", 0, 10_000_000, " (0 = automatic)"),
     "samples": ("Samples", 1, 1 << 16, ""),
     "seed": ("Seed", 0, 2 ** 31 - 1, ""),
+    "diffuse_bounces": ("Diffuse Bounces", 0, core_indirect.MAX_DIFFUSE_BOUNCES, ""),
 }
 
 
@@ -247,6 +249,17 @@ def trace_options(settings: dict, field=None) -> dict:
     }
 
 
+def diffuse_bounces(settings: dict) -> int:
+    """The Diffuse Bounces setting (``core.indirect``; default
+    ``core_indirect.DEFAULT_DIFFUSE_BOUNCES``), checked: an integer in [0, 16]."""
+    raw = settings.get("diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
+    v = _number(settings, "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
+    if isinstance(raw, bool) or not float(v).is_integer():
+        raise SettingsError(f"Diffuse Bounces must be a whole number >= 0 and <= "
+                            f"{core_indirect.MAX_DIFFUSE_BOUNCES}, got {raw!r}")
+    return int(v)
+
+
 def padded_bounds(triangles, pad_fraction=1e-3):
     """Axis-aligned box around the scene's triangles, padded a little on each axis by
     its own extent (scene units): a 4 km road 1.5 m high gets a box 1.5 m high, not one
@@ -290,6 +303,7 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
                 "(check resolution and %)".format(w, h, MAX_RESOLUTION))
     samples = int(_number(settings, "samples", 1))
     seed = int(_number(settings, "seed", 0))
+    diffuse_bounces(settings)
     trace_options(settings)                 # the integration settings first
     field = build_field(settings, camera_height=camera_height)
     options = trace_options(settings, field)

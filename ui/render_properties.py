@@ -42,6 +42,7 @@ class SYMPLECTIC_RENDER_PT_sampling(_EnginePanel, bpy.types.Panel):
         s = context.scene.symplectic
         layout = _form(self.layout)
         layout.prop(s, "samples")
+        layout.prop(s, "diffuse_bounces")
         layout.prop(s, "seed")
         layout.prop(s, "diagnostics", text="Diagnostic Passes")
 

@@ -103,7 +103,7 @@ WEAK_FIELD_RADIUS = 10.0
 #: second-order term (< 0.15 of the first at b >= 10 r_g), the spin's frame dragging,
 #: and the tilt of the static observer's frame against the Kerr-Schild coordinates
 #: (<= r_g / 2r); tests/test_indirect.py measures the traced paths below it
-HOLE_DEVIATION_FACTOR = 3.0
+HOLE_DEVIATION_FACTOR = 1.5
 
 
 def hole_deviation(a, b, center, r_g) -> np.ndarray:
@@ -111,7 +111,7 @@ def hole_deviation(a, b, center, r_g) -> np.ndarray:
     near a hole of Schwarzschild radius ``r_g``: it turns by at most the whole line's
     deflection 2 r_g / d (d: the chord's closest distance to the centre), so it strays
     by at most that angle times the length L, with the margin HOLE_DEVIATION_FACTOR:
-    ``3 * 2 r_g L / d``; inf nearer than WEAK_FIELD_RADIUS r_g (always traced)."""
+    ``1.5 * 2 r_g L / d``; inf nearer than WEAK_FIELD_RADIUS r_g (always traced)."""
     a = np.asarray(a, float).reshape(-1, 3)
     b = np.asarray(b, float).reshape(-1, 3)
     if not r_g > 0:

@@ -1,0 +1,296 @@
+"""core/indirect.py: diffuse bounces against closed forms, the straight criterion on
+both sides, bent shadow rays against an independent geodesic integration."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from symplectic_raytracing import core
+from symplectic_raytracing.core import indirect, shading
+from symplectic_raytracing.core.intersect import (PlaneIntersector, SphereIntersector,
+                                                  union)
+from symplectic_raytracing.core.secondary import SecondaryRays
+
+
+def looking_down(n, height=0.5, tilt=0.3):
+    o = np.tile([0.0, 0.0, height], (n, 1))
+    d = np.tile([tilt, 0.0, -1.0], (n, 1))
+    return o, d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def one_material_scene(albedo, emission=(0, 0, 0), world=None, lights=()):
+    return shading.ShadingScene([shading.Material(base_color=albedo, emission=emission)],
+                                np.zeros(1, np.int32), lights=list(lights),
+                                world=world or shading.World(color=(0, 0, 0)))
+
+
+def radiance(field, origins, directions, scene, isect, **secondary):
+    res = core.trace(field, origins, directions, intersect=isect)
+    sec = SecondaryRays(field, intersect=isect, **secondary)
+    return shading.radiance(res, scene, isect, secondary=sec, keys=sec.keys(len(res)))
+
+
+# ----------------------------------------------------------------- sampling
+def test_cosine_directions_have_the_cosine_density():
+    n = 200_000
+    rng = np.random.default_rng(1)
+    normals = rng.normal(size=(n, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    d = indirect.cosine_directions(normals, rng.random(n), rng.random(n))
+    c = np.einsum("ij,ij->i", d, normals)
+    assert np.all(c >= 0) and np.allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-12)
+    # density cos/pi: E[cos] = 2/3, E[cos^2] = 1/2 (closed forms), 4 standard errors
+    for power, exact in ((1, 2 / 3), (2, 0.5)):
+        x = c ** power
+        assert abs(x.mean() - exact) < 4 * x.std() / math.sqrt(n)
+
+
+# ------------------------------------------------------- against closed forms
+def test_plane_under_a_uniform_world_is_albedo_times_its_radiance():
+    """Every bounce ray escapes to a uniform world of radiance L: each sample is exactly
+    albedo * L (no variance), the value of the old unoccluded ambient term, at any bounce
+    count (rounding only)."""
+    o, d = looking_down(500)
+    albedo = np.array([0.5, 0.6, 0.7])
+    world = shading.World(color=(1.0, 0.5, 0.25), strength=2.0)
+    scene = one_material_scene(albedo, world=world)
+    floor = PlaneIntersector((0, 0, 1), 0.0)
+    for bounces in (0, 1, 3):
+        rgb = radiance(core.fields.flat(), o, d, scene, floor, diffuse_bounces=bounces)
+        np.testing.assert_allclose(rgb, np.tile(albedo * [2.0, 1.0, 0.5], (500, 1)),
+                                   rtol=1e-12)
+
+
+def test_plane_under_a_graded_sky_sees_the_cosine_weighted_world():
+    """World radiance a + b z (z: the direction's height): a floor facing up receives
+    (1/pi) int (a + b z) z dw = a + 2b/3 per unit albedo, where the old ambient term
+    (the sphere's mean) gave a. 4 standard errors of the sample mean."""
+    a, b, albedo = 0.4, 0.9, 0.5
+    rows = 1024     # linear interpolation between rows: error (pi/1024)^2/8 b < 1e-6
+    lat = ((np.arange(rows) + 0.5) / rows - 0.5) * np.pi
+    tex = np.ones((rows, 8, 4), np.float32)
+    tex[:, :, :3] = (a + b * np.sin(lat))[:, None, None]
+    scene = one_material_scene((albedo,) * 3, world=shading.World(texture=tex))
+    n = 40_000
+    o, d = looking_down(n)
+    rgb = radiance(core.fields.flat(), o, d, scene, PlaneIntersector((0, 0, 1), 0.0),
+                   diffuse_bounces=0)[:, 0]
+    exact = albedo * (a + 2 * b / 3)
+    assert abs(rgb.mean() - exact) < 4 * rgb.std() / math.sqrt(n)
+    assert abs(rgb.mean() - albedo * a) > 20 * rgb.std() / math.sqrt(n)   # not the old one
+
+
+@pytest.mark.parametrize("bounces", [0, 1, 2, 5, 8])
+def test_two_emitting_planes_sum_the_geometric_series(bounces):
+    """Floor and ceiling (infinite, albedo a, emission E): every ray between them hits
+    the other plane, so with k bounces a camera ray sees E (1 + a + ... + a^(k+1)):
+    the hit after the last bounce adds only its emission (Cycles' counting). Exact per
+    sample; branches whose throughput a^j falls to MIN_WEIGHT = 1/256 (j = 8) stop."""
+    a, e = 0.5, 0.75
+    isect = union(PlaneIntersector((0, 0, 1), 0.0), PlaneIntersector((0, 0, 1), 1.0, 1))
+    scene = one_material_scene((a, a, a), emission=(e, e, e))
+    o, d = looking_down(200)
+    rgb = radiance(core.fields.flat(), o, d, scene, isect, diffuse_bounces=bounces)
+    terms = min(bounces + 2, 8)        # a^8 = 1/256 is not above MIN_WEIGHT
+    np.testing.assert_allclose(rgb, e * (1 - a ** terms) / (1 - a), rtol=1e-12)
+    old = radiance(core.fields.flat(), o, d, scene, isect)       # None: ambient of black
+    np.testing.assert_array_equal(old, e)
+
+
+def test_zero_bounces_is_the_occluded_world_and_none_the_ambient_of_before():
+    """Under an infinite grey roof a floor sees no sky: 0 bounces gives black (Cycles:
+    the world is occluded), the old ambient term albedo * L. ``None`` (and no pixel
+    angle) takes the old code path: bit for bit the image of SecondaryRays without
+    bounces."""
+    isect = union(PlaneIntersector((0, 0, 1), 0.0), PlaneIntersector((0, 0, 1), 1.0, 1))
+    scene = one_material_scene((0.5, 0.5, 0.5), world=shading.World(color=(1, 1, 1)))
+    o, d = looking_down(100)
+    zero = radiance(core.fields.flat(), o, d, scene, isect, diffuse_bounces=0)
+    np.testing.assert_array_equal(zero, 0.0)
+    res = core.trace(core.fields.flat(), o, d, intersect=isect)
+    sec = SecondaryRays(core.fields.flat(), intersect=isect)
+    assert not sec.active
+    np.testing.assert_array_equal(shading.shade(res, scene, isect, secondary=sec),
+                                  shading.shade(res, scene, isect))
+    np.testing.assert_array_equal(shading.shade(res, scene, isect)[:, :3], 0.5)
+
+
+def test_bounces_are_checked():
+    for bad in (-1, 17, 1.5, True):
+        with pytest.raises(ValueError, match="diffuse_bounces must be an integer in"):
+            SecondaryRays(core.fields.flat(), diffuse_bounces=bad)
+    with pytest.raises(ValueError, match="pixel_angle"):
+        SecondaryRays(core.fields.flat(), pixel_angle=0.0)
+
+
+# ------------------------------------------------------- deviation bounds
+@pytest.mark.parametrize("form", ["kerr_schild", "isotropic"])
+def test_hole_deviation_bounds_the_traced_stray(form):
+    """Rays along +x from x = -30 at heights y = 10..40 r_g: where they cross the plane
+    x = 30 (traced) they have strayed from their chords by less than the bound, and the
+    bound (1.5 x 2 r_g L / b) is no more than 6x the stray: conservative, not vacuous."""
+    field = core.fields.schwarzschild(1.0, form=form, influence_radius=1e4)
+    y = np.linspace(10.0, 40.0, 7)
+    o = np.stack([np.full(7, -30.0), y, np.zeros(7)], axis=1)
+    d = np.tile([1.0, 0.0, 0.0], (7, 1))
+    res = core.trace_plane(field, o, d, intersect=PlaneIntersector((1, 0, 0), 30.0))
+    assert np.all(res.status == core.Status.HIT)
+    ends = o + [60.0, 0.0, 0.0]
+    stray = np.linalg.norm(res.position - ends, axis=1)
+    bound = field.path_deviation(o, ends)
+    assert np.all(stray < bound) and np.all(bound < 6 * stray)
+    assert np.all(np.isinf(field.path_deviation(o * [1, 0.2, 1], ends * [1, 0.2, 1])))
+
+
+def test_kerr_deviation_bounds_the_traced_stray():
+    field = core.fields.kerr(1.0, 0.9)
+    y = np.array([12.0, 20.0])
+    o = np.stack([np.full(2, -30.0), y, np.zeros(2)], axis=1)
+    res = core.trace(field, o, np.tile([1.0, 0.0, 0.0], (2, 1)), method="rk4",
+                     intersect=PlaneIntersector((1, 0, 0), 30.0))
+    ends = o + [60.0, 0.0, 0.0]
+    stray = np.linalg.norm(res.position - ends, axis=1)
+    assert np.all(res.status == core.Status.HIT)
+    assert np.all(stray < field.path_deviation(o, ends))
+
+
+def test_medium_deviation_bounds_the_traced_stray():
+    """n = 1 + g z: a ray along x curves at g / n, strays by g L^2 / (2 n) to first
+    order; the bound is twice that (DEVIATION_FACTOR)."""
+    g = 1e-3
+    field = core.fields.medium(core.profiles.expression(f"1 + {g} * z"))
+    o = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+    res = core.trace(field, o, np.tile([1.0, 0.0, 0.0], (2, 1)), step=0.05,
+                     intersect=PlaneIntersector((1, 0, 0), 20.0))
+    ends = o + [20.0, 0.0, 0.0]
+    stray = np.linalg.norm(res.position - ends, axis=1)
+    bound = field.path_deviation(o, ends)
+    np.testing.assert_allclose(stray, g * 400 / (2 * (1 + g * o[:, 2])), rtol=0.01)
+    np.testing.assert_allclose(bound, 2 * g / (1 + g * o[:, 2]) * 400 / 2, rtol=1e-9)
+    assert np.all(core.fields.flat().path_deviation(o, ends) == 0)
+
+
+# ------------------------------------------------------- the criterion, both sides
+def lit_floor_scene():
+    light = shading.Light("POINT", position=(0.3, 0.2, 2.0), power=500.0, radius=0.1)
+    box = SphereIntersector((0.0, 0.0, 0.8), 0.3, geometry=1)
+    isect = union(PlaneIntersector((0, 0, 1), 0.0), box)
+    scene = one_material_scene((0.8, 0.8, 0.8), lights=[light],
+                               world=shading.World(color=(0.1, 0.1, 0.1)))
+    return scene, isect
+
+
+def test_straight_side_far_hole_gives_todays_shadows_bit_for_bit():
+    """A hole of r_g = 1e-6 a kilometre away bends the shadow segments of a lit floor
+    by < 1e-11, far below the pixel footprint (1e-3 rad x 2 m): they stay straight
+    (none is traced) and the image is today's, bit for bit."""
+    scene, isect = lit_floor_scene()
+    field = core.fields.schwarzschild(1e-6, center=(1000.0, 0, 0))
+    n = 2000
+    rng = np.random.default_rng(3)
+    o = np.tile([0.0, -2.0, 1.5], (n, 1))
+    d = np.stack([rng.uniform(-0.4, 0.4, n), np.ones(n), rng.uniform(-1.2, -0.5, n)], 1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    res = core.trace_plane(field, o, d, intersect=isect)
+    plain = SecondaryRays(field, core.trace_plane, intersect=isect)
+    bent = SecondaryRays(field, core.trace_plane, intersect=isect, pixel_angle=1e-3)
+    assert bent.active and not plain.active
+    keys = plain.keys(n)
+    a = shading.shade(res, scene, isect, secondary=plain, keys=keys)
+    b = shading.shade(res, scene, isect, secondary=bent, keys=keys)
+    np.testing.assert_array_equal(a, b)
+    assert 0.1 < np.mean(a[:, 0] < 0.2) < 0.9         # the sphere's shadow is there
+    hits = np.flatnonzero(res.status == core.Status.HIT)
+    pts = res.position[hits]
+    router = indirect.BentShadows(field, core.trace_plane, {}, isect,
+                                  1e-3 * res.path_length[hits])
+    vec = scene.lights[0].position - pts
+    router(np.arange(len(pts)), pts + 1e-4 * np.array([0, 0, 1.0]), vec,
+           np.full(len(pts), 1 - 1e-4))
+    assert router.traced == 0
+
+
+def reference_path(field, x, d, r_g, length):
+    """(M,3) points of the null geodesic leaving the static observer at ``x`` along the
+    local unit direction ``d`` (Kerr-Schild: scene radius = areal r), up to scene path
+    length ``length``, from Binet's equation u'' = -u + 1.5 r_g u^2 (scipy, rtol 1e-11):
+    an integration independent of the tracers."""
+    r0 = np.linalg.norm(x)
+    e1 = x / r0
+    tang = d - (d @ e1) * e1
+    e2 = tang / np.linalg.norm(tang)
+    sin_psi = np.linalg.norm(tang)
+    b = r0 * sin_psi / math.sqrt(1 - r_g / r0)
+    u0 = 1 / r0
+    w0 = math.sqrt(max(1 / b ** 2 - u0 ** 2 + r_g * u0 ** 3, 0.0))
+    w0 = w0 if d @ e1 < 0 else -w0           # moving in: u grows with phi
+
+    def rhs(phi, y):
+        return [y[1], -y[0] + 1.5 * r_g * y[0] ** 2]
+
+    def fell(phi, y):
+        return y[0] - 1 / r_g
+    fell.terminal = True
+
+    def gone(phi, y):
+        return y[0] - 1 / (5 * length)
+    gone.terminal = True
+    sol = solve_ivp(rhs, (0, 4 * math.pi), [u0, w0], events=(fell, gone), rtol=1e-11,
+                    atol=1e-13, dense_output=True, max_step=1e-2)
+    phi = np.linspace(0, sol.t[-1], 20001)
+    r = 1 / sol.sol(phi)[0]
+    pts = r[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    keep = s <= length
+    return pts[keep], bool(sol.status == 1 and len(sol.t_events[0]) and s[-1] <= length)
+
+
+def test_bent_side_near_a_hole_matches_the_geodesic():
+    """Shading points at x = -8, heights -4..12 r_g, a point light at (8, 4, 0) beyond a
+    hole of r_g = 1, a ball of radius 0.5 at (5, 1.5, 0) off every chord: straight
+    shadow rays see the light from everywhere; the bent ones are blocked exactly where
+    the geodesic along the chord (an independent Binet integration) meets the ball
+    before reaching the light's distance, or falls into the hole. Points whose geodesic
+    passes within 0.02 of the ball's surface are left out (the tracer's chords and the
+    reference's polyline differ by ~1e-3 there)."""
+    r_g = 1.0
+    field = core.fields.schwarzschild(r_g)
+    ball = SphereIntersector((5.0, 1.5, 0.0), 0.5, geometry=0)
+    heights = np.linspace(-4.0, 12.0, 81)
+    x = np.stack([np.full(len(heights), -8.0), heights, np.zeros(len(heights))], axis=1)
+    vec = np.array([8.0, 4.0, 0.0]) - x
+    router = indirect.BentShadows(field, core.trace_plane, {}, ball, np.full(len(x), 1e-3))
+    got = router(np.arange(len(x)), x, vec, np.ones(len(x)))
+    assert router.traced == len(x)           # inf bound within 10 r_g: all traced
+    assert not (np.asarray(ball(x, vec, np.ones(len(x))).geometry) >= 0).any()
+    gap, captured = [], []
+    for xi, vi in zip(x, vec):
+        length = np.linalg.norm(vi)
+        pts, fell = reference_path(field, xi, vi / length, r_g, length)
+        gap.append(np.min(np.linalg.norm(pts - ball.center, axis=1)) - ball.radius)
+        captured.append(fell)
+    gap, captured = np.array(gap), np.array(captured)
+    expect = captured | (gap < 0)
+    sure = captured | (np.abs(gap) > 0.02)
+    assert sure.sum() >= 75
+    assert captured.sum() >= 5 and (~captured & (gap < 0) & sure).sum() >= 5
+    assert (~expect[sure]).sum() >= 30
+    np.testing.assert_array_equal(got[sure], expect[sure])
+
+
+def test_sun_aim_leaves_towards_the_sun():
+    """A fixed-point and a secant step on the start direction: the path's direction at
+    infinity comes within 5 % of the uncorrected deflection of the sun's direction
+    (0.1 % to 4.5 % for deflections of 0.1 to 0.5 rad; one fixed-point step alone leaves 10-30 %)."""
+    field = core.fields.schwarzschild(1.0)
+    x = np.array([[-6.0, 5.0, 0.0], [-6.0, 8.0, 0.0], [-3.0, 12.0, 1.0]])
+    sun = np.tile([1.0, 0.0, 0.0], (3, 1))
+    router = indirect.BentShadows(field, core.trace_plane, {}, None, np.ones(3))
+    aimed, captured = router.aim_at_infinity(x, sun)
+    assert not captured.any()
+    before = core.trace_plane(field, x, sun).direction
+    after = core.trace_plane(field, x, aimed).direction
+    err0 = np.arccos(np.clip(np.einsum("ij,ij->i", before, sun), -1, 1))
+    err1 = np.arccos(np.clip(np.einsum("ij,ij->i", after, sun), -1, 1))
+    assert np.all(err0 > 0.1) and np.all(err1 < 0.05 * err0)
