@@ -210,12 +210,20 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Samples", default=1, min=1, max=4096, soft_max=64,
         description="Rays per pixel (jittered inside the pixel, averaged)",
     )
+    indirect_light: BoolProperty(
+        name="Indirect Light", default=False,
+        description="Trace diffuse bounce rays, as Cycles' light paths: surfaces are lit "
+                    "by the world only where they see it and by each other, along paths "
+                    "bent like the camera rays. Off: the world lights every surface as an "
+                    "unoccluded ambient term (no extra rays; 2-3x faster in a room or a "
+                    "mirage)",
+    )
     diffuse_bounces: IntProperty(
-        name="Diffuse Bounces", default=1, min=0, max=16, soft_max=8,
-        description="Diffuse bounces of indirect light, as Cycles' Light Paths > Max "
-                    "Bounces > Diffuse: each costs one ray per sample, traced through the "
-                    "same curved space as the camera rays. 0 still lights surfaces by the "
-                    "world and emitting objects they see (occluded), as Cycles does",
+        name="Diffuse Bounces", default=4, min=0, max=16, soft_max=8,
+        description="With Indirect Light: diffuse bounces, as Cycles' Light Paths > Max "
+                    "Bounces > Diffuse (the same default). Each costs one ray per sample. "
+                    "0 still lights surfaces by the world and emitting objects they see, "
+                    "as Cycles does",
     )
     seed: IntProperty(
         name="Seed", default=0, min=0,

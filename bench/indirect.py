@@ -41,12 +41,12 @@ def load_render_script():
 def run_job(ext, scene, bounces, bent):
     import bpy
     render = ext.package.operators.render
-    scene.symplectic.diffuse_bounces = 0 if bounces is None else bounces
+    scene.symplectic.indirect_light = bounces is not None
+    scene.symplectic.diffuse_bounces = 4 if bounces is None else bounces
     job, _warnings = render.build_job(scene, bpy.context.evaluated_depsgraph_get(),
                                       engine=True)
     sec = job.secondary
-    if bounces is None:
-        sec.diffuse_bounces = None
+    assert sec.diffuse_bounces == bounces
     if not bent:
         sec.bent_shadows = False
     start = time.perf_counter()

@@ -25,7 +25,13 @@ field's bound on the path's sideways stray from the chord
 ``pixel_angle * D``, D the path length from the camera to a (through earlier
 bounces: the camera pixel's footprint, a proxy that ignores the spreading at a
 bounce, so it errs towards tracing). Otherwise the segment is traced through the
-field (:meth:`BentShadows.blocked`).
+field (:meth:`BentShadows.blocked`). A bounce ray samples a cosine lobe, not a
+pixel: it is also straight when its stray is below ``L / sqrt(S * 64)`` (L its
+length to the straight hit or the box, S the samples per pixel, 64 the pixels of an
+8 x 8 patch: :func:`bounce_angle`), the angle to which the patch's samples resolve
+the lobe, so the bias of a straight bounce stays below the patch's noise. Segments
+that leave the scene's box end there (nothing beyond to hit); without a box they
+are traced.
 
 **A bent shadow ray** leaves the shading point along the chord and the light is
 blocked when the curved path hits the scene before its length reaches the chord's
@@ -44,7 +50,7 @@ import numpy as np
 from .result import Status
 
 #: Diffuse Bounces of a new scene (the setting's default; docs/indirect.md has why)
-DEFAULT_DIFFUSE_BOUNCES = 1
+DEFAULT_DIFFUSE_BOUNCES = 4
 #: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
 MAX_DIFFUSE_BOUNCES = 16
 #: random-stream dimensions of the bounce direction: clear of the rough lobes' 0, 1 and
@@ -52,8 +58,16 @@ MAX_DIFFUSE_BOUNCES = 16
 BOUNCE_DIMENSIONS = (1000, 1001)
 #: ``core.secondary._child`` branch of a bounce ray's stream (0, 1: reflected, refracted)
 BOUNCE_BRANCH = 2
-#: the pixel angle (rad) when a caller gives none: a 1000-pixel-wide 60 degree view
-DEFAULT_PIXEL_ANGLE = 1.0e-3
+#: pixels whose noise the eye averages (an 8 x 8 patch): sets the bounce criterion
+PATCH_PIXELS = 64
+
+
+def bounce_angle(samples: int) -> float:
+    """The angular stray (rad) a bounce ray may have and stay straight: a cosine lobe
+    sampled S times per pixel over a patch of PATCH_PIXELS pixels resolves directions
+    to about 1 / sqrt(S * PATCH_PIXELS) rad; a smaller bias in where the bounce rays
+    land is below the patch's own Monte Carlo noise (module text)."""
+    return 1.0 / np.sqrt(max(int(samples), 1) * PATCH_PIXELS)
 
 
 def check_bounces(value, name: str = "diffuse_bounces"):
@@ -161,8 +175,9 @@ class BentShadows:
     points; straight (the intersector, bit for bit as before) where
     :func:`straight_enough` says so for ``footprint[rows]``, traced elsewhere."""
 
-    def __init__(self, field, trace, trace_options, intersect, footprint):
+    def __init__(self, field, trace, trace_options, intersect, footprint, bounds=None):
         self.field = field
+        self.bounds = (trace_options or {}).get("bounds") if bounds is None else bounds
         self.trace = trace
         self.options = dict(trace_options or {})
         self.intersect = intersect
@@ -171,7 +186,7 @@ class BentShadows:
 
     def __call__(self, rows, origins, vectors, tmax) -> np.ndarray:
         blocked = np.asarray(self.intersect(origins, vectors, tmax).geometry) >= 0
-        ends = segment_ends(origins, vectors, tmax, self.options.get("bounds"))
+        ends = segment_ends(origins, vectors, tmax, self.bounds)
         bent = ~straight_enough(self.field, origins, ends, self.footprint[rows])
         if bent.any():
             bent[bent] = startable(self.field, origins[bent])

@@ -231,12 +231,14 @@ class SecondaryRays:
     ``diffuse_bounces`` (None: the unoccluded ambient world of before, no bounce rays)
     and ``pixel_angle`` (rad; None: straight shadow rays as before, else shadow and
     bounce segments are bent where the field bends them by more than the pixel
-    footprint): see :mod:`core.indirect`."""
+    footprint; ``bounds`` the (2,3) box of the scene, where straight segments end,
+    default the trace options'; ``samples`` per pixel, for the bounce criterion): see
+    :mod:`core.indirect`."""
 
     def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
                  intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
                  seed: int = 0, min_weight: float = MIN_WEIGHT, diffuse_bounces=None,
-                 pixel_angle=None):
+                 pixel_angle=None, bounds=None, samples=1):
         if trace is None:
             from .tracer import trace
         if not callable(trace):
@@ -269,6 +271,11 @@ class SecondaryRays:
                                  f"got {pixel_angle!r}")
         self.pixel_angle = pixel_angle
         self.bent_shadows = pixel_angle is not None and getattr(field, "name", "") != "flat"
+        self.bounds = (self.trace_options.get("bounds") if bounds is None
+                       else np.asarray(bounds, float).reshape(2, 3))
+        if isinstance(samples, bool) or not float(samples).is_integer() or samples < 1:
+            raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
+        self.samples = int(samples)
 
     @property
     def active(self) -> bool:
@@ -425,7 +432,8 @@ class SecondaryRays:
         occluded = None
         if self.bent_shadows and shadows and intersect is not None:
             occluded = indirect.BentShadows(self.field, self.trace, self.trace_options,
-                                            intersect, self.pixel_angle * dist[rows])
+                                            intersect, self.pixel_angle * dist[rows],
+                                            bounds=self.bounds)
         lhit = hit.take(rows)
         surf = shading.surface(points[rows], directions[rows], lhit, scene, intersect,
                                shadows, keys=keys[rows], ambient=bounces is None,
@@ -482,10 +490,13 @@ class SecondaryRays:
                         (np.asarray(line.status) == shading.HIT)[:, None],
                         np.asarray(line.position, float),
                         indirect.segment_ends(rays.origins[bi], rays.directions[bi],
-                                              np.full(len(bi), np.inf),
-                                              self.trace_options.get("bounds")))
+                                              np.full(len(bi), np.inf), self.bounds))
+                    length = np.linalg.norm(ends - rays.origins[bi], axis=1)
+                    allowed = np.maximum(self.pixel_angle * dist[rays.parent[bi]],
+                                         np.where(np.isfinite(length), length, 0.0)
+                                         * indirect.bounce_angle(self.samples))
                     ok |= indirect.straight_enough(self.field, rays.origins[bi], ends,
-                                                   self.pixel_angle * dist[rays.parent[bi]])
+                                                   allowed)
                 indirect.merge_results(result, _take_result(line, ok), bi[ok])
                 traced[bi[ok]] = False
         ti = np.flatnonzero(traced)

@@ -63,7 +63,7 @@ class RenderJob:
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
                  frequency_shift=False, shadow_intersect=None,
                  secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
-                 diffuse_bounces=None, pixel_angle=None):
+                 diffuse_bounces=None, pixel_angle=None, scene_bounds=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -77,7 +77,9 @@ class RenderJob:
         ``disk_geometry``: its hits are shaded as its blackbody light (shifted by the
         orbiting gas's g when ``frequency_shift`` is on), not as a material;
         ``diffuse_bounces`` (None: the unoccluded ambient world) and ``pixel_angle``
-        (None: straight shadow rays): ``core.indirect`` via ``SecondaryRays``."""
+        (None: straight shadow rays), ``scene_bounds`` (the (2,3) box of the scene's
+        triangles: where straight segments end): ``core.indirect`` via
+        ``SecondaryRays``."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -107,7 +109,8 @@ class RenderJob:
         self.secondary = SecondaryRays(field, self.trace, self.trace_options,
                                        self.shadow_intersect, max_depth=secondary_depth,
                                        seed=seed, diffuse_bounces=diffuse_bounces,
-                                       pixel_angle=pixel_angle)
+                                       pixel_angle=pixel_angle, bounds=scene_bounds,
+                                       samples=self.samples)
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.disk = disk
         self.disk_geometry = None if disk is None else int(disk_geometry)

@@ -92,7 +92,7 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
     field, options = plan.field, plan.options
 
     exported = scene_export.export_scene(depsgraph, for_render=True)
-    warnings = list(exported.warnings) + plan.warnings
+    warnings = list(exported.warnings) + plan.warnings + settings_mod.indirect_warnings(settings)
     if engine:
         warnings += engine_warnings(scene, camera_eval)
     if len(exported.triangles) == 0:
@@ -138,7 +138,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False):
                     shadow_intersect=shadow_intersect, seed=plan.seed,
                     disk=plan.disk, disk_geometry=disk_geometry,
                     diffuse_bounces=settings_mod.diffuse_bounces(settings),
-                    pixel_angle=camera_model.pixel_angle())
+                    pixel_angle=camera_model.pixel_angle(),
+                    scene_bounds=(settings_mod.padded_bounds(exported.triangles)
+                                  if len(exported.triangles) else None))
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

@@ -249,15 +249,26 @@ def trace_options(settings: dict, field=None) -> dict:
     }
 
 
-def diffuse_bounces(settings: dict) -> int:
+def diffuse_bounces(settings: dict) -> int | None:
     """The Diffuse Bounces setting (``core.indirect``; default
-    ``core_indirect.DEFAULT_DIFFUSE_BOUNCES``), checked: an integer in [0, 16]."""
+    ``core_indirect.DEFAULT_DIFFUSE_BOUNCES``), checked: an integer in [0, 16]; None
+    while Indirect Light is off (the unoccluded ambient world, no bounce rays)."""
     raw = settings.get("diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
     v = _number(settings, "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
     if isinstance(raw, bool) or not float(v).is_integer():
         raise SettingsError(f"Diffuse Bounces must be a whole number >= 0 and <= "
                             f"{core_indirect.MAX_DIFFUSE_BOUNCES}, got {raw!r}")
-    return int(v)
+    return int(v) if settings.get("indirect_light", False) else None
+
+
+def indirect_warnings(settings: dict) -> list:
+    """The warning for a Diffuse Bounces that Indirect Light off does not use."""
+    if settings.get("indirect_light", False) or settings.get(
+            "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES) == \
+            core_indirect.DEFAULT_DIFFUSE_BOUNCES:
+        return []
+    return ["Diffuse Bounces: not used while Indirect Light is off (the world lights "
+            "surfaces as an unoccluded ambient term); turn Indirect Light on to use it"]
 
 
 def padded_bounds(triangles, pad_fraction=1e-3):

@@ -331,3 +331,20 @@ def test_scene_box_is_padded_per_axis_by_its_own_extent():
     np.testing.assert_array_less(lo, tris.reshape(-1, 3).min(0))
     flat = st.padded_bounds(np.zeros((1, 3, 3)))        # a point still gets a box
     assert np.all(flat[1] > flat[0])
+
+
+# ------------------------------------------------------------ Diffuse Bounces (issue 13)
+def test_diffuse_bounces_are_checked_and_off_without_indirect_light():
+    assert st.diffuse_bounces({}) is None                       # Indirect Light off
+    assert st.diffuse_bounces({"indirect_light": True}) == core.indirect.DEFAULT_DIFFUSE_BOUNCES
+    assert st.diffuse_bounces({"indirect_light": True, "diffuse_bounces": 0}) == 0
+    for bad, message in ((-1, "Diffuse Bounces must be >= 0 and <= 16, got -1"),
+                         (17, "Diffuse Bounces must be >= 0 and <= 16, got 17"),
+                         (1.5, "Diffuse Bounces must be a whole number >= 0 and <= 16, "
+                               "got 1.5"),
+                         ("x", "Diffuse Bounces must be a number, got 'x'")):
+        assert st.check_settings({"diffuse_bounces": bad}) == message
+    assert st.indirect_warnings({"diffuse_bounces": 4}) == []
+    assert st.indirect_warnings({"diffuse_bounces": 2, "indirect_light": True}) == []
+    assert st.indirect_warnings({"diffuse_bounces": 2})[0].startswith(
+        "Diffuse Bounces: not used while Indirect Light is off")

@@ -42,7 +42,10 @@ class SYMPLECTIC_RENDER_PT_sampling(_EnginePanel, bpy.types.Panel):
         s = context.scene.symplectic
         layout = _form(self.layout)
         layout.prop(s, "samples")
-        layout.prop(s, "diffuse_bounces")
+        layout.prop(s, "indirect_light")
+        row = layout.row()
+        row.active = s.indirect_light
+        row.prop(s, "diffuse_bounces")
         layout.prop(s, "seed")
         layout.prop(s, "diagnostics", text="Diagnostic Passes")
 
