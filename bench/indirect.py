@@ -10,7 +10,7 @@ build_job, exactly as F12 does) and traces it on one core, once per configuratio
 * ``bent``: bent shadow rays where the straight criterion asks for them, ambient world;
 * ``bounces k``: Diffuse Bounces = k with bent shadows (core.indirect).
 
-Prints time, the ratio to ``before``, the cost of the extra rays in ms per 1000 camera
+Prints time (best of --repeat runs), the ratio to ``before``, the cost of the extra rays in ms per 1000 camera
 samples, and the mean linear RGB of the image (brightness against the bounce count);
 writes bench/indirect.json. Timings are of one core of this machine, in one run.
 """
@@ -63,6 +63,7 @@ def main(argv=None):
     parser.add_argument("--demos", nargs="+", default=list(FULL))
     parser.add_argument("--bounces", type=int, nargs="+", default=[0, 1, 2, 4])
     parser.add_argument("--samples", type=int, default=None)
+    parser.add_argument("--repeat", type=int, default=3, help="best of this many runs")
     parser.add_argument("--json", default=os.path.join(HERE, "indirect.json"))
     args = parser.parse_args(argv)
     rs = load_render_script()
@@ -85,7 +86,9 @@ def main(argv=None):
             rows = {}
             base = None
             for label, k, bent in configs:
-                seconds, mean, job = run_job(ext, scene, k, bent)
+                runs = [run_job(ext, scene, k, bent) for _ in range(args.repeat)]
+                seconds = min(r[0] for r in runs)
+                _, mean, job = runs[0]
                 samples = job.width * job.height * job.samples
                 base = seconds if base is None else base
                 rows[label] = {"seconds": round(seconds, 3), "ratio": round(seconds / base, 3),

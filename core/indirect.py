@@ -149,7 +149,7 @@ def startable(field, origins) -> np.ndarray:
     left to the straight test."""
     o = np.asarray(origins, float).reshape(-1, 3)
     index = getattr(field, "index", None)
-    if callable(index):
+    if getattr(field, "name", "") == "medium" and callable(index):   # n(x, y, z), scene coords
         from .dual import value
         with np.errstate(invalid="ignore"):
             n = np.broadcast_to(np.asarray(value(index(o[:, 0], o[:, 1], o[:, 2])), float),

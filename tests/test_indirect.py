@@ -294,3 +294,15 @@ def test_sun_aim_leaves_towards_the_sun():
     err0 = np.arccos(np.clip(np.einsum("ij,ij->i", before, sun), -1, 1))
     err1 = np.arccos(np.clip(np.einsum("ij,ij->i", after, sun), -1, 1))
     assert np.all(err0 > 0.1) and np.all(err1 < 0.05 * err0)
+
+
+def test_rays_start_only_where_an_observer_can_stand():
+    """Bent segments need a static observer at their start: n > 0 in a medium, outside
+    the horizon of a hole (here off the origin, in both forms); the rest stay straight."""
+    medium = core.fields.medium(core.profiles.expression("1 + z"))
+    pts = np.array([[0.0, 0.0, -2.0], [0.0, 0.0, 0.5]])
+    np.testing.assert_array_equal(indirect.startable(medium, pts), [False, True])
+    for form in ("kerr_schild", "isotropic"):
+        hole = core.fields.schwarzschild(1.0, form=form, center=(10.0, 0.0, 0.0))
+        pts = np.array([[10.1, 0.0, 0.0], [0.0, 0.0, 0.0], [13.0, 0.0, 0.0]])
+        np.testing.assert_array_equal(indirect.startable(hole, pts), [False, True, True])
