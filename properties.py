@@ -215,15 +215,15 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         description="Trace diffuse bounce rays, as Cycles' light paths: surfaces are lit "
                     "by the world only where they see it and by each other, along paths "
                     "bent like the camera rays. Off: the world lights every surface as an "
-                    "unoccluded ambient term (no extra rays; 2-3x faster in a room or a "
-                    "mirage)",
+                    "unoccluded ambient term (no extra rays: 1.5-1.7x faster in a room "
+                    "or a mirage at 0 bounces, 7x at 4)",
     )
     diffuse_bounces: IntProperty(
         name="Diffuse Bounces", default=4, min=0, max=16, soft_max=8,
         description="With Indirect Light: diffuse bounces, as Cycles' Light Paths > Max "
-                    "Bounces > Diffuse (the same default). Each costs one ray per sample. "
-                    "0 still lights surfaces by the world and emitting objects they see, "
-                    "as Cycles does",
+                    "Bounces > Diffuse (the same default; each costs about one ray per "
+                    "sample). 0 lights surfaces by the world and emitting objects they "
+                    "see (occluded), as Cycles does",
     )
     seed: IntProperty(
         name="Seed", default=0, min=0,

@@ -10,7 +10,9 @@ build_job, exactly as F12 does) and traces it on one core, once per configuratio
 * ``bent``: bent shadow rays where the straight criterion asks for them, ambient world;
 * ``bounces k``: Diffuse Bounces = k with bent shadows (core.indirect).
 
-Prints time (best of --repeat runs), the ratio to ``before``, the cost of the extra rays in ms per 1000 camera
+Prints the rays traced through the field and their integration steps per camera
+sample (deterministic: the cost that does not depend on the machine's load), time
+(best of --repeat runs), the ratio to ``before``, the cost of the extra rays in ms per 1000 camera
 samples, and the mean linear RGB of the image (brightness against the bounce count);
 writes bench/indirect.json. Timings are of one core of this machine, in one run.
 """
@@ -42,18 +44,28 @@ def run_job(ext, scene, bounces, bent):
     import bpy
     render = ext.package.operators.render
     scene.symplectic.indirect_light = bounces is not None
-    scene.symplectic.diffuse_bounces = 4 if bounces is None else bounces
+    scene.symplectic.diffuse_bounces = 0 if bounces is None else bounces
     job, _warnings = render.build_job(scene, bpy.context.evaluated_depsgraph_get(),
                                       engine=True)
     sec = job.secondary
     assert sec.diffuse_bounces == bounces
     if not bent:
         sec.bent_shadows = False
+    counts = {"rays": 0, "steps": 0}
+    tracer = job.trace
+
+    def counted(*a, **kw):                  # deterministic cost: rays and steps traced
+        res = tracer(*a, **kw)
+        counts["rays"] += len(res)
+        counts["steps"] += int(np.asarray(res.steps, np.int64).sum())
+        return res
+    job.trace = sec.trace = counted
     start = time.perf_counter()
     while job.step():
         pass
     seconds = time.perf_counter() - start
     img = job.image()
+    job.counts = counts
     return seconds, img[..., :3].reshape(-1, 3).mean(axis=0), job
 
 
@@ -95,8 +107,12 @@ def main(argv=None):
                                "extra_ms_per_1k_samples":
                                    round((seconds - base) / samples * 1e6, 3),
                                "mean_rgb": [round(float(x), 5) for x in mean],
+                               "traced_rays_per_sample": round(job.counts["rays"] / samples, 3),
+                               "steps_per_sample": round(job.counts["steps"] / samples, 1),
                                "samples": samples}
-                print(f"{name:14s} {label:10s} {seconds:7.2f} s  x{seconds / base:5.2f}  "
+                print(f"{name:14s} {label:10s} {job.counts['rays'] / samples:5.2f} rays "
+                      f"{job.counts['steps'] / samples:7.1f} steps per sample  "
+                      f"{seconds:7.2f} s  x{seconds / base:5.2f}  "
                       f"+{(seconds - base) / samples * 1e6:7.3f} ms/1k samples  mean rgb "
                       f"{mean[0]:.4f} {mean[1]:.4f} {mean[2]:.4f}", flush=True)
             out[name] = {"resolution": [scene.render.resolution_x, scene.render.resolution_y],

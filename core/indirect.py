@@ -49,8 +49,12 @@ import numpy as np
 
 from .result import Status
 
-#: Diffuse Bounces of a new scene (the setting's default; docs/indirect.md has why)
+#: Diffuse Bounces of a new scene: Cycles' default (docs/indirect.md has why)
 DEFAULT_DIFFUSE_BOUNCES = 4
+#: Indirect Light of a new scene, off: the unoccluded ambient world of before (the
+#: demos' speed targets, and a closed room at 0 bounces shows unlit walls as black as
+#: the hole's shadow; docs/indirect.md)
+DEFAULT_INDIRECT_LIGHT = False
 #: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
 MAX_DIFFUSE_BOUNCES = 16
 #: random-stream dimensions of the bounce direction: clear of the rough lobes' 0, 1 and

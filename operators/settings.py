@@ -258,12 +258,13 @@ def diffuse_bounces(settings: dict) -> int | None:
     if isinstance(raw, bool) or not float(v).is_integer():
         raise SettingsError(f"Diffuse Bounces must be a whole number >= 0 and <= "
                             f"{core_indirect.MAX_DIFFUSE_BOUNCES}, got {raw!r}")
-    return int(v) if settings.get("indirect_light", False) else None
+    on = settings.get("indirect_light", core_indirect.DEFAULT_INDIRECT_LIGHT)
+    return int(v) if on else None
 
 
 def indirect_warnings(settings: dict) -> list:
     """The warning for a Diffuse Bounces that Indirect Light off does not use."""
-    if settings.get("indirect_light", False) or settings.get(
+    if settings.get("indirect_light", core_indirect.DEFAULT_INDIRECT_LIGHT) or settings.get(
             "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES) == \
             core_indirect.DEFAULT_DIFFUSE_BOUNCES:
         return []

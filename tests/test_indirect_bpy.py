@@ -64,11 +64,12 @@ def render_mean(ext, scene):
 def test_the_defaults_are_cores_and_checked(ext):
     s = bpy.context.scene.symplectic
     assert s.diffuse_bounces == ext.core.indirect.DEFAULT_DIFFUSE_BOUNCES == 4
-    assert not s.indirect_light
+    assert s.indirect_light == ext.core.indirect.DEFAULT_INDIRECT_LIGHT is False
     settings = ext.operators.settings
     assert settings.check_settings({"diffuse_bounces": 17}) == (
         "Diffuse Bounces must be >= 0 and <= 16, got 17")
     scene = closed_room()
+    scene.symplectic.indirect_light = False
     scene.symplectic.diffuse_bounces = 2          # set, but Indirect Light is off
     job, warnings = ext.operators.render.build_job(
         scene, bpy.context.evaluated_depsgraph_get(), engine=True)

@@ -335,8 +335,10 @@ def test_scene_box_is_padded_per_axis_by_its_own_extent():
 
 # ------------------------------------------------------------ Diffuse Bounces (issue 13)
 def test_diffuse_bounces_are_checked_and_off_without_indirect_light():
-    assert st.diffuse_bounces({}) is None                       # Indirect Light off
+    assert st.diffuse_bounces({}) is None                    # Indirect Light off
     assert st.diffuse_bounces({"indirect_light": True}) == core.indirect.DEFAULT_DIFFUSE_BOUNCES
+    assert st.diffuse_bounces({"indirect_light": False, "diffuse_bounces": 3}) is None
+    assert st.diffuse_bounces({"indirect_light": True, "diffuse_bounces": 3}) == 3
     assert st.diffuse_bounces({"indirect_light": True, "diffuse_bounces": 0}) == 0
     for bad, message in ((-1, "Diffuse Bounces must be >= 0 and <= 16, got -1"),
                          (17, "Diffuse Bounces must be >= 0 and <= 16, got 17"),
@@ -346,5 +348,5 @@ def test_diffuse_bounces_are_checked_and_off_without_indirect_light():
         assert st.check_settings({"diffuse_bounces": bad}) == message
     assert st.indirect_warnings({"diffuse_bounces": 4}) == []
     assert st.indirect_warnings({"diffuse_bounces": 2, "indirect_light": True}) == []
-    assert st.indirect_warnings({"diffuse_bounces": 2})[0].startswith(
+    assert st.indirect_warnings({"diffuse_bounces": 2, "indirect_light": False})[0].startswith(
         "Diffuse Bounces: not used while Indirect Light is off")
