@@ -17,6 +17,9 @@ kind traces; ``m`` = metallic, ``t`` = transmission, ``c`` = base colour or text
 
 * ``L_diffuse``: the diffuse layer of :mod:`core.shading` (Lambert lights, straight
   shadow rays, ambient world); with m = t = 0 a material looks exactly as before.
+  With ``diffuse_bounces`` or ``pixel_angle`` set, :mod:`core.indirect` adds diffuse
+  bounce rays (replacing the ambient world) and bent shadow rays
+  (:meth:`SecondaryRays.surface_indirect`).
   Principled's thin dielectric specular coat on opaque dielectrics is not added.
 * ``F_metal``: Schlick's Fresnel with F0 = the base colour, white at grazing incidence
   (Blender's "F82 tint" with a white tint is within a few percent of it).

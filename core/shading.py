@@ -41,9 +41,10 @@ radius, sun ``angle``, area size) is sampled once per shading point and camera s
 ray to the sampled point; the pixel samples average the penumbra. A light of size 0
 takes the hard path of before, bit for bit.
 
-Shadow rays are straight segments from the hit point to the lamp. In curved space
-this is an approximation (light really arrives along a curved path); it is documented
-in the user manual and is exact for the flat parts of a scene.
+Shadow rays are straight segments from the hit point to the lamp here; where the
+field bends a segment by more than the pixel footprint, :mod:`core.indirect` (through
+``surface(occluded=)``) traces it instead, and its diffuse bounces replace the
+unoccluded ambient term with the world each bounce ray sees (``ambient=False``).
 
 Everything is vectorised over rays; the only Python loops run over lamps and
 materials.

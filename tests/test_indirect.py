@@ -306,3 +306,39 @@ def test_rays_start_only_where_an_observer_can_stand():
         hole = core.fields.schwarzschild(1.0, form=form, center=(10.0, 0.0, 0.0))
         pts = np.array([[10.1, 0.0, 0.0], [0.0, 0.0, 0.0], [13.0, 0.0, 0.0]])
         np.testing.assert_array_equal(indirect.startable(hole, pts), [False, True, True])
+
+
+def test_bounces_are_the_same_however_the_image_is_sliced():
+    """Bounce directions come from each image ray's own stream: a job traced in slices
+    of 5 rays gives the image of one slice, bit for bit, with bounces and bent shadows
+    (a hole beside the floor)."""
+    from symplectic_raytracing.core.camera import CameraModel
+    from symplectic_raytracing.operators.job import RenderJob
+    m = np.eye(4)
+    m[2, 3] = 1.0
+    cam = CameraModel(matrix_world=m, resolution_x=8, resolution_y=6)
+    origins, directions = cam.rays(2, seed=0)
+    scene, isect = lit_floor_scene()
+    field = core.fields.schwarzschild(0.05, center=(0.6, 0.0, 0.4))
+    images = []
+    for slice_rays in (None, 5):
+        job = RenderJob(field, origins, directions, 8, 6, 2, {}, isect, scene,
+                        slice_rays=slice_rays, trace=core.trace_plane, diffuse_bounces=1,
+                        pixel_angle=cam.pixel_angle())
+        job.run()
+        images.append(job.image())
+    assert job.secondary.active and job.total > 1
+    np.testing.assert_array_equal(images[0], images[1])
+
+
+@pytest.mark.parametrize("field", [core.fields.flat(), core.fields.schwarzschild(1.0),
+                                   core.fields.schwarzschild(1.0, form="isotropic"),
+                                   core.fields.kerr(1.0, 0.5),
+                                   core.fields.medium(core.profiles.expression("1 + 0.01*z"))],
+                         ids=lambda f: f.name)
+def test_every_field_bounds_its_deviation(field):
+    """path_deviation: one non-negative number (or inf) per segment, 0 for a point."""
+    a = np.array([[20.0, 0.0, 1.0], [30.0, 5.0, 1.0], [2.0, 0.0, 1.0]])
+    b = a + [[0.0, 10.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]
+    dev = field.path_deviation(a, b)
+    assert dev.shape == (3,) and np.all(dev >= 0) and dev[1] == 0
