@@ -63,7 +63,8 @@ class RenderJob:
                  triangle_material_pass=None, row_aligned=False, clip_end=None,
                  frequency_shift=False, shadow_intersect=None,
                  secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
-                 motion=None, ray_intersectors=None):
+                 motion=None, ray_intersectors=None, diffuse_bounces=None,
+                 pixel_angle=None, scene_bounds=None):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -85,7 +86,11 @@ class RenderJob:
         rays' scene (unless ``shadow_intersect`` is given), ``camera`` the scene a camera
         ray goes on in through alpha surfaces, ``glossy`` / ``transmission`` the
         reflections' and refractions' (``intersect`` stays the camera rays' own, with
-        Clip Start and the disk); ``diffuse`` is kept as ``self.secondary.diffuse``."""
+        Clip Start and the disk); ``diffuse`` is kept as ``self.secondary.diffuse``.;
+        ``diffuse_bounces`` (None: the unoccluded ambient world) and ``pixel_angle``
+        (None: straight shadow rays), ``scene_bounds`` (the (2,3) box of the scene's
+        triangles: where straight segments end): ``core.indirect`` via
+        ``SecondaryRays``."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -115,16 +120,18 @@ class RenderJob:
         self.shadow_intersect = intersect if shadow_intersect is None else shadow_intersect
         # reflections and refractions: the camera rays' tracer, options and field, the
         # whole scene (Clip Start, like Clip End, is the camera's only)
+        indirect = dict(diffuse_bounces=diffuse_bounces, pixel_angle=pixel_angle,
+                        bounds=scene_bounds, samples=self.samples)
         if ray_intersectors is None:
             self.secondary = SecondaryRays(field, self.trace, self.trace_options,
                                            self.shadow_intersect, max_depth=secondary_depth,
-                                           seed=seed)
+                                           seed=seed, **indirect)
         else:
             self.secondary = SecondaryRays(field, self.trace, self.trace_options,
                                            ray_intersectors.camera, max_depth=secondary_depth,
                                            seed=seed, glossy=ray_intersectors.glossy,
                                            transmission=ray_intersectors.transmission,
-                                           diffuse=ray_intersectors.diffuse)
+                                           diffuse=ray_intersectors.diffuse, **indirect)
         self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
         self.disk = disk
         self.disk_geometry = None if disk is None else int(disk_geometry)

@@ -99,7 +99,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
     exported = scene_export.export_scene(depsgraph, for_render=True)
     # a world set-up not read exactly is baked by Cycles, once per render and frame
     world_bake.bake_into(exported, scene)
-    warnings = list(exported.warnings) + plan.warnings
+    warnings = (list(exported.warnings) + plan.warnings
+                + settings_mod.indirect_warnings(settings))
     motion = None
     if plan.moving_emitters and len(exported.instance_keys):
         motion, notes = emitter_motion(scene, depsgraph, exported, plan.light_speed, set_time)
@@ -157,7 +158,11 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
                                      and bool(settings.get("bh_frequency_shift", False))),
                     shadow_intersect=shadow_intersect, seed=plan.seed,
                     disk=plan.disk, disk_geometry=disk_geometry, motion=motion,
-                    ray_intersectors=ray_intersectors)
+                    ray_intersectors=ray_intersectors,
+                    diffuse_bounces=settings_mod.diffuse_bounces(settings),
+                    pixel_angle=camera_model.pixel_angle(),
+                    scene_bounds=(settings_mod.padded_bounds(exported.triangles)
+                                  if len(exported.triangles) else None))
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
     # Blender's own Render > Performance > Threads decides how many cores we take

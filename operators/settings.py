@@ -17,6 +17,7 @@ import os
 import numpy as np
 
 from .. import core
+from ..core import indirect as core_indirect
 
 #: Largest image side the operator accepts (Blender itself allows 65536).
 MAX_RESOLUTION = 16384
@@ -87,6 +88,7 @@ LIMITS = {
     "max_steps": ("Max steps", 0, 10_000_000, " (0 = automatic)"),
     "samples": ("Samples", 1, 1 << 16, ""),
     "seed": ("Seed", 0, 2 ** 31 - 1, ""),
+    "diffuse_bounces": ("Diffuse Bounces", 0, core_indirect.MAX_DIFFUSE_BOUNCES, ""),
 }
 
 
@@ -247,6 +249,29 @@ def trace_options(settings: dict, field=None) -> dict:
     }
 
 
+def diffuse_bounces(settings: dict) -> int | None:
+    """The Diffuse Bounces setting (``core.indirect``; default
+    ``core_indirect.DEFAULT_DIFFUSE_BOUNCES``), checked: an integer in [0, 16]; None
+    while Indirect Light is off (the unoccluded ambient world, no bounce rays)."""
+    raw = settings.get("diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
+    v = _number(settings, "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
+    if isinstance(raw, bool) or not float(v).is_integer():
+        raise SettingsError(f"Diffuse Bounces must be a whole number >= 0 and <= "
+                            f"{core_indirect.MAX_DIFFUSE_BOUNCES}, got {raw!r}")
+    on = settings.get("indirect_light", core_indirect.DEFAULT_INDIRECT_LIGHT)
+    return int(v) if on else None
+
+
+def indirect_warnings(settings: dict) -> list:
+    """The warning for a Diffuse Bounces that Indirect Light off does not use."""
+    if settings.get("indirect_light", core_indirect.DEFAULT_INDIRECT_LIGHT) or settings.get(
+            "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES) == \
+            core_indirect.DEFAULT_DIFFUSE_BOUNCES:
+        return []
+    return ["Diffuse Bounces: not used while Indirect Light is off (the world lights "
+            "surfaces as an unoccluded ambient term); turn Indirect Light on to use it"]
+
+
 def padded_bounds(triangles, pad_fraction=1e-3):
     """Axis-aligned box around the scene's triangles, padded a little on each axis by
     its own extent (scene units): a 4 km road 1.5 m high gets a box 1.5 m high, not one
@@ -335,6 +360,7 @@ def _plan_render(settings, resolution, camera_location, camera_height) -> Render
                 "(check resolution and %)".format(w, h, MAX_RESOLUTION))
     samples = int(_number(settings, "samples", 1))
     seed = int(_number(settings, "seed", 0))
+    diffuse_bounces(settings)
     trace_options(settings)                 # the integration settings first
     field = build_field(settings, camera_height=camera_height)
     options = trace_options(settings, field)
