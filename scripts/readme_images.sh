@@ -1,12 +1,19 @@
 #!/usr/bin/env bash
-# Regenerate the pictures in the README (docs/images/): the three demos, the road with
+# Regenerate the pictures in the README (docs/images/): the four demos, the road with
 # straight rays, and the per-pixel diagnostics of the black-hole room side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 out=docs/images
 mkdir -p "$out"
-.venv/bin/python scripts/render.py --all-demos --output-dir "$out" --resolution 480 270
+# the gallery: each demo at 1280x720 with enough samples to be clean; the summary line
+# of each render (its time on this machine, both cores) goes to docs/images/gallery.txt
+: > "$out/gallery.txt"
+for spec in "schwarzschild 8" "heat_shimmer 4" "paper_mirage 4" "kerr_disk 1"; do
+    set -- $spec
+    .venv/bin/python scripts/render.py --preset "$1" --resolution 1280 720 --samples "$2" \
+        --output "$out/$1.png" | tail -n 1 | tee -a "$out/gallery.txt"
+done
 .venv/bin/python scripts/render.py --preset heat_shimmer --straight --resolution 480 270 \
     --output "$out/heat_shimmer_straight.png"
 tmp=$(mktemp -d)
