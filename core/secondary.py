@@ -437,27 +437,14 @@ class SecondaryRays:
         return colour
 
     def _by_visibility(self, rays: Spawned):
-        """(tracer, rays) pairs: all of ``rays`` with ``self`` when reflections and
-        refractions see the scene ``self.intersect`` does (no hidden objects: the path
-        of before); else the reflected ones with a copy whose scene is ``glossy``, the
-        refracted ones with one whose scene is ``transmission`` (their own continuation
-        through alpha surfaces, and their reflections, then see what that kind sees)."""
+        """(tracer, rays) pairs of :meth:`_kind_groups`: all of ``rays`` with ``self``
+        when no object is hidden from them (the path of before); else each kind with a
+        copy whose scene is what that kind sees (their own continuation through alpha
+        surfaces, and their reflections, then see what that kind sees)."""
         if not len(rays):
             return []
-        scenes = {0: self.glossy, 1: self.transmission}
-        if all(it is None or it is self.intersect for it in scenes.values()):
-            return [(self, rays)]
-        out = []
-        for kind, scene in scenes.items():
-            sel = np.flatnonzero(rays.kind == kind)
-            if not len(sel):
-                continue
-            tracer = self
-            if scene is not None and scene is not self.intersect:
-                tracer = copy.copy(self)
-                tracer.intersect = scene
-            out.append((tracer, _take(rays, sel)))
-        return out
+        return [(tracer, rays if len(idx) == len(rays) else _take(rays, idx))
+                for tracer, idx in self._kind_groups(rays)]
 
     def see_through(self, rgb, rows, alpha, result, scene, intersect=None, shadows=True,
                     keys=None, depth: int = 0, throughput=None, film=None,

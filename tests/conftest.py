@@ -72,3 +72,13 @@ class EnabledPackage:
     def __getattr__(self, attr):
         import sys
         return getattr(sys.modules[self.module], attr)
+
+
+@pytest.fixture(scope="module")
+def engine_ext(symplectic_extension):
+    """The enabled package with the render engine keeping its last pixels and passes
+    (``operators.engine.LAST_RENDER``), for the test modules that read F12's result."""
+    e = EnabledPackage(symplectic_extension)
+    e.operators.engine.KEEP_BUFFERS = True
+    yield e
+    e.operators.engine.KEEP_BUFFERS = False

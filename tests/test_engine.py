@@ -7,7 +7,6 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import EnabledPackage  # noqa: E402
 
 bpy = pytest.importorskip("bpy")
 
@@ -15,11 +14,8 @@ pytestmark = pytest.mark.bpy
 
 
 @pytest.fixture(scope="module")
-def ext(symplectic_extension):
-    e = EnabledPackage(symplectic_extension)
-    e.operators.engine.KEEP_BUFFERS = True
-    yield e
-    e.operators.engine.KEEP_BUFFERS = False
+def ext(engine_ext):
+    return engine_ext
 
 
 @pytest.fixture(autouse=True)
