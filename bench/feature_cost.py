@@ -11,9 +11,11 @@ Writes bench/feature_cost.json.
 
 Room (Schwarzschild demo, orbital-plane tracer; secondary rays use it too):
   diffuse walls, hard point light -> + image textures -> + soft shadow (sphere light
-  r = 0.1 m) -> + mirror ball -> + glass ball -> the mirror made rough (0.3).
+  r = 0.1 m) -> + mirror ball -> + glass ball -> the mirror made rough (0.3) -> + indirect
+  light with 1, then 4 diffuse bounces. Bent shadow rays are on in every row (they are
+  whenever a camera gives the pixel footprint).
 Road (heat-shimmer demo, general tracer through the turbulent layer):
-  diffuse cars -> cars of metallic paint and dark glass (the demo).
+  diffuse cars -> cars of metallic paint and dark glass (the demo) -> + indirect light.
 """
 import argparse
 import json
@@ -50,8 +52,12 @@ def room_configs(scene):
         sources[m.name] = link.from_socket
     mirror_bsdf = principled(objects["Mirror Ball"].material_slots[0].material)
 
-    def state(textures=False, soft=False, mirror=False, glass=False, rough=False):
+    def state(textures=False, soft=False, mirror=False, glass=False, rough=False,
+              bounces=None):
         def apply():
+            scene.symplectic.indirect_light = bounces is not None
+            if bounces is not None:
+                scene.symplectic.diffuse_bounces = bounces
             for m in walls:        # the chequer textures linked, or plain base colours
                 tree = m.node_tree
                 link = next((lk for lk in tree.links if lk.to_socket.name == "Base Color"),
@@ -74,7 +80,9 @@ def room_configs(scene):
             ("+ soft shadow (sphere light)", state(textures=True, soft=True)),
             ("+ mirror ball", state(textures=True, soft=True, mirror=True)),
             ("+ glass ball", state(textures=True, soft=True, mirror=True, glass=True)),
-            ("mirror made rough (0.3)", state(True, True, True, True, rough=True))]
+            ("mirror made rough (0.3)", state(True, True, True, True, rough=True)),
+            ("+ indirect light, 1 diffuse bounce", state(True, True, True, True, True, 1)),
+            ("+ indirect light, 4 diffuse bounces", state(True, True, True, True, True, 4))]
 
 
 def road_configs(scene):
@@ -82,13 +90,17 @@ def road_configs(scene):
     cars = [m for m in bpy.data.materials if " Car " in m.name or m.name.endswith("Window")]
     metal = {m.name: principled(m).inputs["Metallic"].default_value for m in cars}
 
-    def state(metallic):
+    def state(metallic, bounces=None):
         def apply():
+            scene.symplectic.indirect_light = bounces is not None
+            if bounces is not None:
+                scene.symplectic.diffuse_bounces = bounces
             for m in cars:
                 principled(m).inputs["Metallic"].default_value = metal[m.name] * metallic
         return apply
 
-    return [("diffuse cars", state(0.0)), ("+ metallic paint, dark glass (demo)", state(1.0))]
+    return [("diffuse cars", state(0.0)), ("+ metallic paint, dark glass (demo)", state(1.0)),
+            ("+ indirect light, 1 diffuse bounce", state(1.0, 1))]
 
 
 def main():

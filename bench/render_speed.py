@@ -1,6 +1,7 @@
 """The speed dashboard of the orbital-plane Schwarzschild tracer (issue 8).
 
     .venv/bin/python bench/render_speed.py [--quick] [--no-1080p] [--no-chart]
+                                           [--end-to-end | --features]
 
 Prints a table and writes bench/render_speed.json (and, unless --no-chart, the chart
 docs/images/render_speed_scaling.png). Everything runs on one core of this machine,
@@ -19,7 +20,10 @@ timed in the same run:
 5. ``--end-to-end``: whole headless renders through ``scripts/render.py`` (Blender start,
    scene build, every core, shading, PNG), wall time and CPU share, for the issues'
    targets: Schwarzschild demo 1920x1080 (<= 60 s), heat shimmer 960x540 (<= 25 s),
-   paper mirage 960x540 (<= 30 s), the Kerr disk 960x540 (<= 3 min).
+   paper mirage 960x540 (<= 30 s), the Kerr disk 960x540 (<= 3 min);
+6. ``--features``: what each material and light feature costs per camera sample
+   (``bench/feature_cost.py``: the room and the road through F12's render path, one core,
+   one feature switched on per row), merged into the JSON.
 """
 import argparse
 import json
@@ -310,7 +314,20 @@ def main():
     ap.add_argument("--no-chart", action="store_true")
     ap.add_argument("--end-to-end", action="store_true",
                     help="only the whole headless renders (section 5), merged into the JSON")
+    ap.add_argument("--features", action="store_true",
+                    help="only the cost per sample of each material and light feature "
+                         "(section 6: bench/feature_cost.py), merged into the JSON")
     args = ap.parse_args()
+    if args.features:
+        import subprocess
+        import sys
+        subprocess.run([sys.executable, os.path.join(HERE, "feature_cost.py")], check=True)
+        path = os.path.join(HERE, "render_speed.json")
+        data = json.load(open(path)) if os.path.exists(path) else {}
+        data["features"] = json.load(open(os.path.join(HERE, "feature_cost.json")))
+        with open(path, "w") as fh:
+            json.dump(data, fh, indent=1, default=float)
+        return
     if args.end_to_end:
         path = os.path.join(HERE, "render_speed.json")
         data = json.load(open(path)) if os.path.exists(path) else {}
@@ -327,9 +344,10 @@ def main():
     data = {"machine_cores": os.cpu_count(), "note": "one core, numpy float64, Embree"}
     path = os.path.join(HERE, "render_speed.json")
     if os.path.exists(path):        # the whole renders (--end-to-end) are kept
-        kept = json.load(open(path)).get("end_to_end")
-        if kept:
-            data["end_to_end"] = kept
+        previous = json.load(open(path))
+        for key in ("end_to_end", "features"):
+            if previous.get(key):
+                data[key] = previous[key]
 
     sky = data["sky"] = sky_case(args.quick)
     print("1. bare sky rays, 480x270 camera at 10 r_g (isotropic, r_g = 1)")
