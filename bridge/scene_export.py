@@ -14,8 +14,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
 * Materials: a Principled BSDF's Base Color (its default value, or an Image Texture
   node linked into it, directly or through reroutes), Emission Color * Emission
   Strength, and the default values of Metallic, Roughness, Transmission Weight and IOR
-  (traced by core.secondary; a linked one is named in a warning and read as its
-  neutral value); its Alpha (the default value, or an Image Texture's Alpha output
+  (traced by core.secondary), Specular IOR Level and Specular Tint (the dielectric
+  specular layer, core.principled, with the node's GGX / Multiscatter GGX choice); a
+  linked one is named in a warning and read as its neutral value; its Alpha (the default value, or an Image Texture's Alpha output
   linked into it: cut-outs) and a Normal Map node linked into its Normal (Tangent space
   with the UV map it names, else the active render one, from the evaluated mesh's
   MikkTSpace tangents, read only for meshes whose materials need them; Object and
@@ -470,20 +471,33 @@ _PRINCIPLED_NEUTRAL = {"Coat Weight": 0.0, "Sheen Weight": 0.0,
 #: field and the value a *linked* one is read as (a warning names it: a texture or node
 #: feeding it is not evaluated)
 _PRINCIPLED_READ = {"Metallic": ("metallic", 0.0), "Roughness": ("roughness", 0.5),
-                    "Transmission Weight": ("transmission", 0.0), "IOR": ("ior", 1.5)}
+                    "Transmission Weight": ("transmission", 0.0), "IOR": ("ior", 1.5),
+                    "Specular IOR Level": ("specular_ior_level", 0.5)}
+#: colour inputs read likewise (a linked one is read as this colour)
+_PRINCIPLED_READ_COLOUR = {"Specular Tint": ("specular_tint", (1.0, 1.0, 1.0))}
 
 
 def _principled_values(node) -> dict:
     """Material fields from a Principled BSDF's unlinked Metallic, Roughness,
-    Transmission Weight and IOR (clamped to the ranges Material accepts)."""
+    Transmission Weight, IOR, Specular IOR Level and Specular Tint (clamped to the
+    ranges Material accepts)."""
     out = {}
     for key, (attr, neutral) in _PRINCIPLED_READ.items():
         socket = node.inputs.get(key)
         value = neutral if socket is None or socket.is_linked else float(socket.default_value)
         if attr == "ior":
             out[attr] = min(max(value, 1e-3), 1e3) if np.isfinite(value) else neutral
+        elif attr == "specular_ior_level":
+            out[attr] = min(max(value, 0.0), 1e3) if np.isfinite(value) else neutral
         else:
             out[attr] = min(max(value, 0.0), 1.0) if np.isfinite(value) else neutral
+    out["specular_multiscatter"] = getattr(node, "distribution", "MULTI_GGX") == "MULTI_GGX"
+    for key, (attr, neutral) in _PRINCIPLED_READ_COLOUR.items():
+        socket = node.inputs.get(key)
+        value = (np.array(neutral) if socket is None or socket.is_linked
+                 else np.array(socket.default_value[:3], np.float64))
+        out[attr] = np.clip(value, 0.0, None) if np.all(np.isfinite(value)) \
+            else np.array(neutral)
     return out
 
 
@@ -495,7 +509,7 @@ def _unread_principled_inputs(node) -> list:
             continue
         if socket.is_linked or abs(float(socket.default_value) - neutral) > 1e-6:
             out.append(key)
-    for key in _PRINCIPLED_READ:
+    for key in (*_PRINCIPLED_READ, *_PRINCIPLED_READ_COLOUR):
         socket = node.inputs.get(key)
         if socket is not None and socket.is_linked:
             out.append(f"{key} (linked)")

@@ -140,6 +140,14 @@ class Material:
     normal_map_strength: float = 1.0               # [0, 10], the node's Strength
     normal_map_space: str = "TANGENT"              # one of NORMAL_MAP_SPACES
     normal_map_interpolation: str = "Linear"
+    #: Principled's dielectric specular layer (core.principled): 0 (the default here,
+    #: and what every material was before) is no layer; Blender's default is 0.5,
+    #: which bridge.scene_export passes on
+    specular_ior_level: float = 0.0                # [0, 1000]
+    specular_tint: np.ndarray = field(default_factory=lambda: np.ones(3))  # >= 0
+    #: Blender's Multiscatter GGX (the Principled default): the layer's energy
+    #: compensation; False: single-scattering GGX
+    specular_multiscatter: bool = True
 
     def __post_init__(self):
         self.base_color = _vec3(self.base_color, "Material.base_color")
@@ -160,6 +168,16 @@ class Material:
         if self.normal_map_space not in NORMAL_MAP_SPACES:
             raise ValueError(f"Material.normal_map_space must be one of {NORMAL_MAP_SPACES}, "
                              f"got {self.normal_map_space!r}")
+        self.specular_ior_level = _fraction(self.specular_ior_level,
+                                            "Material.specular_ior_level", 0.0, 1e3)
+        self.specular_tint = _vec3(self.specular_tint, "Material.specular_tint")
+        if not isinstance(self.specular_multiscatter, (bool, np.bool_)):
+            raise ValueError("Material.specular_multiscatter must be True or False, got "
+                             f"{self.specular_multiscatter!r}")
+        self.specular_multiscatter = bool(self.specular_multiscatter)
+        if not np.all(np.isfinite(self.specular_tint)) or np.any(self.specular_tint < 0):
+            raise ValueError("Material.specular_tint must be finite and >= 0, got "
+                             f"{self.specular_tint.tolist()}")
         for attr in ("alpha_interpolation", "normal_map_interpolation"):
             if getattr(self, attr) not in INTERPOLATIONS:
                 raise ValueError(f"Material.{attr} must be one of {INTERPOLATIONS}, "
@@ -169,6 +187,16 @@ class Material:
     def specular(self) -> bool:
         """Whether the material needs secondary rays (metallic or transmission > 0)."""
         return self.metallic > 0 or self.transmission > 0
+
+    @property
+    def coat(self) -> bool:
+        """Whether it has Principled's dielectric specular layer over the diffuse base
+        (core.principled: the layer's index is not 1; metallic or transmission 1 leave
+        no base for it)."""
+        if self.metallic >= 1 or self.transmission >= 1 or self.specular_ior_level <= 0:
+            return False
+        from .principled import layer_ior
+        return bool(layer_ior(self.ior, self.specular_ior_level)[0] != 1.0)
 
     @property
     def see_through(self) -> bool:
@@ -762,7 +790,9 @@ def shadow_transmittance(scene: ShadingScene, intersect: Callable, origins, vect
 @dataclass
 class Surface:
     """What shading found at N hit points (all (N,3) unless noted): ``diffuse`` is the
-    reflected direct + ambient light of the diffuse layer (no emission), ``geometric``
+    reflected direct + ambient light of the dielectric part of the material (the
+    diffuse base and, where the material has one, the specular layer over it, see
+    :mod:`core.principled`; no emission), ``geometric``
     and ``normal`` the unit geometric and shading normals on the side the ray arrives
     from, ``material`` (N,) the index into ``ShadingScene.materials``."""
 
@@ -801,6 +831,11 @@ def surface(points, directions, hit, scene: ShadingScene,
     eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
     origins = points + eps[:, None] * geometric
     irradiance = np.zeros((len(points), 3))
+    coat = None
+    if len(primitive):
+        from .principled import layer
+        coat = layer(scene, material_index(scene, primitive), directions, normals)
+    specular = None if coat is None else np.zeros((len(points), 3))
     stream = None
     for k, light in enumerate(scene.lights):
         if light.sampled:
@@ -825,9 +860,15 @@ def surface(points, directions, hit, scene: ShadingScene,
                 blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
                 e[idx[blocked]] = 0.0
         irradiance += e
+        if coat is not None:
+            specular += coat.reflect(vectors, e)      # vectors: towards the light
     direct = albedo / np.pi * irradiance
     ambient = albedo * scene.world.mean_radiance()
-    return Surface(direct + ambient, emission, albedo, geometric, normals,
+    layered = direct + ambient
+    if coat is not None:       # the specular layer over the diffuse base (core.principled)
+        layered = (layered * coat.base[:, None] + specular
+                   + coat.albedo * scene.world.mean_radiance())
+    return Surface(layered, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else
                    np.zeros(0, np.int64))
 

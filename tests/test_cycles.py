@@ -176,3 +176,31 @@ def test_sky_texture_world_seen_directly(ext):
     assert not [w for w in report.warnings if "world" in w], report.warnings
     print("sky", report.labels(), report.mask_mismatches, report.worst({0}))
     report.check(systematic=0.01, labels={0})
+
+
+#: the default Principled BSDF's dielectric specular layer (Specular IOR Level 0.5, IOR
+#: 1.5: F0 = 0.04) over the diffuse base (core.principled), under a hard point light and
+#: a 0.5 m square area light, at two roughnesses
+COAT_LIGHTS = {"point": LIGHTS["point"], "area": LIGHTS["area"]}
+
+
+@pytest.mark.parametrize("roughness", [0.5, 0.2])
+@pytest.mark.parametrize("light", sorted(COAT_LIGHTS))
+def test_default_principled_specular_layer(ext, light, roughness):
+    """Floor and ball with Cycles' default Principled (Specular IOR Level 0.5) at
+    ``roughness``: highlight, Fresnel-darkened base and multiple-scattering
+    compensation against Cycles at 0 bounces."""
+    scene = cc.new_scene()
+    cc.add_plane(scene, size=8, pass_index=1,
+                 material=cc.principled("Floor", (0.8, 0.8, 0.8), Roughness=roughness,
+                                        Specular_IOR_Level=0.5))
+    cc.add_sphere(scene, radius=0.8, location=(0.3, 0.4, 0.8), pass_index=2,
+                  material=cc.principled("Ball", (0.7, 0.3, 0.2), Roughness=roughness,
+                                         Specular_IOR_Level=0.5))
+    cc.add_light(scene, **COAT_LIGHTS[light])
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("coat", light, roughness, report.labels(), report.mask_mismatches,
+          report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)

@@ -1,0 +1,220 @@
+"""The Principled BSDF's dielectric specular layer over its diffuse base, as Cycles
+4.x/5.0 builds it (issue 13): every default material has it, so without it the same
+material would not look the same.
+
+Cycles' Principled BSDF (metallic m, transmission t; the layer's weight is
+(1 - m)(1 - t), :mod:`core.secondary` applies it):
+
+* the layer's index: F0 = ((ior - 1) / (ior + 1))^2, scaled by 2 * Specular IOR
+  Level unless the level is exactly 0.5, and eta = ior_from_F0(F0) (F0 clamped to
+  0.99 there). eta = 1 (level 0, or IOR 1) means no layer at all: plain Lambert,
+  bit for bit;
+* its Fresnel: the real dielectric Fresnel F(h.v, eta) remapped from [F0, 1] onto
+  [F0 * Specular Tint, 1] (Cycles' generalized Schlick with a negative exponent);
+* GGX, alpha = roughness^2, Smith G2, with Cycles' multiple-scattering compensation
+  (Multiscatter GGX, the Principled default; none for the node's plain GGX,
+  ``Material.specular_multiscatter`` False): the single-scattering BRDF times
+  (E + Fms (1 - E)) / E, E = ggx_E(roughness, mu) the albedo of GGX with F = 1 at
+  the view cosine mu, Fms = Fss E_avg / (1 - Fss (1 - E_avg)), Fss the layer's mean
+  Fresnel (Kulla-Conty fit of the dielectric's, remapped as above);
+* the diffuse base under it is weighted by clamp(1 - max_channel(A), 0, 1), A the
+  layer's albedo as Cycles estimates it: (E + Fms (1 - E)) * mix(F0 tint, 1, s), s
+  = ggx_gen_schlick_ior_s(roughness, mu, eta) the VNDF-mean Fresnel factor.
+
+E, E_avg and s come from core/principled_tables.npz (scripts/principled_tables.py:
+our quadrature on Cycles' node grids), read with Cycles' bilinear / trilinear lookup.
+
+Light: each light sample is evaluated analytically (no extra rays). The world seen in
+the layer is approximated by its mean radiance times A (docs/cycles.md says what that
+misses: reflections of the actual sky and of the scene).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .secondary import fresnel_dielectric, smith_lambda
+
+_TABLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "principled_tables.npz")
+
+
+def f0_from_ior(ior) -> np.ndarray:
+    """Normal-incidence reflectance of a dielectric of relative index ``ior``."""
+    k = (np.asarray(ior, float) - 1.0) / (np.asarray(ior, float) + 1.0)
+    return k * k
+
+
+def ior_from_f0(f0) -> np.ndarray:
+    """The index whose F0 is ``f0`` (clamped to [0, 0.99], as Cycles)."""
+    r = np.sqrt(np.clip(np.asarray(f0, float), 0.0, 0.99))
+    return (1.0 + r) / (1.0 - r)
+
+
+def layer_ior(ior, level):
+    """(eta, F0) of the specular layer for a material's IOR and Specular IOR Level."""
+    ior = np.maximum(np.asarray(ior, float), 1e-5)
+    level = np.maximum(np.asarray(level, float), 0.0)
+    f0 = f0_from_ior(ior)
+    scaled = level != 0.5
+    f0 = np.where(scaled, f0 * 2.0 * level, f0)
+    eta = ior_from_f0(f0)
+    eta = np.where(scaled, np.where(ior < 1.0, 1.0 / eta, eta), ior)
+    return eta, f0
+
+
+def fresnel_mean(eta) -> np.ndarray:
+    """Cosine-weighted hemispherical mean of the dielectric Fresnel (Kulla-Conty fit,
+    the one Cycles uses for its multiple-scattering Fresnel)."""
+    eta = np.asarray(eta, float)
+    below = 0.997118 + eta * (0.1014 - eta * (0.965241 + eta * 0.130607))
+    return np.where(eta < 1.0, below, (eta - 1.0) / (4.08567 + 1.00071 * eta))
+
+
+@lru_cache(maxsize=1)
+def tables() -> dict:
+    """The tabulated E (mu, roughness), E_avg (roughness), s (z, mu, roughness)."""
+    with np.load(_TABLES) as data:
+        return {k: np.asarray(data[k], np.float64) for k in data.files}
+
+
+def _axis(x, size):
+    x = np.clip(np.nan_to_num(np.asarray(x, float)), 0.0, 1.0) * (size - 1)
+    i = np.minimum(x.astype(np.int64), size - 1)
+    return i, np.minimum(i + 1, size - 1), x - i
+
+
+def lookup(table, *coords) -> np.ndarray:
+    """Cycles' lookup_table_read: multilinear between nodes at k / (n - 1); coords in
+    the table's axis order reversed (x = last axis first)."""
+    table = np.asarray(table)
+    axes = [_axis(c, n) for c, n in zip(coords, table.shape[::-1])]
+    out = 0.0
+    for corner in range(2 ** len(axes)):
+        index, weight = [], 1.0
+        for d, (i0, i1, t) in enumerate(axes):
+            hi = (corner >> d) & 1
+            index.append(i1 if hi else i0)
+            weight = weight * (t if hi else 1.0 - t)
+        out = out + weight * table[tuple(index[::-1])]
+    return out
+
+
+def ggx_E(rough, mu):
+    return lookup(tables()["ggx_E"], rough, mu)
+
+
+def ggx_Eavg(rough):
+    return lookup(tables()["ggx_Eavg"], rough)
+
+
+def fresnel_factor_mean(rough, mu, eta):
+    """VNDF-mean interpolation factor between F0 and 1 (Cycles' albedo estimate)."""
+    z = np.sqrt(np.abs((eta - 1.0) / (eta + 1.0)))
+    return lookup(tables()["ggx_gen_schlick_ior_s"], rough, mu, z)
+
+
+def layer_fresnel(cos_hv, eta, f0_tint) -> np.ndarray:
+    """(N,3) the layer's Fresnel: the real dielectric curve remapped onto [F0 tint, 1]."""
+    f0_real = f0_from_ior(eta)
+    f = fresnel_dielectric(cos_hv, eta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.clip(np.where(f0_real < 1, (f - f0_real) / (1.0 - f0_real), 1.0), 0.0, 1.0)
+    return f0_tint + (1.0 - f0_tint) * s[:, None]
+
+
+@dataclass
+class Layer:
+    """The specular layer at the M hit rows ``rows`` that have one: unit view ``v``,
+    shading normal ``n``, ``alpha``, ``eta``, ``f0`` (M,3: F0 times tint, clamped),
+    ``energy`` (M,3) the multiple-scattering factor (E + Fms (1 - E)) / E, ``albedo``
+    (N,3) the layer's estimated albedo A at every hit (0 without a layer) and
+    ``base`` (N,) the weight of the diffuse base under it (1 without a layer)."""
+
+    rows: np.ndarray
+    v: np.ndarray
+    n: np.ndarray
+    alpha: np.ndarray
+    eta: np.ndarray
+    f0: np.ndarray
+    energy: np.ndarray
+    albedo: np.ndarray
+    base: np.ndarray
+
+    def reflect(self, vectors, irradiance) -> np.ndarray:
+        """(N,3) light the layer reflects to the viewer from one light sample per hit:
+        ``vectors`` (N,3) towards the light (any length), ``irradiance`` (N,3) on the
+        shading normal (the light's cosine included), as :func:`core.shading.surface`'s
+        light loop has them."""
+        out = np.zeros((len(self.base), 3))
+        r = self.rows
+        e = np.asarray(irradiance, float)[r]
+        lit = np.flatnonzero(np.any(e > 0, axis=1) & (self.alpha > 0))
+        if not len(lit):
+            return out
+        w = np.asarray(vectors, float)[r[lit]]
+        w = w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
+        out[r[lit]] = e[lit] * brdf(self.v[lit], w, self.n[lit], self.alpha[lit],
+                                    self.eta[lit], self.f0[lit]) * self.energy[lit]
+        return out
+
+
+def brdf(v, w, n, alpha, eta, f0_tint) -> np.ndarray:
+    """(N,3) single-scattering GGX BRDF of the layer, D G2 F / (4 cos_v cos_w) (no
+    cosine), for unit view ``v``, light ``w``, normal ``n``; 0 below either horizon."""
+    cos_v = np.einsum("ij,ij->i", v, n)
+    cos_w = np.einsum("ij,ij->i", w, n)
+    h = v + w
+    h = h / np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-300)
+    cos_h = np.clip(np.einsum("ij,ij->i", h, n), 0.0, 1.0)
+    a2 = alpha * alpha
+    d = a2 / (np.pi * (1.0 + (a2 - 1.0) * cos_h * cos_h) ** 2)
+    g2 = 1.0 / (1.0 + smith_lambda(cos_v, alpha) + smith_lambda(cos_w, alpha))
+    ok = (cos_v > 0) & (cos_w > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scalar = np.where(ok, d * g2 / (4.0 * np.where(ok, cos_v * cos_w, 1.0)), 0.0)
+    fres = layer_fresnel(np.clip(np.einsum("ij,ij->i", h, v), 0.0, 1.0), eta, f0_tint)
+    return scalar[:, None] * fres
+
+
+def layer(scene, mat_index, directions, normals) -> "Layer | None":
+    """The specular layer at hits (``mat_index`` (N,) into ``scene.materials``, unit
+    ray ``directions`` and shading ``normals`` (N,3)); None when no hit has one (then
+    shading is the Lambert of before, bit for bit)."""
+    mats = scene.materials
+    has = np.array([m.coat for m in mats], bool)
+    if not has.any() or not len(mat_index):
+        return None
+    rows = np.flatnonzero(has[mat_index])
+    if not len(rows):
+        return None
+    k = mat_index[rows]
+    rough = np.array([m.roughness for m in mats])[k]
+    ior = np.array([m.ior for m in mats])[k]
+    level = np.array([m.specular_ior_level for m in mats])[k]
+    tint = np.array([m.specular_tint for m in mats]).reshape(-1, 3)[k]
+    eta, f0 = layer_ior(ior, level)
+    f0t = np.clip(f0[:, None] * tint, 0.0, 1.0)
+    v = -directions[rows]
+    n = normals[rows]
+    mu = np.clip(np.einsum("ij,ij->i", v, n), 0.0, 1.0)
+    E = ggx_E(rough, mu)
+    E_avg = ggx_Eavg(rough)
+    s_mean = np.clip((fresnel_mean(eta) - f0_from_ior(eta))
+                     / np.maximum(1.0 - f0_from_ior(eta), 1e-12), 0.0, 1.0)
+    fss = f0t + (1.0 - f0t) * s_mean[:, None]
+    fms = fss * E_avg[:, None] / (1.0 - fss * (1.0 - E_avg[:, None]))
+    dark = E[:, None] + fms * (1.0 - E[:, None])            # Cycles' weight * darkening
+    single = ~np.array([m.specular_multiscatter for m in mats], bool)[k]
+    dark[single] = 1.0                                       # GGX: no compensation
+    E = np.where(single, 1.0, E)
+    s = fresnel_factor_mean(rough, mu, eta)
+    a = dark * (f0t + (1.0 - f0t) * s[:, None])
+    albedo = np.zeros((len(mat_index), 3))
+    albedo[rows] = a
+    base = np.ones(len(mat_index))
+    base[rows] = np.clip(1.0 - np.max(a, axis=1), 0.0, 1.0)
+    energy = dark / np.maximum(E, 1e-12)[:, None]
+    return Layer(rows, v, n, rough * rough, eta, f0t, energy, albedo, base)
