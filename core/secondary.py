@@ -15,9 +15,10 @@ kind traces; ``m`` = metallic, ``t`` = transmission, ``c`` = base colour or text
           + [m F_metal(c) + (1 - m) t F] G_r L_reflected
           + (1 - m) t (1 - F) c G_t L_refracted
 
-* ``L_diffuse``: the diffuse layer of :mod:`core.shading` (Lambert lights, straight
-  shadow rays, ambient world); with m = t = 0 a material looks exactly as before.
-  Principled's thin dielectric specular coat on opaque dielectrics is not added.
+* ``L_diffuse``: the dielectric part of :mod:`core.shading` (Lambert lights, straight
+  shadow rays, ambient world), with Principled's dielectric specular layer over it
+  where the material has one (:mod:`core.principled`: Specular IOR Level > 0); with
+  m = t = 0 a material looks exactly as :func:`core.shading.surface` shades it.
 * ``F_metal``: Schlick's Fresnel with F0 = the base colour, white at grazing incidence
   (Blender's "F82 tint" with a white tint is within a few percent of it).
 * ``F``: the exact unpolarised Fresnel reflectance of a dielectric interface, with

@@ -8,7 +8,10 @@ render of a Blender scene looks familiar:
 * HIT: albedo (Image Texture at the hit UV, else the base colour) times the direct
   light of every lamp (Lambert, with a straight shadow ray per lamp), plus an
   unoccluded world ambient term (albedo times the world's mean radiance), plus the
-  material's emission.
+  material's emission. Materials with a Specular IOR Level > 0 (Blender's default
+  0.5) add Principled's dielectric specular layer over that diffuse base
+  (:mod:`core.principled`: the GGX highlight of every light sample, the world's mean
+  in it, and the base dimmed by the layer's albedo, as Cycles does).
 * ESCAPED: the world along ``result.direction``, which for an escaped ray is the
   asymptotic direction at infinity (a black hole bends the whole sky).
 * CAPTURED: black, opaque.

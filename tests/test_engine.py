@@ -554,6 +554,8 @@ def moving_plane_scene(velocity_per_frame=(0.0, 0.0, 0.25)):
     mat = floor.data.materials[0]
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1)
+    # no dielectric layer reflecting the world over the emission (core.principled)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
     bsdf.inputs["Emission Color"].default_value = (1, 1, 1, 1)
     bsdf.inputs["Emission Strength"].default_value = 1.0
     scene.render.fps, scene.render.fps_base = 24, 1.0

@@ -53,6 +53,9 @@ def principled(name, base=(1, 1, 1, 1)):
     mat = bpy.data.materials.new(name)
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = base
+    # Lambert alone: the closed forms here are about the normal and alpha, not the
+    # dielectric specular layer (core.principled, tests/test_principled.py)
+    bsdf.inputs["Specular IOR Level"].default_value = 0.0
     return mat, mat.node_tree, bsdf
 
 

@@ -336,9 +336,10 @@ def test_room_demo_renders_closed_walls():
     rgba, hits = _straight_render(built["scene"], export)
     assert np.all(hits.hit)                      # a closed room: every ray hits a wall
     assert np.all(np.isfinite(rgba)) and rgba[..., :3].max() > 0.1
-    # the middle of the frame looks at the +Y (blue) wall
+    # the middle of the frame looks at the +Y (blue) wall (its white specular layer,
+    # Principled's default, reflects a grey world: 1.4, not the diffuse 2)
     centre = rgba[12:24, 16:32, :3].mean(axis=(0, 1))
-    assert centre[2] > 1.5 * centre[0] and centre[2] > 1.5 * centre[1]
+    assert centre[2] > 1.4 * centre[0] and centre[2] > 1.4 * centre[1]
 
 
 def test_heat_shimmer_demo_shows_sky_above_road():
@@ -380,6 +381,36 @@ def test_principled_metallic_roughness_transmission_and_ior_are_read():
     plain, _ = _principled("Plain")
     mat = scene_export._Converter([])._convert(plain)
     assert mat.metallic == 0.0 and mat.transmission == 0.0 and not mat.specular
+
+
+def test_principled_specular_ior_level_tint_and_distribution_are_read():
+    """The dielectric specular layer's inputs (core.principled): Blender's defaults give
+    level 0.5 and a white tint with Multiscatter GGX; set values are read; a linked
+    one is named and read as the default; the node's GGX turns the compensation off."""
+    plain, _ = _principled("Default")
+    mat = scene_export._Converter([])._convert(plain)
+    assert mat.specular_ior_level == 0.5 and mat.coat and mat.specular_multiscatter
+    assert mat.specular_tint.tolist() == [1.0, 1.0, 1.0]
+    shiny, bsdf = _principled("Shiny", **{"Specular IOR Level": 0.8,
+                                          "Specular Tint": (1.0, 0.5, 0.25, 1.0)})
+    bsdf.distribution = "GGX"
+    warnings = []
+    mat = scene_export._Converter(warnings)._convert(shiny)
+    assert warnings == []
+    assert mat.specular_ior_level == pytest.approx(0.8)
+    assert mat.specular_tint == pytest.approx([1.0, 0.5, 0.25])
+    assert not mat.specular_multiscatter
+    none, _ = _principled("Lambert", **{"Specular IOR Level": 0.0})
+    assert not scene_export._Converter([])._convert(none).coat
+    linked, bsdf = _principled("Linked", **{"Specular IOR Level": 0.9})
+    noise = linked.node_tree.nodes.new("ShaderNodeTexNoise")
+    linked.node_tree.links.new(noise.outputs["Fac"], bsdf.inputs["Specular IOR Level"])
+    linked.node_tree.links.new(noise.outputs["Color"], bsdf.inputs["Specular Tint"])
+    warnings = []
+    mat = scene_export._Converter(warnings)._convert(linked)
+    assert mat.specular_ior_level == 0.5 and mat.specular_tint.tolist() == [1.0, 1.0, 1.0]
+    assert len(warnings) == 1 and "Specular IOR Level (linked)" in warnings[0] \
+        and "Specular Tint (linked)" in warnings[0]
 
 
 def _operator_render(scene):
