@@ -125,15 +125,21 @@ def layer_fresnel(cos_hv, eta, f0_tint) -> np.ndarray:
     return f0_tint + (1.0 - f0_tint) * s[:, None]
 
 
+def _dot(a, b) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
 @dataclass
 class Layer:
-    """The specular layer at the M hit rows ``rows`` that have one: unit view ``v``,
-    shading normal ``n``, ``alpha``, ``eta``, ``f0`` (M,3: F0 times tint, clamped),
-    ``energy`` (M,3) the multiple-scattering factor (E + Fms (1 - E)) / E, ``albedo``
-    (N,3) the layer's estimated albedo A at every hit (0 without a layer) and
-    ``base`` (N,) the weight of the diffuse base under it (1 without a layer)."""
+    """The specular layer at the M hit rows ``rows`` that have one (None: every hit):
+    unit view ``v``, shading normal ``n`` (M,3), ``alpha``, ``eta`` (M,), ``f0`` (M,3:
+    F0 times tint, clamped), ``energy`` (M,3) the multiple-scattering factor
+    (E + Fms (1 - E)) / E, ``albedo`` (N,3) the layer's estimated albedo A at every hit
+    (0 without a layer) and ``base`` (N,) the weight of the diffuse base under it (1
+    without a layer). :meth:`add` gathers the light samples' highlights, :meth:`over`
+    puts the layer over the diffuse base."""
 
-    rows: np.ndarray
+    rows: "np.ndarray | None"
     v: np.ndarray
     n: np.ndarray
     alpha: np.ndarray
@@ -143,78 +149,125 @@ class Layer:
     albedo: np.ndarray
     base: np.ndarray
 
+    def __post_init__(self):
+        self.cos_v = _dot(self.v, self.n)
+        self.lam_v = smith_lambda(self.cos_v, self.alpha)
+        self.f0_real = f0_from_ior(self.eta)
+        self.highlights = np.zeros_like(self.f0)
+        # a white (or grey) tint: F and the compensation are one number per row
+        self.grey = bool(np.all(self.f0 == self.f0[:, :1]))
+
+    def _take(self, a):
+        a = np.asarray(a, float)
+        return a if self.rows is None else a[self.rows]
+
+    def _lobe(self, vectors, irradiance) -> np.ndarray:
+        """(M,3) highlight of one light sample per layer row (see :meth:`reflect`)."""
+        w = self._take(vectors)
+        w = w / np.sqrt(np.maximum(_dot(w, w), 1e-300))[:, None]
+        cos_w = _dot(w, self.n)
+        h = self.v + w
+        inv = 1.0 / np.sqrt(np.maximum(_dot(h, h), 1e-300))
+        cos_h = np.clip(_dot(h, self.n) * inv, 0.0, 1.0)
+        cos_hv = np.clip(_dot(h, self.v) * inv, 0.0, 1.0)
+        a2 = self.alpha * self.alpha
+        t = 1.0 + (a2 - 1.0) * cos_h * cos_h
+        ok = (cos_w > 0) & (self.cos_v > 0) & (self.alpha > 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scalar = np.where(ok, a2 / (4.0 * np.pi * t * t * self.cos_v * cos_w
+                                        * (1.0 + self.lam_v + smith_lambda(cos_w, self.alpha))),
+                              0.0)
+            f = fresnel_dielectric(cos_hv, self.eta)
+            s = np.clip(np.where(self.f0_real < 1, (f - self.f0_real) / (1.0 - self.f0_real),
+                                 1.0), 0.0, 1.0)
+        if self.grey:
+            f0 = self.f0[:, 0]
+            k = scalar * (f0 + (1.0 - f0) * s) * self.energy[:, 0]
+            return self._take(irradiance) * k[:, None]
+        fres = self.f0 + (1.0 - self.f0) * s[:, None]
+        return self._take(irradiance) * (scalar[:, None] * fres * self.energy)
+
+    def add(self, vectors, irradiance) -> None:
+        """Gather the highlight of one light sample per hit: ``vectors`` (N,3) towards
+        the light (any length), ``irradiance`` (N,3) on the shading normal (the light's
+        cosine included), as :func:`core.shading.surface`'s light loop has them."""
+        self.highlights += self._lobe(vectors, irradiance)
+
     def reflect(self, vectors, irradiance) -> np.ndarray:
-        """(N,3) light the layer reflects to the viewer from one light sample per hit:
-        ``vectors`` (N,3) towards the light (any length), ``irradiance`` (N,3) on the
-        shading normal (the light's cosine included), as :func:`core.shading.surface`'s
-        light loop has them."""
+        """(N,3) light the layer reflects to the viewer from one light sample per hit
+        (the compensated GGX lobe times the irradiance; 0 where there is no layer)."""
+        lobe = self._lobe(vectors, irradiance)
+        if self.rows is None:
+            return lobe
         out = np.zeros((len(self.base), 3))
-        r = self.rows
-        e = np.asarray(irradiance, float)[r]
-        lit = np.flatnonzero(np.any(e > 0, axis=1) & (self.alpha > 0))
-        if not len(lit):
-            return out
-        w = np.asarray(vectors, float)[r[lit]]
-        w = w / np.maximum(np.linalg.norm(w, axis=1, keepdims=True), 1e-300)
-        out[r[lit]] = e[lit] * brdf(self.v[lit], w, self.n[lit], self.alpha[lit],
-                                    self.eta[lit], self.f0[lit]) * self.energy[lit]
+        out[self.rows] = lobe
         return out
 
-
-def brdf(v, w, n, alpha, eta, f0_tint) -> np.ndarray:
-    """(N,3) single-scattering GGX BRDF of the layer, D G2 F / (4 cos_v cos_w) (no
-    cosine), for unit view ``v``, light ``w``, normal ``n``; 0 below either horizon."""
-    cos_v = np.einsum("ij,ij->i", v, n)
-    cos_w = np.einsum("ij,ij->i", w, n)
-    h = v + w
-    h = h / np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-300)
-    cos_h = np.clip(np.einsum("ij,ij->i", h, n), 0.0, 1.0)
-    a2 = alpha * alpha
-    d = a2 / (np.pi * (1.0 + (a2 - 1.0) * cos_h * cos_h) ** 2)
-    g2 = 1.0 / (1.0 + smith_lambda(cos_v, alpha) + smith_lambda(cos_w, alpha))
-    ok = (cos_v > 0) & (cos_w > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        scalar = np.where(ok, d * g2 / (4.0 * np.where(ok, cos_v * cos_w, 1.0)), 0.0)
-    fres = layer_fresnel(np.clip(np.einsum("ij,ij->i", h, v), 0.0, 1.0), eta, f0_tint)
-    return scalar[:, None] * fres
+    def over(self, diffuse, world_mean) -> np.ndarray:
+        """(N,3) the layer over the ``diffuse`` base (N,3): base * (1 - max A) plus the
+        gathered highlights plus the world's mean radiance times A."""
+        out = diffuse * self.base[:, None] + self.albedo * world_mean
+        if self.rows is None:
+            out += self.highlights
+        else:
+            out[self.rows] += self.highlights
+        return out
 
 
 def layer(scene, mat_index, directions, normals) -> "Layer | None":
     """The specular layer at hits (``mat_index`` (N,) into ``scene.materials``, unit
     ray ``directions`` and shading ``normals`` (N,3)); None when no hit has one (then
-    shading is the Lambert of before, bit for bit)."""
+    shading is the Lambert of before, bit for bit). What depends on the material alone
+    (index, F0, E_avg, Fms, the Fresnel table's slice at its index) is computed once
+    per material, the view-dependent E and s per hit."""
     mats = scene.materials
-    has = np.array([m.coat for m in mats], bool)
-    if not has.any() or not len(mat_index):
+    coated = [k for k, m in enumerate(mats) if m.coat]
+    n_hits = len(mat_index)
+    if not coated or not n_hits:
         return None
+    has = np.zeros(len(mats), bool)
+    has[coated] = True
     rows = np.flatnonzero(has[mat_index])
     if not len(rows):
         return None
-    k = mat_index[rows]
-    rough = np.array([m.roughness for m in mats])[k]
-    ior = np.array([m.ior for m in mats])[k]
-    level = np.array([m.specular_ior_level for m in mats])[k]
-    tint = np.array([m.specular_tint for m in mats]).reshape(-1, 3)[k]
-    eta, f0 = layer_ior(ior, level)
-    f0t = np.clip(f0[:, None] * tint, 0.0, 1.0)
-    v = -directions[rows]
-    n = normals[rows]
+    every = len(rows) == n_hits
+    v = -directions if every else -directions[rows]
+    n = normals if every else normals[rows]
     mu = np.clip(np.einsum("ij,ij->i", v, n), 0.0, 1.0)
-    E = ggx_E(rough, mu)
-    E_avg = ggx_Eavg(rough)
-    s_mean = np.clip((fresnel_mean(eta) - f0_from_ior(eta))
-                     / np.maximum(1.0 - f0_from_ior(eta), 1e-12), 0.0, 1.0)
-    fss = f0t + (1.0 - f0t) * s_mean[:, None]
-    fms = fss * E_avg[:, None] / (1.0 - fss * (1.0 - E_avg[:, None]))
-    dark = E[:, None] + fms * (1.0 - E[:, None])            # Cycles' weight * darkening
-    single = ~np.array([m.specular_multiscatter for m in mats], bool)[k]
-    dark[single] = 1.0                                       # GGX: no compensation
-    E = np.where(single, 1.0, E)
-    s = fresnel_factor_mean(rough, mu, eta)
-    a = dark * (f0t + (1.0 - f0t) * s[:, None])
-    albedo = np.zeros((len(mat_index), 3))
-    albedo[rows] = a
-    base = np.ones(len(mat_index))
-    base[rows] = np.clip(1.0 - np.max(a, axis=1), 0.0, 1.0)
-    energy = dark / np.maximum(E, 1e-12)[:, None]
-    return Layer(rows, v, n, rough * rough, eta, f0t, energy, albedo, base)
+    k_rows = mat_index[rows]
+    m_rows = len(rows)
+    alpha, eta = np.empty(m_rows), np.empty(m_rows)
+    f0t, energy, a = np.empty((m_rows, 3)), np.empty((m_rows, 3)), np.empty((m_rows, 3))
+    s_table = tables()["ggx_gen_schlick_ior_s"]
+    for k in coated:
+        sel = slice(None) if len(coated) == 1 else np.flatnonzero(k_rows == k)
+        mat = mats[k]
+        rough = mat.roughness
+        eta_k, f0 = layer_ior(mat.ior, mat.specular_ior_level)
+        f0_k = np.clip(f0 * mat.specular_tint, 0.0, 1.0)
+        f0_real = f0_from_ior(eta_k)
+        z = float(np.sqrt(abs((eta_k - 1.0) / (eta_k + 1.0))))
+        i0, i1, t = _axis(z, s_table.shape[0])
+        s_k = lookup((1.0 - t) * s_table[i0] + t * s_table[i1], rough, mu[sel])
+        if mat.specular_multiscatter:
+            E = lookup(tables()["ggx_E"], rough, mu[sel])
+            E_avg = float(ggx_Eavg(rough))
+            s_mean = np.clip((fresnel_mean(eta_k) - f0_real) / max(1.0 - f0_real, 1e-12),
+                             0.0, 1.0)
+            fss = f0_k + (1.0 - f0_k) * s_mean
+            fms = fss * E_avg / (1.0 - fss * (1.0 - E_avg))
+            dark = E[:, None] + fms * (1.0 - E[:, None])      # Cycles' weight * darkening
+            energy[sel] = dark / np.maximum(E, 1e-12)[:, None]
+        else:                                                  # GGX: no compensation
+            dark = 1.0
+            energy[sel] = 1.0
+        alpha[sel], eta[sel], f0t[sel] = rough * rough, eta_k, f0_k
+        a[sel] = dark * (f0_k + (1.0 - f0_k) * s_k[:, None])
+    if every:
+        albedo, base = a, np.clip(1.0 - np.max(a, axis=1), 0.0, 1.0)
+    else:
+        albedo = np.zeros((n_hits, 3))
+        albedo[rows] = a
+        base = np.ones(n_hits)
+        base[rows] = np.clip(1.0 - np.max(a, axis=1), 0.0, 1.0)
+    return Layer(None if every else rows, v, n, alpha, eta, f0t, energy, albedo, base)

@@ -838,7 +838,6 @@ def surface(points, directions, hit, scene: ShadingScene,
     if len(primitive):
         from .principled import layer
         coat = layer(scene, material_index(scene, primitive), directions, normals)
-    specular = None if coat is None else np.zeros((len(points), 3))
     stream = None
     for k, light in enumerate(scene.lights):
         if light.sampled:
@@ -864,13 +863,12 @@ def surface(points, directions, hit, scene: ShadingScene,
                 e[idx[blocked]] = 0.0
         irradiance += e
         if coat is not None:
-            specular += coat.reflect(vectors, e)      # vectors: towards the light
+            coat.add(vectors, e)                      # vectors: towards the light
     direct = albedo / np.pi * irradiance
     ambient = albedo * scene.world.mean_radiance()
     layered = direct + ambient
     if coat is not None:       # the specular layer over the diffuse base (core.principled)
-        layered = (layered * coat.base[:, None] + specular
-                   + coat.albedo * scene.world.mean_radiance())
+        layered = coat.over(layered, scene.world.mean_radiance())
     return Surface(layered, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else
                    np.zeros(0, np.int64))

@@ -28,13 +28,17 @@ def view(mu):
 
 
 def lobe_albedo(rough, mu, f0=1.0, eta=1.5, n=240):
-    """int brdf(v, w) cos_w dw over the hemisphere (our analytic lobe, no energy
-    compensation): with F = 1 (f0 = 1) the single-scattering albedo E."""
+    """int brdf(v, w) cos_w dw over the hemisphere (the layer's analytic lobe,
+    Layer.reflect, without energy compensation): with F = 1 (f0 = 1) the
+    single-scattering albedo E."""
     d, w = hemisphere(n)
     m = len(d)
-    f = P.brdf(np.broadcast_to(view(mu), (m, 3)), d, np.broadcast_to([0.0, 0, 1], (m, 3)),
-               np.full(m, rough * rough), np.full(m, eta), np.full((m, 3), f0))
-    return float(np.sum(f[:, 0] * d[:, 2] * w))
+    lobe = P.Layer(None, np.broadcast_to(view(mu), (m, 3)),
+                   np.broadcast_to([0.0, 0, 1], (m, 3)), np.full(m, rough * rough),
+                   np.full(m, eta), np.full((m, 3), f0), np.ones((m, 3)), np.zeros((m, 3)),
+                   np.ones(m))
+    f_cos = lobe.reflect(d, np.repeat(d[:, 2:3], 3, axis=1))    # brdf * cos_w
+    return float(np.sum(f_cos[:, 0] * w))
 
 
 def fresnel_factor_solid_angle(rough, mu, eta, n=240):
@@ -62,7 +66,7 @@ E_NODES = [(7, 31), (16, 31), (16, 10), (31, 20), (25, 4), (10, 16)]
 @pytest.mark.parametrize("i_rough, j_mu", E_NODES)
 def test_albedo_table_is_the_lobe_integrated_in_solid_angle(i_rough, j_mu):
     """ggx_E at its nodes (our VNDF quadrature, scripts/principled_tables.py) against
-    the lobe P.brdf with F = 1 integrated over the hemisphere: two independent
+    the layer's lobe with F = 1 integrated over the hemisphere: two independent
     quadratures of the same integral. 1e-3: the two quadratures' error (measured
     <= 2e-4 on these nodes)."""
     rough, mu = i_rough / 31, j_mu / 31
