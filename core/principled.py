@@ -116,15 +116,6 @@ def fresnel_factor_mean(rough, mu, eta):
     return lookup(tables()["ggx_gen_schlick_ior_s"], rough, mu, z)
 
 
-def layer_fresnel(cos_hv, eta, f0_tint) -> np.ndarray:
-    """(N,3) the layer's Fresnel: the real dielectric curve remapped onto [F0 tint, 1]."""
-    f0_real = f0_from_ior(eta)
-    f = fresnel_dielectric(cos_hv, eta)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.clip(np.where(f0_real < 1, (f - f0_real) / (1.0 - f0_real), 1.0), 0.0, 1.0)
-    return f0_tint + (1.0 - f0_tint) * s[:, None]
-
-
 def _dot(a, b) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
 
