@@ -466,7 +466,9 @@ def _interpolation(node) -> str:
 #: nothing (a warning names every one that is set otherwise, or linked); Alpha and
 #: Normal are read (Converter._alpha, _normal_map), which name what they cannot read
 _PRINCIPLED_NEUTRAL = {"Coat Weight": 0.0, "Sheen Weight": 0.0,
-                       "Subsurface Weight": 0.0}
+                       "Subsurface Weight": 0.0,
+                       # shape the specular layers (core.principled, core.secondary)
+                       "Anisotropic": 0.0, "Thin Film Thickness": 0.0}
 #: Principled BSDF inputs read from their default values -> the core.shading.Material
 #: field and the value a *linked* one is read as (a warning names it: a texture or node
 #: feeding it is not evaluated)

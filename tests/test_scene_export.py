@@ -411,6 +411,12 @@ def test_principled_specular_ior_level_tint_and_distribution_are_read():
     assert mat.specular_ior_level == 0.5 and mat.specular_tint.tolist() == [1.0, 1.0, 1.0]
     assert len(warnings) == 1 and "Specular IOR Level (linked)" in warnings[0] \
         and "Specular Tint (linked)" in warnings[0]
+    # what would shape the layer further is named, not silently dropped
+    odd, _ = _principled("Brushed", **{"Anisotropic": 0.5, "Thin Film Thickness": 300.0})
+    warnings = []
+    scene_export._Converter(warnings)._convert(odd)
+    assert len(warnings) == 1 and "Anisotropic" in warnings[0] \
+        and "Thin Film Thickness" in warnings[0]
 
 
 def _operator_render(scene):
