@@ -15,12 +15,13 @@ kind traces; ``m`` = metallic, ``t`` = transmission, ``c`` = base colour or text
           + [m F_metal(c) + (1 - m) t F] G_r L_reflected
           + (1 - m) t (1 - F) c G_t L_refracted
 
-* ``L_diffuse``: the diffuse layer of :mod:`core.shading` (Lambert lights, straight
-  shadow rays, ambient world); with m = t = 0 a material looks exactly as before.
+* ``L_diffuse``: the dielectric part of :mod:`core.shading` (Lambert lights, straight
+  shadow rays, ambient world), with Principled's dielectric specular layer over it
+  where the material has one (:mod:`core.principled`: Specular IOR Level > 0); with
+  m = t = 0 a material looks exactly as :func:`core.shading.surface` shades it.
   With ``diffuse_bounces`` or ``pixel_angle`` set, :mod:`core.indirect` adds diffuse
-  bounce rays (replacing the ambient world) and bent shadow rays
-  (:meth:`SecondaryRays.surface_indirect`).
-  Principled's thin dielectric specular coat on opaque dielectrics is not added.
+  bounce rays (replacing the ambient world; under a specular layer they are dimmed as
+  the base is) and bent shadow rays (:meth:`SecondaryRays.surface_indirect`).
 * ``F_metal``: Schlick's Fresnel with F0 = the base colour, white at grazing incidence
   (Blender's "F82 tint" with a white tint is within a few percent of it).
 * ``F``: the exact unpolarised Fresnel reflectance of a dielectric interface, with
@@ -543,6 +544,8 @@ class SecondaryRays:
             parts.append((rays, dd[rays.parent], False))
         if bounces is not None:
             w = np.clip(surf.albedo, 0.0, None) * diffuse_w[:, None]
+            if surf.base is not None:         # under a specular layer (core.principled)
+                w = w * surf.base[:, None]
             th = through[rows] * np.max(w, axis=1)
             b = np.flatnonzero(th > self.min_weight)
             if len(b):
@@ -642,7 +645,8 @@ def _take_surface(surf, idx):
     """The rows ``idx`` of a :class:`core.shading.Surface`."""
     return shading.Surface(*(getattr(surf, f)[idx] for f in
                              ("diffuse", "emission", "albedo", "geometric", "normal",
-                              "material")))
+                              "material")),
+                           None if surf.base is None else surf.base[idx])
 
 
 def _take_result(res, mask):

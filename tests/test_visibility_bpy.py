@@ -225,12 +225,14 @@ def _lit_floor(width=24, height=24):
     mat = bpy.data.materials.new("White")
     mat.use_nodes = True
     mat.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (1, 1, 1, 1)
+    mat.node_tree.nodes["Principled BSDF"].inputs["Specular IOR Level"].default_value = 0.0
     floor.data.materials.append(mat)
     bpy.ops.mesh.primitive_cube_add(size=2.0, location=(0, 0, 1.5))
     cube = bpy.context.active_object
     red = bpy.data.materials.new("Red")
     red.use_nodes = True
     red.node_tree.nodes["Principled BSDF"].inputs["Base Color"].default_value = (1, 0, 0, 1)
+    red.node_tree.nodes["Principled BSDF"].inputs["Specular IOR Level"].default_value = 0.0
     cube.data.materials.append(red)
     lamp("Sun", "SUN", energy=math.pi, angle=0.0)       # white floor: radiance 1
     cam = bpy.data.objects.new("Cam", bpy.data.cameras.new("Cam"))
