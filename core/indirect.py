@@ -179,8 +179,12 @@ class BentShadows:
     points; straight (the intersector, bit for bit as before) where
     :func:`straight_enough` says so for ``footprint[rows]``, traced elsewhere."""
 
-    def __init__(self, field, trace, trace_options, intersect, footprint, bounds=None):
+    def __init__(self, field, trace, trace_options, intersect, footprint, bounds=None,
+                 offset=None):
         self.field = field
+        # (N,) the points' path length from the camera: the chords of a traced shadow
+        # ray are sized as the camera sees them (tracers with accepts_path_offset)
+        self.offset = None if offset is None else np.asarray(offset, float).reshape(-1)
         self.bounds = (trace_options or {}).get("bounds") if bounds is None else bounds
         self.trace = trace
         self.options = dict(trace_options or {})
@@ -197,13 +201,16 @@ class BentShadows:
         if bent.any():
             idx = np.flatnonzero(bent)
             blocked[idx] = self.blocked(origins[idx], vectors[idx], tmax[idx],
-                                        blocked[idx])
+                                        blocked[idx],
+                                        None if self.offset is None
+                                        else self.offset[np.asarray(rows)[idx]])
         return blocked
 
-    def blocked(self, origins, vectors, tmax, straight=None) -> np.ndarray:
+    def blocked(self, origins, vectors, tmax, straight=None, offset=None) -> np.ndarray:
         """(M,) whether the curved path from ``origins`` towards ``origins + tmax
         vectors`` (tmax inf: a sun along ``vectors``) is blocked (module text).
-        Rays that do not finish (max steps, failed) keep the ``straight`` answer."""
+        Rays that do not finish (max steps, failed) keep the ``straight`` answer;
+        ``offset`` (M,): the origins' path length from the camera."""
         o = np.asarray(origins, float).reshape(-1, 3)
         v = np.asarray(vectors, float).reshape(-1, 3)
         tmax = np.asarray(tmax, float).reshape(-1)
@@ -214,7 +221,17 @@ class BentShadows:
         sun = np.flatnonzero(~np.isfinite(tmax))
         if len(sun):
             d[sun], captured[sun] = self.aim_at_infinity(o[sun], d[sun])
-        res = self.trace(self.field, o, d, intersect=self.intersect, **self.options)
+        options = self.options
+        if getattr(self.trace, "accepts_path_offset", False):
+            # chords sized as the camera sees them, no path beyond the light, chord hits
+            # as they are (within the sagitta tolerance of the footprint: an occlusion
+            # test needs no point on the surface)
+            options = dict(options, stop_length=np.where(np.isfinite(length),
+                                                         length * (1.0 + 1e-9), np.inf),
+                           refine=False)
+            if offset is not None:
+                options["path_offset"] = offset
+        res = self.trace(self.field, o, d, intersect=self.intersect, **options)
         self.traced += len(o)
         status = np.asarray(res.status)
         out = (captured | (status == Status.CAPTURED)

@@ -268,7 +268,8 @@ def _momentum(field, q, tangent, u, w, b, ep):
 # ------------------------------------------------------------------- entry point
 
 def trace_plane(field, origins, directions, intersect=None, bounds=None, accuracy="default",
-                pixel_angle=None, progress=None, chunk_size=8192) -> TraceResult:
+                pixel_angle=None, progress=None, chunk_size=8192,
+                path_offset=None, stop_length=None, refine=True) -> TraceResult:
     """Trace rays of a Schwarzschild field in their orbital planes.
 
     Same contract as :func:`core.trace` (a :class:`TraceResult`, statuses HIT, ESCAPED,
@@ -278,7 +279,16 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
     (chords are only made inside the sphere about the hole that holds it; None: the
     geometry may be anywhere). ``accuracy``: "default" or "high" (:data:`ACCURACY`).
     ``pixel_angle``: the angular pixel footprint (rad) that sizes the chords (default
-    :data:`DEFAULT_PIXEL_ANGLE`). ``progress(done, total)`` is called per chunk.
+    :data:`DEFAULT_PIXEL_ANGLE`). ``path_offset`` (scalar or (N,), scene units, >= 0):
+    how far the light has come from the camera to the rays' origins (secondary and
+    shadow rays): the chords are sized as seen from the camera, which is that much
+    farther away (default 0: the origins are the camera). ``stop_length`` (scalar or
+    (N,), > 0, inf allowed): a ray whose integrated path reaches it without a hit ends
+    there, ESCAPED, with its tangent as direction (a shadow test needs the path only
+    up to the light). ``refine=False`` reports chord hits as they are (on the chord
+    within the sagitta tolerance; direction and momentum along the chord): enough for
+    an occlusion test, which needs no point on the surface. ``progress(done, total)``
+    is called per chunk.
     ``hamiltonian_error`` is the largest relative drift |2 b^2 K - 1| of the orbit
     energy K along the integrated part (0 for rays that needed no integration).
     """
@@ -297,13 +307,23 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
     origins, directions = camera_rays(field, origins, directions)
     bounds = check_bounds(bounds)
     n = len(origins)
+    offset = np.zeros(n) if path_offset is None else np.broadcast_to(
+        np.asarray(path_offset, float), (n,)).copy()
+    if not np.all(np.isfinite(offset) & (offset >= 0)):
+        raise ValueError("path_offset must be finite distances >= 0 (scene units)")
+    stop = None
+    if stop_length is not None:
+        stop = np.broadcast_to(np.asarray(stop_length, float), (n,)).copy()
+        if not np.all(stop > 0):
+            raise ValueError("stop_length must be lengths > 0 (scene units; inf: none)")
     res = TraceResult.empty(n)
     # an empty scene (no intersector, or one that reports no triangles, as the Embree
     # intersector of a scene without geometry does) needs no path at all
     geometry = (intersect is not None and intersect is not no_intersector
                 and getattr(intersect, "triangle_count", 1) != 0)
     run = _PlaneRun(field, intersect if geometry else no_intersector, geometry, bounds,
-                    ACCURACY[accuracy], pixel_angle, res)
+                    ACCURACY[accuracy], pixel_angle, res, offset, stop)
+    run.refine = bool(refine)
     for start in range(0, n, chunk_size):
         sl = slice(start, min(n, start + chunk_size))
         run.chunk(np.arange(sl.start, sl.stop), origins[sl], directions[sl])
@@ -313,9 +333,12 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
 
 
 class _PlaneRun:
-    def __init__(self, field, intersect, geometry, bounds, acc, pixel_angle, res):
+    def __init__(self, field, intersect, geometry, bounds, acc, pixel_angle, res,
+                 offset=None, stop=None):
         self.field, self.intersect, self.geometry = field, intersect, geometry
         self.acc, self.res = acc, res
+        self.offset = offset                           # (N,) camera -> origin distance
+        self.stop = stop                               # (N,) path length to stop at
         self.tol = acc["sagitta"] * pixel_angle        # angular sagitta tolerance
         r_g = field.r_g
         if bounds is None:
@@ -508,7 +531,10 @@ class _PlaneRun:
         u_ps = 2.0 / (3.0 * r_g)
         while len(st):
             u, w, b = st[:, self._U], st[:, self._W], st[:, self._B]
-            h = np.where(alive, self._step_size(u, w, st[:, self._LEN]), 0.0)  # dead: frozen
+            seen = st[:, self._LEN]
+            if self.offset is not None and self.offset.any():
+                seen = seen + self.offset[st[:, self._J].astype(np.int64)]
+            h = np.where(alive, self._step_size(u, w, seen), 0.0)  # dead: frozen
             with np.errstate(over="ignore", invalid="ignore"):
                 un, wn, ch, sh = binet_step(u, w, h, r_g, rotation=True)
             c, s_ = st[:, self._C], st[:, self._S]
@@ -554,6 +580,12 @@ class _PlaneRun:
             if np.any(leave):
                 self._leave(st[leave], steps[leave])
                 done |= leave
+            if self.stop is not None:
+                far = alive & ~done & (st[:, self._LEN]
+                                       >= self.stop[st[:, self._J].astype(np.int64)])
+                if np.any(far):
+                    self._end(st[far], Status.ESCAPED, steps[far])
+                    done |= far
             limit = alive & ~done & (steps >= MAX_STEPS)
             if np.any(limit):
                 self._end(st[limit], Status.MAX_STEPS, steps[limit])
@@ -564,8 +596,27 @@ class _PlaneRun:
                 st, steps = st[alive], steps[alive]
                 alive = np.ones(len(st), bool)
         if pending:
-            self._refine(*(np.concatenate([p[i] for p in pending]) for i in range(3)),
-                         _concat_hits([p[3] for p in pending]))
+            finish = self._refine if self.refine else self._chord_hits
+            finish(*(np.concatenate([p[i] for p in pending]) for i in range(3)),
+                   _concat_hits([p[3] for p in pending]))
+
+    refine = True
+
+    def _chord_hits(self, st, h, q1, hits):
+        """Chord hits as they are (``refine=False``: occlusion tests)."""
+        res = self.res
+        j = st[:, self._J].astype(np.int64)
+        q0 = st[:, self._Q]
+        chord = q1 - q0
+        pos = q0 + hits.t[:, None] * chord
+        d = chord / np.linalg.norm(chord, axis=1, keepdims=True)
+        res.status[j] = Status.HIT
+        res.position[j] = pos
+        res.direction[j] = d
+        res.momentum[j] = d
+        res.hit.put(j, hits)
+        res.path_length[j] = st[:, self._LEN] + np.linalg.norm(pos - q0, axis=1)
+        res.hamiltonian_error[j] = st[:, self._HERR]
 
     def _points(self, u, c, s, e1, e2):
         """Scene points (and scene radii) of in-plane states (u, cos phi, sin phi)."""
@@ -740,3 +791,8 @@ class _PlaneRun:
 def _concat_hits(records):
     return Hits(*(np.concatenate([getattr(r, f) for r in records])
                   for f in ("t", "geometry", "primitive", "u", "v", "normal")))
+
+
+#: trace_plane takes ``path_offset`` (core.secondary and core.indirect pass the camera ->
+#: origin distance of their rays to tracers that have this mark)
+trace_plane.accepts_path_offset = True

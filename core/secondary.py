@@ -399,11 +399,17 @@ class SecondaryRays:
                        keys=np.concatenate([_child(keys[rows], 0),
                                             _child(keys[rows], 1)])[keep])
 
-    def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None):
-        """Trace spawned rays through the field with the camera rays' tracer."""
+    def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None,
+                   offset=None):
+        """Trace spawned rays through the field with the camera rays' tracer;
+        ``offset`` (M,): their path length from the camera, for a tracer that sizes its
+        chords by what the camera sees (``accepts_path_offset``: the orbital plane's)."""
         scene = self.intersect if self.intersect is not None else intersect
+        options = self.trace_options
+        if offset is not None and getattr(self.trace, "accepts_path_offset", False):
+            options = dict(options, path_offset=offset)
         return self.trace(self.field, rays.origins, rays.directions, intersect=scene,
-                          **self.trace_options)
+                          **options)
 
     # ------------------------------------------------------------------- shading
     def surface(self, points, directions, hit, scene, intersect=None, shadows=True,
@@ -524,7 +530,7 @@ class SecondaryRays:
         if self.bent_shadows and shadows and intersect is not None:
             occluded = indirect.BentShadows(self.field, self.trace, self.trace_options,
                                             intersect, self.pixel_angle * dist[rows],
-                                            bounds=self.bounds)
+                                            bounds=self.bounds, offset=dist[rows])
         lhit = hit.take(rows)
         surf = shading.surface(points[rows], directions[rows], lhit, scene, intersect,
                                shadows, keys=keys[rows], ambient=bounces is None,
@@ -600,8 +606,8 @@ class SecondaryRays:
         for tracer, idx in groups:       # each kind of ray sees what its visibility lets it
             ti = idx[traced[idx]]
             if len(ti):
-                indirect.merge_results(result, tracer.trace_rays(_take(rays, ti), intersect),
-                                       ti)
+                indirect.merge_results(result, tracer.trace_rays(
+                    _take(rays, ti), intersect, offset=dist[rays.parent[ti]]), ti)
         for tracer, idx in groups:
             part = result if len(idx) == len(rays) else _take_result(
                 result, np.isin(np.arange(len(rays)), idx))

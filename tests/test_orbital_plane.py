@@ -559,3 +559,47 @@ def test_camera_inside_the_photon_sphere_with_horizon_capture_agrees_with_the_3d
     assert h.sum() > 10 and e.sum() > 10
     assert np.linalg.norm(res.position[h] - ref.position[h], axis=1).max() < 1e-6
     assert angle_between(res.direction[e], ref.direction[e]).max() < 1e-6
+
+
+def test_occlusion_options_stop_offset_and_chord_hits():
+    """The options shadow rays use (core.indirect.BentShadows): ``stop_length`` ends a
+    ray's path there (ESCAPED) and leaves the rays that hit first as they were;
+    ``refine=False`` reports the chord hit, within the sagitta tolerance of the refined
+    one and on the same wall; ``path_offset`` sizes chords as seen from farther away:
+    fewer steps, the same walls, hits as far from the path as the larger footprint
+    allows."""
+    field = core.fields.schwarzschild(0.7, form="isotropic")
+    tris = cube_triangles(5.0)
+    o, d, pixel = _demo_room_rays(60, 34)
+    wall = TriangleIntersector(tris)
+    box = [[-5.0] * 3, [5.0] * 3]
+    ref = orbital_plane.trace_plane(field, o, d, intersect=wall, bounds=box,
+                                    pixel_angle=pixel)
+    hit = ref.status == HIT
+    stop = np.where(np.arange(len(o)) % 2 == 0, 0.5 * ref.path_length, np.inf)
+    cut = orbital_plane.trace_plane(field, o, d, intersect=wall, bounds=box,
+                                    pixel_angle=pixel, stop_length=stop)
+    even = np.arange(len(o)) % 2 == 0
+    assert np.all(cut.status[even & hit] == ESC)
+    # stopped at the first step past the length asked for: no later
+    assert np.all(cut.path_length[even & hit] >= stop[even & hit])
+    assert np.all(cut.steps[even & hit] <= ref.steps[even & hit])
+    assert cut.steps[even & hit].sum() < 0.8 * ref.steps[even & hit].sum()
+    np.testing.assert_array_equal(cut.position[~even], ref.position[~even])
+    chord = orbital_plane.trace_plane(field, o, d, intersect=wall, bounds=box,
+                                      pixel_angle=pixel, refine=False)
+    np.testing.assert_array_equal(chord.status, ref.status)
+    # on the chord within the sagitta tolerance (ACCURACY sagitta x pixel angle x
+    # distance from the camera, 10 m at most here), with the path's own hit
+    tol = orbital_plane.ACCURACY["default"]["sagitta"] * pixel * 10.0
+    assert np.linalg.norm(chord.position[hit] - ref.position[hit], axis=1).max() < 4 * tol
+    far = orbital_plane.trace_plane(field, o, d, intersect=wall, bounds=box,
+                                    pixel_angle=pixel, path_offset=20.0)
+    np.testing.assert_array_equal(far.status, ref.status)
+    assert far.steps[hit].sum() < ref.steps[hit].sum()
+    tol_far = orbital_plane.ACCURACY["default"]["sagitta"] * pixel * 30.0
+    assert np.linalg.norm(far.position[hit] - ref.position[hit], axis=1).max() < 4 * tol_far
+    with pytest.raises(ValueError, match="path_offset"):
+        orbital_plane.trace_plane(field, o, d, path_offset=-1.0)
+    with pytest.raises(ValueError, match="stop_length"):
+        orbital_plane.trace_plane(field, o, d, stop_length=0.0)
