@@ -486,12 +486,13 @@ def _tiled_uv(x0, x1, y0, y1, tile: float):
 
 
 def _cars(scene, objects, cars):
-    """Cars of metallic paint with mirror-dark windows and tyres, ``(x, y, colour)``:
-    the paint and the glass reflect the (bent) sky and road through core.secondary."""
+    """Cars of glossy paint with dark glazed windows and tyres, ``(x, y, colour)``:
+    Principled's specular layer (core.principled) gives the paint and the glass the
+    sun's highlight without a traced ray (a metallic paint's reflection through the hot
+    layer would cost a ray as long as a camera ray per hit)."""
     import bmesh
     from mathutils import Matrix
-    glass = _material(f"{PREFIX} Car Window", (0.05, 0.06, 0.07), metallic=1.0,
-                      roughness=0.05)
+    glass = _material(f"{PREFIX} Car Window", (0.02, 0.025, 0.03), roughness=0.08)
     rubber = _material(f"{PREFIX} Tyre", (0.03, 0.03, 0.03), roughness=0.9)
     cabin = _box_mesh("Car Cabin", (1.6, 2.4, 0.6), materials=[glass])
     turn = Matrix.Rotation(np.pi / 2, 4, "Y")
@@ -499,7 +500,7 @@ def _cars(scene, objects, cars):
         bm, cap_ends=True, segments=16, radius1=0.33, radius2=0.33, depth=0.25,
         matrix=turn), smooth=False, materials=[rubber])
     for k, (x, y, colour) in enumerate(cars):
-        paint_k = _material(f"{PREFIX} Car {k + 1}", colour, roughness=0.3, metallic=0.6)
+        paint_k = _material(f"{PREFIX} Car {k + 1}", colour, roughness=0.25)
         body = _box_mesh(f"Car {k + 1} Body", (1.8, 4.5, 0.7), materials=[paint_k])
         _object(scene, objects, f"Car {k + 1}", body, (x, y, 0.3))
         _object(scene, objects, f"Car {k + 1} Cabin", cabin, (x, y - 0.3, 1.0))
