@@ -15,7 +15,7 @@ Room (Schwarzschild demo, orbital-plane tracer; secondary rays use it too):
   light with 1, then 4 diffuse bounces. Bent shadow rays are on in every row (they are
   whenever a camera gives the pixel footprint).
 Road (heat-shimmer demo, general tracer through the turbulent layer):
-  diffuse cars -> cars of metallic paint and dark glass (the demo) -> + indirect light.
+  Lambert only -> + Principled's specular layer (the demo) -> + indirect light.
 """
 import argparse
 import json
@@ -86,21 +86,26 @@ def room_configs(scene):
 
 
 def road_configs(scene):
+    """The road without, then with Principled's specular layer (Blender's default
+    Specular IOR Level 0.5: the demo), then with indirect light."""
     import bpy
-    cars = [m for m in bpy.data.materials if " Car " in m.name or m.name.endswith("Window")]
-    metal = {m.name: principled(m).inputs["Metallic"].default_value for m in cars}
+    levels = {m.name: principled(m).inputs["Specular IOR Level"].default_value
+              for m in bpy.data.materials if m.node_tree is not None
+              and any(n.type == "BSDF_PRINCIPLED" for n in m.node_tree.nodes)}
 
-    def state(metallic, bounces=None):
+    def state(layer, bounces=None):
         def apply():
             scene.symplectic.indirect_light = bounces is not None
             if bounces is not None:
                 scene.symplectic.diffuse_bounces = bounces
-            for m in cars:
-                principled(m).inputs["Metallic"].default_value = metal[m.name] * metallic
+            for name, level in levels.items():
+                bsdf = principled(bpy.data.materials[name])
+                bsdf.inputs["Specular IOR Level"].default_value = level if layer else 0.0
         return apply
 
-    return [("diffuse cars", state(0.0)), ("+ metallic paint, dark glass (demo)", state(1.0)),
-            ("+ indirect light, 1 diffuse bounce", state(1.0, 1))]
+    return [("Lambert only (Specular IOR Level 0)", state(False)),
+            ("+ specular layer (the demo)", state(True)),
+            ("+ indirect light, 1 diffuse bounce", state(True, 1))]
 
 
 def main():
@@ -109,6 +114,8 @@ def main():
     ap.add_argument("--resolution", nargs=2, type=int, default=(320, 180), metavar=("W", "H"))
     ap.add_argument("--samples", type=int, default=4)
     ap.add_argument("--rounds", type=int, default=3, help="best of this many rounds")
+    ap.add_argument("--scene", choices=("schwarzschild", "heat_shimmer"), action="append",
+                    help="only these scenes (default both)")
     args = ap.parse_args()
     import render as render_script
     render_script.isolate_user_folders()
@@ -118,6 +125,8 @@ def main():
     try:
         for demo, configs_of in (("schwarzschild", room_configs),
                                  ("heat_shimmer", road_configs)):
+            if args.scene and demo not in args.scene:
+                continue
             scene = render_script.build_demo(demo)
             scene.render.resolution_x, scene.render.resolution_y = args.resolution
             scene.render.resolution_percentage = 100
