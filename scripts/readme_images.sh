@@ -12,7 +12,10 @@ mkdir -p "$out"
 for spec in "schwarzschild 8" "heat_shimmer 4" "paper_mirage 4" "kerr_disk 1"; do
     set -- $spec
     .venv/bin/python scripts/render.py --preset "$1" --resolution 1280 720 --samples "$2" \
-        --output "$out/$1.png" | tail -n 1 | tee -a "$out/gallery.txt"
+        --output "$out/$1.png" | tail -n 1 | sed "s#$PWD/##" | tee -a "$out/gallery.txt"
+    # 8 bits per channel for the README (the 16-bit PNG is three times the size)
+    .venv/bin/python -c "import sys; from PIL import Image; \
+Image.open(sys.argv[1]).convert('RGB').save(sys.argv[1], optimize=True)" "$out/$1.png"
 done
 .venv/bin/python scripts/render.py --preset heat_shimmer --straight --resolution 480 270 \
     --output "$out/heat_shimmer_straight.png"
