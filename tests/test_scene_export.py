@@ -296,11 +296,12 @@ def test_demo_scenes_build_and_export(name):
     else:
         assert built["black_hole"] is None
         assert export.shading.world.texture is not None
-        if name == "heat_shimmer":    # textured road, verge and shoulders; shiny cars
+        if name == "heat_shimmer":    # textured road, verge and shoulders; glossy cars
             textured = {m.name for m in export.shading.materials if m.texture is not None}
             assert {"Symplectic Demo Asphalt", "Symplectic Demo Dry Grass",
                     "Symplectic Demo Gravel"} <= textured
-            assert any(m.metallic > 0 for m in export.shading.materials)
+            cars = [m for m in export.shading.materials if " Car " in m.name]
+            assert cars and all(m.coat and m.roughness <= 0.25 for m in cars)
 
 
 def test_demo_into_a_given_scene_and_bad_name():
