@@ -79,10 +79,12 @@ class Medium(Field):
         length = np.linalg.norm(seg, axis=1)
         s = np.linspace(0.0, 1.0, self.DEVIATION_SAMPLES)
         q = (a[:, None, :] + s[None, :, None] * seg[:, None, :]).reshape(-1, 3)
-        n = np.asarray(value(self.index(q[:, 0], q[:, 1], q[:, 2])), float)
-        n = np.broadcast_to(n, (len(q),))
-        force = self.grad_q(q, np.zeros_like(q))          # -n grad n
-        with np.errstate(invalid="ignore", divide="ignore"):
+        # points outside the profile's domain (below a ground, say) give non-finite
+        # values: those segments count as bent (inf below), without a numpy warning
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            n = np.asarray(value(self.index(q[:, 0], q[:, 1], q[:, 2])), float)
+            n = np.broadcast_to(n, (len(q),))
+            force = self.grad_q(q, np.zeros_like(q))          # -n grad n
             curvature = np.linalg.norm(force, axis=1) / (n * n)
         curvature = np.where(np.isfinite(curvature), curvature, np.inf)
         kappa = curvature.reshape(len(a), -1).max(axis=1)
