@@ -36,6 +36,20 @@ def one_core_render(ext, scene):
     return job.cpu_seconds, job.width * job.height * job.samples
 
 
+def best_of_rounds(ext, scene, configs, rounds):
+    """[(label, cpu seconds, samples)] of each ``(label, apply)`` configuration: the
+    best of ``rounds`` one-core renders, the rounds interleaving the configurations (so
+    a slow spell of the shared machine hits them all alike)."""
+    best = [None] * len(configs)
+    for _round in range(rounds):
+        for k, (_label, apply) in enumerate(configs):
+            apply()
+            cpu, samples = one_core_render(ext, scene)
+            if best[k] is None or cpu < best[k][0]:
+                best[k] = (cpu, samples)
+    return [(label, cpu, samples) for (label, _a), (cpu, samples) in zip(configs, best)]
+
+
 def principled(mat):
     return next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
 
@@ -133,16 +147,9 @@ def main():
             scene.symplectic.samples = args.samples
             print(f"{demo} {args.resolution[0]}x{args.resolution[1]}, {args.samples} samples, "
                   f"one core, best of {args.rounds} rounds", flush=True)
-            configs = configs_of(scene)
-            best = [None] * len(configs)
-            for _round in range(args.rounds):     # rounds interleave the configurations
-                for k, (label, apply) in enumerate(configs):
-                    apply()
-                    cpu, samples = one_core_render(ext, scene)
-                    if best[k] is None or cpu < best[k][0]:
-                        best[k] = (cpu, samples)
             first = None
-            for (label, _apply), (cpu, samples) in zip(configs, best):
+            for label, cpu, samples in best_of_rounds(ext, scene, configs_of(scene),
+                                                      args.rounds):
                 per_k = 1000 * 1000 * cpu / samples          # ms per 1000 samples
                 first = per_k if first is None else first
                 rows.append({"scene": demo, "config": label, "cpu_s": cpu,

@@ -19,14 +19,8 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
-
-
-def one_core_render(ext, scene):
-    import bpy
-    depsgraph = bpy.context.evaluated_depsgraph_get()
-    job, _warnings = ext.package.operators.render.build_job(scene, depsgraph)
-    job.run(workers=1)
-    return job.cpu_seconds, job.width * job.height * job.samples
+sys.path.insert(0, HERE)
+from feature_cost import best_of_rounds  # noqa: E402  (the same timing as the dashboard's)
 
 
 def room_configs(scene):
@@ -91,16 +85,9 @@ def main():
         scene.symplectic.samples = args.samples
         print(f"room {args.resolution[0]}x{args.resolution[1]}, {args.samples} samples, "
               f"one core, best of {args.rounds} rounds", flush=True)
-        configs = room_configs(scene)
-        best = [None] * len(configs)
-        for _round in range(args.rounds):
-            for k, (_label, apply) in enumerate(configs):
-                apply()
-                cpu, samples = one_core_render(ext, scene)
-                if best[k] is None or cpu < best[k][0]:
-                    best[k] = (cpu, samples)
         first = None
-        for (label, _apply), (cpu, samples) in zip(configs, best):
+        for label, cpu, samples in best_of_rounds(ext, scene, room_configs(scene),
+                                                  args.rounds):
             per_k = 1e6 * cpu / samples
             first = per_k if first is None else first
             rows.append({"config": label, "cpu_s": cpu, "samples": samples,
