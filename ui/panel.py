@@ -194,6 +194,10 @@ class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
         col.prop(scene.render, "resolution_y", text="Y")
         col.prop(scene.render, "resolution_percentage", text="%")
         layout.prop(s, "samples")
+        layout.prop(s, "indirect_light")
+        row = layout.row()
+        row.active = s.indirect_light
+        row.prop(s, "diffuse_bounces")
         layout.prop(s, "seed")
         layout.prop(s, "image_name")
         layout.prop(s, "diagnostics")
