@@ -50,6 +50,28 @@ def best_of_rounds(ext, scene, configs, rounds):
     return [(label, cpu, samples) for (label, _a), (cpu, samples) in zip(configs, best)]
 
 
+def demo_rows(ext, render_script, demo, configs_of, resolution, samples, rounds):
+    """Build demo ``demo`` at ``resolution`` x ``samples``, time ``configs_of(scene)``
+    (:func:`best_of_rounds`), print and return the table rows, remove the scene."""
+    import bpy
+    scene = render_script.build_demo(demo)
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.symplectic.samples = samples
+    print(f"{demo} {resolution[0]}x{resolution[1]}, {samples} samples, one core, best of "
+          f"{rounds} rounds", flush=True)
+    rows, first = [], None
+    for label, cpu, n in best_of_rounds(ext, scene, configs_of(scene), rounds):
+        per_k = 1000 * 1000 * cpu / n          # ms per 1000 samples
+        first = per_k if first is None else first
+        rows.append({"scene": demo, "config": label, "cpu_s": cpu, "samples": n,
+                     "ms_per_1k_samples": per_k, "ratio": per_k / first})
+        print(f"   {label:40s} {per_k:8.2f} ms / 1k samples  x{per_k / first:5.2f}",
+              flush=True)
+    bpy.data.scenes.remove(scene)
+    return rows
+
+
 def principled(mat):
     return next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
 
@@ -133,7 +155,7 @@ def main():
     args = ap.parse_args()
     import render as render_script
     render_script.isolate_user_folders()
-    import bpy
+    import bpy  # noqa: F401  (first: Blender's addon_utils needs it)
     ext = render_script.Extension()
     rows = []
     try:
@@ -141,23 +163,8 @@ def main():
                                  ("heat_shimmer", road_configs)):
             if args.scene and demo not in args.scene:
                 continue
-            scene = render_script.build_demo(demo)
-            scene.render.resolution_x, scene.render.resolution_y = args.resolution
-            scene.render.resolution_percentage = 100
-            scene.symplectic.samples = args.samples
-            print(f"{demo} {args.resolution[0]}x{args.resolution[1]}, {args.samples} samples, "
-                  f"one core, best of {args.rounds} rounds", flush=True)
-            first = None
-            for label, cpu, samples in best_of_rounds(ext, scene, configs_of(scene),
-                                                      args.rounds):
-                per_k = 1000 * 1000 * cpu / samples          # ms per 1000 samples
-                first = per_k if first is None else first
-                rows.append({"scene": demo, "config": label, "cpu_s": cpu,
-                             "samples": samples, "ms_per_1k_samples": per_k,
-                             "ratio": per_k / first})
-                print(f"   {label:38s} {per_k:8.2f} ms / 1k samples  x{per_k / first:5.2f}",
-                      flush=True)
-            bpy.data.scenes.remove(scene)
+            rows += demo_rows(ext, render_script, demo, configs_of, args.resolution,
+                              args.samples, args.rounds)
     finally:
         ext.close()
     with open(os.path.join(HERE, "feature_cost.json"), "w") as fh:

@@ -20,7 +20,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, os.path.join(ROOT, "scripts"))
 sys.path.insert(0, HERE)
-from feature_cost import best_of_rounds  # noqa: E402  (the same timing as the dashboard's)
+from feature_cost import demo_rows  # noqa: E402  (the same timing as the dashboard's)
 
 
 def room_configs(scene):
@@ -75,26 +75,11 @@ def main():
     args = ap.parse_args()
     import render as render_script
     render_script.isolate_user_folders()
-    import bpy
+    import bpy  # noqa: F401  (first: Blender's addon_utils needs it)
     ext = render_script.Extension()
-    rows = []
     try:
-        scene = render_script.build_demo("schwarzschild")
-        scene.render.resolution_x, scene.render.resolution_y = args.resolution
-        scene.render.resolution_percentage = 100
-        scene.symplectic.samples = args.samples
-        print(f"room {args.resolution[0]}x{args.resolution[1]}, {args.samples} samples, "
-              f"one core, best of {args.rounds} rounds", flush=True)
-        first = None
-        for label, cpu, samples in best_of_rounds(ext, scene, room_configs(scene),
-                                                  args.rounds):
-            per_k = 1e6 * cpu / samples
-            first = per_k if first is None else first
-            rows.append({"config": label, "cpu_s": cpu, "samples": samples,
-                         "ms_per_1k_samples": per_k, "ratio": per_k / first})
-            print(f"   {label:40s} {per_k:8.2f} ms / 1k samples  x{per_k / first:5.2f}",
-                  flush=True)
-        bpy.data.scenes.remove(scene)
+        rows = demo_rows(ext, render_script, "schwarzschild", room_configs, args.resolution,
+                         args.samples, args.rounds)
     finally:
         ext.close()
     spread = core_spread()

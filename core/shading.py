@@ -622,12 +622,8 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
         else:
             a = (u1 - 0.5) * light.size
             b = (u2 - 0.5) * light.extent_y
-        target = light.position + a[:, None] * x_axis + b[:, None] * y_axis
-        vectors = target - points
-        dist2 = np.maximum(np.einsum("ij,ij->i", vectors, vectors), 1e-300)
-        w = vectors / np.sqrt(dist2)[:, None]
-        cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
-        facing = np.maximum(-(w @ light.direction), 0.0)
+        target, dist2, cos, facing = _area_point(light, a, b, x_axis, y_axis, points,
+                                                 normals)
         scale = light.power / np.pi * cos * facing / dist2     # L A cos cos' / d^2
         return scale[:, None] * light.color, target - origins, np.full(n, 1.0 - 1e-4)
     r = light.radius
@@ -689,6 +685,18 @@ def spread_attenuation(cos_a, spread: float) -> np.ndarray:
     return np.where((cos_a > 0) & (att > 0), att, 0.0)
 
 
+def _area_point(light: Light, a, b, x_axis, y_axis, points, normals):
+    """The sampled point ``(a, b)`` in an area light's plane (its local X, Y) seen from
+    the shading points: ``(target, d^2, cos at the surface, cos at the light)``."""
+    target = light.position + a[:, None] * x_axis + b[:, None] * y_axis
+    vectors = target - points
+    dist2 = np.maximum(np.einsum("ij,ij->i", vectors, vectors), 1e-300)
+    w = vectors / np.sqrt(dist2)[:, None]
+    cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
+    facing = np.maximum(-(w @ light.direction), 0.0)
+    return target, dist2, cos, facing
+
+
 def _area_spread_sample(light: Light, points, origins, normals, u1, u2):
     """:func:`light_sample` of an area light with a Spread below 180 deg. Only the part
     of the light within ``d tan(spread/2)`` of the point's foot on the light's plane
@@ -723,12 +731,7 @@ def _area_spread_sample(light: Light, points, origins, normals, u1, u2):
     rect = np.maximum(hi_u - lo_u, 0.0) * np.maximum(hi_v - lo_v, 0.0)
     a = lo_u + u1 * (hi_u - lo_u)
     b = lo_v + u2 * (hi_v - lo_v)
-    target = light.position + a[:, None] * x_axis + b[:, None] * y_axis
-    vectors = target - points
-    dist2 = np.maximum(np.einsum("ij,ij->i", vectors, vectors), 1e-300)
-    w = vectors / np.sqrt(dist2)[:, None]
-    cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
-    facing = np.maximum(-(w @ light.direction), 0.0)
+    target, dist2, cos, facing = _area_point(light, a, b, x_axis, y_axis, points, normals)
     scale = (radiance * rect * cos * facing * spread_attenuation(facing, light.spread)
              / dist2)
     if ellipse:
