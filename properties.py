@@ -16,6 +16,8 @@ from bpy.props import (
 )
 
 from .core import integrators
+from .core.indirect import (DEFAULT_DIFFUSE_BOUNCES, DEFAULT_INDIRECT_LIGHT,
+                            MAX_DIFFUSE_BOUNCES)
 
 PHENOMENA = (
     ('NONE', "Straight Rays", "No curvature: ordinary straight rays (reference render)"),
@@ -233,7 +235,7 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         description="Rays per pixel (jittered inside the pixel, averaged)",
     )
     indirect_light: BoolProperty(
-        name="Indirect Light", default=False,
+        name="Indirect Light", default=DEFAULT_INDIRECT_LIGHT,
         description="Trace diffuse bounce rays, as Cycles' light paths: surfaces are lit "
                     "by the world only where they see it and by each other, along paths "
                     "bent like the camera rays. Off: the world lights every surface as an "
@@ -241,7 +243,8 @@ class SymplecticSettings(bpy.types.PropertyGroup):
                     "or a mirage at 0 bounces, 7x at 4)",
     )
     diffuse_bounces: IntProperty(
-        name="Diffuse Bounces", default=4, min=0, max=16, soft_max=8,
+        name="Diffuse Bounces", default=DEFAULT_DIFFUSE_BOUNCES, min=0,
+        max=MAX_DIFFUSE_BOUNCES, soft_max=8,
         description="With Indirect Light: diffuse bounces, as Cycles' Light Paths > Max "
                     "Bounces > Diffuse (the same default; each costs about one ray per "
                     "sample). 0 lights surfaces by the world and emitting objects they "

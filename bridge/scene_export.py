@@ -923,12 +923,13 @@ def deforming_objects(scene, exported: SceneExport) -> list:
     """Names of exported objects whose vertices may move by themselves (a deforming
     modifier, animated shape keys): their velocity is read as the rigid motion of their
     transform only."""
-    out = []
+    out, seen = [], set()
     for key in exported.instance_keys:
-        name = key[1]
+        name = key[2] if key[0] == "instance" else key[1]   # the instanced object
         ob = scene.objects.get(name)
-        if ob is None or name in out:
+        if ob is None or name in seen:
             continue
+        seen.add(name)
         keys = getattr(getattr(ob, "data", None), "shape_keys", None)
         if (any(m.type in DEFORMING_MODIFIERS for m in ob.modifiers)
                 or (keys is not None and keys.animation_data is not None)):

@@ -137,13 +137,12 @@ def straight_enough(field, origins, ends, footprint) -> np.ndarray:
     is flat."""
     o = np.asarray(origins, float).reshape(-1, 3)
     e = np.asarray(ends, float).reshape(-1, 3)
+    if getattr(field, "name", "") == "flat":      # nothing bends, even to infinity
+        return np.zeros(len(o)) <= np.asarray(footprint, float).reshape(-1)
     ok = np.all(np.isfinite(e), axis=1)
     dev = np.full(len(o), np.inf)
     if ok.any():
         dev[ok] = field.path_deviation(o[ok], e[ok])
-    flat = getattr(field, "name", "") == "flat"
-    if flat:
-        dev[:] = 0.0
     return dev <= np.asarray(footprint, float).reshape(-1)
 
 

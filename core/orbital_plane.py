@@ -322,8 +322,7 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
     geometry = (intersect is not None and intersect is not no_intersector
                 and getattr(intersect, "triangle_count", 1) != 0)
     run = _PlaneRun(field, intersect if geometry else no_intersector, geometry, bounds,
-                    ACCURACY[accuracy], pixel_angle, res, offset, stop)
-    run.refine = bool(refine)
+                    ACCURACY[accuracy], pixel_angle, res, offset, stop, refine)
     for start in range(0, n, chunk_size):
         sl = slice(start, min(n, start + chunk_size))
         run.chunk(np.arange(sl.start, sl.stop), origins[sl], directions[sl])
@@ -334,10 +333,12 @@ def trace_plane(field, origins, directions, intersect=None, bounds=None, accurac
 
 class _PlaneRun:
     def __init__(self, field, intersect, geometry, bounds, acc, pixel_angle, res,
-                 offset=None, stop=None):
+                 offset=None, stop=None, refine=True):
         self.field, self.intersect, self.geometry = field, intersect, geometry
         self.acc, self.res = acc, res
-        self.offset = offset                           # (N,) camera -> origin distance
+        # (N,) camera -> origin distance (None: all 0, the camera's own rays)
+        self.offset = offset if offset is not None and offset.any() else None
+        self.refine = bool(refine)                     # False: chord hits as they are
         self.stop = stop                               # (N,) path length to stop at
         self.tol = acc["sagitta"] * pixel_angle        # angular sagitta tolerance
         r_g = field.r_g
@@ -532,7 +533,7 @@ class _PlaneRun:
         while len(st):
             u, w, b = st[:, self._U], st[:, self._W], st[:, self._B]
             seen = st[:, self._LEN]
-            if self.offset is not None and self.offset.any():
+            if self.offset is not None:
                 seen = seen + self.offset[st[:, self._J].astype(np.int64)]
             h = np.where(alive, self._step_size(u, w, seen), 0.0)  # dead: frozen
             with np.errstate(over="ignore", invalid="ignore"):
@@ -599,8 +600,6 @@ class _PlaneRun:
             finish = self._refine if self.refine else self._chord_hits
             finish(*(np.concatenate([p[i] for p in pending]) for i in range(3)),
                    _concat_hits([p[3] for p in pending]))
-
-    refine = True
 
     def _chord_hits(self, st, h, q1, hits):
         """Chord hits as they are (``refine=False``: occlusion tests)."""

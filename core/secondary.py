@@ -520,9 +520,9 @@ class SecondaryRays:
         live = np.ones(n, bool) if bounces is None else dd <= bounces
         dead = np.flatnonzero(~live)
         if len(dead):        # reached after the last bounce: its emission only (Cycles)
-            colour[dead] = shading._albedo(scene, np.asarray(hit.primitive, np.int64)[dead],
-                                           np.asarray(hit.u, float)[dead],
-                                           np.asarray(hit.v, float)[dead])[1]
+            emission = np.array([m.emission for m in scene.materials], float)
+            colour[dead] = emission[shading.material_index(
+                scene, np.asarray(hit.primitive, np.int64)[dead])]
         rows = np.flatnonzero(live)
         if not len(rows):
             return colour

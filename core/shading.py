@@ -952,6 +952,7 @@ def surface(points, directions, hit, scene: ShadingScene,
         from .principled import layer
         coat = layer(scene, material_index(scene, primitive), directions, normals)
     stream = None
+    see_through = scene.see_through
     for k, light in enumerate(scene.lights):
         if light.sampled:
             if stream is None:
@@ -968,26 +969,28 @@ def surface(points, directions, hit, scene: ShadingScene,
             idx = np.nonzero(lit)[0]
             vec = (light.position - origins[idx]
                    if light.kind != "SUN" and not light.sampled else vectors[idx])
-            if scene.see_through:      # alpha surfaces let 1 - alpha of the light by
+            if see_through:            # alpha surfaces let 1 - alpha of the light by
                 # (along the straight segment: a scene with alpha surfaces keeps straight
                 # shadow rays, docs/indirect.md)
                 e[idx] *= shadow_transmittance(scene, intersect, origins[idx], vec,
                                                tmax[idx])[:, None]
+                blocked = None
+            elif occluded is not None:
+                blocked = np.asarray(occluded(idx, origins[idx], vec, tmax[idx]), bool)
             else:
-                if occluded is not None:
-                    blocked = np.asarray(occluded(idx, origins[idx], vec, tmax[idx]), bool)
-                else:
-                    blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
+                blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
+            if blocked is not None:
                 e[idx[blocked]] = 0.0
         irradiance += e
         if coat is not None:
             coat.add(vectors, e)                      # vectors: towards the light
     direct = albedo / np.pi * irradiance
+    world_mean = scene.world.mean_radiance()
     if ambient:
-        direct = direct + albedo * scene.world.mean_radiance()
+        direct = direct + albedo * world_mean
     base = None
     if coat is not None:       # the specular layer over the diffuse base (core.principled)
-        direct = coat.over(direct, scene.world.mean_radiance())
+        direct = coat.over(direct, world_mean)
         base = coat.base
     return Surface(direct, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import bpy
 
+import dataclasses
 import os
 
 import numpy as np
@@ -125,12 +126,16 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
     disk_geometry = None
     if plan.disk is not None:
         # the disk is one more geometry, after the scene's mesh instances: an opaque
-        # emitter that camera rays, reflected / refracted rays (they use the shadow
-        # rays' scene) and shadow rays all see (it casts shadows on the scene)
+        # emitter that camera rays, reflected / refracted / bounce rays and shadow rays
+        # all see (it casts shadows on the scene)
         disk_geometry = len(exported.object_pass_index)
         disk_intersect = plan.disk.intersector(disk_geometry)
         intersect = core.intersect.union(intersect, disk_intersect)
         shadow_intersect = core.intersect.union(shadow_intersect, disk_intersect)
+        if ray_intersectors is not None:   # every kind of ray sees the disk, as above
+            ray_intersectors = dataclasses.replace(ray_intersectors, **{
+                ray: core.intersect.union(getattr(ray_intersectors, ray), disk_intersect)
+                for ray in core.intersect.RAY_TYPES})
     if settings["phenomenon"] == "MEDIUM" and len(exported.triangles):
         # an air layer is unbounded, the scene is not: rays that have left the scene's
         # box for good are finished straight instead of running to max steps

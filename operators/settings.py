@@ -315,7 +315,7 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
 
 
 #: physical light speed, m/s
-SPEED_OF_LIGHT = 299792458.0
+SPEED_OF_LIGHT = core.relativity.SPEED_OF_LIGHT
 
 
 def light_speed(settings: dict) -> float:
