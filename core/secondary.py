@@ -563,7 +563,10 @@ class SecondaryRays:
                 eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[r]), axis=1))
                 rays = Spawned(parent=r, kind=np.full(len(r), BOUNCE_KIND, np.int8),
                                origins=points[r] + eps[:, None] * ng, directions=d,
-                               weight=w[b] * (_dot(d, ng) > 0)[:, None], throughput=th[b],
+                               weight=w[b] * ((_dot(d, ng) > 0) if surf.smooth is None else
+                                              (_dot(d, ng) > 0) * shading.bump_shadowing(
+                                                  surf.smooth[b], surf.normal[b], d)
+                                              )[:, None], throughput=th[b],
                                keys=_child(keys[r], indirect.BOUNCE_BRANCH))
                 parts.append((rays, dd[r] + 1, True))
         if not parts:
@@ -652,7 +655,8 @@ def _take_surface(surf, idx):
     return shading.Surface(*(getattr(surf, f)[idx] for f in
                              ("diffuse", "emission", "albedo", "geometric", "normal",
                               "material")),
-                           None if surf.base is None else surf.base[idx])
+                           None if surf.base is None else surf.base[idx],
+                           None if surf.smooth is None else surf.smooth[idx])
 
 
 def _take_result(res, mask):

@@ -906,7 +906,8 @@ class Surface:
     and ``normal`` the unit geometric and shading normals on the side the ray arrives
     from, ``material`` (N,) the index into ``ShadingScene.materials``, ``base`` (N,) the
     weight the specular layer leaves the diffuse base (None: no layer, 1), which the
-    diffuse bounce light under the layer takes too."""
+    diffuse bounce light under the layer takes too, ``smooth`` the shading normals before
+    a normal map turned them (None: no map changed any), for :func:`bump_shadowing`."""
 
     diffuse: np.ndarray
     emission: np.ndarray
@@ -915,12 +916,44 @@ class Surface:
     normal: np.ndarray
     material: np.ndarray
     base: Optional[np.ndarray] = None
+    smooth: Optional[np.ndarray] = None
 
 
 def material_index(scene: ShadingScene, primitive) -> np.ndarray:
     """(N,) index into ``scene.materials`` of each hit triangle."""
     return np.clip(scene.triangle_material[np.asarray(primitive, np.int64)], 0,
                    len(scene.materials) - 1)
+
+
+def bump_shadowing(smooth, mapped, towards, diffuse: bool = True) -> np.ndarray:
+    """(N,) Cycles' bump shadowing term (``bump_shadowing_term`` of
+    ``kernel/closure/bsdf.h``, Blender 4.x-5.0) for light arriving from unit-or-not
+    ``towards`` at points whose shading normal a normal map turned from ``smooth`` to
+    ``mapped``: 0 where the light and the mapped normal lie on opposite sides of the
+    smooth surface (no light through the back of opaque geometry), and for the diffuse
+    base the GGX shadowing G1(alpha^2, cos_i) of a microsurface as rough as the tilt,
+    alpha^2 = clamp(tan^2(d) / 8, 0, 1) (Conty Estevez et al., Ray Tracing Gems ch. 12:
+    Cycles' Bump Map Correction, on by default), so bumps past the terminator do not
+    light up. 1 where the map left the normal as it was."""
+    smooth = np.asarray(smooth, float)
+    mapped = np.asarray(mapped, float)
+    wi = _normalise(np.asarray(towards, float).reshape(-1, 3))
+    cos_si = np.einsum("ij,ij->i", smooth, wi)
+    cos_sn = np.einsum("ij,ij->i", smooth, mapped)
+    cos_ni = np.einsum("ij,ij->i", mapped, wi)
+    out = np.where(cos_si * cos_sn * cos_ni < 0.0, 0.0, 1.0)
+    if diffuse:
+        cos_i = np.abs(cos_si)
+        cos_d = np.minimum(np.abs(cos_sn), 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            alpha2 = np.clip(0.125 * (1.0 / cos_d ** 2 - 1.0), 0.0, 1.0)
+            tan2_i = 1.0 / cos_i ** 2 - 1.0
+            g1 = 2.0 / (1.0 + np.sqrt(1.0 + alpha2 * tan2_i))
+        g1 = np.where(cos_i < 1e-6, 0.0, g1)
+        g1 = np.where((cos_d >= 1.0) | (cos_i >= 1.0), 1.0, g1)
+        out = out * g1
+    same = np.all(smooth == mapped, axis=1)
+    return np.where(same, 1.0, out)
 
 
 def surface(points, directions, hit, scene: ShadingScene,
@@ -942,8 +975,11 @@ def surface(points, directions, hit, scene: ShadingScene,
     u = np.asarray(hit.u, dtype=np.float64)
     v = np.asarray(hit.v, dtype=np.float64)
     albedo, emission = _albedo(scene, primitive, u, v)
-    geometric, normals = _normals(scene, hit, primitive, directions)
-    normals = _normal_mapped(scene, hit, primitive, directions, normals)
+    geometric, smooth = _normals(scene, hit, primitive, directions)
+    normals = _normal_mapped(scene, hit, primitive, directions, smooth)
+    bumped = None if normals is smooth else np.flatnonzero(np.any(normals != smooth, axis=1))
+    if bumped is not None and not len(bumped):
+        bumped = None
     eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
     origins = points + eps[:, None] * geometric
     irradiance = np.zeros((len(points), 3))
@@ -981,9 +1017,17 @@ def surface(points, directions, hit, scene: ShadingScene,
                 blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
             if blocked is not None:
                 e[idx[blocked]] = 0.0
+        if bumped is not None:       # Cycles' bump shadowing (the base) and validity (layer)
+            e_coat = e.copy()
+            towards = vectors[bumped]
+            e[bumped] *= bump_shadowing(smooth[bumped], normals[bumped], towards)[:, None]
+            e_coat[bumped] *= bump_shadowing(smooth[bumped], normals[bumped], towards,
+                                             diffuse=False)[:, None]
+        else:
+            e_coat = e
         irradiance += e
         if coat is not None:
-            coat.add(vectors, e)                      # vectors: towards the light
+            coat.add(vectors, e_coat)                 # vectors: towards the light
     direct = albedo / np.pi * irradiance
     world_mean = scene.world.mean_radiance()
     if ambient:
@@ -994,7 +1038,7 @@ def surface(points, directions, hit, scene: ShadingScene,
         base = coat.base
     return Surface(direct, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else
-                   np.zeros(0, np.int64), base)
+                   np.zeros(0, np.int64), base, None if bumped is None else smooth)
 
 
 def shade_hits(points, directions, hit, scene: ShadingScene,

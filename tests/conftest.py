@@ -82,3 +82,28 @@ def engine_ext(symplectic_extension):
     e.operators.engine.KEEP_BUFFERS = True
     yield e
     e.operators.engine.KEEP_BUFFERS = False
+
+
+def bump_term(smooth, mapped, to_light) -> float:
+    """Cycles' bump shadowing term for a diffuse closure, one direction at a time,
+    written out from ``bump_shadowing_term`` (kernel/closure/bsdf.h, Blender 5.0, Bump
+    Map Correction on): the reference the vectorised core.shading.bump_shadowing is
+    tested against."""
+    import math
+    ns, n, wi = (tuple(float(c) for c in v) for v in (smooth, mapped, to_light))
+    norm = math.sqrt(sum(c * c for c in wi))
+    wi = tuple(c / norm for c in wi)
+    if ns == n:
+        return 1.0
+    dot = lambda a, b: sum(x * y for x, y in zip(a, b))  # noqa: E731
+    cos_si, cos_sn, cos_ni = dot(ns, wi), dot(ns, n), dot(n, wi)
+    if cos_si * cos_sn * cos_ni < 0.0:
+        return 0.0
+    cos_i, cos_d = abs(cos_si), abs(cos_sn)
+    if cos_d >= 1.0 or cos_i >= 1.0:
+        return 1.0
+    if cos_i < 1e-6:
+        return 0.0
+    alpha2 = min(max(0.125 * (1.0 / cos_d ** 2 - 1.0), 0.0), 1.0)
+    lam = (math.sqrt(1.0 + alpha2 * (1.0 / cos_i ** 2 - 1.0)) - 1.0) / 2.0
+    return 1.0 / (1.0 + lam)

@@ -204,3 +204,94 @@ def test_default_principled_specular_layer(ext, light, roughness):
           report.worst())
     print("\n".join(report.failures()))
     report.check(systematic=0.0)
+
+
+def normal_map_material(name: str, strength: float = 1.0, size: int = 32):
+    """A diffuse material whose Normal comes from a tangent-space normal map (a Non-Color
+    float image of ridges along U and dimples: n = normalize(-a cos(k u), -b sin(k v), 1)
+    encoded as (n + 1) / 2) through a Normal Map node of ``strength``."""
+    w = h = size
+    v, u = (np.mgrid[0:h, 0:w] + 0.5) / size
+    nx = -0.8 * np.cos(2 * np.pi * 3 * u)
+    ny = -0.5 * np.sin(2 * np.pi * 2 * v)
+    n = np.stack([nx, ny, np.ones_like(nx)], axis=-1)
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    px = np.ones((h, w, 4), np.float32)
+    px[:, :, :3] = (n + 1.0) / 2.0
+    image = bpy.data.images.new(f"{name} Normals", w, h, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    image.pixels.foreach_set(px.ravel())
+    mat = cc.diffuse(name)
+    tree = mat.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    nmap = tree.nodes.new("ShaderNodeNormalMap")
+    nmap.space = "TANGENT"
+    nmap.inputs["Strength"].default_value = strength
+    tree.links.new(tex.outputs["Color"], nmap.inputs["Color"])
+    tree.links.new(nmap.outputs["Normal"], tree.nodes["Principled BSDF"].inputs["Normal"])
+    return mat
+
+
+@pytest.mark.parametrize("strength", [1.0, 0.5])
+def test_normal_mapped_plane(ext, strength):
+    """A tangent-space normal map (ridges and dimples, Non-Color float image) on a
+    diffuse plane under a point light: the MikkTSpace tangent frame, the map's decoding
+    and the Normal Map node's Strength as Cycles has them, at 0 bounces."""
+    scene = cc.new_scene(camera=(0.0, -4.0, 3.0), target=(0.0, 0.0, 0.0))
+    cc.add_plane(scene, size=4, rotation=(0.0, 0.0, math.radians(30)), pass_index=1,
+                 material=normal_map_material("Normal Mapped", strength))
+    cc.add_light(scene, "POINT", (1.5, -0.5, 1.2), power=400.0)
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("normal map", strength, report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def red_corner():
+    """A grey floor and a red wall meeting it, a grey ball in the corner, a point light:
+    the floor beside the wall is lit red by the wall's bounce, the wall grey by the
+    floor's."""
+    scene = cc.new_scene(camera=(1.5, -5.5, 2.5), target=(0.0, 0.5, 0.6))
+    cc.add_plane(scene, size=8, material=cc.diffuse("Floor", (0.8, 0.8, 0.8)), pass_index=1)
+    cc.add_plane(scene, size=8, location=(0.0, 1.5, 4.0), rotation=(math.pi / 2, 0.0, 0.0),
+                 material=cc.diffuse("Red Wall", (0.8, 0.1, 0.1)), pass_index=3)
+    cc.add_sphere(scene, radius=0.6, location=(-0.6, 0.6, 0.6), pass_index=2,
+                  material=cc.diffuse("Ball", (0.7, 0.7, 0.7)))
+    return scene
+
+
+def test_one_diffuse_bounce(ext):
+    """Indirect Light with Diffuse Bounces 1 against Cycles' Max Bounces 1 (diffuse 1):
+    the floor reddened by the wall, the ball's dark side lit by both, the shadow filled
+    in. Ours: one cosine-weighted bounce ray per sample through the same tracer, with
+    the lamp's direct light where it lands."""
+    scene = red_corner()
+    cc.add_light(scene, "POINT", (1.5, -1.5, 2.5), power=800.0, shadow_soft_size=0.2)
+    scene.symplectic.indirect_light = True
+    scene.symplectic.diffuse_bounces = 1
+    report = cc.compare(scene, ext, cycles_samples=256, samples=64, bounces=cc.ONE_DIFFUSE,
+                        tile=16)
+    assert not report.warnings, report.warnings
+    print("bounce", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def test_world_light_occluded_at_zero_bounces(ext):
+    """A uniform grey world and no lamp, Indirect Light with Diffuse Bounces 0 against
+    Cycles at 0 bounces: the world light each surface sees, occluded by the ball and
+    the wall (the unoccluded ambient without Indirect Light would not darken the
+    corner or the ball's contact shadow)."""
+    scene = red_corner()
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (
+        0.6, 0.6, 0.6, 1.0)
+    scene.symplectic.indirect_light = True
+    scene.symplectic.diffuse_bounces = 0
+    report = cc.compare(scene, ext, cycles_samples=128, samples=32, bounces=cc.DIRECT,
+                        tile=16)
+    assert not report.warnings, report.warnings
+    print("world", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)

@@ -7,6 +7,7 @@ alpha mix alpha * surface + (1 - alpha) * what lies behind, transparent shadows
 """
 import numpy as np
 import pytest
+from conftest import bump_term
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import secondary as sec
@@ -58,6 +59,12 @@ def down_rays(points, height=5.0):
     return origins, np.tile([0.0, 0.0, -1.0], (len(points), 1))
 
 
+def lit(n, to_light, smooth=(0.0, 0.0, 1.0)):
+    """Lambert's cosine about the mapped normal ``n`` times Cycles' bump shadowing term
+    (the light a normal-mapped diffuse surface takes from a unit direction)."""
+    return max(np.dot(n, to_light), 0.0) * bump_term(smooth, n, to_light)
+
+
 def mapped_normal(colour, strength=1.0, t=(1, 0, 0), n=(0, 0, 1), sign=1.0):
     """Cycles' tangent-space Normal Map node, written out from its definition."""
     c = 2.0 * (np.asarray(colour, np.float32).astype(float) - 0.5)
@@ -100,7 +107,7 @@ def test_a_tilted_normal_map_is_lambert_about_the_tilted_normal(strength, sign):
     for sun in SUNS:
         scene, tris = scene_of([quad()], [mat], [sun], sign=sign)
         res = core.trace(FLAT, o, d, intersect=tris)
-        expected = 3.0 * max(n @ -sun.direction, 0.0) / np.pi
+        expected = 3.0 * lit(n, -sun.direction) / np.pi
         # float64 shading of the same formula: only rounding differs
         np.testing.assert_allclose(shade(res, scene, tris)[:, :3], expected, rtol=1e-6,
                                    atol=1e-7)
@@ -115,13 +122,13 @@ def test_a_normal_map_turns_with_the_tangent_and_to_the_side_seen_from():
     scene, tris = scene_of([quad()], [mat], [sun], tangent=(0, 1, 0))
     res = core.trace(FLAT, o, d, intersect=tris)
     n = mapped_normal(colour, t=(0, 1, 0))
-    np.testing.assert_allclose(shade(res, scene, tris)[:, 0], max(n @ -sun.direction, 0),
+    np.testing.assert_allclose(shade(res, scene, tris)[:, 0], lit(n, -sun.direction),
                                rtol=1e-6)
     # seen from below (rays going up), the mapped normal is turned down with the face
     below = Light(kind="SUN", direction=unit([1, 1, 1]), power=np.pi)
     scene, tris = scene_of([quad()], [mat], [below], tangent=(0, 1, 0))
     res = core.trace(FLAT, o - [0, 0, 10.0], -d, intersect=tris)
-    np.testing.assert_allclose(shade(res, scene, tris)[:, 0], max(-n @ -below.direction, 0),
+    np.testing.assert_allclose(shade(res, scene, tris)[:, 0], lit(-n, -below.direction, (0, 0, -1)),
                                rtol=1e-6)
 
 
@@ -140,7 +147,7 @@ def test_world_space_normal_map_and_its_strength_blend():
             n = unit(c)
             n = unit([0, 0, 1] + (n - [0, 0, 1]) * strength)   # Cycles' linear blend
             np.testing.assert_allclose(shade(res, scene, tris)[:, 0],
-                                       max(n @ -sun.direction, 0), rtol=1e-6)
+                                       lit(n, -sun.direction), rtol=1e-6)
 
 
 def test_object_space_normal_map_goes_through_the_instances_normal_matrix():
@@ -160,7 +167,7 @@ def test_object_space_normal_map_goes_through_the_instances_normal_matrix():
         c = 2 * (np.asarray(colour, np.float32).astype(float) - 0.5)
         c[1:] *= flip
         n = unit(normal_matrix @ c)
-        np.testing.assert_allclose(shade(res, scene, tris)[:, 0], max(n @ -sun.direction, 0),
+        np.testing.assert_allclose(shade(res, scene, tris)[:, 0], lit(n, -sun.direction),
                                    rtol=1e-6)
         # no matrix for the instance: the normal is left as it is
         scene.object_normal_matrices = None
@@ -319,3 +326,70 @@ def test_bad_alpha_and_normal_map_values_are_refused_with_the_field_named():
     with pytest.raises(ValueError, match="triangle_tangent_sign"):
         ShadingScene(materials=[Material()], triangle_material=[0],
                      triangle_tangents=np.zeros((1, 3, 3)))
+
+
+def test_bump_shadowing_is_cycles_term_and_darkens_bumps_past_the_terminator():
+    """core.shading.bump_shadowing against the term written out from Cycles' source
+    (conftest.bump_term), over random tilts and light directions; 0 for light from
+    behind the smooth surface that the bump faces, 1 where the map changes nothing; and what it means: a bump
+    tilted towards a grazing sun is lit less than Lambert about the bump says."""
+    rng = np.random.default_rng(7)
+    smooth = np.tile([0.0, 0.0, 1.0], (400, 1))
+    mapped = np.column_stack([rng.normal(0, 0.6, (400, 2)), np.ones(400)])
+    mapped /= np.linalg.norm(mapped, axis=1, keepdims=True)
+    light = rng.normal(size=(400, 3))
+    light /= np.linalg.norm(light, axis=1, keepdims=True)
+    got = shading.bump_shadowing(smooth, mapped, light)
+    want = [bump_term(s, m, w) for s, m, w in zip(smooth, mapped, light)]
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+    # from behind the smooth surface but in front of the bump: no light leaks through
+    leak = (light[:, 2] < 0) & (np.einsum("ij,ij->i", mapped, light) > 0)
+    assert leak.sum() > 5 and np.all(got[leak] == 0.0)
+    front = light[:, 2] > 0
+    assert np.any(got[front] < 1.0) and np.all(got[front] <= 1.0)  # a smoothing, in [0, 1]
+    assert np.all(shading.bump_shadowing(smooth, smooth, light) == 1.0)
+    # the specular layer takes only the validity test: 0 or 1
+    valid = shading.bump_shadowing(smooth, mapped, light, diffuse=False)
+    assert set(np.unique(valid)) <= {0.0, 1.0}
+    # a grazing sun (5 deg up) on a bump tilted 30 deg towards it
+    n = unit([np.sin(0.52), 0.0, np.cos(0.52)])
+    to_sun = unit([np.cos(0.087), 0.0, np.sin(0.087)])
+    g = shading.bump_shadowing(smooth[:1], n[None], to_sun[None])[0]
+    assert 0.5 < g < 0.95
+
+
+def test_a_normal_mapped_floors_bounce_rays_take_the_bump_term():
+    """The diffuse bounce ray off a normal-mapped floor under a uniform world carries
+    Cycles' bump term at its sampled direction (bsdf_sample multiplies it in): the
+    floor gets albedo * L * E[bump term] (cosine-weighted about the mapped normal), not
+    albedo * L as an unmapped floor does."""
+    colour = (0.5 + 0.5 * np.sin(0.6), 0.5, 0.5 + 0.5 * np.cos(0.6))
+    world = World(color=(1.0, 1.0, 1.0))
+    o, d = down_rays([(0.1 * k, -0.05 * k, 0.0) for k in range(-20, 20)])
+    o, d = np.repeat(o, 64, axis=0), np.repeat(d, 64, axis=0)
+    keys = np.arange(len(o), dtype=np.uint64) * np.uint64(7919)
+    out = {}
+    for label, nm in (("plain", None), ("mapped", constant(colour))):
+        mat = Material(base_color=(0.5, 0.5, 0.5), normal_map=nm)
+        scene, tris = scene_of([quad()], [mat], world=world)
+        res = core.trace(FLAT, o, d, intersect=tris)
+        rays = sec.SecondaryRays(FLAT, diffuse_bounces=0)
+        out[label] = shade(res, scene, tris, secondary=rays, keys=keys)[:, 0].astype(float)
+    np.testing.assert_allclose(out["plain"], 0.5, rtol=1e-6)
+    n = mapped_normal(colour)
+    # E over the cosine lobe about n of the term, with the part below the floor cut
+    # (those bounce rays start into the floor: weight 0), by quadrature
+    th, ph = np.meshgrid((np.arange(200) + 0.5) / 200 * np.pi / 2,
+                         (np.arange(400) + 0.5) / 400 * 2 * np.pi, indexing="ij")
+    t1 = unit(np.cross(n, [0.0, 1.0, 0.0]))
+    t2 = np.cross(n, t1)
+    w = (np.sin(th) * np.cos(ph))[..., None] * t1 + (np.sin(th) * np.sin(ph))[..., None] \
+        * t2 + np.cos(th)[..., None] * n
+    pdf_w = np.cos(th) * np.sin(th) / np.pi * (np.pi / 2 / 200) * (2 * np.pi / 400)
+    terms = np.array([[bump_term((0, 0, 1), n, v) if v[2] > 0 else 0.0 for v in row]
+                      for row in w])
+    expected = 0.5 * float(np.sum(terms * pdf_w))
+    assert expected < 0.49                                   # the term matters here
+    mean = out["mapped"].mean()
+    se = out["mapped"].std() / np.sqrt(len(out["mapped"]))
+    assert abs(mean - expected) < 4.5 * se + 1e-3, (mean, expected, se)

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import bump_term  # noqa: E402
 
 
 bpy = pytest.importorskip("bpy")
@@ -218,7 +219,8 @@ def test_f12_renders_a_normal_map_as_lambert_about_the_mapped_normal(ext):
     c = 2 * (np.float32(colour[:3]).astype(float) - 0.5)
     x, y, z = 0.8 * c[0], 0.8 * c[1], 1 + (c[2] - 1) * 0.8   # Cycles' tangent strength
     n = np.array([x, y, z]) / np.linalg.norm([x, y, z])      # T = +X, B = +Y, N = +Z
-    expected = 2.0 * max(n @ to_sun, 0.0) / np.pi
+    # Lambert about the mapped normal, with Cycles' bump shadowing term
+    expected = 2.0 * max(n @ to_sun, 0.0) * bump_term((0, 0, 1), n, to_sun) / np.pi
     unmapped = 2.0 * to_sun[2] / np.pi
     assert abs(expected - unmapped) > 0.05                   # the map matters here
     rgba = last["rgba"]
