@@ -238,9 +238,9 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Indirect Light", default=DEFAULT_INDIRECT_LIGHT,
         description="Trace diffuse bounce rays, as Cycles' light paths: surfaces are lit "
                     "by the world only where they see it and by each other, along paths "
-                    "bent like the camera rays. Off: the world lights every surface as an "
-                    "unoccluded ambient term (no extra rays: 1.5-1.7x faster in a room "
-                    "or a mirage at 0 bounces, 7x at 4)",
+                    "bent like the camera rays (on by default, as in Cycles). Off: the "
+                    "world lights every surface as an unoccluded ambient term (no extra "
+                    "rays: 1.5-2x faster in a room or a mirage at 0 bounces, 5.7x at 4)",
     )
     diffuse_bounces: IntProperty(
         name="Diffuse Bounces", default=DEFAULT_DIFFUSE_BOUNCES, min=0,

@@ -22,9 +22,11 @@ Limits: what is baked is what a camera ray sees (a Light Path node's "Is Camera 
 is 1); a Sky Texture's sun is a few texels at 1024 x 512 (0.35 deg each, the sun disc
 0.5 deg): its power is kept, its shape is blurred by the bilinear lookup, and it lights
 surfaces only through the ambient mean (no sun shadow). ``render_pre``/``render_post``
-handlers of the user run for the bake's render too. Only on Blender's main thread: F12
-in Blender's window renders in a thread of its own, where the world stays flattened
-with a warning saying so (the sidebar's Render button and ``blender -b`` bake).
+handlers of the user run for the bake's render too. F12 in Blender's window renders in
+a thread of its own, where a nested render would race the window's render state: there
+the World is written to a temporary .blend and a separate Blender in the background
+bakes it the same way (``world_bake_child.py``; about 2-3 s more for its start), which
+leaves the user's session, Render Result included, untouched.
 """
 from __future__ import annotations
 
@@ -42,6 +44,8 @@ BAKE_WIDTH, BAKE_HEIGHT, BAKE_SAMPLES = 1024, 512, 16
 #: Euler XYZ of the panoramic camera: camera -Z -> world +X, camera +Y -> world +Z
 CAMERA_ROTATION = (math.pi / 2, 0.0, -math.pi / 2)
 _TEMP_NAME = "Symplectic World Bake"
+#: seconds the separate Blender of an off-main-thread bake may take
+CHILD_TIMEOUT = 300
 
 
 class WorldBakeError(RuntimeError):
@@ -60,9 +64,10 @@ def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_W
                threads: int = 0) -> np.ndarray:
     """(height, width, 4) float32 linear radiance of ``world`` (alpha 1), row 0 = bottom,
     in ``core.shading.equirectangular_uv``'s orientation, as Cycles renders it at
-    ``frame`` + ``subframe``. ``threads`` 0: Cycles' automatic count. Raises
-    WorldBakeError, also off Blender's main thread (F12 in Blender's window renders in
-    a thread of its own, where a nested render is not safe)."""
+    ``frame`` + ``subframe``. ``threads`` 0: Cycles' automatic count. Off Blender's
+    main thread (F12 in Blender's window renders in a thread of its own, where a nested
+    render is not safe) a separate Blender bakes it (:func:`_bake_in_child`). Raises
+    WorldBakeError."""
     width = _check(width, "width", 2, 16384)
     height = _check(height, "height", 1, 8192)
     samples = _check(samples, "samples", 1, 65536)
@@ -74,11 +79,57 @@ def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_W
             int(threads))
     if threading.current_thread() is not threading.main_thread():
         # Blender starts a render only from its main thread; a render job's thread (F12
-        # in Blender's window) calling the operator would race the UI's own render state
-        raise WorldBakeError("Cycles bakes the world only when the render runs on "
-                             "Blender's main thread: the sidebar's Render button or a "
-                             "command-line render (blender -b), not F12 in the window")
+        # in Blender's window) calling the operator would race the UI's own render
+        # state: there a separate Blender bakes it
+        return _bake_in_child(*args)
     return _bake(*args)
+
+
+def child_command(script: str, args) -> list:
+    """The command that runs ``script`` with ``args`` in a Blender of its own: the
+    Blender executable in the background with factory settings (no user add-ons or
+    startup file), or, under the bpy module (no executable), its Python."""
+    import sys
+    import bpy
+    binary = bpy.app.binary_path
+    if binary and os.path.basename(binary).lower().startswith("blender"):
+        return [binary, "--background", "--factory-startup", "--python-exit-code", "1",
+                "--python", script, "--", *args]
+    return [sys.executable, script, *args]
+
+
+def _bake_in_child(world, frame, subframe, width, height, samples, seed,
+                   threads) -> np.ndarray:
+    """:func:`_bake` in a separate Blender process (``world_bake_child.py``): the World
+    and what it uses (images by absolute path, node groups, its animation) are written
+    to a temporary .blend, baked there, and the map read back."""
+    import subprocess
+    import bpy
+    folder = tempfile.mkdtemp(prefix="symplectic-world-")
+    try:
+        blend = os.path.join(folder, "world.blend")
+        out = os.path.join(folder, "world.npy")
+        bpy.data.libraries.write(blend, {world}, path_remap="ABSOLUTE", fake_user=True)
+        script = os.path.join(os.path.dirname(os.path.abspath(__file__)),
+                              "world_bake_child.py")
+        args = [blend, world.name, out, str(frame), repr(float(subframe)), str(width),
+                str(height), str(samples), str(seed), str(threads)]
+        try:
+            proc = subprocess.run(child_command(script, args), capture_output=True,
+                                  text=True, timeout=CHILD_TIMEOUT)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise WorldBakeError(f"the separate Blender that bakes it did not run ({exc})")
+        if proc.returncode != 0 or not os.path.exists(out):
+            lines = (proc.stderr or proc.stdout or "").strip().splitlines()
+            raise WorldBakeError("the separate Blender that bakes it failed (exit "
+                                 f"{proc.returncode}: {lines[-1] if lines else 'no output'})")
+        pixels = np.load(out)
+        if pixels.shape != (height, width, 4) or not np.all(np.isfinite(pixels)):
+            raise WorldBakeError(f"the separate Blender's map is {pixels.shape}, or not "
+                                 "finite")
+        return pixels.astype(np.float32)
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _bake(world, frame, subframe, width, height, samples, seed, threads) -> np.ndarray:

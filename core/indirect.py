@@ -54,7 +54,7 @@ DEFAULT_DIFFUSE_BOUNCES = 4
 #: Indirect Light of a new scene, off: the unoccluded ambient world of before (the
 #: demos' speed targets, and a closed room at 0 bounces shows unlit walls as black as
 #: the hole's shadow; docs/indirect.md)
-DEFAULT_INDIRECT_LIGHT = False
+DEFAULT_INDIRECT_LIGHT = True
 #: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
 MAX_DIFFUSE_BOUNCES = 16
 #: random-stream dimensions of the bounce direction: clear of the rough lobes' 0, 1 and

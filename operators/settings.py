@@ -33,7 +33,8 @@ PRESET_PROPERTIES = (
     "ground_celsius", "air_celsius", "layer_height", "pressure_hpa", "ground_z",
     "turbulence_kelvin", "turbulence_scale", "wind",
     "mirage_camera_height", "expression",
-    "integrator", "step", "max_steps", "samples",
+    "emitter_velocity", "light_speed",
+    "integrator", "step", "max_steps", "samples", "indirect_light", "diffuse_bounces",
 )
 
 #: The variable a preset file binds to ``bpy.context.scene.symplectic``.

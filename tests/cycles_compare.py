@@ -329,6 +329,11 @@ def compare(scene, ext, cycles_samples: int, samples: int, bounces: dict,
     """Render ``scene`` with both engines, two seeds each (see the module docstring),
     and build the per-region statistics. Ours has noise of its own too: the pixel
     jitter over the pixel's footprint, sampled lights, rough lobes."""
+    # ours at Cycles' bounce count: Indirect Light on, Diffuse Bounces = Cycles' diffuse
+    # bounces within its Max Bounces (0 at DIRECT: the occluded world, no bounce)
+    scene.symplectic.indirect_light = True
+    scene.symplectic.diffuse_bounces = min(bounces.get("diffuse_bounces", 4),
+                                           bounces.get("max_bounces", 12))
     c0 = cycles_render(scene, cycles_samples, 0, bounces)[:, :, :3]
     c1 = cycles_render(scene, cycles_samples, 1, bounces)[:, :, :3]
     c_index = cycles_index(scene)

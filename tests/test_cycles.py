@@ -263,14 +263,13 @@ def red_corner():
 
 
 def test_one_diffuse_bounce(ext):
-    """Indirect Light with Diffuse Bounces 1 against Cycles' Max Bounces 1 (diffuse 1):
+    """Indirect Light with Diffuse Bounces 1 (cc.compare sets ours to Cycles' bounce
+    count) against Cycles' Max Bounces 1 (diffuse 1):
     the floor reddened by the wall, the ball's dark side lit by both, the shadow filled
     in. Ours: one cosine-weighted bounce ray per sample through the same tracer, with
     the lamp's direct light where it lands."""
     scene = red_corner()
     cc.add_light(scene, "POINT", (1.5, -1.5, 2.5), power=800.0, shadow_soft_size=0.2)
-    scene.symplectic.indirect_light = True
-    scene.symplectic.diffuse_bounces = 1
     report = cc.compare(scene, ext, cycles_samples=256, samples=64, bounces=cc.ONE_DIFFUSE,
                         tile=16)
     assert not report.warnings, report.warnings
@@ -287,8 +286,6 @@ def test_world_light_occluded_at_zero_bounces(ext):
     scene = red_corner()
     scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (
         0.6, 0.6, 0.6, 1.0)
-    scene.symplectic.indirect_light = True
-    scene.symplectic.diffuse_bounces = 0
     report = cc.compare(scene, ext, cycles_samples=128, samples=32, bounces=cc.DIRECT,
                         tile=16)
     assert not report.warnings, report.warnings

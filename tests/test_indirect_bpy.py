@@ -64,7 +64,7 @@ def render_mean(ext, scene):
 def test_the_defaults_are_cores_and_checked(ext):
     s = bpy.context.scene.symplectic
     assert s.diffuse_bounces == ext.core.indirect.DEFAULT_DIFFUSE_BOUNCES == 4
-    assert s.indirect_light == ext.core.indirect.DEFAULT_INDIRECT_LIGHT is False
+    assert s.indirect_light == ext.core.indirect.DEFAULT_INDIRECT_LIGHT is True
     settings = ext.operators.settings
     assert settings.check_settings({"diffuse_bounces": 17}) == (
         "Diffuse Bounces must be >= 0 and <= 16, got 17")

@@ -197,6 +197,9 @@ def test_heat_shimmer_shows_the_sky_below_the_horizon(ext):
     core = ext.core
     w, h = 64, 36
     scene = demo("heat_shimmer", w, h)
+    # direct light only: at 1 sample the bounce light's noise moves a road pixel across
+    # the sky-likeness threshold between the two renders; the mirror is the point here
+    scene.symplectic.indirect_light = False
     mirage, _ = render(scene)
     scene.symplectic.phenomenon = 'NONE'
     straight, _ = render(scene)

@@ -335,7 +335,8 @@ def test_scene_box_is_padded_per_axis_by_its_own_extent():
 
 # ------------------------------------------------------------ Diffuse Bounces (issue 13)
 def test_diffuse_bounces_are_checked_and_off_without_indirect_light():
-    assert st.diffuse_bounces({}) is None                    # Indirect Light off
+    assert st.diffuse_bounces({}) == core.indirect.DEFAULT_DIFFUSE_BOUNCES  # on by default
+    assert st.diffuse_bounces({"indirect_light": False}) is None
     assert st.diffuse_bounces({"indirect_light": True}) == core.indirect.DEFAULT_DIFFUSE_BOUNCES
     assert st.diffuse_bounces({"indirect_light": False, "diffuse_bounces": 3}) is None
     assert st.diffuse_bounces({"indirect_light": True, "diffuse_bounces": 3}) == 3

@@ -213,9 +213,11 @@ def test_all_visible_exports_no_masks(ext):
 def _lit_floor(width=24, height=24):
     """A white floor under a sun straight above and a red cube over its middle, seen from
     above: the floor shows S / pi = 1 where lit (a white Lambert surface, sun strength
-    S), 0 in the cube's shadow; the cube's top (1, 0, 0)."""
+    S), 0 in the cube's shadow; the cube's top (1, 0, 0). Direct light only (Indirect
+    Light off): the bounce light would fill the shadow."""
     scene = bpy.context.scene
     scene.render.engine = "SYMPLECTIC"
+    scene.symplectic.indirect_light = False
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     scene.view_settings.view_transform = "Standard"

@@ -292,21 +292,64 @@ def test_f12_bakes_the_world_at_the_frame_rendered(ext, monkeypatch):
     assert scene.frame_current == 4
 
 
-def test_off_the_main_thread_the_world_stays_flattened_with_a_reason():
-    """F12 in Blender's window calls the engine from a render thread: no nested render
-    there; the flattening warnings stay and one more says why."""
+def _in_a_thread(call):
+    """``call()`` in a thread of its own (as F12 in Blender's window runs the engine):
+    its result, or the exception it raised."""
     import threading
+    out = {}
+
+    def run():
+        try:
+            out["value"] = call()
+        except Exception as exc:            # handed back to the test
+            out["error"] = exc
+    worker = threading.Thread(target=run)
+    worker.start()
+    worker.join()
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
+
+
+def test_off_the_main_thread_a_separate_blender_bakes_the_same_map():
+    """F12 in Blender's window calls the engine from a render thread, where no nested
+    render may start: a separate Blender bakes the world from a temporary .blend. Its
+    map is the main thread's (same seed, samples and Cycles), and the user's session
+    gains nothing, not even a Render Result."""
+    scene = bpy.context.scene
+    scene.world = sky_world()
+    here = world_bake.bake_world(scene.world, width=64, height=32, samples=4)
+    before = {kind: sorted(b.name for b in getattr(bpy.data, kind))
+              for kind in ("scenes", "objects", "cameras", "images", "worlds")}
+    there = _in_a_thread(lambda: world_bake.bake_world(scene.world, width=64, height=32,
+                                                       samples=4))
+    assert there.shape == here.shape == (32, 64, 4) and there.dtype == np.float32
+    assert here[:, :, :3].max() > 0.05                     # a sky, not black
+    np.testing.assert_allclose(there, here, rtol=1e-5, atol=1e-6)
+    assert {kind: sorted(b.name for b in getattr(bpy.data, kind)) for kind in before} \
+        == before
+    # through bake_into, as the engine calls it: baked, the flattening warnings gone
+    _w, warnings, flattened = export_of(scene.world)
+    exported = type("E", (), {})()
+    exported.warnings, exported.world_flattened = list(warnings), list(flattened)
+    exported.shading = type("S", (), {"world": "flattened"})()
+    assert flattened and _in_a_thread(lambda: world_bake.bake_into(exported, scene))
+    assert isinstance(exported.shading.world, World) and not exported.warnings
+
+
+def test_a_failed_separate_bake_keeps_the_flattened_world_and_says_why(monkeypatch):
     scene = bpy.context.scene
     scene.world = sky_world()
     _w, warnings, flattened = export_of(scene.world)
     exported = type("E", (), {})()
     exported.warnings, exported.world_flattened = list(warnings), list(flattened)
     exported.shading = type("S", (), {"world": "flattened"})()
-    n_scenes = len(bpy.data.scenes)
-    out = {}
-    worker = threading.Thread(target=lambda: out.update(
-        baked=world_bake.bake_into(exported, scene)))
-    worker.start()
-    worker.join()
-    assert out["baked"] is False and exported.shading.world == "flattened"
-    assert "main thread" in exported.warnings[-1] and len(bpy.data.scenes) == n_scenes
+    import sys
+    monkeypatch.setattr(world_bake, "child_command", lambda script, args: [
+        sys.executable, "-c", "import sys; print('no Cycles here', file=sys.stderr); "
+                              "sys.exit(3)"])
+    assert _in_a_thread(lambda: world_bake.bake_into(exported, scene)) is False
+    assert exported.shading.world == "flattened"
+    assert "separate Blender" in exported.warnings[-1] and "exit 3" in exported.warnings[-1]
+    assert "no Cycles here" in exported.warnings[-1]
+
