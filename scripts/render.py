@@ -49,6 +49,10 @@ def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
     parser.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"),
                         help="image size in pixels (resolution %% is set to 100)")
     parser.add_argument("--samples", type=int, help="rays per pixel")
+    parser.add_argument("--indirect-light", choices=("on", "off"),
+                        help="diffuse bounce light (Render Properties > Indirect Light)")
+    parser.add_argument("--diffuse-bounces", type=int, metavar="N",
+                        help="diffuse bounces with Indirect Light (Cycles' count)")
     parser.add_argument("--method", choices=list(methods) or None, help="integrator")
     parser.add_argument("--step", type=float, help="integration step (0 = automatic)")
     parser.add_argument("--max-steps", type=int, help="steps before a ray is given up")
@@ -151,6 +155,10 @@ def apply_options(scene, args, ext: Extension) -> None:
         scene.render.resolution_percentage = 100
     if args.samples is not None:
         s.samples = args.samples
+    if args.indirect_light:
+        s.indirect_light = args.indirect_light == "on"
+    if args.diffuse_bounces is not None:
+        s["diffuse_bounces"] = args.diffuse_bounces   # unclamped: a bad count is reported
     if args.method:
         s.integrator = args.method.upper()
     if args.step is not None:

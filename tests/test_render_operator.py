@@ -508,6 +508,30 @@ def test_render_script_reports_bad_settings_and_fails(tmp_path):
     assert not (tmp_path / "bad.png").exists()
     proc = _run_script(tmp_path, "--resolution", "8", "6")
     assert proc.returncode == 1 and "--preset must name a demo" in proc.stderr
+    proc = _run_script(tmp_path, "--preset", "heat_shimmer", "--resolution", "8", "6",
+                       "--diffuse-bounces", "17", "--output", "bad.png")
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "Diffuse Bounces must be >= 0 and <= 16, got 17" in proc.stderr
+    assert not (tmp_path / "bad.png").exists()
+
+
+def test_render_script_sets_indirect_light_and_diffuse_bounces(ext):
+    """--indirect-light on/off and --diffuse-bounces N reach the scene's settings (and
+    so the render), over what the preset said."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "render_script_under_test", os.path.join(ROOT, "scripts", "render.py"))
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    scene = demo("heat_shimmer", 8, 6)
+    assert scene.symplectic.indirect_light is True             # the road's preset
+    args = script.parse_args(["--indirect-light", "off", "--diffuse-bounces", "2"])
+    script.apply_options(scene, args, ext=None)
+    assert scene.symplectic.indirect_light is False and scene.symplectic.diffuse_bounces == 2
+    script.apply_options(scene, script.parse_args(["--indirect-light", "on"]), ext=None)
+    assert scene.symplectic.indirect_light is True and scene.symplectic.diffuse_bounces == 2
+    assert ext.operators.settings.diffuse_bounces(
+        ext.operators.settings.settings_from_scene(scene)) == 2
 
 
 # ------------------------------------------------ failures are visible (issue 11)
