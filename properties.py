@@ -16,6 +16,7 @@ from bpy.props import (
 )
 
 from .core import integrators
+from .core.secondary import DEFAULT_COAT_REFLECTIONS
 from .core.indirect import (DEFAULT_DIFFUSE_BOUNCES, DEFAULT_INDIRECT_LIGHT,
                             MAX_DIFFUSE_BOUNCES)
 
@@ -241,6 +242,14 @@ class SymplecticSettings(bpy.types.PropertyGroup):
                     "bent like the camera rays (on by default, as in Cycles). Off: the "
                     "world lights every surface as an unoccluded ambient term (no extra "
                     "rays: 1.5-2x faster in a room or a mirage at 0 bounces, 5.7x at 4)",
+    )
+    coat_reflections: BoolProperty(
+        name="Specular Reflections", default=DEFAULT_COAT_REFLECTIONS,
+        description="Trace what Principled's dielectric specular layer (Specular IOR "
+                    "Level) reflects, through the same field as the camera rays: the sky, "
+                    "the sun and other objects show in glossy paint and floors, lensed, "
+                    "as in Cycles. Off: the layer reflects the world's mean radiance (no "
+                    "extra rays)",
     )
     diffuse_bounces: IntProperty(
         name="Diffuse Bounces", default=DEFAULT_DIFFUSE_BOUNCES, min=0,

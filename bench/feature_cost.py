@@ -12,10 +12,12 @@ Writes bench/feature_cost.json.
 Room (Schwarzschild demo, orbital-plane tracer; secondary rays use it too):
   diffuse walls, hard point light -> + image textures -> + soft shadow (sphere light
   r = 0.1 m) -> + mirror ball -> + glass ball -> the mirror made rough (0.3) -> + indirect
-  light with 1, then 4 diffuse bounces. Bent shadow rays are on in every row (they are
+  light with 1, then 4 diffuse bounces, and both with the specular layer's reflections
+  traced (Specular Reflections). Bent shadow rays are on in every row (they are
   whenever a camera gives the pixel footprint).
 Road (heat-shimmer demo, general tracer through the turbulent layer):
-  Lambert only -> + Principled's specular layer (the demo) -> + indirect light.
+  Lambert only -> + Principled's specular layer -> + its reflections traced -> +
+  indirect light (1 and 4 bounces) -> both.
 """
 import argparse
 import json
@@ -89,8 +91,9 @@ def room_configs(scene):
     mirror_bsdf = principled(objects["Mirror Ball"].material_slots[0].material)
 
     def state(textures=False, soft=False, mirror=False, glass=False, rough=False,
-              bounces=None):
+              bounces=None, coat=False):
         def apply():
+            scene.symplectic.coat_reflections = coat
             scene.symplectic.indirect_light = bounces is not None
             if bounces is not None:
                 scene.symplectic.diffuse_bounces = bounces
@@ -117,8 +120,12 @@ def room_configs(scene):
             ("+ mirror ball", state(textures=True, soft=True, mirror=True)),
             ("+ glass ball", state(textures=True, soft=True, mirror=True, glass=True)),
             ("mirror made rough (0.3)", state(True, True, True, True, rough=True)),
+            ("+ specular layer reflections traced", state(True, True, True, True, True,
+                                                          coat=True)),
             ("+ indirect light, 1 diffuse bounce", state(True, True, True, True, True, 1)),
-            ("+ indirect light, 4 diffuse bounces", state(True, True, True, True, True, 4))]
+            ("+ indirect light, 4 diffuse bounces", state(True, True, True, True, True, 4)),
+            ("+ both: 4 bounces and traced reflections", state(True, True, True, True, True,
+                                                               4, coat=True))]
 
 
 def road_configs(scene):
@@ -129,8 +136,9 @@ def road_configs(scene):
               for m in bpy.data.materials if m.node_tree is not None
               and any(n.type == "BSDF_PRINCIPLED" for n in m.node_tree.nodes)}
 
-    def state(layer, bounces=None):
+    def state(layer, bounces=None, coat=False):
         def apply():
+            scene.symplectic.coat_reflections = coat
             scene.symplectic.indirect_light = bounces is not None
             if bounces is not None:
                 scene.symplectic.diffuse_bounces = bounces
@@ -141,7 +149,10 @@ def road_configs(scene):
 
     return [("Lambert only (Specular IOR Level 0)", state(False)),
             ("+ specular layer (the demo)", state(True)),
-            ("+ indirect light, 1 diffuse bounce", state(True, 1))]
+            ("+ specular layer reflections traced", state(True, coat=True)),
+            ("+ indirect light, 1 diffuse bounce", state(True, 1)),
+            ("+ indirect light, 4 diffuse bounces", state(True, 4)),
+            ("+ both: 4 bounces and traced reflections", state(True, 4, coat=True))]
 
 
 def main():

@@ -148,6 +148,54 @@ class Layer:
         # a white (or grey) tint: F and the compensation are one number per row
         self.grey = bool(np.all(self.f0 == self.f0[:, :1]))
 
+    def take(self, idx) -> "Layer":
+        """The layer at hit rows ``idx`` (indices into the N hits), for sampling its
+        reflection (:meth:`sample`; the gathered highlights are not carried)."""
+        idx = np.asarray(idx, np.int64)
+        if self.rows is None:
+            sub, rows = idx, None
+        else:
+            pos = np.full(len(self.base), -1, np.int64)
+            pos[self.rows] = np.arange(len(self.rows))
+            sub = pos[idx]
+            rows = np.flatnonzero(sub >= 0)
+            sub = sub[rows]
+        return Layer(rows, self.v[sub], self.n[sub], self.alpha[sub], self.eta[sub],
+                     self.f0[sub], self.energy[sub], self.albedo[idx], self.base[idx])
+
+    def sample(self, u1, u2):
+        """One sample of the layer's reflection per layer row: (M,3) unit directions and
+        (M,3) weights. The microfacet normal is drawn from GGX's visible normals (Heitz
+        2018, as ``core.secondary``'s rough mirrors; roughness 0: the shading normal),
+        the view mirrored about it, weighted by the remapped dielectric Fresnel at it
+        (as the highlights), Smith's G2/G1 and the multiple-scattering factor, so the
+        weight's mean over the lobe is the layer's albedo (Cycles' model; the same
+        estimate of the light it reflects that Cycles' glossy sampling makes). A sample
+        below the shading normal carries nothing. ``u1``, ``u2``: (M,) uniforms."""
+        from .secondary import basis, reflect, sample_visible_normal
+        n, v = self.n, self.v
+        h = n.copy()
+        rough = np.flatnonzero(self.alpha > 0)
+        if len(rough):
+            tx, ty = basis(n[rough])
+            vr = v[rough]
+            v_local = np.stack([_dot(vr, tx), _dot(vr, ty), _dot(vr, n[rough])], axis=1)
+            hl = sample_visible_normal(v_local, self.alpha[rough], np.asarray(u1)[rough],
+                                       np.asarray(u2)[rough])
+            h[rough] = hl[:, :1] * tx + hl[:, 1:2] * ty + hl[:, 2:] * n[rough]
+        cos_vh = np.clip(_dot(v, h), 0.0, 1.0)
+        d = reflect(-v, h)
+        cos_d = _dot(d, n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.where(self.alpha > 0, (1.0 + self.lam_v) / (
+                1.0 + self.lam_v + smith_lambda(cos_d, self.alpha)), 1.0)
+            f = fresnel_dielectric(cos_vh, self.eta)
+            s = np.clip(np.where(self.f0_real < 1, (f - self.f0_real) / (1.0 - self.f0_real),
+                                 1.0), 0.0, 1.0)
+        g = np.where((cos_d > 0) & (self.cos_v > 0), g, 0.0)
+        fres = self.f0 + (1.0 - self.f0) * s[:, None]
+        return d, fres * self.energy * g[:, None]
+
     def _take(self, a):
         a = np.asarray(a, float)
         return a if self.rows is None else a[self.rows]

@@ -76,6 +76,20 @@ MAX_DEPTH_LIMIT = 16
 TRANSPARENT_DEPTH_LIMIT = 1024
 #: branches whose throughput (largest channel) falls below this are not traced
 MIN_WEIGHT = 1.0 / 256
+#: the specular layer's reflection is traced at a hit with probability
+#: min(1, A / COAT_SELECT) (A: the layer's albedo there, largest channel, times the
+#: dielectric weight), its weight divided by that probability (Russian roulette: the
+#: mean is unchanged): a layer at normal incidence (A = 0.04) sends a ray from one hit
+#: in six, a grazing one (A >= 0.25) from every hit
+COAT_SELECT = 0.25
+#: random-stream dimensions of the layer's reflection: visible normal (2), selection
+COAT_DIMENSIONS = (1002, 1003, 1004)
+#: Specular Reflections of a new Blender scene: on, as Cycles traces the layer (the
+#: core's own SecondaryRays default stays off: the world's mean, as before)
+DEFAULT_COAT_REFLECTIONS = True
+#: ``_child`` branch of a layer reflection's stream (0, 1 reflected, refracted; 2 bounce
+#: and alpha continuation)
+COAT_BRANCH = 4
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -259,7 +273,7 @@ class SecondaryRays:
                  transparent_depth: int = shading.TRANSPARENT_MAX_BOUNCES,
                  glossy: Optional[Callable] = None, transmission: Optional[Callable] = None,
                  diffuse: Optional[Callable] = None, diffuse_bounces=None,
-                 pixel_angle=None, bounds=None, samples=1):
+                 pixel_angle=None, bounds=None, samples=1, coat_reflections: bool = False):
         if trace is None:
             from .tracer import trace
         if not callable(trace):
@@ -311,6 +325,15 @@ class SecondaryRays:
         if isinstance(samples, bool) or not float(samples).is_integer() or samples < 1:
             raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
         self.samples = int(samples)
+        if not isinstance(coat_reflections, (bool, np.bool_)):
+            raise ValueError("coat_reflections must be True or False, got "
+                             f"{coat_reflections!r}")
+        self.coat_reflections = bool(coat_reflections)
+
+    def traces_coat(self, scene) -> bool:
+        """Whether the specular layer's reflection is traced in ``scene`` (asked for, and
+        some material has a layer); else the layer reflects the world's mean."""
+        return self.coat_reflections and scene.coated
 
     @property
     def active(self) -> bool:
@@ -342,8 +365,9 @@ class SecondaryRays:
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
         rows = np.flatnonzero((metallic > 0) | (transmission > 0))
+        coat = self._coat_rays(points, surf, keys, throughput, metallic, transmission)
         if not len(rows):
-            return _no_rays()
+            return _no_rays() if coat is None else coat
         m = metallic[rows]
         t = transmission[rows]
         alpha = np.array([mat.roughness for mat in mats])[surf.material[rows]] ** 2
@@ -390,7 +414,7 @@ class SecondaryRays:
         weight = np.concatenate([w_r, w_t])
         through = throughput[parent] * np.max(weight, axis=1)
         keep = through > self.min_weight
-        return Spawned(parent=parent[keep],
+        rays = Spawned(parent=parent[keep],
                        kind=np.repeat(np.array([0, 1], np.int8), len(rows))[keep],
                        origins=np.concatenate([points[rows] + offset,
                                                points[rows] - offset])[keep],
@@ -398,6 +422,43 @@ class SecondaryRays:
                        weight=weight[keep], throughput=through[keep],
                        keys=np.concatenate([_child(keys[rows], 0),
                                             _child(keys[rows], 1)])[keep])
+        return rays if coat is None else _join(rays, coat)
+
+    def _coat_rays(self, points, surf, keys, throughput, metallic, transmission):
+        """The traced reflections of Principled's dielectric specular layer (kind 0, as
+        a mirror's: Glossy visibility), or None when not asked for or no hit has a
+        layer. A hit sends one with probability min(1, A / COAT_SELECT), weighted
+        (1 - m)(1 - t) x the layer's sample weight (``principled.Layer.sample``) / that
+        probability; the world's mean in the layer is then left out
+        (``shading.surface(coat_world=False)``)."""
+        layer = getattr(surf, "coat", None)
+        if not self.coat_reflections or layer is None:
+            return None
+        dielectric = (1 - metallic) * (1 - transmission)
+        a = np.max(layer.albedo, axis=1) * dielectric
+        cand = np.flatnonzero(a > 0)
+        if not len(cand):
+            return None
+        p = np.minimum(a[cand] / COAT_SELECT, 1.0)
+        pick = _uniform(keys[cand], COAT_DIMENSIONS[2]) < p
+        cand, p = cand[pick], p[pick]
+        if not len(cand):
+            return None
+        sub = layer.take(cand)
+        if sub.rows is not None:            # every candidate has a layer (A > 0)
+            cand, p = cand[sub.rows], p[sub.rows]
+            sub = layer.take(cand)
+        d, w = sub.sample(_uniform(keys[cand], COAT_DIMENSIONS[0]),
+                          _uniform(keys[cand], COAT_DIMENSIONS[1]))
+        ng = surf.geometric[cand]
+        w = w * ((dielectric[cand] / p) * (_dot(d, ng) > 0))[:, None]
+        eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[cand]), axis=1))
+        through = throughput[cand] * np.max(w, axis=1)
+        keep = through > self.min_weight
+        return Spawned(parent=cand[keep], kind=np.zeros(int(keep.sum()), np.int8),
+                       origins=(points[cand] + eps[:, None] * ng)[keep],
+                       directions=d[keep], weight=w[keep], throughput=through[keep],
+                       keys=_child(keys[cand], COAT_BRANCH)[keep])
 
     def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None,
                    offset=None):
@@ -408,8 +469,29 @@ class SecondaryRays:
         options = self.trace_options
         if offset is not None and getattr(self.trace, "accepts_path_offset", False):
             options = dict(options, path_offset=offset)
-        return self.trace(self.field, rays.origins, rays.directions, intersect=scene,
-                          **options)
+        from . import indirect
+        ok = (np.ones(len(rays.origins), bool) if getattr(self.field, "name", "") == "flat"
+              else indirect.startable(self.field, rays.origins))
+        if ok.all():
+            return self.trace(self.field, rays.origins, rays.directions, intersect=scene,
+                              **options)
+        # a surface where no ray can start in the field (a medium's index undefined
+        # there): its rays go on straight, as the diffuse bounces' do (core.indirect)
+        from .fields import flat
+        from .result import TraceResult
+        from .tracer import trace as straight_trace
+        result = TraceResult.empty(len(ok))
+        bad = np.flatnonzero(~ok)
+        indirect.merge_results(result, straight_trace(
+            flat(), rays.origins[bad], rays.directions[bad], intersect=scene), bad)
+        good = np.flatnonzero(ok)
+        if len(good):
+            if "path_offset" in options:
+                options = dict(options, path_offset=np.asarray(offset)[good])
+            indirect.merge_results(result, self.trace(
+                self.field, rays.origins[good], rays.directions[good], intersect=scene,
+                **options), good)
+        return result
 
     # ------------------------------------------------------------------- shading
     def surface(self, points, directions, hit, scene, intersect=None, shadows=True,
@@ -426,7 +508,8 @@ class SecondaryRays:
         if self.active:
             return self.surface_indirect(points, directions, hit, scene, intersect, shadows,
                                          keys, depth, throughput, diffuse_depth, distance)
-        surf = shading.surface(points, directions, hit, scene, intersect, shadows, keys=keys)
+        surf = shading.surface(points, directions, hit, scene, intersect, shadows, keys=keys,
+                               coat_world=not self.traces_coat(scene))
         mats = scene.materials
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
@@ -534,7 +617,7 @@ class SecondaryRays:
         lhit = hit.take(rows)
         surf = shading.surface(points[rows], directions[rows], lhit, scene, intersect,
                                shadows, keys=keys[rows], ambient=bounces is None,
-                               occluded=occluded)
+                               occluded=occluded, coat_world=not self.traces_coat(scene))
         mats = scene.materials
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
@@ -542,7 +625,7 @@ class SecondaryRays:
         colour[rows] = surf.diffuse * diffuse_w[:, None] + surf.emission
         parts = []
         specular = np.flatnonzero((depth - dd[rows]) < self.max_depth)
-        if len(specular) and scene.specular:
+        if len(specular) and (scene.specular or self.traces_coat(scene)):
             rays = self.spawn(points[rows[specular]], directions[rows[specular]],
                               lhit.take(specular), scene, keys[rows[specular]],
                               _take_surface(surf, specular), through[rows[specular]])
@@ -656,7 +739,15 @@ def _take_surface(surf, idx):
                              ("diffuse", "emission", "albedo", "geometric", "normal",
                               "material")),
                            None if surf.base is None else surf.base[idx],
-                           None if surf.smooth is None else surf.smooth[idx])
+                           None if surf.smooth is None else surf.smooth[idx],
+                           None if surf.coat is None else surf.coat.take(idx))
+
+
+def _join(*parts) -> "Spawned":
+    """One Spawned of several, in order."""
+    return Spawned(*(np.concatenate([getattr(p, f) for p in parts]) for f in
+                     ("parent", "kind", "origins", "directions", "weight", "throughput",
+                      "keys")))
 
 
 def _take_result(res, mask):

@@ -193,7 +193,8 @@ class Material:
 
     @property
     def specular(self) -> bool:
-        """Whether the material needs secondary rays (metallic or transmission > 0)."""
+        """Whether the material needs secondary rays (metallic or transmission > 0; the
+        specular layer's reflection is traced only when asked, :attr:`ShadingScene.coated`)."""
         return self.metallic > 0 or self.transmission > 0
 
     @property
@@ -370,6 +371,11 @@ class ShadingScene:
     def specular(self) -> bool:
         """Whether any material needs secondary rays (:mod:`core.secondary`)."""
         return any(m.specular for m in self.materials)
+
+    @property
+    def coated(self) -> bool:
+        """Whether any material has Principled's dielectric specular layer."""
+        return any(m.coat for m in self.materials)
 
     @property
     def see_through(self) -> bool:
@@ -907,7 +913,9 @@ class Surface:
     from, ``material`` (N,) the index into ``ShadingScene.materials``, ``base`` (N,) the
     weight the specular layer leaves the diffuse base (None: no layer, 1), which the
     diffuse bounce light under the layer takes too, ``smooth`` the shading normals before
-    a normal map turned them (None: no map changed any), for :func:`bump_shadowing`."""
+    a normal map turned them (None: no map changed any), for :func:`bump_shadowing`,
+    ``coat`` the specular layer itself (:class:`core.principled.Layer`), whose
+    reflection :mod:`core.secondary` traces when asked to."""
 
     diffuse: np.ndarray
     emission: np.ndarray
@@ -917,6 +925,7 @@ class Surface:
     material: np.ndarray
     base: Optional[np.ndarray] = None
     smooth: Optional[np.ndarray] = None
+    coat: object = None           # the specular layer (core.principled.Layer), or None
 
 
 def material_index(scene: ShadingScene, primitive) -> np.ndarray:
@@ -958,7 +967,8 @@ def bump_shadowing(smooth, mapped, towards, diffuse: bool = True) -> np.ndarray:
 
 def surface(points, directions, hit, scene: ShadingScene,
             intersect: Optional[Callable] = None, shadows: bool = True,
-            keys=None, ambient: bool = True, occluded: Optional[Callable] = None) -> Surface:
+            keys=None, ambient: bool = True, occluded: Optional[Callable] = None,
+            coat_world: bool = True) -> Surface:
     """The diffuse layer at hit points: direct light + ambient, plus emission, albedo and
     normals (what :mod:`core.secondary` mixes with the specular layers).
 
@@ -968,7 +978,9 @@ def surface(points, directions, hit, scene: ShadingScene,
     ``2 + 2 k`` and ``3 + 2 k`` for the k-th light (0 and 1 are the rough surfaces').
     ``ambient`` False leaves out the unoccluded world term (diffuse bounces see the
     world instead, ``core.indirect``); ``occluded(rows, origins, vectors, tmax)`` ->
-    blocked replaces the straight shadow test (``core.indirect.BentShadows``)."""
+    blocked replaces the straight shadow test (``core.indirect.BentShadows``).
+    ``coat_world`` False leaves out the world's mean radiance in the specular layer
+    (its reflection is traced instead: ``SecondaryRays(coat_reflections=True)``)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     directions = _normalise(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
     primitive = np.asarray(hit.primitive, dtype=np.int64)
@@ -1034,11 +1046,11 @@ def surface(points, directions, hit, scene: ShadingScene,
         direct = direct + albedo * world_mean
     base = None
     if coat is not None:       # the specular layer over the diffuse base (core.principled)
-        direct = coat.over(direct, world_mean)
+        direct = coat.over(direct, world_mean if coat_world else 0.0)
         base = coat.base
     return Surface(direct, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else
-                   np.zeros(0, np.int64), base, None if bumped is None else smooth)
+                   np.zeros(0, np.int64), base, None if bumped is None else smooth, coat)
 
 
 def shade_hits(points, directions, hit, scene: ShadingScene,
@@ -1148,7 +1160,9 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     if len(hit_rows):
         hits = result.hit.take(hit_rows)
         position = np.asarray(result.position, dtype=np.float64).reshape(-1, 3)[hit_rows]
-        if secondary is not None and (scene.specular or getattr(secondary, "active", False)):
+        if secondary is not None and (scene.specular or getattr(secondary, "active", False)
+                                      or getattr(secondary, "traces_coat",
+                                                 lambda _s: False)(scene)):
             ray_keys = secondary.keys(n) if keys is None else np.asarray(keys, np.uint64)
             extra = {}
             if getattr(secondary, "active", False):

@@ -64,7 +64,7 @@ class RenderJob:
                  frequency_shift=False, shadow_intersect=None,
                  secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
                  motion=None, ray_intersectors=None, diffuse_bounces=None,
-                 pixel_angle=None, scene_bounds=None):
+                 pixel_angle=None, scene_bounds=None, coat_reflections=False):
         """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
         object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
         ``transparent``: Film Transparent, samples that escape to the world get alpha 0
@@ -90,7 +90,8 @@ class RenderJob:
         ``diffuse_bounces`` (None: the unoccluded ambient world) and ``pixel_angle``
         (None: straight shadow rays), ``scene_bounds`` (the (2,3) box of the scene's
         triangles: where straight segments end): ``core.indirect`` via
-        ``SecondaryRays``."""
+        ``SecondaryRays``; ``coat_reflections``: trace the reflection of Principled's
+        specular layer (``SecondaryRays(coat_reflections=)``)."""
         self.field = field
         self.width, self.height, self.samples = int(width), int(height), int(samples)
         pixels = self.width * self.height
@@ -121,7 +122,8 @@ class RenderJob:
         # reflections and refractions: the camera rays' tracer, options and field, the
         # whole scene (Clip Start, like Clip End, is the camera's only)
         indirect = dict(diffuse_bounces=diffuse_bounces, pixel_angle=pixel_angle,
-                        bounds=scene_bounds, samples=self.samples)
+                        bounds=scene_bounds, samples=self.samples,
+                        coat_reflections=bool(coat_reflections))
         if ray_intersectors is None:
             self.secondary = SecondaryRays(field, self.trace, self.trace_options,
                                            self.shadow_intersect, max_depth=secondary_depth,

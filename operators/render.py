@@ -165,6 +165,8 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
                     disk=plan.disk, disk_geometry=disk_geometry, motion=motion,
                     ray_intersectors=ray_intersectors,
                     diffuse_bounces=settings_mod.diffuse_bounces(settings),
+                    coat_reflections=bool(settings.get(
+                        "coat_reflections", core.secondary.DEFAULT_COAT_REFLECTIONS)),
                     pixel_angle=camera_model.pixel_angle(),
                     scene_bounds=(settings_mod.padded_bounds(exported.triangles)
                                   if len(exported.triangles) else None))

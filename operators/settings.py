@@ -35,6 +35,7 @@ PRESET_PROPERTIES = (
     "mirage_camera_height", "expression",
     "emitter_velocity", "light_speed",
     "integrator", "step", "max_steps", "samples", "indirect_light", "diffuse_bounces",
+    "coat_reflections",
 )
 
 #: The variable a preset file binds to ``bpy.context.scene.symplectic``.

@@ -334,6 +334,11 @@ def compare(scene, ext, cycles_samples: int, samples: int, bounces: dict,
     scene.symplectic.indirect_light = True
     scene.symplectic.diffuse_bounces = min(bounces.get("diffuse_bounces", 4),
                                            bounces.get("max_bounces", 12))
+    # the specular layer's reflection is a glossy bounce: traced when Cycles traces one
+    # (at 0 bounces Cycles' layer sees only the lights and the world by light sampling,
+    # and no case lights the layer with the world)
+    scene.symplectic.coat_reflections = min(bounces.get("glossy_bounces", 4),
+                                            bounces.get("max_bounces", 12)) > 0
     c0 = cycles_render(scene, cycles_samples, 0, bounces)[:, :, :3]
     c1 = cycles_render(scene, cycles_samples, 1, bounces)[:, :, :3]
     c_index = cycles_index(scene)

@@ -292,3 +292,24 @@ def test_world_light_occluded_at_zero_bounces(ext):
     print("world", report.labels(), report.mask_mismatches, report.worst())
     print("\n".join(report.failures()))
     report.check(systematic=0.0)
+
+
+@pytest.mark.parametrize("roughness", [0.0, 0.3])
+def test_default_principled_reflects_the_room_in_its_specular_layer(ext, roughness):
+    """A default Principled ball (Specular IOR Level 0.5, IOR 1.5) among emitters, at
+    roughness 0 and 0.3: its dielectric layer reflects the emitting walls (Cycles'
+    glossy bounces 4; ours Specular Reflections on, the layer's reflection traced with
+    Russian roulette). Without it the layer would show only the world's mean (black
+    here) and the ball would be too dark wherever it mirrors a wall."""
+    scene = cc.new_scene(camera=(0.0, -6.0, 1.5), target=(0.0, 0.0, 0.6))
+    emissive_room(scene)
+    cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2,
+                  material=cc.principled("Coated", (0.7, 0.3, 0.2), Roughness=roughness,
+                                         Specular_IOR_Level=0.5))
+    assert scene.symplectic.coat_reflections is True          # the default
+    report = cc.compare(scene, ext, cycles_samples=256, samples=32, bounces=cc.MIRROR)
+    assert not report.warnings, report.warnings
+    print("coat reflection", roughness, report.labels(), report.mask_mismatches,
+          report.worst({2}))
+    print("\n".join(report.failures(labels={2})))
+    report.check(systematic=0.0)

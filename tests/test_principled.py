@@ -298,3 +298,96 @@ def test_metallic_mix_weights_the_layer_like_the_base():
     rays = secondary.SecondaryRays(field=None, trace=lambda *a, **k: None, max_depth=0)
     colour = rays.surface(points, dirs, hits, scene)
     assert colour == pytest.approx(0.7 * surf.diffuse, rel=1e-12)
+
+
+# ------------------------------------------- the layer's reflection, traced (issue 13)
+
+@pytest.mark.parametrize("rough,mu", [(0.5, 0.7), (0.3, 0.4), (0.8, 1.0)])
+def test_sampled_reflection_weight_averages_to_the_lobes_albedo(rough, mu):
+    """Layer.sample (a GGX visible normal, the view mirrored about it, weighted by the
+    remapped Fresnel, G2/G1 and the multiple-scattering factor) is an unbiased estimate
+    of the light the lobe reflects: its mean weight under uniform light is the
+    compensated lobe (Layer.reflect, what the highlights use) integrated over the
+    hemisphere in solid angle."""
+    d, w = hemisphere(200)
+    lay = coat_layer(rough, mu, n=len(d))
+    quadrature = np.sum(lay.reflect(d, np.repeat(d[:, 2:3], 3, axis=1)) * w[:, None], axis=0)
+    k = 700                                            # a stratified k x k grid of (u1, u2)
+    u1, u2 = np.meshgrid((np.arange(k) + 0.5) / k, (np.arange(k) + 0.5) / k)
+    sampler = coat_layer(rough, mu, n=k * k)
+    dirs, weight = sampler.sample(u1.ravel(), u2.ravel())
+    np.testing.assert_allclose(np.linalg.norm(dirs, axis=1), 1.0, rtol=1e-12)
+    assert np.all(weight[dirs[:, 2] <= 0] == 0)        # nothing below the surface
+    np.testing.assert_allclose(weight.mean(axis=0), quadrature, rtol=3e-3)
+    # and it is close to the albedo estimate A that the base's weight 1 - A uses
+    np.testing.assert_allclose(weight.mean(axis=0), sampler.albedo[0], rtol=0.02)
+
+
+def coated_floor_rays(mu, n):
+    """Camera rays from above onto the z = 0 floor at view cosine ``mu``."""
+    d = -view(mu)
+    points = np.zeros((n, 3))
+    return points - 5.0 * d, np.tile(d, (n, 1))
+
+
+def floor_scene(material, world):
+    from symplectic_raytracing.core.intersect import TriangleIntersector
+    tri = np.array([[[-50, -50, 0], [50, -50, 0], [50, 50, 0]],
+                    [[-50, -50, 0], [50, 50, 0], [-50, 50, 0]]], float)
+    scene = ShadingScene([material], [0, 0], world=world)
+    return scene, TriangleIntersector(tri)
+
+
+def test_a_traced_mirror_layer_reflects_the_world_in_its_mirror_direction():
+    """A black base under a roughness 0 layer (IOR 1.5) seen at a grazing cosine 0.2
+    (A = F = 0.25 or more: every hit sends its ray, no roulette): the pixel is exactly
+    F(mu) times the world's radiance in the mirror direction; with the reflection not
+    traced it is the layer's albedo estimate A (F within 1 %) times the world's mean
+    radiance instead."""
+    from symplectic_raytracing import core
+    h, w = 8, 16
+    sky = np.ones((h, w, 4), np.float32)
+    sky[:, :, 0] = np.linspace(0.1, 2.0, h)[:, None]       # redder towards the zenith
+    sky[:, :, 1] = np.linspace(0.0, 1.0, w)[None, :]
+    world = World(color=(0, 0, 0), texture=sky)
+    mat = Material(base_color=(0, 0, 0), roughness=0.0, specular_ior_level=0.5)
+    scene, tris = floor_scene(mat, world)
+    mu = 0.2
+    o, d = coated_floor_rays(mu, 4)
+    flat = core.fields.flat()
+    res = core.trace(flat, o, d, intersect=tris)
+    traced = secondary.SecondaryRays(flat, intersect=tris, coat_reflections=True)
+    rgb = shading.shade(res, scene, tris, secondary=traced)[:, :3].astype(float)
+    f = float(secondary.fresnel_dielectric(np.array([mu]), 1.5)[0])
+    assert f > 0.25
+    mirror = d * [1, 1, -1]
+    np.testing.assert_allclose(rgb, f * world.radiance(mirror), rtol=1e-6)
+    mean = shading.shade(res, scene, tris, secondary=secondary.SecondaryRays(
+        flat, intersect=tris))[:, :3].astype(float)
+    a = coat_layer(0.0, mu, base=(0, 0, 0)).albedo[0]      # the tables' A: F within 1 %
+    assert abs(a[0] / f - 1) < 0.01
+    np.testing.assert_allclose(mean, a * world.mean_radiance()[None, :].repeat(4, 0),
+                               rtol=1e-6)
+
+
+def test_traced_rough_layer_under_a_uniform_world_averages_to_the_layers_light():
+    """Roughness 0.4, view cosine 0.8 (A about 0.05: one hit in five sends a ray, its
+    weight raised five-fold): under a uniform world of radiance 1 the pixels average
+    the base (1 - A) x albedo plus the sampled lobe's albedo, which is the world-mean
+    path's value within the 1 % of Cycles' albedo estimate."""
+    from symplectic_raytracing import core
+    mat = Material(base_color=(0.5, 0.5, 0.5), roughness=0.4, specular_ior_level=0.5)
+    scene, tris = floor_scene(mat, World(color=(1.0, 1.0, 1.0)))
+    o, d = coated_floor_rays(0.8, 40000)
+    flat = core.fields.flat()
+    res = core.trace(flat, o, d, intersect=tris)
+    traced = secondary.SecondaryRays(flat, intersect=tris, coat_reflections=True)
+    keys = traced.keys(len(o))
+    rgb = shading.shade(res, scene, tris, secondary=traced, keys=keys)[:, 0].astype(float)
+    lay = coat_layer(0.4, 0.8, base=(0.5, 0.5, 0.5))
+    mean_path = float(lay.base[0] * 0.5 + lay.albedo[0, 0])
+    se = rgb.std() / np.sqrt(len(rgb))
+    picked = np.mean(rgb > np.median(rgb) + 1e-6)
+    assert 0.1 < picked < 0.35                                # the roulette's share
+    assert abs(rgb.mean() - mean_path) < 4.5 * se + 0.01 * lay.albedo[0, 0], (
+        rgb.mean(), mean_path, se)

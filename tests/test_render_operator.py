@@ -197,9 +197,11 @@ def test_heat_shimmer_shows_the_sky_below_the_horizon(ext):
     core = ext.core
     w, h = 64, 36
     scene = demo("heat_shimmer", w, h)
-    # direct light only: at 1 sample the bounce light's noise moves a road pixel across
-    # the sky-likeness threshold between the two renders; the mirror is the point here
+    # direct light only: at 1 sample the noise of the bounce light and of the specular
+    # layer's traced reflection moves road pixels across the sky-likeness threshold
+    # between the two renders; the mirage's mirror is the point here
     scene.symplectic.indirect_light = False
+    scene.symplectic.coat_reflections = False
     mirage, _ = render(scene)
     scene.symplectic.phenomenon = 'NONE'
     straight, _ = render(scene)

@@ -402,3 +402,26 @@ def test_render_job_renders_a_mirror_and_stays_picklable():
     one = RenderJob(core.fields.flat(), origins, d, w, h, 2, {}, intersect, scene)
     one.run()
     np.testing.assert_array_equal(one.rgba, job.rgba)    # slicing changes nothing
+
+
+def test_rays_that_cannot_start_in_the_medium_go_on_straight():
+    """A mirror 3 m above the paper mirage's camera height, where its index formula has
+    no real value (m < 0 above z' = 1.4; the preset bends nothing above z' = 0.5): the
+    reflected rays cannot start in the field, so they are traced straight, as a diffuse
+    bounce from there is, and the mirror shows the sky along its mirror direction
+    (the render used to stop with "refractive index must be finite")."""
+    field = core.fields.medium(core.profiles.paper_mirage(camera_height=1.0))
+    from symplectic_raytracing.core import indirect
+    assert not indirect.startable(field, [[0.0, 0.0, 3.0 - 1e-6]])[0]
+    sky = World(color=(0.2, 0.4, 0.6), strength=2.0)
+    intersect = PlaneIntersector((0, 0, -1), -3.0)          # facing down, at z = 3
+    scene = scene_of(MIRROR, world=sky)
+    origins, directions = [[0.0, 0.0, 1.0]] * 3, unit([[0.3, 0.1, 1], [0, 0, 1],
+                                                       [-0.2, 0.4, 1]])
+    flat = core.fields.flat()
+    res = core.trace(flat, origins, directions, intersect=intersect)
+    bounces = sec.SecondaryRays(field, intersect=intersect)
+    rgb = shade(res, scene, intersect, secondary=bounces)[:, :3]
+    # the reflection points down, into the sky-less scene below: the plane z = 3 seen
+    # from its back, i.e. the world in the mirrored direction (no other geometry)
+    np.testing.assert_allclose(rgb, np.tile([0.4, 0.8, 1.2], (3, 1)), rtol=1e-7)

@@ -198,6 +198,7 @@ class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
         row = layout.row()
         row.active = s.indirect_light
         row.prop(s, "diffuse_bounces")
+        layout.prop(s, "coat_reflections")
         layout.prop(s, "seed")
         layout.prop(s, "image_name")
         layout.prop(s, "diagnostics")

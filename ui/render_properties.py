@@ -54,6 +54,7 @@ class SYMPLECTIC_RENDER_PT_sampling(_EnginePanel, bpy.types.Panel):
         row = layout.row()
         row.active = s.indirect_light
         row.prop(s, "diffuse_bounces")
+        layout.prop(s, "coat_reflections")
         layout.prop(s, "seed")
         layout.prop(s, "diagnostics", text="Diagnostic Passes")
 
