@@ -29,7 +29,11 @@ field (:meth:`BentShadows.blocked`). A bounce ray samples a cosine lobe, not a
 pixel: it is also straight when its stray is below ``L / sqrt(S * 64)`` (L its
 length to the straight hit or the box, S the samples per pixel, 64 the pixels of an
 8 x 8 patch: :func:`bounce_angle`), the angle to which the patch's samples resolve
-the lobe, so the bias of a straight bounce stays below the patch's noise. Segments
+the lobe, so the bias of a straight bounce stays below the patch's noise. The
+specular layer's traced reflection (``core.secondary``, Specular Reflections) samples
+a GGX lobe of width about alpha = roughness^2: it is straight when its stray is below
+``alpha L / sqrt(S * 64)`` (``Spawned.lobe``; a mirror-like layer, alpha -> 0, is
+traced unless its stray is below the pixel footprint). Segments
 that leave the scene's box end there (nothing beyond to hit); without a box they
 are traced.
 

@@ -237,7 +237,11 @@ class Spawned:
     came from, ``kind`` (M,) 0 reflected / 1 refracted / 2 straight on through an
     alpha surface, ``weight`` (M,3) what their radiance is multiplied by,
     ``throughput`` (M,) the largest channel of the product of the weights from the
-    camera, ``keys`` (M,) their random streams."""
+    camera, ``keys`` (M,) their random streams, ``lobe`` (M,) the angular width (rad)
+    of the lobe each ray was drawn from (1: a diffuse bounce's cosine lobe, alpha: the
+    specular layer's GGX lobe, 0 or None: a mirror or refraction direction), which lets
+    :mod:`core.indirect`'s criterion leave a ray straight where the field bends it less
+    than its lobe's samples resolve."""
 
     parent: np.ndarray
     kind: np.ndarray
@@ -246,6 +250,11 @@ class Spawned:
     weight: np.ndarray
     throughput: np.ndarray
     keys: np.ndarray
+    lobe: Optional[np.ndarray] = None
+
+    def lobes(self) -> np.ndarray:
+        """(M,) :attr:`lobe`, zeros when None."""
+        return np.zeros(len(self.parent)) if self.lobe is None else np.asarray(self.lobe)
 
     def __len__(self):
         return len(self.parent)
@@ -458,7 +467,7 @@ class SecondaryRays:
         return Spawned(parent=cand[keep], kind=np.zeros(int(keep.sum()), np.int8),
                        origins=(points[cand] + eps[:, None] * ng)[keep],
                        directions=d[keep], weight=w[keep], throughput=through[keep],
-                       keys=_child(keys[cand], COAT_BRANCH)[keep])
+                       keys=_child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep])
 
     def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None,
                    offset=None):
@@ -650,28 +659,30 @@ class SecondaryRays:
                                               (_dot(d, ng) > 0) * shading.bump_shadowing(
                                                   surf.smooth[b], surf.normal[b], d)
                                               )[:, None], throughput=th[b],
-                               keys=_child(keys[r], indirect.BOUNCE_BRANCH))
+                               keys=_child(keys[r], indirect.BOUNCE_BRANCH),
+                               lobe=np.ones(len(r)))
                 parts.append((rays, dd[r] + 1, True))
         if not parts:
             return colour
-        rays = Spawned(*(np.concatenate([getattr(p[0], f) for p in parts]) for f in
-                         ("parent", "kind", "origins", "directions", "weight",
-                          "throughput", "keys")))
+        rays = _join(*(p[0] for p in parts))
         child_dd = np.concatenate([p[1] for p in parts])
-        bounce = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
+        lobe = rays.lobes()
+        bounce = lobe > 0                 # sampled from a lobe: may go straight
         groups = self._kind_groups(rays)
-        bounce_tracer = next((t for t, idx in groups
-                              if len(idx) and rays.kind[idx[0]] == BOUNCE_KIND), self)
-        scene_isect = (bounce_tracer.intersect if bounce_tracer.intersect is not None
-                       else intersect)
         traced = np.ones(len(rays), bool)
         result = TraceResult.empty(len(rays))
         if bounce.any() and getattr(self.field, "name", "") != "flat":
             from .fields import flat
             from .tracer import trace as straight_trace
-            bi = np.flatnonzero(bounce)
-            ok = ~indirect.startable(self.field, rays.origins[bi])   # left straight
-            if self.bent_shadows or ok.any():
+            for tracer, idx in groups:    # straight where allowed, in the scene it sees
+                bi = idx[bounce[idx]]
+                if not len(bi):
+                    continue
+                scene_isect = (tracer.intersect if tracer.intersect is not None
+                               else intersect)
+                ok = ~indirect.startable(self.field, rays.origins[bi])   # left straight
+                if not (self.bent_shadows or ok.any()):
+                    continue
                 line = straight_trace(flat(), rays.origins[bi], rays.directions[bi],
                                       intersect=scene_isect)
                 if self.bent_shadows:
@@ -683,7 +694,7 @@ class SecondaryRays:
                     length = np.linalg.norm(ends - rays.origins[bi], axis=1)
                     allowed = np.maximum(self.pixel_angle * dist[rays.parent[bi]],
                                          np.where(np.isfinite(length), length, 0.0)
-                                         * indirect.bounce_angle(self.samples))
+                                         * lobe[bi] * indirect.bounce_angle(self.samples))
                     ok |= indirect.straight_enough(self.field, rays.origins[bi], ends,
                                                    allowed)
                 indirect.merge_results(result, _take_result(line, ok), bi[ok])
@@ -730,7 +741,8 @@ class SecondaryRays:
 
 def _take(rays: Spawned, sel) -> Spawned:
     return Spawned(rays.parent[sel], rays.kind[sel], rays.origins[sel], rays.directions[sel],
-                   rays.weight[sel], rays.throughput[sel], rays.keys[sel])
+                   rays.weight[sel], rays.throughput[sel], rays.keys[sel],
+                   None if rays.lobe is None else rays.lobe[sel])
 
 
 def _take_surface(surf, idx):
@@ -747,7 +759,9 @@ def _join(*parts) -> "Spawned":
     """One Spawned of several, in order."""
     return Spawned(*(np.concatenate([getattr(p, f) for p in parts]) for f in
                      ("parent", "kind", "origins", "directions", "weight", "throughput",
-                      "keys")))
+                      "keys")),
+                   lobe=(None if all(p.lobe is None for p in parts)
+                         else np.concatenate([p.lobes() for p in parts])))
 
 
 def _take_result(res, mask):

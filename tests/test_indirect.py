@@ -396,3 +396,38 @@ def test_a_bounce_ray_sees_only_what_diffuse_rays_may_see():
         seen[hidden] = job.image()[0, :, :3]
     np.testing.assert_array_equal(seen[False], 0.0)
     np.testing.assert_allclose(seen[True], 0.5, rtol=1e-6)
+
+
+@pytest.mark.parametrize("roughness,straight", [(0.8, True), (0.0, False)])
+def test_the_specular_layers_reflection_is_straight_where_its_lobe_hides_the_bend(
+        roughness, straight):
+    """A coated floor in a weakly stratified medium (n = 1 + 1e-4 z), Specular
+    Reflections on: at roughness 0.8 the layer's rays sample a lobe 0.64 rad wide, and
+    the medium bends them less than alpha L / sqrt(S 64), so none is traced (the
+    tracer sees no layer ray; a diffuse bounce is absent here); at roughness 0 the
+    mirror direction's stray exceeds the pixel footprint and every one is traced."""
+    field = core.fields.medium(core.profiles.expression("1 + 0.0001 * z"))
+    mat = shading.Material(base_color=(0.5, 0.5, 0.5), roughness=roughness,
+                           specular_ior_level=0.5)
+    scene = shading.ShadingScene([mat], np.zeros(1, np.int32),
+                                 world=shading.World(color=(1.0, 1.0, 1.0)))
+    isect = PlaneIntersector((0, 0, 1), 0.0)
+    n = 400
+    o = np.tile([0.0, -2.0, 1.0], (n, 1))
+    d = np.stack([np.linspace(-0.3, 0.3, n), np.ones(n), np.full(n, -0.3)], 1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    res = core.trace(field, o, d, intersect=isect)
+    calls = []
+
+    def counting_trace(f, origins, directions, **options):
+        calls.append(len(origins))
+        return core.trace(f, origins, directions, **options)
+    sec = SecondaryRays(field, counting_trace, intersect=isect, pixel_angle=1e-4,
+                        bounds=np.array([[-50.0, -50.0, -1.0], [50.0, 50.0, 30.0]]),
+                        coat_reflections=True)
+    rgb = shading.shade(res, scene, isect, secondary=sec, keys=sec.keys(n))[:, :3]
+    assert np.all(np.isfinite(rgb)) and rgb.mean() > 0.3
+    if straight:
+        assert sum(calls) == 0
+    else:
+        assert sum(calls) > n / 2           # view cosine 0.29: the roulette picks most
