@@ -53,6 +53,9 @@ def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
                         help="diffuse bounce light (Render Properties > Indirect Light)")
     parser.add_argument("--diffuse-bounces", type=int, metavar="N",
                         help="diffuse bounces with Indirect Light (Cycles' count)")
+    parser.add_argument("--specular-reflections", choices=("on", "off"),
+                        help="trace what Principled's specular layer reflects (Render "
+                             "Properties > Specular Reflections)")
     parser.add_argument("--method", choices=list(methods) or None, help="integrator")
     parser.add_argument("--step", type=float, help="integration step (0 = automatic)")
     parser.add_argument("--max-steps", type=int, help="steps before a ray is given up")
@@ -157,6 +160,8 @@ def apply_options(scene, args, ext: Extension) -> None:
         s.samples = args.samples
     if args.indirect_light:
         s.indirect_light = args.indirect_light == "on"
+    if args.specular_reflections:
+        s.coat_reflections = args.specular_reflections == "on"
     if args.diffuse_bounces is not None:
         s["diffuse_bounces"] = args.diffuse_bounces   # unclamped: a bad count is reported
     if args.method:

@@ -518,8 +518,8 @@ def test_render_script_reports_bad_settings_and_fails(tmp_path):
 
 
 def test_render_script_sets_indirect_light_and_diffuse_bounces(ext):
-    """--indirect-light on/off and --diffuse-bounces N reach the scene's settings (and
-    so the render), over what the preset said."""
+    """--indirect-light on/off, --diffuse-bounces N and --specular-reflections on/off
+    reach the scene's settings (and so the render), over what the preset said."""
     import importlib.util
     spec = importlib.util.spec_from_file_location(
         "render_script_under_test", os.path.join(ROOT, "scripts", "render.py"))
@@ -532,6 +532,10 @@ def test_render_script_sets_indirect_light_and_diffuse_bounces(ext):
     assert scene.symplectic.indirect_light is False and scene.symplectic.diffuse_bounces == 2
     script.apply_options(scene, script.parse_args(["--indirect-light", "on"]), ext=None)
     assert scene.symplectic.indirect_light is True and scene.symplectic.diffuse_bounces == 2
+    for word, value in (("on", True), ("off", False)):
+        script.apply_options(scene, script.parse_args(["--specular-reflections", word]),
+                             ext=None)
+        assert scene.symplectic.coat_reflections is value
     assert ext.operators.settings.diffuse_bounces(
         ext.operators.settings.settings_from_scene(scene)) == 2
 

@@ -19,3 +19,6 @@ symplectic.max_steps = 0
 symplectic.samples = 1
 symplectic.indirect_light = True
 symplectic.diffuse_bounces = 4
+# Specular Reflections off: at the demo's 1 sample the traced reflection's roulette
+# speckles the surfaces (on for renders of 16 samples or more; README)
+symplectic.coat_reflections = False

@@ -15,3 +15,6 @@ symplectic.samples = 1
 # sample already at 0 bounces, past the 30 s target (docs/indirect.md)
 symplectic.indirect_light = False
 symplectic.diffuse_bounces = 4
+# Specular Reflections off: at the demo's 1 sample the traced reflection's roulette
+# speckles the surfaces (on for renders of 16 samples or more; README)
+symplectic.coat_reflections = False

@@ -16,3 +16,6 @@ symplectic.samples = 1
 # 1 bounce, x5.7 at 4; README, cost per feature)
 symplectic.indirect_light = False
 symplectic.diffuse_bounces = 4
+# Specular Reflections off: at the demo's 1 sample the traced reflection's roulette
+# speckles the surfaces (on for renders of 16 samples or more; README)
+symplectic.coat_reflections = False
