@@ -158,8 +158,9 @@ class Layer:
             pos = np.full(len(self.base), -1, np.int64)
             pos[self.rows] = np.arange(len(self.rows))
             sub = pos[idx]
-            rows = np.flatnonzero(sub >= 0)
-            sub = sub[rows]
+            rows = None if np.all(sub >= 0) else np.flatnonzero(sub >= 0)
+            if rows is not None:
+                sub = sub[rows]
         return Layer(rows, self.v[sub], self.n[sub], self.alpha[sub], self.eta[sub],
                      self.f0[sub], self.energy[sub], self.albedo[idx], self.base[idx])
 

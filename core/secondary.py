@@ -453,10 +453,7 @@ class SecondaryRays:
         cand, p = cand[pick], p[pick]
         if not len(cand):
             return None
-        sub = layer.take(cand)
-        if sub.rows is not None:            # every candidate has a layer (A > 0)
-            cand, p = cand[sub.rows], p[sub.rows]
-            sub = layer.take(cand)
+        sub = layer.take(cand)              # every candidate has a layer (A > 0)
         d, w = sub.sample(_uniform(keys[cand], COAT_DIMENSIONS[0]),
                           _uniform(keys[cand], COAT_DIMENSIONS[1]))
         ng = surf.geometric[cand]
