@@ -17,6 +17,15 @@ for spec in "schwarzschild 8" "heat_shimmer 4" "paper_mirage 4" "kerr_disk 1"; d
     .venv/bin/python -c "import sys; from PIL import Image; \
 Image.open(sys.argv[1]).convert('RGB').save(sys.argv[1], optimize=True)" "$out/$1.png"
 done
+# the room lit as Cycles would light it (Indirect Light, 2 bounces, and the specular
+# layer's traced reflections; the preset has both off for its 1-sample speed target)
+.venv/bin/python scripts/render.py --preset schwarzschild --resolution 640 360 --samples 16 \
+    --indirect-light on --diffuse-bounces 2 --specular-reflections on \
+    --output "$out/schwarzschild_cycles_light.png" | tail -n 1 | sed "s#$PWD/##" \
+    | tee -a "$out/gallery.txt"
+.venv/bin/python -c "import sys; from PIL import Image; \
+Image.open(sys.argv[1]).convert('RGB').save(sys.argv[1], optimize=True)" \
+    "$out/schwarzschild_cycles_light.png"
 .venv/bin/python scripts/render.py --preset heat_shimmer --straight --resolution 480 270 \
     --output "$out/heat_shimmer_straight.png"
 tmp=$(mktemp -d)

@@ -12,8 +12,8 @@ symplectic.integrator = 'AUTO'
 symplectic.step = 0.0
 symplectic.max_steps = 0
 symplectic.samples = 1
-# Indirect Light off: the 1080p room keeps its 60 s target (on: x3.2 per sample at
-# 1 bounce, x5.7 at 4; README, cost per feature)
+# Indirect Light off: the 1080p room keeps its 60 s target (on: x3.3 per sample at
+# 1 bounce, x6.0 at 4; README, cost per feature)
 symplectic.indirect_light = False
 symplectic.diffuse_bounces = 4
 # Specular Reflections off: at the demo's 1 sample the traced reflection's roulette
