@@ -162,13 +162,21 @@ def test_simple_worlds_take_the_exact_path_and_are_not_baked():
     assert world_bake.bake_into(exported, scene) is False and len(bpy.data.scenes) == n_scenes
 
 
-def test_a_failed_bake_keeps_the_flattened_world_and_says_why(monkeypatch):
-    scene = bpy.context.scene
-    scene.world = sky_world()
+def flattened_export(scene):
+    """A stand-in for the SceneExport of ``scene``'s world as scene_export flattens it
+    (its warnings and flattening notes; ``shading.world`` the string "flattened"), its
+    warnings and its flattening notes."""
     _w, warnings, flattened = export_of(scene.world)
     exported = type("E", (), {})()
     exported.warnings, exported.world_flattened = list(warnings), list(flattened)
     exported.shading = type("S", (), {"world": "flattened"})()
+    return exported, warnings, flattened
+
+
+def test_a_failed_bake_keeps_the_flattened_world_and_says_why(monkeypatch):
+    scene = bpy.context.scene
+    scene.world = sky_world()
+    exported, warnings, flattened = flattened_export(scene)
 
     def fail(*_args, **_kwargs):
         raise world_bake.WorldBakeError("no Cycles here")
@@ -329,10 +337,7 @@ def test_off_the_main_thread_a_separate_blender_bakes_the_same_map():
     assert {kind: sorted(b.name for b in getattr(bpy.data, kind)) for kind in before} \
         == before
     # through bake_into, as the engine calls it: baked, the flattening warnings gone
-    _w, warnings, flattened = export_of(scene.world)
-    exported = type("E", (), {})()
-    exported.warnings, exported.world_flattened = list(warnings), list(flattened)
-    exported.shading = type("S", (), {"world": "flattened"})()
+    exported, warnings, flattened = flattened_export(scene)
     assert flattened and _in_a_thread(lambda: world_bake.bake_into(exported, scene))
     assert isinstance(exported.shading.world, World) and not exported.warnings
 
@@ -340,10 +345,7 @@ def test_off_the_main_thread_a_separate_blender_bakes_the_same_map():
 def test_a_failed_separate_bake_keeps_the_flattened_world_and_says_why(monkeypatch):
     scene = bpy.context.scene
     scene.world = sky_world()
-    _w, warnings, flattened = export_of(scene.world)
-    exported = type("E", (), {})()
-    exported.warnings, exported.world_flattened = list(warnings), list(flattened)
-    exported.shading = type("S", (), {"world": "flattened"})()
+    exported, warnings, flattened = flattened_export(scene)
     import sys
     monkeypatch.setattr(world_bake, "child_command", lambda script, args: [
         sys.executable, "-c", "import sys; print('no Cycles here', file=sys.stderr); "
