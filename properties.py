@@ -241,7 +241,7 @@ class SymplecticSettings(bpy.types.PropertyGroup):
                     "by the world only where they see it and by each other, along paths "
                     "bent like the camera rays (on by default, as in Cycles). Off: the "
                     "world lights every surface as an unoccluded ambient term (no extra "
-                    "rays: 1.5-2x faster in a room or a mirage at 0 bounces, 5.7x at 4)",
+                    "rays: 1.5-2x faster in a room or a mirage at 0 bounces, 6x at 4)",
     )
     coat_reflections: BoolProperty(
         name="Specular Reflections", default=DEFAULT_COAT_REFLECTIONS,

@@ -24,14 +24,18 @@ is 1); a Sky Texture's sun is a few texels at 1024 x 512 (0.35 deg each, the sun
 surfaces only through the ambient mean (no sun shadow). ``render_pre``/``render_post``
 handlers of the user run for the bake's render too. F12 in Blender's window renders in
 a thread of its own, where a nested render would race the window's render state: there
-the World is written to a temporary .blend and a separate Blender in the background
-bakes it the same way (``world_bake_child.py``; about 2-3 s more for its start), which
-leaves the user's session, Render Result included, untouched.
+the World is written to a temporary .blend (by Blender's main thread, through a timer
+the engine registers: the window may be changing the data meanwhile) and a separate
+Blender in the background bakes it the same way (``world_bake_child.py``; about 2-3 s
+more for its start; its temporary files go into ours), which leaves the user's
+session, Render Result included, untouched. It cannot be cancelled while it runs
+(at most CHILD_TIMEOUT).
 """
 from __future__ import annotations
 
 import math
 import os
+import queue
 import shutil
 import tempfile
 import threading
@@ -85,6 +89,68 @@ def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_W
     return _bake(*args)
 
 
+#: seconds the render thread waits for Blender's main thread to write the World
+MAIN_THREAD_TIMEOUT = 30.0
+
+
+#: work handed to Blender's main thread by render threads (:func:`_on_main_thread`),
+#: run by the timer :func:`register_main_thread_runner` registers (Blender's documented
+#: pattern for reacting to other threads)
+_MAIN_QUEUE = queue.Queue()
+
+
+def _run_queued():
+    while True:
+        try:
+            job = _MAIN_QUEUE.get_nowait()
+        except queue.Empty:
+            return 0.25                # seconds to the next look
+        job()
+
+
+def register_main_thread_runner() -> None:
+    """Register the main-thread timer that runs :func:`_on_main_thread`'s work (the
+    render engine's registration calls this, from the main thread)."""
+    import bpy
+    if not bpy.app.timers.is_registered(_run_queued):
+        bpy.app.timers.register(_run_queued, first_interval=0.25, persistent=True)
+
+
+def unregister_main_thread_runner() -> None:
+    import bpy
+    if bpy.app.timers.is_registered(_run_queued):
+        bpy.app.timers.unregister(_run_queued)
+
+
+def _on_main_thread(call):
+    """Run ``call()`` on Blender's main thread and wait for it: writing a .blend reads
+    the session's data, which the window's main thread may be changing while F12
+    renders. With a window, the main thread's timer (:func:`register_main_thread_runner`)
+    does it; in the background (no window, nothing else changes the data; the bpy
+    module) it runs here. WorldBakeError when the main thread does not get to it in
+    MAIN_THREAD_TIMEOUT."""
+    import bpy
+    if bpy.app.background or threading.current_thread() is threading.main_thread():
+        return call()
+    done = threading.Event()
+    box = {}
+
+    def job():
+        try:
+            box["value"] = call()
+        except Exception as exc:       # handed to the waiting render thread
+            box["error"] = exc
+        done.set()
+    _MAIN_QUEUE.put(job)
+    if not done.wait(MAIN_THREAD_TIMEOUT):
+        raise WorldBakeError("Blender's main thread did not write the world for the "
+                             f"separate bake within {MAIN_THREAD_TIMEOUT:g} s")
+    if "error" in box:
+        raise WorldBakeError(f"writing the world for the separate bake failed "
+                             f"({box['error']})")
+    return box.get("value")
+
+
 def child_command(script: str, args) -> list:
     """The command that runs ``script`` with ``args`` in a Blender of its own: the
     Blender executable in the background with factory settings (no user add-ons or
@@ -109,20 +175,28 @@ def _bake_in_child(world, frame, subframe, width, height, samples, seed,
     try:
         blend = os.path.join(folder, "world.blend")
         out = os.path.join(folder, "world.npy")
-        bpy.data.libraries.write(blend, {world}, path_remap="ABSOLUTE", fake_user=True)
+        _on_main_thread(lambda: bpy.data.libraries.write(
+            blend, {world}, path_remap="ABSOLUTE", fake_user=True))
         script = os.path.join(os.path.dirname(os.path.abspath(__file__)),
                               "world_bake_child.py")
         args = [blend, world.name, out, str(frame), repr(float(subframe)), str(width),
                 str(height), str(samples), str(seed), str(threads)]
+        # the child's own temporary files (its EXR) go into our folder, removed below
+        # even when it is killed
+        env = dict(os.environ, TMPDIR=folder, TEMP=folder, TMP=folder)
+        flags = getattr(subprocess, "CREATE_NO_WINDOW", 0) if os.name == "nt" else 0
         try:
             proc = subprocess.run(child_command(script, args), capture_output=True,
-                                  text=True, timeout=CHILD_TIMEOUT)
+                                  text=True, timeout=CHILD_TIMEOUT, env=env,
+                                  creationflags=flags)
         except (OSError, subprocess.TimeoutExpired) as exc:
             raise WorldBakeError(f"the separate Blender that bakes it did not run ({exc})")
         if proc.returncode != 0 or not os.path.exists(out):
-            lines = (proc.stderr or proc.stdout or "").strip().splitlines()
+            lines = [ln for ln in ((proc.stderr or "") + "\n" + (proc.stdout or ""))
+                     .splitlines() if ln.strip()]
+            why = " / ".join(ln.strip() for ln in lines[-2:]) if lines else "no output"
             raise WorldBakeError("the separate Blender that bakes it failed (exit "
-                                 f"{proc.returncode}: {lines[-1] if lines else 'no output'})")
+                                 f"{proc.returncode}: {why})")
         pixels = np.load(out)
         if pixels.shape != (height, width, 4) or not np.all(np.isfinite(pixels)):
             raise WorldBakeError(f"the separate Blender's map is {pixels.shape}, or not "

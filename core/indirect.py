@@ -32,8 +32,8 @@ length to the straight hit or the box, S the samples per pixel, 64 the pixels of
 the lobe, so the bias of a straight bounce stays below the patch's noise. The
 specular layer's traced reflection (``core.secondary``, Specular Reflections) samples
 a GGX lobe of width about alpha = roughness^2: it is straight when its stray is below
-``alpha L / sqrt(S * 64)`` (``Spawned.lobe``; a mirror-like layer, alpha -> 0, is
-traced unless its stray is below the pixel footprint). Segments
+``alpha L / sqrt(S * 64)`` or the pixel footprint (``Spawned.lobe``); at roughness
+exactly 0 the layer is a mirror and its ray is always traced, as a mirror's is. Segments
 that leave the scene's box end there (nothing beyond to hit); without a box they
 are traced.
 
@@ -55,9 +55,10 @@ from .result import Status
 
 #: Diffuse Bounces of a new scene: Cycles' default (docs/indirect.md has why)
 DEFAULT_DIFFUSE_BOUNCES = 4
-#: Indirect Light of a new scene, off: the unoccluded ambient world of before (the
-#: demos' speed targets, and a closed room at 0 bounces shows unlit walls as black as
-#: the hole's shadow; docs/indirect.md)
+#: Indirect Light of a new Blender scene, on: rooms lit as Cycles lights them at the
+#: same bounce count (two shipped presets turn it off for their speed targets;
+#: docs/indirect.md). The core's own default stays diffuse_bounces=None, the
+#: unoccluded ambient world of before
 DEFAULT_INDIRECT_LIGHT = True
 #: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
 MAX_DIFFUSE_BOUNCES = 16

@@ -24,9 +24,12 @@ Cycles' Principled BSDF (metallic m, transmission t; the layer's weight is
 E, E_avg and s come from core/principled_tables.npz (scripts/principled_tables.py:
 our quadrature on Cycles' node grids), read with Cycles' bilinear / trilinear lookup.
 
-Light: each light sample is evaluated analytically (no extra rays). The world seen in
-the layer is approximated by its mean radiance times A (docs/cycles.md says what that
-misses: reflections of the actual sky and of the scene).
+Light: each light sample is evaluated analytically (no extra rays). What the layer
+reflects of the world and the scene is traced by ``core.secondary`` when asked
+(``SecondaryRays(coat_reflections=True)``, Blender's Specular Reflections, on by
+default): :meth:`Layer.sample` draws the reflected ray from the lobe. Without it (the
+core's default) the layer reflects the world's mean radiance times A
+(docs/cycles.md says what that misses).
 """
 from __future__ import annotations
 

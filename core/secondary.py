@@ -87,9 +87,12 @@ COAT_DIMENSIONS = (1002, 1003, 1004)
 #: Specular Reflections of a new Blender scene: on, as Cycles traces the layer (the
 #: core's own SecondaryRays default stays off: the world's mean, as before)
 DEFAULT_COAT_REFLECTIONS = True
-#: ``_child`` branch of a layer reflection's stream (0, 1 reflected, refracted; 2 bounce
-#: and alpha continuation)
+#: ``_child`` branch of a layer reflection's stream (0, 1 reflected, refracted; 2 a
+#: diffuse bounce, core.indirect.BOUNCE_BRANCH)
 COAT_BRANCH = 4
+#: ``_child`` branch of the ray that goes on through an alpha surface (its own: the
+#: bounce ray from the same hit must not share its stream)
+ALPHA_BRANCH = 5
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -514,8 +517,11 @@ class SecondaryRays:
         if self.active:
             return self.surface_indirect(points, directions, hit, scene, intersect, shadows,
                                          keys, depth, throughput, diffuse_depth, distance)
+        # the layer's reflection is traced below the depth limit; at it (no ray is
+        # spawned) the layer keeps the world's mean, as without tracing
         surf = shading.surface(points, directions, hit, scene, intersect, shadows, keys=keys,
-                               coat_world=not self.traces_coat(scene))
+                               coat_world=(not self.traces_coat(scene)
+                                           or depth >= self.max_depth))
         mats = scene.materials
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
@@ -575,7 +581,7 @@ class SecondaryRays:
         rays = Spawned(parent=r, kind=np.full(len(r), 2, np.int8),
                        origins=points - eps[:, None] * geometric, directions=d,
                        weight=np.repeat(weight[:, None], 3, axis=1),
-                       throughput=through[go], keys=_child(keys[r], 2))
+                       throughput=through[go], keys=_child(keys[r], ALPHA_BRANCH))
         traced = self.trace_rays(rays, intersect)
         behind = None if film is None else np.zeros(len(r))
         light = shading.radiance(traced, scene, intersect, shadows, self, rays.keys, depth,
@@ -621,16 +627,18 @@ class SecondaryRays:
                                             intersect, self.pixel_angle * dist[rows],
                                             bounds=self.bounds, offset=dist[rows])
         lhit = hit.take(rows)
+        spawns = (depth - dd[rows]) < self.max_depth        # below the specular limit
         surf = shading.surface(points[rows], directions[rows], lhit, scene, intersect,
                                shadows, keys=keys[rows], ambient=bounces is None,
-                               occluded=occluded, coat_world=not self.traces_coat(scene))
+                               occluded=occluded,
+                               coat_world=~spawns if self.traces_coat(scene) else True)
         mats = scene.materials
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
         diffuse_w = (1 - metallic) * (1 - transmission)
         colour[rows] = surf.diffuse * diffuse_w[:, None] + surf.emission
         parts = []
-        specular = np.flatnonzero((depth - dd[rows]) < self.max_depth)
+        specular = np.flatnonzero(spawns)
         if len(specular) and (scene.specular or self.traces_coat(scene)):
             rays = self.spawn(points[rows[specular]], directions[rows[specular]],
                               lhit.take(specular), scene, keys[rows[specular]],

@@ -979,8 +979,9 @@ def surface(points, directions, hit, scene: ShadingScene,
     ``ambient`` False leaves out the unoccluded world term (diffuse bounces see the
     world instead, ``core.indirect``); ``occluded(rows, origins, vectors, tmax)`` ->
     blocked replaces the straight shadow test (``core.indirect.BentShadows``).
-    ``coat_world`` False leaves out the world's mean radiance in the specular layer
-    (its reflection is traced instead: ``SecondaryRays(coat_reflections=True)``)."""
+    ``coat_world`` False (or False at the rows of an (N,) mask) leaves out the world's
+    mean radiance in the specular layer (its reflection is traced instead:
+    ``SecondaryRays(coat_reflections=True)``)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     directions = _normalise(np.asarray(directions, dtype=np.float64).reshape(-1, 3))
     primitive = np.asarray(hit.primitive, dtype=np.int64)
@@ -1046,7 +1047,11 @@ def surface(points, directions, hit, scene: ShadingScene,
         direct = direct + albedo * world_mean
     base = None
     if coat is not None:       # the specular layer over the diffuse base (core.principled)
-        direct = coat.over(direct, world_mean if coat_world else 0.0)
+        if isinstance(coat_world, (bool, np.bool_)):
+            coat_mean = world_mean if coat_world else 0.0
+        else:
+            coat_mean = np.asarray(coat_world, bool)[:, None] * world_mean
+        direct = coat.over(direct, coat_mean)
         base = coat.base
     return Surface(direct, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else

@@ -16,6 +16,7 @@ import time
 
 import bpy
 
+from ..bridge import world_bake
 from .job import UNFINISHED_HINT, ParallelRun, report_level, summary
 from .render import RenderError, build_job, describe, progress_text
 
@@ -152,12 +153,14 @@ def _compatible_panels():
 
 def register():
     bpy.utils.register_class(SymplecticRenderEngine)
+    world_bake.register_main_thread_runner()     # F12's world bake writes from there
     for panel in _compatible_panels():
         if hasattr(panel, "COMPAT_ENGINES"):
             panel.COMPAT_ENGINES.add(SymplecticRenderEngine.bl_idname)
 
 
 def unregister():
+    world_bake.unregister_main_thread_runner()
     for panel in _compatible_panels():
         if hasattr(panel, "COMPAT_ENGINES"):
             panel.COMPAT_ENGINES.discard(SymplecticRenderEngine.bl_idname)

@@ -391,3 +391,26 @@ def test_traced_rough_layer_under_a_uniform_world_averages_to_the_layers_light()
     assert 0.1 < picked < 0.35                                # the roulette's share
     assert abs(rgb.mean() - mean_path) < 4.5 * se + 0.01 * lay.albedo[0, 0], (
         rgb.mean(), mean_path, se)
+
+
+@pytest.mark.parametrize("bounces", [None, 0])
+def test_at_the_depth_limit_the_layer_keeps_the_worlds_mean(bounces):
+    """Where no reflection may be spawned (max_depth 0, or the last generation), a
+    traced layer reflects the world's mean as an untraced one does, rather than nothing
+    (with and without diffuse bounces: both shading paths)."""
+    from symplectic_raytracing import core
+    mat = Material(base_color=(0.5, 0.5, 0.5), roughness=0.4, specular_ior_level=0.5)
+    scene, tris = floor_scene(mat, World(color=(1.0, 1.0, 1.0)))
+    o, d = coated_floor_rays(0.8, 8)
+    flat = core.fields.flat()
+    res = core.trace(flat, o, d, intersect=tris)
+    out = {}
+    for traced in (True, False):
+        sec = secondary.SecondaryRays(flat, intersect=tris, max_depth=0,
+                                      coat_reflections=traced, diffuse_bounces=bounces)
+        out[traced] = shading.shade(res, scene, tris, secondary=sec, keys=sec.keys(8))
+    np.testing.assert_array_equal(out[True], out[False])
+    lay = coat_layer(0.4, 0.8, base=(0.5, 0.5, 0.5))
+    if bounces is None:                                # the ambient path: base + layer
+        np.testing.assert_allclose(out[True][:, 0], lay.base[0] * 0.5 + lay.albedo[0, 0],
+                                   rtol=1e-6)

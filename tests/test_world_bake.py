@@ -329,8 +329,19 @@ def test_off_the_main_thread_a_separate_blender_bakes_the_same_map():
     here = world_bake.bake_world(scene.world, width=64, height=32, samples=4)
     before = {kind: sorted(b.name for b in getattr(bpy.data, kind))
               for kind in ("scenes", "objects", "cameras", "images", "worlds")}
-    there = _in_a_thread(lambda: world_bake.bake_world(scene.world, width=64, height=32,
-                                                       samples=4))
+    children = []
+    real_child = world_bake._bake_in_child
+
+    def child(*args):
+        children.append(args)
+        return real_child(*args)
+    world_bake._bake_in_child = child
+    try:
+        there = _in_a_thread(lambda: world_bake.bake_world(scene.world, width=64,
+                                                           height=32, samples=4))
+    finally:
+        world_bake._bake_in_child = real_child
+    assert len(children) == 1                               # the separate Blender baked it
     assert there.shape == here.shape == (32, 64, 4) and there.dtype == np.float32
     assert here[:, :, :3].max() > 0.05                     # a sky, not black
     np.testing.assert_allclose(there, here, rtol=1e-5, atol=1e-6)
@@ -355,3 +366,43 @@ def test_a_failed_separate_bake_keeps_the_flattened_world_and_says_why(monkeypat
     assert "separate Blender" in exported.warnings[-1] and "exit 3" in exported.warnings[-1]
     assert "no Cycles here" in exported.warnings[-1]
 
+
+
+def test_a_render_threads_blend_write_is_handed_to_the_main_thread(monkeypatch):
+    """With a window (not background), a render thread's .blend write is queued for the
+    main thread's timer and waited for; an error there comes back as WorldBakeError,
+    and a main thread that never gets to it is given up after MAIN_THREAD_TIMEOUT."""
+    import sys
+    import threading
+    import types
+    monkeypatch.setitem(sys.modules, "bpy", types.SimpleNamespace(
+        app=types.SimpleNamespace(background=False)))      # as in Blender's window
+    seen = {}
+
+    def call():
+        seen["thread"] = threading.current_thread()
+        return 7
+
+    def in_worker(fn, drain=True):
+        out = {}
+
+        def run():
+            try:
+                out["value"] = world_bake._on_main_thread(fn)
+            except world_bake.WorldBakeError as exc:
+                out["error"] = exc
+        worker = threading.Thread(target=run)
+        worker.start()
+        while worker.is_alive():
+            if drain:                 # the main thread's timer (no window in the tests)
+                world_bake._run_queued()
+            worker.join(0.01)
+        return out
+    assert in_worker(call) == {"value": 7} and seen["thread"] is threading.main_thread()
+
+    def broken():
+        raise OSError("disk full")
+    assert "disk full" in str(in_worker(broken)["error"])
+    monkeypatch.setattr(world_bake, "MAIN_THREAD_TIMEOUT", 0.05)
+    assert "did not write" in str(in_worker(call, drain=False)["error"])
+    world_bake._run_queued()          # the abandoned job runs harmlessly later
