@@ -275,6 +275,47 @@ class SymplecticSettings(bpy.types.PropertyGroup):
 
 classes = (SymplecticSettings,)
 
+# ---------------------------------------------------------------- versioning of files
+#: stamped on every scene's settings when a file is saved; files without it were saved
+#: before Indirect Light and Specular Reflections became on by default
+DEFAULTS_VERSION = 2
+_STAMP = "defaults_version"
+#: the settings whose default changed, and what a file saved before then meant by
+#: leaving them alone (Blender stores only the values a user set)
+OLD_DEFAULTS = {"indirect_light": False, "coat_reflections": False}
+
+
+def keep_old_defaults(scene) -> list:
+    """For a scene saved before :data:`DEFAULTS_VERSION` that used this renderer (its
+    engine, or any setting of ours stored), set the settings whose default changed to
+    what they then meant, so an existing file renders as it did; stamp it. Returns the
+    names set. Scenes of files that never used the renderer, and stamped ones, are
+    left as they are."""
+    props = scene.symplectic
+    stored = set(props.keys())
+    if _STAMP in stored:
+        return []
+    changed = []
+    if scene.render.engine == "SYMPLECTIC" or stored:
+        for name, value in OLD_DEFAULTS.items():
+            if name not in stored:
+                setattr(props, name, value)
+                changed.append(name)
+    props[_STAMP] = DEFAULTS_VERSION
+    return changed
+
+
+@bpy.app.handlers.persistent
+def _keep_old_defaults_on_load(_file):
+    for scene in bpy.data.scenes:
+        keep_old_defaults(scene)
+
+
+@bpy.app.handlers.persistent
+def _stamp_on_save(_file):
+    for scene in bpy.data.scenes:
+        scene.symplectic[_STAMP] = DEFAULTS_VERSION
+
 
 def register():
     for cls in classes:
@@ -283,9 +324,15 @@ def register():
         type=SymplecticSettings, name="Symplectic Ray Tracing",
         description="Settings of the curved-ray renderer",
     )
+    bpy.app.handlers.load_post.append(_keep_old_defaults_on_load)
+    bpy.app.handlers.save_pre.append(_stamp_on_save)
 
 
 def unregister():
+    for handlers, fn in ((bpy.app.handlers.load_post, _keep_old_defaults_on_load),
+                         (bpy.app.handlers.save_pre, _stamp_on_save)):
+        while fn in handlers:
+            handlers.remove(fn)
     del bpy.types.Scene.symplectic
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

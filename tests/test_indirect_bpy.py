@@ -90,3 +90,50 @@ def test_bounces_light_a_closed_room(ext):
     scene.symplectic.diffuse_bounces = 2
     _job, two = render_mean(ext, scene)
     assert zero > 0 and two > 1.5 * zero
+
+
+def test_files_saved_before_the_new_defaults_render_as_they_did(ext, tmp_path):
+    """Indirect Light and Specular Reflections became on by default. A file saved
+    before then that used this renderer and left them alone meant "off" (Blender stores
+    only the values a user set): loading it keeps them off. A file that never used the
+    renderer, and a file saved now (stamped on save), keep the new defaults."""
+    props = ext.properties
+    old = bpy.context.scene
+    assert old.symplectic[props._STAMP] == props.DEFAULTS_VERSION   # stamped on load
+    del old.symplectic[props._STAMP]               # as a scene of an older file
+    old.render.engine = "SYMPLECTIC"
+    old.symplectic.samples = 4                       # touched: this file used it
+    untouched = bpy.data.scenes.new("Never Rendered Here")
+    for scene in (old, untouched):
+        assert "indirect_light" not in scene.symplectic.keys()
+    assert props.keep_old_defaults(untouched) == []          # never used: new defaults
+    assert untouched.symplectic.indirect_light is True
+    assert sorted(props.keep_old_defaults(old)) == ["coat_reflections", "indirect_light"]
+    assert old.symplectic.indirect_light is False and old.symplectic.coat_reflections is False
+    assert props.keep_old_defaults(old) == []                 # stamped: done once
+    # saved now and loaded again: the stamp keeps the defaults it was saved with
+    fresh = bpy.data.scenes.new("Made Now")
+    fresh.render.engine = "SYMPLECTIC"
+    fresh.symplectic.samples = 2
+    path = str(tmp_path / "now.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path, copy=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    loaded = bpy.data.scenes["Made Now"].symplectic
+    assert loaded.indirect_light is True and loaded.coat_reflections is True
+    # a file saved before (no stamp), loaded: the handler keeps its old meaning
+    scene = bpy.data.scenes["Made Now"]
+    del scene.symplectic[props._STAMP]
+    for s in bpy.data.scenes:
+        s.symplectic.pop(props._STAMP, None)
+    old_path = str(tmp_path / "old.blend")
+    handlers = bpy.app.handlers.save_pre
+    saved = list(handlers)
+    handlers.clear()                                         # save as an older version
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=old_path, copy=True)
+    finally:
+        handlers.extend(saved)
+    bpy.ops.wm.open_mainfile(filepath=old_path)
+    loaded = bpy.data.scenes["Made Now"].symplectic
+    assert loaded.indirect_light is False and loaded.coat_reflections is False
+    assert loaded.samples == 2
