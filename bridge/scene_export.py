@@ -36,7 +36,8 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   has Cycles bake it into an equirectangular map instead (``bridge.world_bake``).
 * Ray visibility: each mesh instance's Camera, Diffuse, Glossy, Transmission and
   Shadow flags (``SceneExport.visibility``, see ``SceneExport.ray_intersectors``); a
-  light's Diffuse flag (off: it lights nothing). Holdout and Shadow Catcher are named.
+  light's Diffuse flag (off: it lights nothing). Holdout objects' triangles
+  (``ShadingScene.triangle_holdout``: holes for camera rays); Shadow Catcher is named.
 * Visibility: a RENDER depsgraph (the one ``RenderEngine.render`` gets) already leaves
   out ``hide_render`` objects. For a VIEWPORT depsgraph, objects hidden in the
   viewport are also skipped here; ``for_render=True`` additionally skips objects (or
@@ -256,8 +257,8 @@ def _hidden(inst, depsgraph, for_render: bool) -> bool:
 def _ray_flags(ob, parent=None, view_layer=None, warn=None) -> tuple:
     """(camera, diffuse, glossy, transmission, shadow) of Object > Visibility > Ray
     Visibility, and'ed with the instancer's as Cycles does; a view layer's Indirect Only
-    collection hides it from the camera (Cycles). Holdout and Shadow Catcher are named
-    in a warning (not rendered as such)."""
+    collection hides it from the camera (Cycles). Shadow Catcher is named in a warning
+    (not rendered as such); Holdout is :func:`_is_holdout`'s."""
     attrs = ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission",
              "visible_shadow")
     flags = [bool(getattr(ob, a, True)) for a in attrs]
@@ -271,19 +272,25 @@ def _ray_flags(ob, parent=None, view_layer=None, warn=None) -> tuple:
         except (RuntimeError, TypeError, ValueError):
             pass               # not in this view layer: nothing to ask
     if warn is not None:
-        holdout = bool(getattr(ob, "is_holdout", False))
-        if not holdout and view_layer is not None:
-            try:
-                holdout = bool(owner.holdout_get(view_layer=view_layer))
-            except (RuntimeError, TypeError, ValueError):
-                pass
-        if holdout:
-            warn(f"object '{ob.name}': Holdout is not supported yet, rendered as a normal "
-                 "object")
         if getattr(ob, "is_shadow_catcher", False):
             warn(f"object '{ob.name}': Shadow Catcher is not supported yet, rendered as a "
                  "normal object")
     return tuple(flags)
+
+
+def _is_holdout(ob, parent=None, view_layer=None) -> bool:
+    """Whether the instance is a holdout: Object > Visibility > Holdout (its own, or the
+    instancer's), or a collection set to Holdout in the view layer (Cycles)."""
+    if getattr(ob, "is_holdout", False) or (parent is not None
+                                            and getattr(parent, "is_holdout", False)):
+        return True
+    owner = (parent if parent is not None else ob).original
+    if view_layer is not None:
+        try:
+            return bool(owner.holdout_get(view_layer=view_layer))
+        except (RuntimeError, TypeError, ValueError):
+            return False              # not in this view layer: nothing to ask
+    return False
 
 
 # ------------------------------------------------------------------ materials/images
@@ -728,11 +735,12 @@ class _Collector:
         self.matrices: List[np.ndarray] = []
         self.world_flattened: List[str] = []
         self.ray_flags: List[tuple] = []              # per instance, RAY_TYPES order
+        self.holdout: List[bool] = []                 # per instance: a Holdout object
 
     def mesh(self, arrays: Optional[_MeshArrays], matrix, material_slots, name: str,
              pass_index: int = 0, tangents: Optional[tuple] = None,
              key: Optional[tuple] = None,
-             ray_flags: tuple = (True,) * len(RAY_TYPES)) -> None:
+             ray_flags: tuple = (True,) * len(RAY_TYPES), holdout: bool = False) -> None:
         """Add one mesh instance: world-space corners, slot -> global material index
         (``tangents``: its object-space (tangents, signs) for normal maps, or None;
         ``key``: what finds the instance again at another time, for its motion)."""
@@ -764,6 +772,7 @@ class _Collector:
         self.keys.append(key if key is not None else ("object", name))
         self.matrices.append(np.array(matrix, dtype=np.float64))
         self.ray_flags.append(tuple(bool(f) for f in ray_flags))
+        self.holdout.append(bool(holdout))
 
     def light(self, ob, matrix) -> None:
         if not getattr(ob, "visible_diffuse", True):
@@ -802,8 +811,11 @@ class _Collector:
                                    if any(m.normal_map is not None
                                           and m.normal_map_space.endswith("OBJECT")
                                           for m in materials) else None))
+        geoms = join("geoms", (0,), np.int32)
+        if any(self.holdout):
+            shading.triangle_holdout = np.array(self.holdout, bool)[geoms]
         return SceneExport(triangles=join("tris", (0, 3, 3), np.float32),
-                           triangle_geometry=join("geoms", (0,), np.int32),
+                           triangle_geometry=geoms,
                            triangle_material=triangle_material, triangle_uv=triangle_uv,
                            object_names=self.names, shading=shading,
                            warnings=self.warnings,
@@ -863,7 +875,8 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
             parent = inst.parent if inst.is_instance else None
             out.mesh(cache[key], inst.matrix_world, ob.material_slots, _instance_name(inst),
                      ob.pass_index, tangents, key=_instance_key(inst),
-                     ray_flags=_ray_flags(ob, parent, view_layer, out.converter.warn))
+                     ray_flags=_ray_flags(ob, parent, view_layer, out.converter.warn),
+                     holdout=_is_holdout(ob, parent, view_layer))
         elif ob.type in CONVERTIBLE_TYPES and not inst.is_instance:
             convertible[ob.original.as_pointer()] = (ob, np.array(inst.matrix_world))
         elif ob.type in UNSUPPORTED_TYPES:
@@ -875,7 +888,8 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
             arrays, tangents = _converted_mesh_and_tangents(ob, uv, out.converter.warn)
             out.mesh(arrays, matrix, ob.material_slots, ob.name, ob.pass_index, tangents,
                      key=("object", ob.original.name),
-                     ray_flags=_ray_flags(ob, None, view_layer, out.converter.warn))
+                     ray_flags=_ray_flags(ob, None, view_layer, out.converter.warn),
+                     holdout=_is_holdout(ob, None, view_layer))
     return out.finish(depsgraph.scene.world)
 
 

@@ -550,7 +550,7 @@ class SecondaryRays:
 
     def see_through(self, rgb, rows, alpha, result, scene, intersect=None, shadows=True,
                     keys=None, depth: int = 0, throughput=None, film=None,
-                    layer: int = 0) -> None:
+                    layer: int = 0, world_transparent: bool = True) -> None:
         """Mix the surfaces hit by ``rows`` of ``result`` with a Transparent BSDF, in
         place: ``rgb[rows] = alpha rgb[rows] + (1 - alpha) L`` where L is what the ray
         sees when it goes on straight (same direction, from just past the surface, the
@@ -586,6 +586,7 @@ class SecondaryRays:
         behind = None if film is None else np.zeros(len(r))
         light = shading.radiance(traced, scene, intersect, shadows, self, rays.keys, depth,
                                  throughput=rays.throughput, film=behind, layer=layer + 1,
+                                 world_transparent=world_transparent,
                                  origins=rays.origins, directions=rays.directions,
                                  observer_geometry=np.asarray(hits.geometry))
         rgb[r] += rays.weight * light

@@ -366,6 +366,15 @@ class ShadingScene:
     #: a core.relativity.Relativity (emitter geometries, frequency shifts of secondary
     #: rays, moving surfaces), or None: every surface at rest, nothing shifted here
     relativity: Optional[object] = None
+    #: (T,) bool: triangles of Holdout objects (Cycles' Object > Visibility > Holdout, or
+    #: a view layer's Holdout collection), or None: a camera ray that ends on one makes
+    #: a hole in the image, colour 0 and alpha 0, with or without Film Transparent
+    triangle_holdout: Optional[np.ndarray] = None
+
+    @property
+    def holdout(self) -> bool:
+        """Whether any triangle is a holdout's."""
+        return self.triangle_holdout is not None and bool(np.any(self.triangle_holdout))
 
     @property
     def specular(self) -> bool:
@@ -1114,8 +1123,10 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     emitter geometries to shift (the camera generation's shift of the sky and surfaces
     is the caller's, ``Relativity.camera_shift``).
     """
-    film = np.zeros(len(np.asarray(result.status).reshape(-1))) if film_transparent else None
+    film = (np.zeros(len(np.asarray(result.status).reshape(-1)))
+            if film_transparent or scene.holdout else None)
     rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0, film=film,
+                   world_transparent=bool(film_transparent),
                    origins=origins, directions=directions)
     out = np.ones((len(rgb), 4), dtype=np.float32)
     out[:, :3] = rgb
@@ -1127,15 +1138,19 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
 def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
              shadows: bool = True, secondary=None, keys=None, depth: int = 0,
              throughput=None, film=None, layer: int = 0, origins=None, directions=None,
-             observer_geometry=None, diffuse_depth=None, distance=None) -> np.ndarray:
+             observer_geometry=None, diffuse_depth=None, distance=None,
+             world_transparent: bool = True) -> np.ndarray:
     """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
     ``depth`` counts the reflections and refractions before this ray, ``throughput``
     (N,) the weight they left it, see :mod:`core.secondary`). Alpha surfaces are seen
     through with ``secondary`` (:meth:`core.secondary.SecondaryRays.see_through`;
     without it every surface is opaque); ``layer`` counts the ones this ray already
-    passed. ``film`` (N,) float64, when given, receives the fraction of each ray that
-    reaches the world straight through alpha surfaces only, and that world light is
-    left out (Film Transparent).
+    passed. ``film`` (N,) float64, when given, receives the fraction of each ray that is
+    transparent in the image: what reaches a holdout surface (``scene.triangle_holdout``)
+    or, with ``world_transparent`` (Film Transparent), the world, straight through alpha
+    surfaces only; that light is left out. (Holdouts seen by reflections and bounces
+    shade as their material, as in Cycles: only camera rays and their continuations
+    through alpha surfaces carry a film.)
 
     With ``scene.relativity`` (a :class:`core.relativity.Relativity`) every generation
     draws the rays that end on an emitter geometry (the accretion disk) as that
@@ -1158,6 +1173,11 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     hit_rows = np.nonzero(status == HIT)[0]
     if on_emitter is not None and on_emitter.any():
         hit_rows = np.nonzero((status == HIT) & ~on_emitter)[0]
+    if film is not None and scene.holdout and len(hit_rows):
+        held = scene.triangle_holdout[np.asarray(result.hit.primitive, np.int64)[hit_rows]]
+        if held.any():                   # a hole in the image: colour 0, alpha 0
+            film[hit_rows[held]] = 1.0
+            hit_rows = hit_rows[~held]
     see = None
     if len(hit_rows) and secondary is not None and scene.see_through:
         see = (hit_rows, hit_alpha(scene, result.hit.take(hit_rows)))
@@ -1189,13 +1209,13 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
                                        else np.asarray(keys, np.uint64)[hit_rows])
     if see is not None:
         secondary.see_through(rgb, see[0], see[1], result, scene, intersect, shadows,
-                              keys, depth, throughput, film, layer)
+                              keys, depth, throughput, film, layer, world_transparent)
 
     sky_rows = np.nonzero((status != HIT) & (status != CAPTURED)
                           & (status != MAX_STEPS) & (status != FAILED))[0]
     if len(sky_rows):
         rgb[sky_rows] = scene.world.radiance(direction[sky_rows])
-        if film is not None:          # Film Transparent: the world is the film's alpha
+        if film is not None and world_transparent:   # Film Transparent: the world's alpha
             rgb[sky_rows] = 0.0
             film[sky_rows] = 1.0
     if rel is not None:

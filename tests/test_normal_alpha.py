@@ -393,3 +393,55 @@ def test_a_normal_mapped_floors_bounce_rays_take_the_bump_term():
     mean = out["mapped"].mean()
     se = out["mapped"].std() / np.sqrt(len(out["mapped"]))
     assert abs(mean - expected) < 4.5 * se + 1e-3, (mean, expected, se)
+
+
+# ------------------------------------------------------------------- holdout
+
+def test_a_holdout_is_a_hole_for_camera_rays_only():
+    """Cycles' Holdout: a camera ray that ends on a holdout quad gives colour 0 and
+    alpha 0 (Film Transparent or not); behind an alpha quad of alpha a the image keeps
+    alpha a; the holdout still casts its shadow; seen in a mirror it shades as its
+    material (only camera rays and their continuations make holes)."""
+    white = Material(base_color=(1, 1, 1))
+    held = Material(base_color=(0.2, 0.9, 0.2))
+    sun = Light(kind="SUN", direction=(0.0, 0.0, -1.0), power=np.pi)
+    floor, roof = quad(z=0.0), quad(z=1.0, x0=-1.0, x1=1.0, y0=-1.0, y1=1.0)
+    scene, tris = scene_of([floor, roof], [white, held], [sun],
+                           world=World(color=(0.3, 0.3, 0.3)))
+    scene.triangle_holdout = np.array([False, False, True, True])
+    o, d = down_rays([(0.0, 0.0, 0.0), (3.0, 3.0, 0.0)])
+    res = core.trace(FLAT, o, d, intersect=tris)
+    for transparent in (False, True):
+        rgba = shade(res, scene, tris, film_transparent=transparent)
+        np.testing.assert_array_equal(rgba[0], 0.0)          # the hole
+        # beside it: the lit floor (sun S/pi = 1, plus the ambient 0.3), alpha 1
+        np.testing.assert_allclose(rgba[1], [1.3, 1.3, 1.3, 1.0], rtol=1e-6)
+    # the floor under the roof, seen from the side below the roof: in its shadow
+    side = core.trace(FLAT, [[0.0, -6.0, 0.5]], [unit([0.0, 6.0, -0.5])], intersect=tris)
+    np.testing.assert_allclose(shade(side, scene, tris)[0], [0.3, 0.3, 0.3, 1.0], rtol=1e-6)
+    # behind an alpha quad of alpha 0.25: alpha 0.25 remains, colour 0.25 of the glass's
+    glass = Material(base_color=(1, 1, 1), alpha=0.25, emission=(0.8, 0.8, 0.8))
+    veil = quad(z=2.0, x0=-1.0, x1=1.0, y0=-1.0, y1=1.0)
+    scene2, tris2 = scene_of([floor, roof, veil], [white, held, glass], [sun],
+                             world=World(color=(0.3, 0.3, 0.3)))
+    scene2.triangle_holdout = np.array([False, False, True, True, False, False])
+    res2 = core.trace(FLAT, o[:1], d[:1], intersect=tris2)
+    rgba2 = shade(res2, scene2, tris2, secondary=sec.SecondaryRays(FLAT, intersect=tris2))
+    assert rgba2[0, 3] == np.float32(0.25)
+    opaque, opaque_tris = scene_of([veil], [Material(base_color=(1, 1, 1),
+                                                     emission=(0.8, 0.8, 0.8))], [sun],
+                                   world=World(color=(0.3, 0.3, 0.3)))
+    veil_alone = shade(core.trace(FLAT, o[:1], d[:1], intersect=opaque_tris), opaque,
+                       opaque_tris)[0, :3]
+    # the veil's quarter, nothing from behind it
+    np.testing.assert_allclose(rgba2[0, :3], 0.25 * veil_alone, rtol=1e-6)
+    # seen in a mirror: the holdout shades as its material (the camera ray ends on the
+    # mirror floor at x = 1, its reflection meets the holdout roof from below at x = 0)
+    mirror = Material(base_color=(1, 1, 1), metallic=1.0, roughness=0.0)
+    scene3, tris3 = scene_of([floor, roof], [mirror, held], [sun],
+                             world=World(color=(0.3, 0.3, 0.3)))
+    scene3.triangle_holdout = np.array([False, False, True, True])
+    ray = core.trace(FLAT, [[1.5, 0.0, 0.5]], [unit([-1.0, 0.0, -1.0])], intersect=tris3)
+    seen = shade(ray, scene3, tris3, secondary=sec.SecondaryRays(FLAT, intersect=tris3))
+    # the roof's underside: no sun, the ambient world times its green albedo
+    np.testing.assert_allclose(seen[0], [0.06, 0.27, 0.06, 1.0], rtol=1e-6)

@@ -282,7 +282,8 @@ def test_f12_honours_camera_and_shadow_visibility(ext):
 
 def test_indirect_only_and_holdout_collections(ext):
     """A view layer's Indirect Only collection hides its objects from the camera only
-    (Cycles); a Holdout one, or an object's own Holdout, is named in a warning."""
+    (Cycles); a Holdout one, or an object's own Holdout, marks its triangles as holdout
+    (Shadow Catcher stays a warning)."""
     scene = bpy.context.scene
     for name in ("Indirect", "Held"):
         coll = bpy.data.collections.new(name)
@@ -304,8 +305,42 @@ def test_indirect_only_and_holdout_collections(ext):
     assert not out.visibility.camera[rows["Indirect Cube"]]
     assert out.visibility.shadow[rows["Indirect Cube"]]
     assert out.visibility.camera[rows["Held Cube"]]
-    assert any("'Held Cube'" in w and "Holdout" in w for w in out.warnings)
-    assert any("'Own Holdout'" in w and "Holdout" in w for w in out.warnings)
+    assert not any("Holdout" in w for w in out.warnings)
+    held = out.shading.triangle_holdout
+    per_object = {name: set(held[out.triangle_geometry == k].tolist())
+                  for name, k in rows.items()}
+    assert per_object["Held Cube"] == {True} and per_object["Own Holdout"] == {True}
+    assert per_object["Indirect Cube"] == {False}
+    bpy.ops.mesh.primitive_plane_add()
+    bpy.context.active_object.is_shadow_catcher = True
+    bpy.context.active_object.name = "Catcher"
+    bpy.context.view_layer.update()
+    assert any("'Catcher'" in w and "Shadow Catcher" in w for w in export(ext).warnings)
+
+
+def test_f12_renders_a_holdout_as_a_hole_in_the_image(ext):
+    """A holdout cube over the lit floor (Cycles' Object > Visibility > Holdout): where
+    the camera sees it the image is colour 0 and alpha 0, with Film Transparent on or
+    off, and the floor keeps alpha 1; unticked, its red top is back."""
+    scene, cube = _lit_floor()
+    centre = (slice(10, 14), slice(10, 14))     # covered by the cube (it spans 7-17)
+    cube.is_holdout = True
+    for transparent in (False, True):
+        scene.render.film_transparent = transparent
+        assert bpy.ops.render.render() == {"FINISHED"}
+        last = ext.operators.engine.LAST_RENDER
+        assert last.get("ok"), last.get("error")
+        rgba = last["rgba"].astype(np.float64)
+        np.testing.assert_array_equal(rgba[centre], 0.0)            # colour and alpha 0
+        np.testing.assert_allclose(rgba[0:3, 0:3, :3], 1.0, atol=1e-6)   # the lit floor
+        np.testing.assert_array_equal(rgba[0:3, 0:3, 3], 1.0)
+        assert not any("Holdout" in w for w in last.get("warnings", []))
+    cube.is_holdout = False
+    scene.render.film_transparent = False
+    rgba = (bpy.ops.render.render(), ext.operators.engine.LAST_RENDER["rgba"])[1]
+    np.testing.assert_allclose(rgba[centre][..., :3], np.broadcast_to((1, 0, 0), (4, 4, 3)),
+                               atol=1e-6)                          # the red top again
+    np.testing.assert_array_equal(rgba[centre][..., 3], 1.0)
 
 
 def _exr(path):
