@@ -465,6 +465,8 @@ class _Converter:
         node = _follow(socket)
         if node is None:
             return {}
+        if node.type == "BUMP":
+            return self._bump(name, node)
         if node.type != "NORMAL_MAP":
             self.warn(f"material '{name}': '{node.bl_label}' feeding Normal is not "
                       "evaluated; the surface's own normal is used")
@@ -492,6 +494,44 @@ class _Converter:
         if node.space == "TANGENT":
             self._pending_uv[material.original.as_pointer()] = node.uv_map
         return fields
+
+    def _bump(self, name, node) -> dict:
+        """Material fields of a Bump node feeding a Principled Normal: its Height from an
+        Image Texture's Color (luminance) or Alpha, Strength, Distance and Invert
+        (core.shading._bumped). What it cannot read is named: another node feeding the
+        Height (the surface is then left flat), a linked Strength or Distance (their
+        values are used), a Normal fed into the Bump (the surface's normal is bumped)."""
+        for key in ("Strength", "Distance"):
+            if node.inputs[key].is_linked:
+                self.warn(f"material '{name}': a linked Bump {key} is not evaluated; its "
+                          "value is used")
+        if node.inputs["Normal"].is_linked:
+            self.warn(f"material '{name}': a Normal feeding the Bump node is not "
+                      "evaluated; the surface's own normal is bumped")
+        socket = node.inputs["Height"]
+        source = _follow(socket)
+        if source is None:
+            return {}                        # a constant height: no bump at all
+        if source.type != "TEX_IMAGE" or source.image is None:
+            self.warn(f"material '{name}': '{source.bl_label}' feeding the Bump's Height "
+                      "is not evaluated; the surface is left flat")
+            return {}
+        pixels = self.image(source.image)
+        if pixels is None:
+            return {}
+        self._texture_vector(name, source)
+        link = socket.links[0]
+        while link.from_node.type == "REROUTE":
+            link = link.from_node.inputs[0].links[0]
+        strength = float(node.inputs["Strength"].default_value)
+        distance = float(node.inputs["Distance"].default_value)
+        return {"bump_map": pixels,
+                "bump_channel": "ALPHA" if link.from_socket.name == "Alpha" else "LUMINANCE",
+                "bump_strength": min(max(strength, 0.0), 1.0) if np.isfinite(strength)
+                else 1.0,
+                "bump_distance": distance if np.isfinite(distance) else 0.0,
+                "bump_invert": bool(node.invert),
+                "bump_interpolation": _interpolation(source)}
 
     def _texture_vector(self, name, node) -> None:
         """Image Textures are read at the active render UV map: a node feeding their
@@ -812,6 +852,8 @@ class _Collector:
                                           and m.normal_map_space.endswith("OBJECT")
                                           for m in materials) else None))
         geoms = join("geoms", (0,), np.int32)
+        if any(m.bump_map is not None for m in materials):
+            shading.triangle_corners = join("tris", (0, 3, 3), np.float32)
         if any(self.holdout):
             shading.triangle_holdout = np.array(self.holdout, bool)[geoms]
         return SceneExport(triangles=join("tris", (0, 3, 3), np.float32),

@@ -85,6 +85,10 @@ UNFINISHED_COLOURS = {MAX_STEPS: (1.0, 0.35, 0.0), FAILED: (1.0, 0.0, 1.0)}
 LIGHT_KINDS = ("POINT", "SUN", "SPOT", "AREA")
 #: Normal Map node spaces read (Blender's names)
 NORMAL_MAP_SPACES = ("TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WORLD")
+#: what a Bump node's Height is read from: the Image Texture's Color as Blender turns a
+#: colour into a float (Rec. 709 luminance of scene-linear RGB), or its Alpha
+BUMP_CHANNELS = ("LUMINANCE", "ALPHA")
+_LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
 #: surfaces a ray (camera or shadow) passes through before it stops: Cycles' default
 #: Light Paths > Max Bounces > Transparent
 TRANSPARENT_MAX_BOUNCES = 8
@@ -148,6 +152,16 @@ class Material:
     normal_map_strength: float = 1.0               # [0, 10], the node's Strength
     normal_map_space: str = "TANGENT"              # one of NORMAL_MAP_SPACES
     normal_map_interpolation: str = "Linear"
+    #: Blender's Bump node on the Principled Normal, its Height from an Image Texture
+    #: (:func:`_bumped`): the texture, which of its channels is the height (LUMINANCE
+    #: of the colour, Rec. 709 as Blender's colour-to-float, or ALPHA), Strength [0, 1],
+    #: Distance, Invert
+    bump_map: Optional[np.ndarray] = None          # (h, w, 4)
+    bump_channel: str = "LUMINANCE"                # one of BUMP_CHANNELS
+    bump_strength: float = 1.0
+    bump_distance: float = 1.0
+    bump_invert: bool = False
+    bump_interpolation: str = "Linear"
     #: Principled's dielectric specular layer (core.principled): 0 (the default here,
     #: and what every material was before) is no layer; Blender's default is 0.5,
     #: which bridge.scene_export passes on
@@ -186,7 +200,19 @@ class Material:
         if not np.all(np.isfinite(self.specular_tint)) or np.any(self.specular_tint < 0):
             raise ValueError("Material.specular_tint must be finite and >= 0, got "
                              f"{self.specular_tint.tolist()}")
-        for attr in ("alpha_interpolation", "normal_map_interpolation"):
+        self.bump_map = _texture(self.bump_map, "Material.bump_map")
+        if self.bump_channel not in BUMP_CHANNELS:
+            raise ValueError(f"Material.bump_channel must be one of {BUMP_CHANNELS}, "
+                             f"got {self.bump_channel!r}")
+        self.bump_strength = _fraction(self.bump_strength, "Material.bump_strength")
+        self.bump_distance = _fraction(self.bump_distance, "Material.bump_distance",
+                                       -1e6, 1e6)
+        if not isinstance(self.bump_invert, (bool, np.bool_)):
+            raise ValueError(f"Material.bump_invert must be True or False, got "
+                             f"{self.bump_invert!r}")
+        self.bump_invert = bool(self.bump_invert)
+        for attr in ("alpha_interpolation", "normal_map_interpolation",
+                     "bump_interpolation"):
             if getattr(self, attr) not in INTERPOLATIONS:
                 raise ValueError(f"Material.{attr} must be one of {INTERPOLATIONS}, "
                                  f"got {getattr(self, attr)!r}")
@@ -370,6 +396,9 @@ class ShadingScene:
     #: a view layer's Holdout collection), or None: a camera ray that ends on one makes
     #: a hole in the image, colour 0 and alpha 0, with or without Film Transparent
     triangle_holdout: Optional[np.ndarray] = None
+    #: (T,3,3) world-space triangle corners, for Bump nodes (the surface's own
+    #: derivatives along u and v); None when no material has a bump map
+    triangle_corners: Optional[np.ndarray] = None
 
     @property
     def holdout(self) -> bool:
@@ -974,6 +1003,79 @@ def bump_shadowing(smooth, mapped, towards, diffuse: bool = True) -> np.ndarray:
     return np.where(same, 1.0, out)
 
 
+def texture_gradient(texture, u, v, channel: str = "LUMINANCE"):
+    """(dh/du, dh/dv) (N,) each of the height the texture's bilinear lookup gives at
+    (u, v) (:func:`sample_texture`, "Linear": the interpolant's own derivative, repeat
+    wrap), the height being ``channel`` of the texels (:data:`BUMP_CHANNELS`)."""
+    tex = np.asarray(texture, np.float32)
+    if tex.shape[2] == 3:
+        tex = np.concatenate([tex, np.ones(tex.shape[:2] + (1,), np.float32)], axis=2)
+    height = (tex[:, :, :3].astype(np.float64) @ _LUMINANCE if channel == "LUMINANCE"
+              else tex[:, :, 3].astype(np.float64))
+    h, w = height.shape
+    u = np.nan_to_num(np.asarray(u, np.float64))
+    v = np.nan_to_num(np.asarray(v, np.float64))
+    x, y = u * w - 0.5, v * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = x - x0, y - y0
+    i0 = np.mod(x0.astype(np.int64), w)
+    i1 = np.mod(i0 + 1, w)
+    j0 = np.mod(y0.astype(np.int64), h)
+    j1 = np.mod(j0 + 1, h)
+    h00, h10, h01, h11 = height[j0, i0], height[j0, i1], height[j1, i0], height[j1, i1]
+    dx = (1 - fy) * (h10 - h00) + fy * (h11 - h01)
+    dy = (1 - fx) * (h01 - h00) + fx * (h11 - h10)
+    return dx * w, dy * h
+
+
+def _bumped(scene: ShadingScene, hit, primitive, normals) -> np.ndarray:
+    """The shading normals (N,3) with the materials' Bump nodes applied, as Cycles'
+    ``svm_node_set_bump``: with the surface's derivatives dP/du, dP/dv (from the
+    triangle's corners and UVs) and the height's dh/du, dh/dv (:func:`texture_gradient`),
+    R_u = dP/dv x N, R_v = N x dP/du, det = dP/du . R_u,
+    n' = normalize(|det| N - Distance sign(det) (dh/du R_u + dh/dv R_v)) (Invert negates
+    Distance), then normalize(Strength n' + (1 - Strength) N). Cycles takes the
+    height's differences over the pixel footprint (Filter Width); this is their limit,
+    the same wherever the texture is smooth over a pixel. ``normals`` itself when no
+    material has a bump map."""
+    if not any(m.bump_map is not None for m in scene.materials) or not len(primitive) \
+            or scene.triangle_uv is None or scene.triangle_corners is None:
+        return normals
+    out = normals
+    mat_index = material_index(scene, primitive)
+    for k, mat in enumerate(scene.materials):
+        if mat.bump_map is None:
+            continue
+        sel = np.flatnonzero(mat_index == k)
+        if not len(sel):
+            continue
+        if out is normals:
+            out = normals.copy()
+        prim = primitive[sel]
+        tu, tv = _hit_uv(scene, prim, np.asarray(hit.u)[sel], np.asarray(hit.v)[sel])
+        dh_du, dh_dv = texture_gradient(mat.bump_map, tu, tv, mat.bump_channel)
+        p = scene.triangle_corners[prim].astype(np.float64)
+        t = scene.triangle_uv[prim].astype(np.float64)
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        d1, d2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+            dpdu = (d2[:, 1:2] * e1 - d1[:, 1:2] * e2) * inv[:, None]
+            dpdv = (d1[:, 0:1] * e2 - d2[:, 0:1] * e1) * inv[:, None]
+        n = normals[sel]
+        ru = np.cross(dpdv, n)
+        rv = np.cross(n, dpdu)
+        det = np.einsum("ij,ij->i", dpdu, ru)
+        dist = -mat.bump_distance if mat.bump_invert else mat.bump_distance
+        grad = dh_du[:, None] * ru + dh_dv[:, None] * rv
+        bent = _normalise(np.abs(det)[:, None] * n - dist * np.sign(det)[:, None] * grad)
+        s = mat.bump_strength
+        bent = _normalise(s * bent + (1.0 - s) * n)
+        good = np.all(np.isfinite(bent), axis=1) & np.any(bent != 0, axis=1)
+        out[sel[good]] = bent[good]
+    return out
+
+
 def surface(points, directions, hit, scene: ShadingScene,
             intersect: Optional[Callable] = None, shadows: bool = True,
             keys=None, ambient: bool = True, occluded: Optional[Callable] = None,
@@ -998,7 +1100,8 @@ def surface(points, directions, hit, scene: ShadingScene,
     v = np.asarray(hit.v, dtype=np.float64)
     albedo, emission = _albedo(scene, primitive, u, v)
     geometric, smooth = _normals(scene, hit, primitive, directions)
-    normals = _normal_mapped(scene, hit, primitive, directions, smooth)
+    normals = _bumped(scene, hit, primitive,
+                      _normal_mapped(scene, hit, primitive, directions, smooth))
     bumped = None if normals is smooth else np.flatnonzero(np.any(normals != smooth, axis=1))
     if bumped is not None and not len(bumped):
         bumped = None

@@ -313,3 +313,62 @@ def test_default_principled_reflects_the_room_in_its_specular_layer(ext, roughne
           report.worst({2}))
     print("\n".join(report.failures(labels={2})))
     report.check(systematic=0.0)
+
+
+def bump_material(name: str, strength: float, distance: float = 0.1, size: int = 32,
+                  invert: bool = False):
+    """A diffuse material whose Normal comes from a Bump node, its Height the Color of
+    a Non-Color float image of ridges along U and bumps along V (smooth over many
+    pixels, where Cycles' finite differences are the height's derivative)."""
+    w = h = size
+    v, u = (np.mgrid[0:h, 0:w] + 0.5) / size
+    height = 0.5 + 0.3 * np.sin(2 * np.pi * 2 * u) + 0.2 * np.cos(2 * np.pi * 1 * v)
+    px = np.ones((h, w, 4), np.float32)
+    px[:, :, :3] = height[:, :, None]
+    image = bpy.data.images.new(f"{name} Height", w, h, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    image.pixels.foreach_set(px.ravel())
+    mat = cc.diffuse(name)
+    tree = mat.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    bump = tree.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = strength
+    bump.inputs["Distance"].default_value = distance
+    bump.invert = invert
+    tree.links.new(tex.outputs["Color"], bump.inputs["Height"])
+    tree.links.new(bump.outputs["Normal"], tree.nodes["Principled BSDF"].inputs["Normal"])
+    return mat
+
+
+@pytest.mark.parametrize("strength,invert", [(1.0, False), (0.5, True)])
+def test_bump_mapped_plane(ext, strength, invert):
+    """A Bump node fed by an image's height on a turned diffuse plane under a point
+    light, at 0 bounces: the surface derivatives, Distance, Strength and Invert as
+    Cycles' svm_node_set_bump has them, with its bump shadowing term."""
+    scene = cc.new_scene(camera=(0.0, -4.0, 3.0), target=(0.0, 0.0, 0.0))
+    cc.add_plane(scene, size=4, rotation=(0.0, 0.0, math.radians(30)), pass_index=1,
+                 material=bump_material("Bumped", strength, invert=invert))
+    cc.add_light(scene, "POINT", (1.5, -0.5, 1.2), power=400.0)
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("bump", strength, invert, report.labels(), report.mask_mismatches,
+          report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def test_the_bump_cases_light_differs_from_a_flat_planes():
+    """The bump cases above are not passed by a flat plane: with Distance 0 (no bump)
+    the same scene's Cycles render differs from the bumped one by far more than the
+    tolerance in most regions (so the comparison sees the bump)."""
+    scene = cc.new_scene(camera=(0.0, -4.0, 3.0), target=(0.0, 0.0, 0.0))
+    cc.add_plane(scene, size=4, rotation=(0.0, 0.0, math.radians(30)), pass_index=1,
+                 material=bump_material("Bumped", 1.0))
+    cc.add_light(scene, "POINT", (1.5, -0.5, 1.2), power=400.0)
+    bumped = cc.cycles_render(scene, 16, 0, cc.DIRECT)[:, :, :3]
+    bpy.data.materials["Bumped"].node_tree.nodes["Bump"].inputs["Distance"].default_value = 0
+    flat = cc.cycles_render(scene, 16, 0, cc.DIRECT)[:, :, :3]
+    lit = flat > 0.02
+    rel = np.abs(bumped - flat)[lit] / flat[lit]
+    assert np.median(rel) > 0.03, np.median(rel)          # the tolerance was ~0.3 %

@@ -445,3 +445,41 @@ def test_a_holdout_is_a_hole_for_camera_rays_only():
     seen = shade(ray, scene3, tris3, secondary=sec.SecondaryRays(FLAT, intersect=tris3))
     # the roof's underside: no sun, the ambient world times its green albedo
     np.testing.assert_allclose(seen[0], [0.06, 0.27, 0.06, 1.0], rtol=1e-6)
+
+
+# ------------------------------------------------------------------- bump node
+
+@pytest.mark.parametrize("strength,invert", [(1.0, False), (0.4, False), (1.0, True)])
+def test_a_bump_ramp_tilts_the_normal_by_distance_times_the_height_gradient(strength,
+                                                                           invert):
+    """A height that grows linearly along u (a 16 x 1 ramp texture, read between texel
+    centres) on the 8 m quad (u = (x + 4) / 8): dh/dx = c / 8, so Cycles' bump gives
+    n' = normalize(N - Distance (c / 8) X) (Invert: + Distance), mixed with N by
+    Strength; the sun's light is Lambert about n' times the bump shadowing term."""
+    c, dist = 2.0, 0.9
+    ramp = np.ones((1, 16, 4), np.float32)
+    ramp[0, :, :3] = (c * (np.arange(16) + 0.5) / 16)[:, None]
+    mat = Material(base_color=(1, 1, 1), bump_map=ramp, bump_distance=dist,
+                   bump_strength=strength, bump_invert=invert)
+    sun = Light(kind="SUN", direction=unit([-0.6, 0.2, -1.0]), power=np.pi)
+    scene, tris = scene_of([quad()], [mat], [sun])
+    scene.triangle_corners = np.concatenate([quad()[0]]).astype(np.float32)
+    o, d = down_rays([(-1.5, 0.3, 0.0), (0.4, -2.0, 0.0), (2.2, 1.1, 0.0)])
+    res = core.trace(FLAT, o, d, intersect=tris)
+    k = (-1.0 if invert else 1.0) * dist * c / 8.0
+    n = unit(np.array([0.0, 0.0, 1.0]) - k * np.array([1.0, 0.0, 0.0]))
+    n = unit(strength * n + (1 - strength) * np.array([0.0, 0.0, 1.0]))
+    to_sun = -sun.direction
+    expected = max(n @ to_sun, 0.0) * bump_term((0, 0, 1), n, to_sun)
+    np.testing.assert_allclose(shade(res, scene, tris)[:, 0], expected, rtol=1e-6)
+    flat = max(to_sun[2], 0.0)
+    assert abs(expected - flat) > 0.02                       # the bump matters here
+
+
+def test_bump_settings_are_checked():
+    with pytest.raises(ValueError, match="bump_channel must be one of"):
+        Material(bump_channel="RED")
+    with pytest.raises(ValueError, match="bump_strength must be in"):
+        Material(bump_strength=1.5)
+    with pytest.raises(ValueError, match="bump_invert must be True or False"):
+        Material(bump_invert="yes")

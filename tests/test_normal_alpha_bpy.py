@@ -108,20 +108,55 @@ def test_export_reads_a_normal_map_image_and_an_image_alpha_without_warnings():
     assert out.shading.triangle_tangents is None
 
 
-def test_a_bump_node_or_a_math_alpha_are_named_and_not_applied():
+def test_a_procedural_bump_height_or_a_math_alpha_are_named_and_not_applied():
     ob = plane()
     mat, tree, bsdf = principled("Bumped")
     bump = tree.nodes.new("ShaderNodeBump")
+    noise = tree.nodes.new("ShaderNodeTexNoise")
+    tree.links.new(noise.outputs["Fac"], bump.inputs["Height"])
     tree.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
     math_node = tree.nodes.new("ShaderNodeMath")
     tree.links.new(math_node.outputs["Value"], bsdf.inputs["Alpha"])
     ob.data.materials.append(mat)
     out = export()
     text = " | ".join(out.warnings)
-    assert "'Bump' feeding Normal" in text and "'Math' (Value) feeding Alpha" in text
-    assert all(m.normal_map is None and m.alpha == 1.0 and m.alpha_texture is None
-               for m in out.shading.materials)
-    assert out.shading.triangle_tangents is None
+    assert "'Noise Texture' feeding the Bump's Height" in text
+    assert "'Math' (Value) feeding Alpha" in text
+    assert all(m.normal_map is None and m.bump_map is None and m.alpha == 1.0
+               and m.alpha_texture is None for m in out.shading.materials)
+    assert out.shading.triangle_tangents is None and out.shading.triangle_corners is None
+
+
+def test_a_bump_node_from_an_image_is_read():
+    """Image Texture Color (or Alpha) -> Bump Height -> Principled Normal: the height
+    texture, its channel, Strength, Distance and Invert reach the material, and the
+    triangles' corners the shading scene; a Normal fed into the Bump is named."""
+    ob = plane()
+    mat, tree, bsdf = principled("Bumped")
+    image = bpy.data.images.new("Height", 4, 2, float_buffer=True)
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    bump = tree.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = 0.6
+    bump.inputs["Distance"].default_value = 0.25
+    bump.invert = True
+    tree.links.new(tex.outputs["Alpha"], bump.inputs["Height"])
+    tree.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    ob.data.materials.append(mat)
+    out = export()
+    assert out.warnings == []
+    m = next(m for m in out.shading.materials if m.name == "Bumped")
+    assert m.bump_map.shape == (2, 4, 4) and m.bump_channel == "ALPHA"
+    assert (m.bump_strength, m.bump_invert) == (pytest.approx(0.6), True)
+    assert m.bump_distance == pytest.approx(0.25)
+    np.testing.assert_array_equal(out.shading.triangle_corners, out.triangles)
+    tree.links.new(tex.outputs["Color"], bump.inputs["Height"])
+    normal_map = tree.nodes.new("ShaderNodeNormalMap")
+    tree.links.new(normal_map.outputs["Normal"], bump.inputs["Normal"])
+    out = export()
+    m = next(m for m in out.shading.materials if m.name == "Bumped")
+    assert m.bump_channel == "LUMINANCE"
+    assert any("a Normal feeding the Bump node" in w for w in out.warnings)
 
 
 def test_an_object_space_normal_map_is_read_with_each_instances_normal_matrix():
