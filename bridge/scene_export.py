@@ -508,6 +508,10 @@ class _Converter:
         if node.inputs["Normal"].is_linked:
             self.warn(f"material '{name}': a Normal feeding the Bump node is not "
                       "evaluated; the surface's own normal is bumped")
+        width = node.inputs.get("Filter Width")
+        if width is not None and (width.is_linked or abs(width.default_value - 0.1) > 1e-6):
+            self.warn(f"material '{name}': the Bump's Filter Width is not used (the "
+                      "height's exact derivative is: Filter Width -> 0)")
         socket = node.inputs["Height"]
         source = _follow(socket)
         if source is None:
