@@ -100,6 +100,23 @@ def diffuse(name: str, color=(0.8, 0.8, 0.8)):
     return principled(name, color)
 
 
+def non_color_texture(name: str, image_name: str, rgb):
+    """A diffuse material (see :func:`diffuse`) with an Image Texture node of a new
+    Non-Color float image of ``rgb`` (h, w, 3), not yet linked: (material, its node
+    tree, the texture node), for the normal-map and bump cases."""
+    rgb = np.asarray(rgb, np.float32)
+    h, w = rgb.shape[:2]
+    px = np.ones((h, w, 4), np.float32)
+    px[:, :, :3] = rgb
+    image = bpy.data.images.new(image_name, w, h, float_buffer=True)
+    image.colorspace_settings.name = "Non-Color"
+    image.pixels.foreach_set(px.ravel())
+    mat = diffuse(name)
+    tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    return mat, mat.node_tree, tex
+
+
 def emission(name: str, color=(1.0, 1.0, 1.0), strength: float = 1.0):
     mat = bpy.data.materials.new(name)
     tree = mat.node_tree

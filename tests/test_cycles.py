@@ -216,15 +216,7 @@ def normal_map_material(name: str, strength: float = 1.0, size: int = 32):
     ny = -0.5 * np.sin(2 * np.pi * 2 * v)
     n = np.stack([nx, ny, np.ones_like(nx)], axis=-1)
     n /= np.linalg.norm(n, axis=-1, keepdims=True)
-    px = np.ones((h, w, 4), np.float32)
-    px[:, :, :3] = (n + 1.0) / 2.0
-    image = bpy.data.images.new(f"{name} Normals", w, h, float_buffer=True)
-    image.colorspace_settings.name = "Non-Color"
-    image.pixels.foreach_set(px.ravel())
-    mat = cc.diffuse(name)
-    tree = mat.node_tree
-    tex = tree.nodes.new("ShaderNodeTexImage")
-    tex.image = image
+    mat, tree, tex = cc.non_color_texture(name, f"{name} Normals", (n + 1.0) / 2.0)
     nmap = tree.nodes.new("ShaderNodeNormalMap")
     nmap.space = "TANGENT"
     nmap.inputs["Strength"].default_value = strength
@@ -326,15 +318,8 @@ def bump_material(name: str, strength: float, distance: float = 0.1, size: int =
     w = h = size
     v, u = (np.mgrid[0:h, 0:w] + 0.5) / size
     height = 0.5 + 0.3 * np.sin(2 * np.pi * 2 * u) + 0.2 * np.cos(2 * np.pi * 1 * v)
-    px = np.ones((h, w, 4), np.float32)
-    px[:, :, :3] = height[:, :, None]
-    image = bpy.data.images.new(f"{name} Height", w, h, float_buffer=True)
-    image.colorspace_settings.name = "Non-Color"
-    image.pixels.foreach_set(px.ravel())
-    mat = cc.diffuse(name)
-    tree = mat.node_tree
-    tex = tree.nodes.new("ShaderNodeTexImage")
-    tex.image = image
+    mat, tree, tex = cc.non_color_texture(name, f"{name} Height",
+                                          np.repeat(height[:, :, None], 3, axis=2))
     bump = tree.nodes.new("ShaderNodeBump")
     bump.inputs["Strength"].default_value = strength
     bump.inputs["Distance"].default_value = distance
