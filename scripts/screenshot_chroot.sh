@@ -5,6 +5,7 @@
 #
 #   sudo scripts/screenshot_chroot.sh setup   # once: debootstrap + apt-get in $CHROOT
 #   sudo scripts/screenshot_chroot.sh shots   # build the zip, take the shots, crop them
+#   sudo scripts/screenshot_chroot.sh f12check  # F12 in the window bakes a Sky world
 #   sudo scripts/screenshot_chroot.sh umount  # after an interrupted run
 #
 # Needs root (debootstrap, chroot, bind mounts), network to deb.debian.org, and the
@@ -62,11 +63,34 @@ shots)
         --raw-dir "$inside/raw" $SHOT_ARGS
     "$PY" "$ROOT/scripts/screenshot_panel.py" --crop-from "$work/raw" --out-dir "$OUT" $CROP_ARGS
     ;;
+f12check)
+    # F12 in a real Blender window with a Sky Texture world: the threaded render bakes
+    # the world in a separate Blender (scripts/f12_window_check.py prints F12CHECK lines)
+    [ -x "$CHROOT/usr/bin/blender" ] || { echo "run '$0 setup' first" >&2; exit 1; }
+    work=$(mktemp -d "$CHROOT/tmp/symplectic-f12.XXXXXX")
+    inside=${work#"$CHROOT"}
+    "$PY" "$ROOT/scripts/build_extension.py" --output-dir "$work/zip" >/dev/null
+    zip=$(ls "$work"/zip/symplectic_raytracing-*-linux_x64.zip)
+    cp "$ROOT/scripts/f12_window_check.py" "$work/"
+    trap 'umount_all; rm -rf "$work"' EXIT
+    mount_all
+    chroot "$CHROOT" sh -c "
+        set -e; T=$inside/t; mkdir -p \$T/tmp \$T/cache \$T/cfg \$T/res \$T/home
+        export TMPDIR=\$T/tmp XDG_CACHE_HOME=\$T/cache XDG_CONFIG_HOME=\$T/cfg \
+               BLENDER_USER_RESOURCES=\$T/res HOME=\$T/home
+        blender --factory-startup -noaudio --command extension install-file \
+            -r user_default -e ${zip#"$CHROOT"}
+        blender --factory-startup -noaudio --background --python-expr \
+            \"import bpy; bpy.ops.wm.save_as_mainfile(filepath='\$T/start.blend')\" >/dev/null
+        xvfb-run -a -s '-screen 0 1280x720x24' blender --factory-startup -noaudio \
+            --enable-event-simulate \$T/start.blend --python $inside/f12_window_check.py \
+            | grep -E 'F12CHECK|Error|Traceback'"
+    ;;
 umount)
     umount_all
     ;;
 *)
-    echo "usage: $0 setup|shots|umount" >&2
+    echo "usage: $0 setup|shots|f12check|umount" >&2
     exit 2
     ;;
 esac
