@@ -36,6 +36,19 @@ umount_all() {
     done
 }
 
+# prepare SCRIPT: a work folder in the chroot ($work; $inside as the chroot sees it) with
+# the extension's zip ($zip) and scripts/SCRIPT, the chroot's mounts up until exit
+prepare() {
+    [ -x "$CHROOT/usr/bin/blender" ] || { echo "run '$0 setup' first" >&2; exit 1; }
+    work=$(mktemp -d "$CHROOT/tmp/symplectic-run.XXXXXX")
+    inside=${work#"$CHROOT"}
+    "$PY" "$ROOT/scripts/build_extension.py" --output-dir "$work/zip" >/dev/null
+    zip=$(ls "$work"/zip/symplectic_raytracing-*-linux_x64.zip)
+    cp "$ROOT/scripts/$1" "$work/"
+    trap 'umount_all; rm -rf "$work"' EXIT
+    mount_all
+}
+
 case "${1:-}" in
 setup)
     command -v debootstrap >/dev/null || apt-get install -y debootstrap
@@ -49,14 +62,7 @@ setup)
     chroot "$CHROOT" blender --version | head -1
     ;;
 shots)
-    [ -x "$CHROOT/usr/bin/blender" ] || { echo "run '$0 setup' first" >&2; exit 1; }
-    work=$(mktemp -d "$CHROOT/tmp/symplectic-shots.XXXXXX")
-    inside=${work#"$CHROOT"}
-    "$PY" "$ROOT/scripts/build_extension.py" --output-dir "$work/zip" >/dev/null
-    zip=$(ls "$work"/zip/symplectic_raytracing-*-linux_x64.zip)
-    cp "$ROOT/scripts/screenshot_panel.py" "$work/"
-    trap 'umount_all; rm -rf "$work"' EXIT
-    mount_all
+    prepare screenshot_panel.py
     # shellcheck disable=SC2086
     chroot "$CHROOT" python3 "$inside/screenshot_panel.py" --blender blender \
         --zip "${zip#"$CHROOT"}" \
@@ -66,14 +72,7 @@ shots)
 f12check)
     # F12 in a real Blender window with a Sky Texture world: the threaded render bakes
     # the world in a separate Blender (scripts/f12_window_check.py prints F12CHECK lines)
-    [ -x "$CHROOT/usr/bin/blender" ] || { echo "run '$0 setup' first" >&2; exit 1; }
-    work=$(mktemp -d "$CHROOT/tmp/symplectic-f12.XXXXXX")
-    inside=${work#"$CHROOT"}
-    "$PY" "$ROOT/scripts/build_extension.py" --output-dir "$work/zip" >/dev/null
-    zip=$(ls "$work"/zip/symplectic_raytracing-*-linux_x64.zip)
-    cp "$ROOT/scripts/f12_window_check.py" "$work/"
-    trap 'umount_all; rm -rf "$work"' EXIT
-    mount_all
+    prepare f12_window_check.py
     chroot "$CHROOT" sh -c "
         set -e; T=$inside/t; mkdir -p \$T/tmp \$T/cache \$T/cfg \$T/res \$T/home
         export TMPDIR=\$T/tmp XDG_CACHE_HOME=\$T/cache XDG_CONFIG_HOME=\$T/cfg \

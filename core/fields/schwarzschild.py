@@ -356,12 +356,8 @@ class KerrSchild(_Schwarzschild):
         d = np.asarray(directions, float)
         if self.r_g == 0:
             return d.copy()
-        rel = origins - self.center
-        r = norm(rel)
-        rhat = rel / r[:, None]
+        r, rhat, dr, dt = self._polar(origins, d)
         eps = self.r_g / r
-        dr = np.einsum("ij,ij->i", d, rhat)
-        dt = d - dr[:, None] * rhat
         s = np.sqrt(1.0 - eps)
         e_loc = 1.0 / s
         # contravariant k: time part and spatial part
@@ -380,12 +376,8 @@ class KerrSchild(_Schwarzschild):
         p = np.asarray(p, float)
         if self.r_g == 0:
             return -unit(p)
-        rel = q - self.center
-        r = norm(rel)
-        rhat = rel / r[:, None]
+        r, rhat, pr, perp = self._polar(q, p)
         eps = self.r_g / r
-        pr = np.einsum("ij,ij->i", rhat, p)
-        perp = p - pr[:, None] * rhat
         m = np.sqrt(1.0 - eps)[:, None] * perp + (-eps + (1.0 - eps) * pr)[:, None] * rhat
         return -unit(m)
 
@@ -397,11 +389,8 @@ class KerrSchild(_Schwarzschild):
 
     def velocity(self, q, p):
         """dx/dlambda = dH/dp in the untransformed affine parameter (a direction)."""
-        rel = q - self.center
-        r = norm(rel)
-        rhat = rel / r[:, None]
+        r, rhat, rp, _perp = self._polar(q, p)
         eps = self.r_g / r
-        rp = np.einsum("ij,ij->i", rhat, p)
         return p - (eps * rp)[:, None] * rhat + (eps * self.p_t)[:, None] * rhat
 
 
