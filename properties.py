@@ -1,7 +1,7 @@
 """Scene settings of the curved-ray renderer: ``scene.symplectic``.
 
 Plain data only (saved in the .blend, read by the operators and by presets); the
-meaning of each value lives in ``operators/settings.py``, which turns them into core
+meaning of each value lives in ``pipeline/settings.py``, which turns them into core
 objects without bpy.
 """
 import bpy
@@ -15,9 +15,9 @@ from bpy.props import (
     StringProperty,
 )
 
-from .core import integrators
-from .core.secondary import DEFAULT_COAT_REFLECTIONS
-from .core.indirect import (DEFAULT_DIFFUSE_BOUNCES, DEFAULT_INDIRECT_LIGHT,
+from .core.paths import integrators
+from .core.render.secondary import DEFAULT_COAT_REFLECTIONS
+from .core.render.indirect import (DEFAULT_DIFFUSE_BOUNCES, DEFAULT_INDIRECT_LIGHT,
                             MAX_DIFFUSE_BOUNCES)
 
 PHENOMENA = (
@@ -60,13 +60,13 @@ EMITTER_VELOCITIES = (
      "Doppler-shifts the light it emits and reflects, with the Light Speed below"),
 )
 
-#: generated from the integrator registry (core.integrators.METHODS), led by Automatic
+#: generated from the integrator registry (core.paths.integrators.METHODS), led by Automatic
 INTEGRATORS = tuple(integrators.enum_items(automatic=True))
 
 
 def _expression_changed(self, _context):
     # Parsed by the safe expression parser, never evaluated as Python.
-    from .operators.settings import expression_error
+    from .pipeline.settings import expression_error
     self.expression_error = expression_error(self.expression)
 
 

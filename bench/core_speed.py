@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/core_speed.py [--rays 8192] [--steps 20]
 
-Also prints the share of the time spent inside dual arithmetic (core/dual.py), as
+Also prints the share of the time spent inside dual arithmetic (core/paths/dual.py), as
 measured by cProfile (tottime of functions in that file over the total). Numbers are
 for this machine; they are what the README quotes.
 """
@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import integrators
+from symplectic_raytracing.core.paths import integrators
 
 
 def fields():
@@ -23,9 +23,9 @@ def fields():
         "flat": (core.fields.flat(), [0, 0, 0]),
         "schwarzschild/isotropic": (core.fields.schwarzschild(1.0, form="isotropic"), [0, -8, 0]),
         "schwarzschild/kerr_schild": (core.fields.schwarzschild(1.0), [0, -8, 0]),
-        "heat_shimmer": (core.fields.medium(core.profiles.heat_shimmer(turbulence_kelvin=1.0)),
+        "heat_shimmer": (core.fields.medium(core.paths.profiles.heat_shimmer(turbulence_kelvin=1.0)),
                          [0, 0, 0.3]),
-        "paper_mirage": (core.fields.medium(core.profiles.paper_mirage()), [0, 0, 0.8]),
+        "paper_mirage": (core.fields.medium(core.paths.profiles.paper_mirage()), [0, 0, 0.8]),
     }
 
 

@@ -16,9 +16,11 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
                                 "tests"))
 import test_emitters as te  # noqa: E402
 
-from symplectic_raytracing.core.orbital_plane import trace_plane  # noqa: E402
-from symplectic_raytracing.core.relativity import RigidMotion  # noqa: E402
-from symplectic_raytracing.operators.job import RenderJob  # noqa: E402
+from symplectic_raytracing.core.paths.orbital_plane import trace_plane  # noqa: E402
+from symplectic_raytracing.core.render.relativity import RigidMotion  # noqa: E402
+from symplectic_raytracing.core.paths.tracer import Tracing  # noqa: E402
+from symplectic_raytracing.core.render.records import Frame, Scene, Transport  # noqa: E402
+from symplectic_raytracing.pipeline.job import RenderJob  # noqa: E402
 
 
 def main(w=96, h=72, repeat=3):
@@ -29,8 +31,11 @@ def main(w=96, h=72, repeat=3):
     def run(**kw):
         best = math.inf
         for _ in range(repeat):
-            job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
-                            trace=trace_plane, shadow_intersect=scene, **kw)
+            shift = kw.pop("frequency_shift", False)
+            job = RenderJob(Tracing(field, trace_plane, {"bounds": bounds}),
+                            Scene(shading, scene, shadow=scene, **kw), Frame((o, d), w, h),
+                            Transport(frequency_shift=shift))
+            kw["frequency_shift"] = shift
             t = time.perf_counter()
             job.run()
             best = min(best, time.perf_counter() - t)

@@ -3,7 +3,7 @@
     .venv/bin/python bench/feature_cost.py [--resolution W H] [--samples S] [--rounds N]
 
 Builds the demo scenes through Blender (bpy module) and renders them through the same
-``operators.render.build_job`` path as F12, on ONE core (``RenderJob.run(workers=1)``),
+``pipeline.build.build_job`` path as F12, on ONE core (``RenderJob.run(workers=1)``),
 switching one feature on at a time. Every configuration is timed in the same run, in
 interleaved rounds (best of N), so the ratios hold although this machine is shared; the table gives the compute time per 1000
 camera samples and each configuration's ratio to the first row of its scene.
@@ -33,7 +33,7 @@ def one_core_render(ext, scene):
     """(cpu seconds, samples) of a whole render of ``scene`` on one core."""
     import bpy
     depsgraph = bpy.context.evaluated_depsgraph_get()
-    job, _warnings = ext.package.operators.render.build_job(scene, depsgraph)
+    job, _warnings = ext.package.pipeline.build.build_job(scene, depsgraph)
     job.run(workers=1)
     return job.cpu_seconds, job.width * job.height * job.samples
 

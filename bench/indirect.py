@@ -3,12 +3,12 @@
     .venv/bin/python bench/indirect.py [--scale 8] [--demos schwarzschild heat_shimmer]
 
 Builds each demo scene (headless bpy, the extension enabled from this tree), makes its
-render job at 1/scale of the dashboard's resolution (bridge -> operators.render.
+render job at 1/scale of the dashboard's resolution (bridge -> pipeline.build.
 build_job, exactly as F12 does) and traces it on one core, once per configuration:
 
 * ``before``: the shading of before (unoccluded ambient world, straight shadow rays);
 * ``bent``: bent shadow rays where the straight criterion asks for them, ambient world;
-* ``bounces k``: Diffuse Bounces = k with bent shadows (core.indirect).
+* ``bounces k``: Diffuse Bounces = k with bent shadows (core.render.indirect).
 
 Prints the rays traced through the field and their integration steps per camera
 sample (deterministic: the cost that does not depend on the machine's load), time
@@ -42,7 +42,7 @@ def load_render_script():
 
 def run_job(ext, scene, bounces, bent):
     import bpy
-    render = ext.package.operators.render
+    render = ext.package.pipeline.build
     scene.symplectic.indirect_light = bounces is not None
     scene.symplectic.diffuse_bounces = 0 if bounces is None else bounces
     job, _warnings = render.build_job(scene, bpy.context.evaluated_depsgraph_get(),

@@ -1,5 +1,5 @@
 """Work-precision of the Kerr-Schild black hole: implicit (Newton) compositions against
-the explicit exact-sub-flow splitting (core.integrators kind "split") and rk4.
+the explicit exact-sub-flow splitting (core.paths.integrators kind "split") and rk4.
 
 Error: max |measured - exact deflection| over the fan b = 1.01 b_c ... 35 r_g (the orbit
 integral, symplectic_raytracing.reference.schwarzschild). Cost: wall seconds per ray of
@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import integrators
+from symplectic_raytracing.core.paths import integrators
 from symplectic_raytracing.reference.schwarzschild import (deflection, fan, measured_deflection,
                                                            wrapped_error)
 

@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/light_visibility.py [--resolution W H] [--samples S] [--rounds N]
 
-1. Renders (the F12 path, ``operators.render.build_job``, ONE core, interleaved rounds,
+1. Renders (the F12 path, ``pipeline.build.build_job``, ONE core, interleaved rounds,
    best of N) of the room demo: as it is; its mirror ball hidden from the camera
    (Ray Visibility > Camera off: a second Embree scene without it); the ball casting no
    shadow (Shadow off); the room light's Cast Shadow off (no shadow rays at all).
@@ -43,7 +43,7 @@ def room_configs(scene):
 
 def core_spread(n=1_000_000, rounds=5):
     import numpy as np
-    from symplectic_raytracing.core import shading as sh
+    from symplectic_raytracing.core.render import shading as sh
     rng = np.random.default_rng(1)
     p = np.c_[rng.uniform(-3, 3, (n, 2)), np.zeros(n)]
     normals = np.tile([0.0, 0.0, 1.0], (n, 1))

@@ -17,7 +17,8 @@ import numpy as np
 
 from symplectic_raytracing import core
 from symplectic_raytracing.bridge.embree import EmbreeIntersector
-from symplectic_raytracing.core.shading import Light, Material, ShadingScene, World, shade
+from symplectic_raytracing.core.render.shading import Light, Material, ShadingScene, World, shade
+from symplectic_raytracing.core.paths.tracer import Tracing
 
 
 def quad(z, half=10.0):
@@ -72,7 +73,7 @@ def main():
     for kind in kinds:
         shading, embree = scene(kind)
         res = core.trace(flat, origins, directions, intersect=embree)
-        bounces = core.secondary.SecondaryRays(flat, intersect=embree)
+        bounces = core.render.secondary.SecondaryRays(Tracing(flat), embree)
         best = np.inf
         for _ in range(args.repeat):
             t0 = time.perf_counter()

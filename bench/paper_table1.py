@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core.camera import CameraModel
+from symplectic_raytracing.core.render.camera import CameraModel
 from symplectic_raytracing.reference.scenes import cube_triangles
 
 

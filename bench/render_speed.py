@@ -35,8 +35,8 @@ import numpy as np
 from scipy import integrate
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import orbital_plane
-from symplectic_raytracing.core.camera import CameraModel
+from symplectic_raytracing.core.paths import orbital_plane
+from symplectic_raytracing.core.render.camera import CameraModel
 from symplectic_raytracing.reference.schwarzschild import closest_approach, deflection
 from symplectic_raytracing.reference.scenes import cube_triangles
 

@@ -27,7 +27,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 from symplectic_raytracing import core  # noqa: E402
-from symplectic_raytracing.core.intersect import PlaneIntersector  # noqa: E402
+from symplectic_raytracing.core.paths.intersect import PlaneIntersector  # noqa: E402
 
 LENS_MM, SENSOR_MM = 600.0, 36.0
 EYE = np.array([1.5, 0.0, 1.0])
@@ -127,8 +127,8 @@ def trace_fan(profile, elevations, wall_y, times, method="strang"):
 def jitter(quick=False):
     wall = 300.0
     elev = np.radians(np.linspace(-0.2, -0.05, 4 if quick else 7))
-    mean = core.profiles.heat_shimmer(**PRESET)
-    turb = core.profiles.heat_shimmer(turbulence_kelvin=2.0, **PRESET)
+    mean = core.paths.profiles.heat_shimmer(**PRESET)
+    turb = core.paths.profiles.heat_shimmer(turbulence_kelvin=2.0, **PRESET)
     times = np.linspace(0.0, 240.0, 80)
     z0 = trace_fan(mean, elev, wall, [0.0])[0]
     zt = trace_fan(turb, elev, wall, times)
@@ -164,7 +164,7 @@ def cost(quick=False):
     out = {}
     for rnd in range(3):                    # interleaved; the best of three counts
         for name, kelvin in (("none", 0.0), ("2K", 2.0)):
-            prof = core.profiles.heat_shimmer(turbulence_kelvin=kelvin, **PRESET)
+            prof = core.paths.profiles.heat_shimmer(turbulence_kelvin=kelvin, **PRESET)
             field = core.fields.medium(prof, time=1.0)
             t0 = time.perf_counter()
             r = core.trace(field, o, d, method="strang", intersect=scene)

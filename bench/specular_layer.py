@@ -1,4 +1,4 @@
-"""What Principled's dielectric specular layer costs in shading (core/principled.py),
+"""What Principled's dielectric specular layer costs in shading (core/render/principled.py),
 one core, Embree.
 
     .venv/bin/python bench/specular_layer.py [--rays 200000] [--repeat 5]
@@ -15,7 +15,7 @@ import numpy as np
 
 from symplectic_raytracing import core
 from symplectic_raytracing.bridge.embree import EmbreeIntersector
-from symplectic_raytracing.core.shading import Light, Material, ShadingScene, World, shade
+from symplectic_raytracing.core.render.shading import Light, Material, ShadingScene, World, shade
 
 
 def scene(level: float):

@@ -14,7 +14,7 @@ import numpy as np
 
 from symplectic_raytracing import core
 from symplectic_raytracing.bridge.embree import EmbreeIntersector
-from symplectic_raytracing.core import integrators
+from symplectic_raytracing.core.paths import integrators
 
 STEPS = 200
 N = 8192
@@ -37,7 +37,7 @@ def bare(field, method, o, d):
 
 
 def main():
-    field = core.fields.medium(core.profiles.heat_shimmer())
+    field = core.fields.medium(core.paths.profiles.heat_shimmer())
     o, d = rays()
     road = np.array([[[-10, -1e3, 0], [1e4, -1e3, 0], [1e4, 1e3, 0]],
                      [[-10, -1e3, 0], [1e4, 1e3, 0], [-10, 1e3, 0]]], float)

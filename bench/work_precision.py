@@ -17,7 +17,7 @@ What is measured
   just inside the influence radius), traced with ``core.trace_canonical`` at a sweep
   of steps. Error = |measured - exact deflection| (rad), max and median over the fan;
   a ray that should escape and did not counts as an error of pi.
-* Heat shimmer (core.profiles.heat_shimmer, with and without 1 K of turbulence):
+* Heat shimmer (core.paths.profiles.heat_shimmer, with and without 1 K of turbulence):
   grazing rays from a camera 0.3 m over the hot ground at 30-98 % of the critical
   angle, integrated over 120 m of path (tau = 120). Error = |q(tau) - q_ref(tau)| (m)
   against scipy DOP853 at rtol 1e-13 (checked by the sweep itself: rk4, yoshida4 and
@@ -33,7 +33,7 @@ What is measured
     vectorised tracer is built for big batches; timing the 9-ray fan itself would
     only measure numpy's per-call overhead (that number is in the JSON, ``fan_wall_s``).
 * Outside reference: scipy's solve_ivp(DOP853) with an rtol sweep on the same
-  Hamiltonian equations (``core.integrators.derivatives``), one ray at a time (adaptive step
+  Hamiltonian equations (``core.paths.integrators.derivatives``), one ray at a time (adaptive step
   control is per ray; that is how solve_ivp is used by pure-Python tracers), so its
   wall time is per ray, serial.
 * Fig. 4 of the paper: |H| along one long ray (photon-sphere grazing orbit
@@ -60,9 +60,10 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 from symplectic_raytracing import core
-from symplectic_raytracing.core import Status, integrators
-from symplectic_raytracing.core import dual
-from symplectic_raytracing.core.dual import value
+from symplectic_raytracing.core import Status
+from symplectic_raytracing.core.paths import integrators
+from symplectic_raytracing.core.paths import dual
+from symplectic_raytracing.core.paths.dual import value
 from symplectic_raytracing.reference.schwarzschild import (deflection, fan, impact_ray,
                                      measured_deflection, wrapped_error)
 
@@ -101,7 +102,7 @@ QUICK_STEPS = {
                     "ninestage4": [0.5, 0.2], "rk4": [0.2, 0.05]},
 }
 # what-if: the Kerr-Schild implicit steps with a tighter Newton tolerance than
-# core.integrators.NEWTON_TOL (shows where their error floor comes from)
+# core.paths.integrators.NEWTON_TOL (shows where their error floor comes from)
 WHAT_IF_NEWTON_TOL = 1e-14
 WHAT_IF_STEPS = {"ninestage4": [0.2, 0.1, 0.05, 0.02], "yoshida4": [0.02, 0.01]}
 QUICK_WHAT_IF_STEPS = {"ninestage4": [0.2]}
@@ -131,7 +132,7 @@ def schwarzschild(form):
 
 
 def shimmer(turbulence):
-    return core.fields.medium(core.profiles.heat_shimmer(turbulence_kelvin=turbulence))
+    return core.fields.medium(core.paths.profiles.heat_shimmer(turbulence_kelvin=turbulence))
 
 
 def make_field(spec):
@@ -145,7 +146,7 @@ Tally = dual.EVALUATIONS
 
 def install_counters():
     """Count every derivative evaluation, per ray, where it happens
-    (core.dual.EVALUATIONS: each seeding of dual variables outside a Hessian is one
+    (core.paths.dual.EVALUATIONS: each seeding of dual variables outside a Hessian is one
     gradient of n rays; a nested-dual Hessian is one Hessian)."""
     Tally.enabled = True
 

@@ -324,7 +324,7 @@ def sunny_sky_pixels(sun_direction, width: int = 2048, height: int = 1024) -> np
     to_sun /= np.linalg.norm(to_sun)
     u = (np.arange(width) + 0.5) / width
     v = (np.arange(height) + 0.5) / height
-    azimuth = (0.5 - u) * 2 * np.pi                    # core.shading.equirectangular_uv
+    azimuth = (0.5 - u) * 2 * np.pi                    # core.render.shading.equirectangular_uv
     elevation = (v - 0.5) * np.pi
     d = np.stack([np.cos(elevation)[:, None] * np.cos(azimuth)[None, :],
                   np.cos(elevation)[:, None] * np.sin(azimuth)[None, :],
@@ -369,7 +369,7 @@ def _room_mesh(name: str, size: float, materials):
 
 #: (name, centre, radius, material keywords): a mirror ball and a glass ball beside the
 #: hole, each on a pedestal standing on the floor; the reflection and the refraction
-#: are traced through the hole's field (core.secondary), so both are lensed too
+#: are traced through the hole's field (core.render.secondary), so both are lensed too
 _ROOM_SPHERES = (
     ("Mirror Ball", (-2.4, 1.0, -1.4), 0.9,
      dict(color=(0.95, 0.95, 0.95), metallic=1.0, roughness=0.02)),
@@ -487,7 +487,7 @@ def _tiled_uv(x0, x1, y0, y1, tile: float):
 
 def _cars(scene, objects, cars):
     """Cars of glossy paint with dark glazed windows and tyres, ``(x, y, colour)``:
-    Principled's specular layer (core.principled) gives the paint and the glass the
+    Principled's specular layer (core.render.principled) gives the paint and the glass the
     sun's highlight without a traced ray (a metallic paint's reflection through the hot
     layer would cost a ray as long as a camera ray per hit)."""
     import bmesh

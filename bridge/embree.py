@@ -1,4 +1,4 @@
-"""Embree intersector matching the ``core.intersect`` protocol.
+"""Embree intersector matching the ``core.paths.intersect`` protocol.
 
 The whole scene is one triangle soup in one Embree ``TriangleMesh``: Embree's
 ``primID`` is then the scene-wide triangle index that shading uses, and the mesh
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.intersect import Hits
+from ..core.paths.intersect import Hits
 
 # Embree works in float32: an infinite tfar is replaced by this (finite) value and the
 # direction normalised, so that t * |direction| cannot overflow.

@@ -2,7 +2,7 @@
 
 The tracer needs three things from Blender: the triangles to intersect chords with
 (``triangles``, fed to ``bridge.embree.EmbreeIntersector``), what those triangles
-look like (``shading``, a ``core.shading.ShadingScene``) and the camera
+look like (``shading``, a ``core.render.shading.ShadingScene``) and the camera
 (``camera_model``). Everything is read from an *evaluated* depsgraph so modifiers,
 collection instances and geometry nodes are what the user sees, and read with
 ``foreach_get`` into numpy (see the "fast" recipe), never vertex by vertex.
@@ -14,8 +14,8 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
 * Materials: a Principled BSDF's Base Color (its default value, or an Image Texture
   node linked into it, directly or through reroutes), Emission Color * Emission
   Strength, and the default values of Metallic, Roughness, Transmission Weight and IOR
-  (traced by core.secondary), Specular IOR Level and Specular Tint (the dielectric
-  specular layer, core.principled, with the node's GGX / Multiscatter GGX choice); a
+  (traced by core.render.secondary), Specular IOR Level and Specular Tint (the dielectric
+  specular layer, core.render.principled, with the node's GGX / Multiscatter GGX choice); a
   linked one is named in a warning and read as its neutral value; its Alpha (the default value, or an Image Texture's Alpha output
   linked into it: cut-outs) and a Normal Map node linked into its Normal (Tangent space
   with the UV map it names, else the active render one, from the evaluated mesh's
@@ -50,9 +50,9 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from ..core.camera import CameraModel
-from ..core.intersect import RAY_TYPES, RayIntersectors, RayVisibility
-from ..core.shading import Light, Material, ShadingScene, World
+from ..core.render.camera import CameraModel
+from ..core.paths.intersect import RAY_TYPES, RayIntersectors, RayVisibility
+from ..core.render.shading import Light, Material, ShadingScene, World
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)
 DEFAULT_MATERIAL_NAME = "Default (no material)"
@@ -99,7 +99,7 @@ class SceneExport:
         return EmbreeIntersector(self.triangles, self.triangle_geometry)
 
     def ray_intersectors(self, intersect=None) -> RayIntersectors:
-        """The scene as each kind of ray sees it (``core.intersect.RayIntersectors``):
+        """The scene as each kind of ray sees it (``core.paths.intersect.RayIntersectors``):
         ``intersect`` (default: :meth:`intersector`) for the kinds that see every
         object, and for each other set of hidden objects an Embree scene of the rest of
         the triangles, which reports the whole scene's triangle indices (exact, and as
@@ -498,7 +498,7 @@ class _Converter:
     def _bump(self, name, node) -> dict:
         """Material fields of a Bump node feeding a Principled Normal: its Height from an
         Image Texture's Color (luminance) or Alpha, Strength, Distance and Invert
-        (core.shading._bumped). What it cannot read is named: another node feeding the
+        (core.render.shading._bumped). What it cannot read is named: another node feeding the
         Height (the surface is then left flat), a linked Strength or Distance (their
         values are used), a Normal fed into the Bump (the surface's normal is bumped)."""
         for key in ("Strength", "Distance"):
@@ -567,7 +567,7 @@ class _Converter:
 # -------------------------------------------------------------------- lights, world
 
 def _interpolation(node) -> str:
-    """An Image Texture node's interpolation as core.shading reads it."""
+    """An Image Texture node's interpolation as core.render.shading reads it."""
     return "Closest" if node.interpolation == "Closest" else "Linear"
 
 
@@ -576,9 +576,9 @@ def _interpolation(node) -> str:
 #: Normal are read (Converter._alpha, _normal_map), which name what they cannot read
 _PRINCIPLED_NEUTRAL = {"Coat Weight": 0.0, "Sheen Weight": 0.0,
                        "Subsurface Weight": 0.0,
-                       # shape the specular layers (core.principled, core.secondary)
+                       # shape the specular layers (core.render.principled, core.render.secondary)
                        "Anisotropic": 0.0, "Thin Film Thickness": 0.0}
-#: Principled BSDF inputs read from their default values -> the core.shading.Material
+#: Principled BSDF inputs read from their default values -> the core.render.shading.Material
 #: field and the value a *linked* one is read as (a warning names it: a texture or node
 #: feeding it is not evaluated)
 _PRINCIPLED_READ = {"Metallic": ("metallic", 0.0), "Roughness": ("roughness", 0.5),
@@ -1046,7 +1046,7 @@ def read_motion(scene, depsgraph, exported: SceneExport, set_time=None,
 
 def camera_model(scene, camera=None):
     """The scene camera (or ``camera``, e.g. the depsgraph-evaluated one, which carries
-    the animated transform) as a ``core.camera.CameraModel`` (Blender-exact pixel rays)."""
+    the animated transform) as a ``core.render.camera.CameraModel`` (Blender-exact pixel rays)."""
     if scene.camera is None:
         raise ValueError(f"scene '{scene.name}' has no camera: add one and set it as the "
                          "scene camera (Scene properties > Camera)")

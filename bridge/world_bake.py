@@ -6,7 +6,7 @@ Strength). Any other node set-up (Sky Texture, gradients, Mix nodes, a linked St
 mirror-ball projections, ...) would otherwise be flattened; instead, once per render
 and frame, Cycles renders the world alone through an equirectangular panoramic camera
 at the origin, and the float map becomes ``World(texture=map, strength=1)``: escaped
-rays look it up in their direction at infinity (``core.shading.equirectangular_uv``)
+rays look it up in their direction at infinity (``core.render.shading.equirectangular_uv``)
 and the diffuse ambient takes its solid-angle mean.
 
 How: a temporary scene that links the same World (nothing else in it), a panoramic
@@ -67,7 +67,7 @@ def bake_world(world, frame: int = 1, subframe: float = 0.0, width: int = BAKE_W
                height: int = BAKE_HEIGHT, samples: int = BAKE_SAMPLES, seed: int = 0,
                threads: int = 0) -> np.ndarray:
     """(height, width, 4) float32 linear radiance of ``world`` (alpha 1), row 0 = bottom,
-    in ``core.shading.equirectangular_uv``'s orientation, as Cycles renders it at
+    in ``core.render.shading.equirectangular_uv``'s orientation, as Cycles renders it at
     ``frame`` + ``subframe``. ``threads`` 0: Cycles' automatic count. Off Blender's
     main thread (F12 in Blender's window renders in a thread of its own, where a nested
     render is not safe) a separate Blender bakes it (:func:`_bake_in_child`). Raises
@@ -295,7 +295,7 @@ def bake_into(exported, scene, **options) -> bool:
     failed. Returns whether a map was baked."""
     if not exported.world_flattened or scene.world is None:
         return False
-    from ..core.shading import World
+    from ..core.render.shading import World
     world = scene.world
     render = scene.render
     threads = int(render.threads) if getattr(render, "threads_mode", "AUTO") == "FIXED" else 0

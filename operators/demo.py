@@ -9,7 +9,7 @@ import bpy
 from bpy.props import EnumProperty
 
 from ..bridge import demo_scenes
-from . import settings as settings_mod
+from ..pipeline import settings as settings_mod
 
 _ITEMS = []   # Blender needs the enum items kept alive while the menu is open
 

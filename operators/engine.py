@@ -17,8 +17,9 @@ import time
 import bpy
 
 from ..bridge import world_bake
-from .job import UNFINISHED_HINT, ParallelRun, report_level, summary
-from .render import RenderError, build_job, describe, progress_text
+from ..pipeline.parallel import ParallelRun
+from ..pipeline.report import UNFINISHED_HINT, describe, progress_text, report_level, summary
+from ..pipeline.build import RenderError, build_job
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
 STANDARD_PASSES = {

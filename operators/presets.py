@@ -11,7 +11,7 @@ import os
 import bpy
 from bpy.props import StringProperty
 
-from . import settings as settings_mod
+from ..pipeline import settings as settings_mod
 
 
 def load_preset_values(path: str) -> dict:

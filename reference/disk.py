@@ -1,4 +1,4 @@
-"""Exact references for the accretion disk (core/disk.py), computed with scipy and
+"""Exact references for the accretion disk (core/render/disk.py), computed with scipy and
 independent of core: the Page-Thorne flux integral by direct quadrature, and where a
 Schwarzschild light ray from a static camera crosses a given swept angle (the images of
 the disk's edges). Tests and benchmarks only; never imported by the extension."""

@@ -10,7 +10,7 @@ OMEGA = N0 / ELL
 
 def oscillator_field():
     """n^2 = n0^2 (1 - z^2/l^2): harmonic in z with omega = n0/l (references.md)."""
-    return core.fields.medium(core.profiles.from_callable(
+    return core.fields.medium(core.paths.profiles.from_callable(
         lambda x, y, z, t: np.sqrt(N0 * N0 * (1.0 - z * z / (ELL * ELL)))))
 
 

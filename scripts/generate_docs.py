@@ -2,7 +2,7 @@
 
 Today: the integrator table (README.md and docs/design.md, between
 ``<!-- integrators:begin -->`` and ``<!-- integrators:end -->``), from the registry
-``core.integrators.METHODS``. ``--check`` only reports stale files (exit status 1);
+``core.paths.integrators.METHODS``. ``--check`` only reports stale files (exit status 1);
 tests/test_architecture.py runs it.
 
     .venv/bin/python scripts/generate_docs.py [--check]
@@ -13,7 +13,7 @@ import os
 import re
 import sys
 
-from symplectic_raytracing.core import integrators
+from symplectic_raytracing.core.paths import integrators
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = ("README.md", os.path.join("docs", "design.md"))

@@ -1,11 +1,11 @@
-"""Writes core/principled_tables.npz: the GGX albedo tables the Principled BSDF's
-dielectric specular layer needs (core/principled.py), on the node grids Cycles 4.x/5.0
+"""Writes core/render/principled_tables.npz: the GGX albedo tables the Principled BSDF's
+dielectric specular layer needs (core/render/principled.py), on the node grids Cycles 4.x/5.0
 tabulates them on, so that the same bilinear / trilinear lookup gives the same layer.
 
 Run from the repository root: ``.venv/bin/python scripts/principled_tables.py``
 (about a minute on 2 cores). Every entry is a deterministic quadrature of an integral
 over the GGX distribution of visible normals (VNDF), in its own sample space: the
-(u1, u2) square that core.secondary.sample_visible_normal maps onto the visible
+(u1, u2) square that core.render.microfacet.sample_visible_normal maps onto the visible
 normals, midpoint rule on ``N x N`` cells (accuracy: docs/cycles.md; a test recomputes
 nodes independently, in solid angle).
 
@@ -27,7 +27,7 @@ import os
 
 import numpy as np
 
-from symplectic_raytracing.core import principled, secondary  # noqa: E402
+from symplectic_raytracing.core.render import microfacet, principled  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -41,11 +41,11 @@ def vndf_terms(rough: float, mu: float, n: int):
     u1, u2 = u1.ravel(), u2.ravel()
     v = np.array([np.sqrt(max(1.0 - mu * mu, 0.0)), 0.0, mu])
     vl = np.broadcast_to(v, (len(u1), 3))
-    h = secondary.sample_visible_normal(vl, alpha, u1, u2)
+    h = microfacet.sample_visible_normal(vl, alpha, u1, u2)
     cos_vh = np.clip(h @ v, 0.0, 1.0)
     o_z = 2.0 * cos_vh * h[:, 2] - mu
-    lam_v = secondary.smith_lambda(np.full(len(u1), mu), alpha)
-    lam_o = secondary.smith_lambda(np.clip(o_z, 1e-12, 1.0), alpha)
+    lam_v = microfacet.smith_lambda(np.full(len(u1), mu), alpha)
+    lam_o = microfacet.smith_lambda(np.clip(o_z, 1e-12, 1.0), alpha)
     ratio = np.where(o_z > 0, (1 + lam_v) / (1 + lam_v + lam_o), 0.0)
     return ratio, cos_vh, o_z > 0
 
@@ -75,7 +75,7 @@ def main(n: int = 512, n_avg: int = 192, n_gauss: int = 48):
         for i, r in enumerate(rough16):
             _, cos_vh, valid = vndf_terms(r, m, n)
             for k in range(16):
-                f = secondary.fresnel_dielectric(cos_vh, eta[k])
+                f = microfacet.fresnel_dielectric(cos_vh, eta[k])
                 s = np.clip((f - f0[k]) / (1.0 - f0[k]), 0.0, 1.0)
                 S[k, j, i] = np.where(valid, s, 0.0).mean()
     out = os.path.join(ROOT, "core", "principled_tables.npz")

@@ -39,7 +39,7 @@ DEMOS = ("schwarzschild", "heat_shimmer", "paper_mirage", "kerr_disk")
 
 
 def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
-    """``methods``: the integrator registry's names (core.integrators.METHODS)."""
+    """``methods``: the integrator registry's names (core.paths.integrators.METHODS)."""
     parser = argparse.ArgumentParser(
         prog="render.py", description="Render with curved rays (Symplectic Ray Tracing).")
     parser.add_argument("--preset", help="shipped preset name (%s) or a preset .py file"
@@ -264,10 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     ext = Extension()      # first: the --method choices come from its integrator registry
     try:
         args = parse_args(script_arguments() if argv is None else argv,
-                          methods=ext.package.core.integrators.METHODS)
+                          methods=ext.package.core.paths.integrators.METHODS)
         if args.blend:
             bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
-        settings = ext.package.operators.settings
+        settings = ext.package.pipeline.settings
         ok = True
         if args.all_demos:
             for name in DEMOS:

@@ -62,7 +62,7 @@ def symplectic_extension():
 
 class EnabledPackage:
     """The enabled extension package as Blender imported it (``bl_ext.user_default.
-    symplectic_raytracing``): its modules are attributes, ``ext.operators.settings``.
+    symplectic_raytracing``): its modules are attributes, ``ext.pipeline.settings``.
     Looked up in ``sys.modules`` on every access, so a disable/enable cycle that
     re-imports the package is followed."""
 
@@ -87,7 +87,7 @@ def engine_ext(symplectic_extension):
 def bump_term(smooth, mapped, to_light) -> float:
     """Cycles' bump shadowing term for a diffuse closure, one direction at a time,
     written out from ``bump_shadowing_term`` (kernel/closure/bsdf.h, Blender 5.0, Bump
-    Map Correction on): the reference the vectorised core.shading.bump_shadowing is
+    Map Correction on): the reference the vectorised core.render.shading.bump_shadowing is
     tested against."""
     import math
     ns, n, wi = (tuple(float(c) for c in v) for v in (smooth, mapped, to_light))

@@ -86,7 +86,7 @@ def principled(name: str, color=(0.8, 0.8, 0.8), **inputs):
     """A Principled BSDF material; ``inputs`` by socket name with spaces as '_'
     (``Specular_IOR_Level=0``). Its Specular IOR Level is 0 unless given, so a case
     tests the diffuse base alone; the dielectric specular layer over it
-    (core.principled) has cases of its own, with Blender's default 0.5."""
+    (core.render.principled) has cases of its own, with Blender's default 0.5."""
     mat = bpy.data.materials.new(name)
     node = mat.node_tree.nodes["Principled BSDF"]
     node.inputs["Base Color"].default_value = (*color, 1.0)

@@ -13,23 +13,154 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import integrators
+from symplectic_raytracing.core.paths import integrators
 from symplectic_raytracing.reference.exact_flows import (oscillator_exact, oscillator_field,
                                                         rotor_exact, rotor_field)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PACKAGES = ("core", "bridge", "operators", "ui")
-OWN = {"core", "bridge", "operators", "ui", "properties", "symplectic_raytracing"}
+PACKAGES = ("core", "bridge", "pipeline", "operators", "ui")
+OWN = {"core", "bridge", "pipeline", "operators", "ui", "properties", "symplectic_raytracing"}
 
 
-def _python_files():
-    for top in (".",) + PACKAGES + ("scripts", "bench", "tests", "reference"):
+def _python_files(tops=(".",) + PACKAGES + ("scripts", "bench", "tests", "reference")):
+    for top in tops:
         folder = os.path.join(ROOT, top)
-        names = os.listdir(folder)
-        for name in names:
-            path = os.path.join(folder, name)
-            if name.endswith(".py") and os.path.isfile(path):
-                yield os.path.relpath(path, ROOT)
+        for base, dirs, names in os.walk(folder):
+            dirs[:] = [] if top == "." else [d for d in dirs if d != "__pycache__"]
+            for name in sorted(names):
+                path = os.path.join(base, name)
+                if name.endswith(".py") and os.path.isfile(path):
+                    yield os.path.relpath(path, ROOT)
+
+
+def _shipped_files():
+    """The extension's own modules (what the zip holds): the root's and the packages'."""
+    return list(_python_files((".",) + PACKAGES))
+
+
+def _module_name(rel):
+    parts = rel[:-3].split(os.sep)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts) if parts and parts != ["."] else ""
+
+
+def _imports(rel):
+    """(line, imported module, names) for every import of the extension's own modules in
+    ``rel`` (relative ones resolved; function-level ones included: a late import is still
+    a dependency)."""
+    module = _module_name(rel)
+    package = module if rel.endswith("__init__.py") else module.rpartition(".")[0]
+    tree = ast.parse(open(os.path.join(ROOT, rel), encoding="utf-8").read())
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = package.split(".") if package else []
+            base = base[:len(base) - (node.level - 1)] if node.level > 1 else base
+            target = ".".join(base + ([node.module] if node.module else []))
+            for alias in node.names:
+                sub = f"{target}.{alias.name}" if target else alias.name
+                if os.path.exists(os.path.join(ROOT, *sub.split("."))) or os.path.exists(
+                        os.path.join(ROOT, *sub.split(".")) + ".py"):
+                    out.append((node.lineno, sub, ()))        # a module taken by name
+                else:
+                    out.append((node.lineno, target, (alias.name,)))
+    return out
+
+
+def test_no_function_of_the_shipped_package_takes_more_than_twelve_parameters():
+    """Issue 19: what a render needs travels in records (core.render.records), not in
+    argument lists; a new feature adds a field to one record."""
+    offenders = []
+    for rel in _shipped_files():
+        tree = ast.parse(open(os.path.join(ROOT, rel), encoding="utf-8").read())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                a = node.args
+                names = [x.arg for x in a.posonlyargs + a.args + a.kwonlyargs]
+                names += [x.arg for x in (a.vararg, a.kwarg) if x is not None]
+                if names[:1] in (["self"], ["cls"]):
+                    names = names[1:]
+                if len(names) > 12:
+                    offenders.append(f"{rel}:{node.lineno} {node.name} ({len(names)})")
+    assert offenders == [], offenders
+
+
+def test_core_has_two_layers_and_light_paths_know_nothing_of_pictures():
+    """core/paths (how light moves) never imports core/render (how a picture is made),
+    nor anything outside core; core/render imports nothing outside core."""
+    offenders = []
+    for rel in _python_files(("core",)):
+        for line, target, _names in _imports(rel):
+            if not target.startswith("core"):
+                offenders.append(f"{rel}:{line} {target}")
+            elif rel.startswith(os.path.join("core", "paths")) and \
+                    target.startswith("core.render"):
+                offenders.append(f"{rel}:{line} {target}")
+    assert offenders == [], offenders
+    assert sorted(d for d in os.listdir(os.path.join(ROOT, "core"))
+                  if os.path.isdir(os.path.join(ROOT, "core", d)) and d != "__pycache__") \
+        == ["paths", "render"]
+
+
+#: who may import whom: each folder only the ones below it (UI -> pipeline -> bridge -> core)
+LAYERS = {"core": {"core"}, "bridge": {"bridge", "core"},
+          "pipeline": {"pipeline", "bridge", "core"},
+          "operators": {"operators", "pipeline", "bridge", "core"},
+          "ui": {"ui", "operators", "pipeline", "core"},
+          "properties": {"core", "pipeline"}, "": {"operators", "properties", "ui"}}
+
+
+def test_the_folders_read_blender_ui_then_pipeline_then_bridge_then_core():
+    offenders = []
+    for rel in _shipped_files():
+        top = _module_name(rel).split(".")[0]
+        for line, target, _names in _imports(rel):
+            if target.split(".")[0] not in LAYERS[top]:
+                offenders.append(f"{rel}:{line} {target}")
+    assert offenders == [], offenders
+
+
+def test_no_import_cycle_and_no_private_name_crosses_a_module():
+    graph, offenders = {}, []
+    for rel in _shipped_files():
+        module = _module_name(rel)
+        for line, target, names in _imports(rel):
+            if target != module:
+                graph.setdefault(module, set()).add(target)
+            offenders += [f"{rel}:{line} {target}.{n}" for n in names
+                          if n.startswith("_") and not n.startswith("__")]
+        # module._private through a module imported by name (``from . import shading``)
+        tree = ast.parse(open(os.path.join(ROOT, rel), encoding="utf-8").read())
+        modules = {alias.asname or alias.name for node in ast.walk(tree)
+                   if isinstance(node, ast.ImportFrom) and node.level
+                   for alias in node.names}
+        modules -= {n for _l, _t, names in _imports(rel) for n in names}
+        offenders += [f"{rel}:{node.lineno} {node.value.id}.{node.attr}"
+                      for node in ast.walk(tree) if isinstance(node, ast.Attribute)
+                      and isinstance(node.value, ast.Name) and node.value.id in modules
+                      and node.attr.startswith("_") and not node.attr.startswith("__")]
+    assert offenders == [], offenders
+
+    # a cycle between modules (a package counts as its __init__, which imports its
+    # members: an edge to a package member is not an edge back to that package)
+    state, cycles = {}, []
+
+    def visit(node, stack):
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if nxt.startswith(node + "."):
+                continue
+            if state.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt):] + [nxt] if nxt in stack else [node, nxt])
+            elif nxt not in state:
+                visit(nxt, stack + [nxt])
+        state[node] = 2
+
+    for node in sorted(graph):
+        if node not in state:
+            visit(node, [node])
+    assert cycles == [], cycles
 
 
 def test_no_run_time_imports_of_the_projects_own_modules():
@@ -66,8 +197,9 @@ def test_core_still_imports_alone_from_the_root():
 
 
 def test_status_is_defined_once():
-    from symplectic_raytracing.core import diagnostics, shading, tracer
-    assert tracer.Status is core.Status is core.result.Status is diagnostics.Status
+    from symplectic_raytracing.core.render import diagnostics, shading
+    from symplectic_raytracing.core.paths import tracer
+    assert tracer.Status is core.Status is core.paths.result.Status is diagnostics.Status
     assert shading.HIT is core.Status.HIT and shading.FAILED is core.Status.FAILED
 
 
@@ -128,7 +260,7 @@ def test_a_registered_method_traces_and_appears_everywhere(yoshida6):
     assert ("YOSHIDA6", "6th order (triple jump of 4th)",
             "Triple jump of the triple jump: symplectic, sixth order") in integrators.enum_items()
     assert "| `yoshida6` | 6th order (triple jump of 4th) | 6 | yes |" in integrators.markdown_table()
-    from symplectic_raytracing.operators import settings
+    from symplectic_raytracing.pipeline import settings
     assert settings.method_name({"integrator": "YOSHIDA6"}) == "yoshida6"
     script = runpy.run_path(os.path.join(ROOT, "scripts", "render.py"))
     args = script["parse_args"](["--method", "yoshida6"], methods=integrators.METHODS)

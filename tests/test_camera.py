@@ -1,4 +1,4 @@
-"""Blender-exact primary rays (core.camera), pure numpy and against bpy."""
+"""Blender-exact primary rays (core.render.camera), pure numpy and against bpy."""
 import math
 import os
 import tempfile
@@ -11,7 +11,7 @@ import pytest
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="srt-blender-"))
 os.environ.setdefault("XDG_CACHE_HOME", tempfile.mkdtemp(prefix="srt-cache-"))
 
-from symplectic_raytracing.core.camera import CameraModel  # noqa: E402
+from symplectic_raytracing.core.render.camera import CameraModel  # noqa: E402
 
 
 def euler_matrix(rx, ry, rz, location=(0.0, 0.0, 0.0), scale=(1.0, 1.0, 1.0)):
@@ -260,7 +260,7 @@ def test_from_blender_reads_attributes_only():
 
 def test_module_imports_numpy_only():
     import ast
-    from symplectic_raytracing.core import camera as module
+    from symplectic_raytracing.core.render import camera as module
     tree = ast.parse(open(module.__file__, encoding="utf-8").read())
     imported = {alias.name.split(".")[0] for node in ast.walk(tree)
                 if isinstance(node, (ast.Import, ast.ImportFrom))

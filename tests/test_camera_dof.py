@@ -1,6 +1,6 @@
-"""Depth of field in the camera model (core.camera), as Cycles defines it.
+"""Depth of field in the camera model (core.render.camera), as Cycles defines it.
 
-Formulas (see core/camera.py): aperture radius A = lens[mm] 1e-3 / (2 fstop) scene units
+Formulas (see core/render/camera.py): aperture radius A = lens[mm] 1e-3 / (2 fstop) scene units
 (orthographic: 1 / (2 fstop)); a lens point in the camera's x/y plane; the ray goes
 through the pixel's point on the focal plane at depth f. A point at depth d is blurred
 over a disk of radius A |1/d - 1/f| on the view plane at distance 1, i.e.
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core.camera import CameraModel
+from symplectic_raytracing.core.render.camera import CameraModel
 
 
 def euler_matrix(rx, ry, rz, location=(0.0, 0.0, 0.0)):
@@ -251,7 +251,7 @@ class HalfPlanes:
     x < edge, primitive 1 (black) elsewhere."""
 
     def __init__(self, depth, edge=0.0):
-        self.plane = core.intersect.PlaneIntersector(normal=[0, 0, 1], offset=-depth)
+        self.plane = core.paths.intersect.PlaneIntersector(normal=[0, 0, 1], offset=-depth)
         self.edge = edge
 
     def __call__(self, origins, vectors, tmax):
@@ -262,10 +262,10 @@ class HalfPlanes:
         return hits
 
 
-EDGE_SCENE = core.shading.ShadingScene(
-    materials=[core.shading.Material(name="white", base_color=(0, 0, 0), emission=(1, 1, 1)),
-               core.shading.Material(name="black", base_color=(0, 0, 0))],
-    triangle_material=[0, 1], world=core.shading.World(color=(0, 0, 0)))
+EDGE_SCENE = core.render.shading.ShadingScene(
+    materials=[core.render.shading.Material(name="white", base_color=(0, 0, 0), emission=(1, 1, 1)),
+               core.render.shading.Material(name="black", base_color=(0, 0, 0))],
+    triangle_material=[0, 1], world=core.render.shading.World(color=(0, 0, 0)))
 
 
 def render_edge(cam, depth, samples, seed=0):
@@ -274,7 +274,7 @@ def render_edge(cam, depth, samples, seed=0):
     origins, directions = cam.rays(samples, seed)
     result = core.trace(core.fields.flat(), origins, directions, intersect=intersect)
     assert np.all(result.status == core.Status.HIT)
-    rgba = core.shading.shade(result, EDGE_SCENE, intersect, shadows=False)
+    rgba = core.render.shading.shade(result, EDGE_SCENE, intersect, shadows=False)
     image = rgba[:, 0].reshape(cam.height, cam.width, samples).mean(axis=2)
     return image.mean(axis=0)
 

@@ -59,7 +59,7 @@ LIGHTS = {
 
 
 #: stated allowances (fraction of the region mean) beyond 4.5 standard errors: none.
-#: Found by these cases and fixed in core/shading.py: area lights were 4/pi too dark
+#: Found by these cases and fixed in core/render/shading.py: area lights were 4/pi too dark
 #: (radiance P / (4 A) instead of Cycles' P / (pi A)), sphere lights 2-5 % too bright
 #: (Cycles' d^2 / (d^2 + r^2) normalisation).
 SYSTEMATIC_DIRECT = dict.fromkeys(LIGHTS, 0.0)
@@ -104,7 +104,7 @@ def test_mirror_sphere(ext):
     report.check(systematic=0.0)
 
 
-#: ours leaves out branches whose throughput falls below core.secondary.MIN_WEIGHT
+#: ours leaves out branches whose throughput falls below core.render.secondary.MIN_WEIGHT
 #: (1/256 = 0.39 %): measured 0.43 % darker in blue (the internal reflections that see
 #: the blue floor), 5.8 standard errors; the allowance is that cut-off, rounded up
 GLASS_CUTOFF = 0.005
@@ -179,7 +179,7 @@ def test_sky_texture_world_seen_directly(ext):
 
 
 #: the default Principled BSDF's dielectric specular layer (Specular IOR Level 0.5, IOR
-#: 1.5: F0 = 0.04) over the diffuse base (core.principled), under a hard point light and
+#: 1.5: F0 = 0.04) over the diffuse base (core.render.principled), under a hard point light and
 #: a 0.5 m square area light, at two roughnesses
 COAT_LIGHTS = {"point": LIGHTS["point"], "area": LIGHTS["area"]}
 

@@ -1,17 +1,17 @@
-"""Chord hits moved onto the step's path (core.dense_output): 4th order, on the surface."""
+"""Chord hits moved onto the step's path (core.paths.dense_output): 4th order, on the surface."""
 import numpy as np
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
-from symplectic_raytracing.core.dense_output import HermiteStep
-from symplectic_raytracing.core.intersect import PlaneIntersector, TriangleIntersector
+from symplectic_raytracing.core.paths.dense_output import HermiteStep
+from symplectic_raytracing.core.paths.intersect import PlaneIntersector, TriangleIntersector
 
 
 def _bent_rays():
     """A strongly graded medium (rays curve by ~0.1 rad over 10 m; not a constant force,
     whose parabolas leapfrog and a cubic would trace exactly) and a fan of rays towards
     a wall at y = 10."""
-    field = core.fields.medium(core.profiles.expression("1 + 0.05*sin(0.5*z + 0.2*y)"))
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.05*sin(0.5*z + 0.2*y)"))
     elev = np.radians(np.linspace(-8.0, 8.0, 9))
     d = np.stack([0.1 * np.ones_like(elev), np.cos(elev), np.sin(elev)], axis=1)
     d /= np.linalg.norm(d, axis=1)[:, None]
@@ -77,7 +77,7 @@ def test_the_momentum_at_a_hit_is_the_photons_there():
     """The momentum reported at a hit is interpolated on the step's path too (a cubic
     Hermite in p with slopes -dK/dq), so it is the photon's at the hit point, nearly on
     the light cone (what a frequency shift at the surface reads)."""
-    from symplectic_raytracing.core.intersect import SphereIntersector
+    from symplectic_raytracing.core.paths.intersect import SphereIntersector
     field = core.fields.schwarzschild(1.0, form="kerr_schild")
     elev = np.radians(np.linspace(-20.0, 20.0, 9))
     d = np.stack([np.sin(elev), np.cos(elev), 0.3 * np.ones_like(elev)], axis=1)

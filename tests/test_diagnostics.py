@@ -1,12 +1,13 @@
-"""Per-pixel diagnostics images (core.diagnostics)."""
+"""Per-pixel diagnostics images (core.render.diagnostics)."""
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import Status, diagnostics
-from symplectic_raytracing.core.diagnostics import STATUS_COLORS, diagnostic_images, pixel_statistics, strip_height
+from symplectic_raytracing.core import Status
+from symplectic_raytracing.core.render import diagnostics
+from symplectic_raytracing.core.render.diagnostics import STATUS_COLORS, diagnostic_images, pixel_statistics, strip_height
 
 
 def fake_result(status, steps=None, error=None):

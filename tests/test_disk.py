@@ -1,4 +1,4 @@
-"""The thin accretion disk (core/disk.py, issue 12 item 3) against exact references:
+"""The thin accretion disk (core/render/disk.py, issue 12 item 3) against exact references:
 Bardeen-Press-Teukolsky ISCO radii, the Page-Thorne flux integral by scipy quadrature
 (reference/disk.py), the frequency shift of circular orbits (closed form and the local
 Doppler formula of a static observer at the emitter), the blackbody's self-similarity,
@@ -10,9 +10,9 @@ import pytest
 from scipy import optimize
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import disk as cd
-from symplectic_raytracing.core.intersect import Hits, PlaneIntersector, union
-from symplectic_raytracing.core.orbital_plane import trace_plane
+from symplectic_raytracing.core.render import disk as cd
+from symplectic_raytracing.core.paths.intersect import Hits, PlaneIntersector, union
+from symplectic_raytracing.core.paths.orbital_plane import trace_plane
 from symplectic_raytracing.reference import disk as rd
 
 FORMS = ("kerr_schild", "isotropic")
@@ -299,16 +299,17 @@ def test_blackbody_self_similarity_exposure_and_colour():
     assert hot[0, 2] / hot[0, 0] > cool[0, 2] / cool[0, 0]
     assert np.all(disk.emission(np.array([2.5, 3.0]), np.ones(2)) == 0)
     # brightness scales, texture modulates within [1 - A, 1 + A], deterministic per seed
-    bright = cd.AccretionDisk(1.0, outer=10.0, peak_temperature=7000.0, brightness=2.5)
+    bright = cd.AccretionDisk(1.0, outer=10.0, peak_temperature=7000.0,
+                                look=cd.DiskLook(brightness=2.5))
     np.testing.assert_allclose(bright.emission(r, g), 2.5 * e, rtol=1e-14)
-    tex = cd.AccretionDisk(1.0, outer=10.0, texture=0.4, texture_seed=11)
+    tex = cd.AccretionDisk(1.0, outer=10.0, look=cd.DiskLook(texture=0.4, texture_seed=11))
     rr, pp = np.meshgrid(np.linspace(3, 10, 50), np.linspace(0, 2 * math.pi, 60))
     s = tex.structure(rr, pp)
     assert s.min() >= 0.6 - 1e-12 and s.max() <= 1.4 + 1e-12 and s.std() > 0.05
-    np.testing.assert_array_equal(s, cd.AccretionDisk(1.0, outer=10.0, texture=0.4,
-                                                      texture_seed=11).structure(rr, pp))
-    assert not np.array_equal(s, cd.AccretionDisk(1.0, outer=10.0, texture=0.4,
-                                                  texture_seed=12).structure(rr, pp))
+    np.testing.assert_array_equal(s, cd.AccretionDisk(1.0, outer=10.0, look=cd.DiskLook(
+                                                      texture=0.4, texture_seed=11)).structure(rr, pp))
+    assert not np.array_equal(s, cd.AccretionDisk(1.0, outer=10.0, look=cd.DiskLook(
+                                                  texture=0.4, texture_seed=12)).structure(rr, pp))
     assert np.all(disk.structure(rr, pp) == 1.0)
 
 
@@ -324,7 +325,10 @@ def test_bad_input_raises_value_error_naming_the_argument():
     ]
     for kw, name in cases:
         args = dict(r_g=1.0, outer=10.0)
-        args.update(kw)
+        looks = {k: v for k, v in kw.items() if k in cd.DiskLook.__dataclass_fields__}
+        args.update({k: v for k, v in kw.items() if k not in looks})
+        if looks:
+            args["look"] = cd.DiskLook(**looks)
         with pytest.raises(ValueError, match=name):
             cd.AccretionDisk(**args)
     with pytest.raises(ValueError, match="geometry"):

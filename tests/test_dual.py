@@ -3,8 +3,8 @@ derivatives; nested derivatives do not confuse their perturbations."""
 import numpy as np
 import pytest
 
-from symplectic_raytracing.core import dual
-from symplectic_raytracing.core.dual import RULES, Dual, variables, value
+from symplectic_raytracing.core.paths import dual
+from symplectic_raytracing.core.paths.dual import RULES, Dual, variables, value
 
 X = np.linspace(0.3, 0.9, 7)
 Y = np.linspace(1.1, 1.7, 7)
@@ -166,7 +166,7 @@ def test_a_python_hamiltonian_with_a_per_ray_branch_traces():
         r = np.sqrt(np.where(r2 == 0, 1.0, r2))
         return 1.0 + 0.01 * np.where(r2 == 0, 0.0, r2 * np.sin(r) / r)
 
-    field = core.fields.medium(core.profiles.from_callable(index))
+    field = core.fields.medium(core.paths.profiles.from_callable(index))
     res = core.trace(field, [[0.0, 0.0, 0.0], [0.5, 0.0, -1.0]], [[0, 0, 1.0], [0, 0, 1.0]],
                      step=0.05, max_steps=40)
     assert np.all(np.isfinite(res.position)) and np.all(res.status == core.Status.MAX_STEPS)
@@ -175,10 +175,10 @@ def test_a_python_hamiltonian_with_a_per_ray_branch_traces():
 
 
 def test_the_evaluation_counter_counts_what_the_methods_declare():
-    """core.dual.EVALUATIONS (the benchmarks' cost axis) sees one gradient of n rays per
+    """core.paths.dual.EVALUATIONS (the benchmarks' cost axis) sees one gradient of n rays per
     kick of a separable method and one Hessian per implicit step."""
     from symplectic_raytracing import core
-    from symplectic_raytracing.core import integrators
+    from symplectic_raytracing.core.paths import integrators
     counter = dual.EVALUATIONS
     q = np.array([[0.0, -8.0, 0.5], [0.3, -7.0, 0.0]])
     d = np.array([[0.0, 1.0, 0.0], [0.1, 1.0, 0.0]])
@@ -196,7 +196,7 @@ def test_the_evaluation_counter_counts_what_the_methods_declare():
         assert counter.hessians == 2                 # one per ray per step
         assert counter.gradients >= 2 * 2            # Newton residuals of both sub-steps
         # a medium's written-out force counts as a gradient too
-        hot = core.fields.medium(core.profiles.heat_shimmer())
+        hot = core.fields.medium(core.paths.profiles.heat_shimmer())
         counter.reset()
         integrators.get("yoshida4").step(hot, q, hot.momentum(q, d), 0.1)
         assert counter.gradients == 2 * integrators.gradient_evaluations("yoshida4", hot) == 8

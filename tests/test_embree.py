@@ -1,8 +1,8 @@
-"""bridge.embree agrees with the exact numpy intersector (core.intersect)."""
+"""bridge.embree agrees with the exact numpy intersector (core.paths.intersect)."""
 import numpy as np
 import pytest
 
-from symplectic_raytracing.core.intersect import TriangleIntersector
+from symplectic_raytracing.core.paths.intersect import TriangleIntersector
 
 pytest.importorskip("embreex")
 from symplectic_raytracing.bridge.embree import EmbreeIntersector  # noqa: E402

@@ -1,4 +1,4 @@
-"""core/relativity.py: emitter geometries and frequency shifts at every generation of rays,
+"""core/render/relativity.py: emitter geometries and frequency shifts at every generation of rays,
 moving emitters (issue 12). No bpy; the Blender side is in tests/test_engine.py."""
 import math
 
@@ -6,13 +6,15 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import disk as cd
-from symplectic_raytracing.core.intersect import PlaneIntersector, TriangleIntersector, union
-from symplectic_raytracing.core.orbital_plane import trace_plane
-from symplectic_raytracing.core.relativity import Relativity, RigidMotion, doppler
-from symplectic_raytracing.core.shading import (SHADOW_EPSILON, Material, ShadingScene, World,
+from symplectic_raytracing.core.render import disk as cd
+from symplectic_raytracing.core.paths.intersect import PlaneIntersector, TriangleIntersector, union
+from symplectic_raytracing.core.paths.orbital_plane import trace_plane
+from symplectic_raytracing.core.render.relativity import Relativity, RigidMotion, doppler
+from symplectic_raytracing.core.render.shading import (SHADOW_EPSILON, Material, ShadingScene, World,
                                                  radiance, shade, shift_colour)
-from symplectic_raytracing.operators.job import RenderJob
+from symplectic_raytracing.pipeline.job import RenderJob
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Frame, PathState, Scene, Transport
 
 DISK_ID = 5
 MIRROR_Z = 8.0
@@ -57,9 +59,7 @@ def _mirror_job(shift, w=32, h=24):
     field, disk, scene, shading, bounds, origin = _mirror_scene()
     d = _fan(origin, (0.0, -2.0, MIRROR_Z), w, h, math.radians(70))
     o = np.broadcast_to(origin, d.shape).copy()
-    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
-                    trace=trace_plane, frequency_shift=shift, shadow_intersect=scene,
-                    disk=disk, disk_geometry=DISK_ID)
+    job = RenderJob(Tracing(field, trace_plane, {"bounds": bounds}), Scene(shading, scene, shadow=scene, disk=disk, disk_geometry=DISK_ID), Frame((o, d), w, h, samples=1), Transport(frequency_shift=shift))
     job.run()
     return job, field, disk, scene, bounds, o, d
 
@@ -118,7 +118,8 @@ def test_the_sky_in_a_static_mirror_is_shifted_by_the_chain_of_static_observers(
     r_m = np.linalg.norm(cam.position[on_mirror], axis=1)    # the camera ray's hit
     r_s = np.linalg.norm(start, axis=1)                       # the reflected ray's start
     r_o = np.linalg.norm(o[0])
-    at_mirror = radiance(sec, job.shading_scene, depth=1, origins=start, directions=dr)
+    at_mirror = radiance(sec, job.shading_scene,
+                         path=PathState(depth=1, origins=start, directions=dr))
     np.testing.assert_allclose(at_mirror[sky], (1.0 / np.sqrt(1 - 1.0 / r_s[sky])[:, None])
                                ** 3 * np.ones(3), rtol=1e-12)
     chain = (1.0 / np.sqrt(1 - 1.0 / r_s)) * (np.sqrt(1 - 1.0 / r_m) / np.sqrt(1 - 1.0 / r_o))
@@ -132,7 +133,7 @@ def test_the_sky_in_a_static_mirror_is_shifted_by_the_chain_of_static_observers(
 
 
 def _before(job, origins, directions):
-    """The job's camera rays shaded the way operators/job.py did before the emitter hook:
+    """The job's camera rays shaded the way pipeline/job.py did before the emitter hook:
     disk hits flipped to ESCAPED for shade(), the whole colour shifted by
     field.frequency_shift, then the disk's rays painted with its light."""
     res = job.trace(job.field, origins, directions, intersect=job.intersect,
@@ -174,9 +175,7 @@ def test_a_disk_scene_without_mirrors_renders_as_before_bit_for_bit(shift):
     w, h = 20, 14
     d = _fan(origin, (0.0, 0.0, 0.0), w, h, math.radians(80))
     o = np.broadcast_to(origin, d.shape).copy()
-    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
-                    trace=trace_plane, frequency_shift=shift, shadow_intersect=scene,
-                    disk=disk, disk_geometry=DISK_ID)
+    job = RenderJob(Tracing(field, trace_plane, {"bounds": bounds}), Scene(shading, scene, shadow=scene, disk=disk, disk_geometry=DISK_ID), Frame((o, d), w, h, samples=1), Transport(frequency_shift=shift))
     job.run()
     before = _before(job, o, d)
     assert np.sum(job.rgba[:, 0] != job.rgba[0, 0]) > 10
@@ -191,12 +190,11 @@ def test_frequency_shift_without_disk_or_mirrors_renders_as_before_bit_for_bit()
     floor = union(PlaneIntersector((0, 0, 1), -1.0, geometry=0))
     shading = ShadingScene(materials=[Material(name="Grey", base_color=(0.4, 0.5, 0.6))],
                            triangle_material=[0], world=World(color=(0.2, 0.3, 0.9)),
-                           lights=[core.shading.Light(position=(0.0, -10.0, 6.0))])
+                           lights=[core.render.shading.Light(position=(0.0, -10.0, 6.0))])
     w, h = 16, 12
     d = _fan(origin, (0.0, 0.0, -1.0), w, h, math.radians(80))
     o = np.broadcast_to(origin, d.shape).copy()
-    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, floor, shading,
-                    trace=trace_plane, frequency_shift=True)
+    job = RenderJob(Tracing(field, trace_plane, {"bounds": bounds}), Scene(shading, floor), Frame((o, d), w, h, samples=1), Transport(frequency_shift=True))
     assert job.relativity is not None
     job.run()
     assert job.status_counts[core.Status.HIT] > 50 and job.status_counts[core.Status.ESCAPED] > 0
@@ -211,13 +209,13 @@ def test_the_disk_casts_shadows_on_the_scene():
     floor = PlaneIntersector((0, 0, 1), -2.0, geometry=0)
     scene = ShadingScene(materials=[Material(base_color=(1, 1, 1))], triangle_material=[0],
                          world=World(color=(0.1, 0.1, 0.1)),
-                         lights=[core.shading.Light(kind="SUN", direction=(0, 0, -1),
+                         lights=[core.render.shading.Light(kind="SUN", direction=(0, 0, -1),
                                                     power=math.pi)])
     pts = np.array([[6.0, 0.0, 0.5], [15.0, 0.0, 0.5]])
     down = np.array([[0.0, 0.0, -1.0]] * 2)
     hits = floor(pts, down, np.full(2, 10.0))
     both = union(floor, disk.intersector(DISK_ID))
-    rgb = core.shading.shade_hits(pts + 2.5 * down, down, hits, scene, both)
+    rgb = core.render.shading.shade_hits(pts + 2.5 * down, down, hits, scene, both)
     np.testing.assert_allclose(rgb, [[0.1] * 3, [1.1] * 3], rtol=1e-12)
 
 
@@ -270,7 +268,7 @@ def test_doppler_in_a_medium_uses_the_index_and_a_far_black_hole_tends_to_flat()
     d /= np.linalg.norm(d, axis=1)[:, None]
     beta = np.array([0.3, -0.2, 0.1])
     motion = _moving(beta * C)
-    field = core.fields.medium(core.profiles.expression("1.5"))
+    field = core.fields.medium(core.paths.profiles.expression("1.5"))
     o, res = _plane_hits(field, np.zeros(3), d, method="strang", step=0.5)
     g = Relativity(field, motion=motion).camera_shift(o, res)
     gamma = 1 / math.sqrt(1 - beta @ beta)
@@ -364,8 +362,7 @@ def test_a_mirror_moving_along_its_normal_shows_the_double_doppler_shift():
                            world=World(color=(1.0, 1.0, 1.0)))
     for beta in (0.3, -0.5):              # approaching, receding
         motion = _moving((-beta * C, 0, 0))
-        job = RenderJob(core.fields.flat(), o, d, w, h, 1, {"method": "strang"},
-                        PlaneIntersector((1, 0, 0), 5.0), shading, motion=motion)
+        job = RenderJob(Tracing(core.fields.flat(), None, {"method": "strang"}), Scene(shading, PlaneIntersector((1, 0, 0), 5.0), motion=motion), Frame((o, d), w, h, samples=1))
         job.run()
         cos_t = d[:, 0]
         g = (1 + beta * cos_t) / (1 - beta * cos_t)
@@ -402,7 +399,7 @@ def test_light_speed_and_emitter_velocity_settings():
     """Light Speed 0 is the physical c through the Unit Scale; negative is refused naming
     it; a Light Speed with emitters at rest and moving emitters under a hole whose
     Frequency Shift is off are named in the warnings (and not used)."""
-    from symplectic_raytracing.operators import settings as st
+    from symplectic_raytracing.pipeline import settings as st
     assert st.light_speed(_settings()) == 299792458.0
     assert st.light_speed(_settings(unit_scale=0.01)) == pytest.approx(2.99792458e10)
     assert st.light_speed(_settings(light_speed=12.5)) == 12.5
@@ -440,8 +437,7 @@ def test_the_sky_in_a_static_mirror_next_to_a_kerr_hole_and_the_plain_job():
     d = _fan(origin, (5.0, 1.0, 0.0), w, h, math.radians(20))
     o = np.broadcast_to(origin, d.shape).copy()
     mirror = PlaneIntersector((1, 0, 0), 5.0)
-    job = RenderJob(field, o, d, w, h, 1, {"method": "rk4"}, mirror, shading,
-                    frequency_shift=True)
+    job = RenderJob(Tracing(field, None, {"method": "rk4"}), Scene(shading, mirror), Frame((o, d), w, h, samples=1), Transport(frequency_shift=True))
     job.run()
     cam = core.trace(field, o, d, intersect=mirror, method="rk4")
     assert np.all(cam.status == core.Status.HIT)
@@ -453,7 +449,7 @@ def test_the_sky_in_a_static_mirror_next_to_a_kerr_hole_and_the_plain_job():
     ut_start, _ = field.killing_observer(start, zamo=False)
     g = ut_c * (1 - om_c * bz) * ut_start / ut_hit
     np.testing.assert_allclose(job.rgba[:, :3], (g ** 3)[:, None] * np.ones(3), rtol=1e-6)
-    plain = RenderJob(field, o, d, w, h, 1, {"method": "rk4"}, mirror, shading)
+    plain = RenderJob(Tracing(field, None, {"method": "rk4"}), Scene(shading, mirror), Frame((o, d), w, h, samples=1))
     assert plain.relativity is None and plain.shading_scene is shading
 
 
@@ -470,9 +466,7 @@ def test_the_disk_in_a_moving_mirror_chains_both_doppler_factors():
     w, h = 32, 24
     d = _fan(origin, (0.0, -2.0, MIRROR_Z), w, h, math.radians(70))
     o = np.broadcast_to(origin, d.shape).copy()
-    job = RenderJob(field, o, d, w, h, 1, {"bounds": bounds}, scene, shading,
-                    trace=trace_plane, frequency_shift=True, shadow_intersect=scene,
-                    disk=disk, disk_geometry=DISK_ID, motion=motion)
+    job = RenderJob(Tracing(field, trace_plane, {"bounds": bounds}), Scene(shading, scene, shadow=scene, disk=disk, disk_geometry=DISK_ID, motion=motion), Frame((o, d), w, h, samples=1), Transport(frequency_shift=True))
     job.run()
     cam, on_mirror, start, dr, sec = _reflected(field, scene, bounds, o, d)
     to_disk = (sec.status == core.Status.HIT) & (sec.hit.geometry == DISK_ID)

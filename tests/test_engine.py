@@ -109,14 +109,14 @@ def test_depth_normal_and_index_passes(ext):
     layer.use_pass_z = layer.use_pass_normal = layer.use_pass_object_index = True
     last = f12(scene, ext)
     passes = last["passes"]
-    model = ext.core.camera.CameraModel.from_blender(cam, scene)
+    model = ext.core.render.camera.CameraModel.from_blender(cam, scene)
     _o, d = model.rays(1, 0)
     d = d.reshape(30, 40, 3)
     t = 4.0 / -d[..., 2]
     hit = (np.abs(t * d[..., 0]) < 0.999) & (np.abs(t * d[..., 1]) < 0.999)
     edge = (np.abs(t * d[..., 0]) < 1.001) & (np.abs(t * d[..., 1]) < 1.001) & ~hit
     assert 0.3 < hit.mean() < 1.0
-    hit_pass = passes["Depth"][..., 0] != ext.operators.job.NO_DEPTH
+    hit_pass = passes["Depth"][..., 0] != ext.pipeline.job.NO_DEPTH
     assert np.all(hit_pass[hit]) and not np.any(hit_pass[~hit & ~edge])
     # straight rays: depth is the distance along the ray to the floor
     np.testing.assert_allclose(passes["Depth"][..., 0][hit], t[hit], rtol=1e-5)
@@ -147,7 +147,7 @@ def test_film_transparent_gives_alpha_zero_where_rays_escape(ext):
     scene.render.film_transparent = True
     last = f12(scene, ext)
     rgba = last["rgba"]
-    sky = last["passes"]["Depth"][..., 0] == ext.operators.job.NO_DEPTH
+    sky = last["passes"]["Depth"][..., 0] == ext.pipeline.job.NO_DEPTH
     assert sky.any() and (~sky).any()
     assert np.all(rgba[sky] == 0.0)
     np.testing.assert_array_equal(rgba[~sky], opaque[~sky])
@@ -248,7 +248,7 @@ def test_a_failed_render_keeps_the_previous_image(ext, monkeypatch):
 
     def broken(*_args, **_kwargs):
         raise RuntimeError("numerics bug")
-    monkeypatch.setattr(ext.operators.job.RenderJob, "trace_slice", broken)
+    monkeypatch.setattr(ext.pipeline.job.RenderJob, "trace_slice", broken)
     with pytest.raises(RuntimeError, match="previous image is kept"):
         bpy.ops.symplectic.render()
     now = np.empty(16 * 12 * 4, np.float32)
@@ -267,16 +267,16 @@ def test_clip_and_lens_settings_reach_the_camera_model(ext):
 def test_clip_start_and_end_hide_what_cycles_hides(ext):
     scene, floor, cam = floor_scene()
     last = f12(scene, ext)
-    seen = last["passes"]["Depth"][..., 0] != ext.operators.job.NO_DEPTH
+    seen = last["passes"]["Depth"][..., 0] != ext.pipeline.job.NO_DEPTH
     assert seen.any()
     cam.data.clip_end = 3.5                       # the floor is 4 below: beyond Clip End
     last = f12(scene, ext)
-    assert not np.any(last["passes"]["Depth"][..., 0] != ext.operators.job.NO_DEPTH)
+    assert not np.any(last["passes"]["Depth"][..., 0] != ext.pipeline.job.NO_DEPTH)
     cam.data.clip_end = 100.0
     cam.data.clip_start = 4.5                     # nearer than Clip Start: not seen either
     last = f12(scene, ext)
     depth = last["passes"]["Depth"][..., 0]
-    assert np.all(depth[seen] == ext.operators.job.NO_DEPTH)
+    assert np.all(depth[seen] == ext.pipeline.job.NO_DEPTH)
 
 
 def test_unread_material_inputs_are_named(ext):
@@ -284,7 +284,7 @@ def test_unread_material_inputs_are_named(ext):
     bsdf = floor.data.materials[0].node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Sheen Weight"].default_value = 0.5
     bsdf.inputs["Coat Weight"].default_value = 0.5
-    bsdf.inputs["Metallic"].default_value = 1.0          # honoured (core.secondary)
+    bsdf.inputs["Metallic"].default_value = 1.0          # honoured (core.render.secondary)
     bsdf.inputs["Alpha"].default_value = 0.5             # honoured (alpha, issue 13)
     last = f12(scene, ext)
     line = next(w for w in last["warnings"] if "material 'Red'" in w)
@@ -293,7 +293,7 @@ def test_unread_material_inputs_are_named(ext):
 
 
 def test_renders_that_cannot_fit_are_refused_before_allocating(ext):
-    render = ext.operators.render
+    render = ext.pipeline.build
     # 16k x 16k streams: only the colour buffer (4.3 GB) is kept, which fits 24 GB
     render.check_memory((0, 0, 16384, 16384), 4, False, False, available=24e9)
     with pytest.raises(render.RenderError, match="needs about 14.0 GB"):
@@ -326,7 +326,7 @@ def test_a_second_render_while_one_runs_is_refused(ext):
 
 def test_a_user_image_that_takes_the_name_mid_render_keeps_both(ext, monkeypatch):
     scene, _floor, _cam = floor_scene(8, 6)
-    job_mod = ext.operators.job
+    job_mod = ext.pipeline.job
     trace_slice = job_mod.RenderJob.trace_slice
 
     def taking_the_name(self, k):
@@ -350,7 +350,7 @@ def test_an_object_with_nan_vertices_is_named_and_left_out(ext):
 
 
 def test_errors_are_described_in_one_line(ext):
-    describe = ext.operators.render.describe
+    describe = ext.pipeline.report.describe
     assert "out of memory" in describe(MemoryError())
     assert describe(RuntimeError("a\nb")) == "a" and describe(KeyError()) == "KeyError"
 
@@ -488,7 +488,7 @@ def disk_scene(width=64, height=36):
 
 
 def test_the_disk_is_refused_inside_its_innermost_orbit_and_off_by_default(ext):
-    settings = ext.operators.settings
+    settings = ext.pipeline.settings
     base = {"phenomenon": "BLACK_HOLE", "bh_radius": 1.0, "bh_form": "KERR_SCHILD"}
     assert settings.plan_render(base).disk is None
     plan = settings.plan_render({**base, "bh_disk": True, "bh_disk_outer": 12.0})
@@ -550,7 +550,7 @@ def moving_plane_scene(velocity_per_frame=(0.0, 0.0, 0.25)):
     mat = floor.data.materials[0]
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = (0, 0, 0, 1)
-    # no dielectric layer reflecting the world over the emission (core.principled)
+    # no dielectric layer reflecting the world over the emission (core.render.principled)
     bsdf.inputs["Specular IOR Level"].default_value = 0.0
     bsdf.inputs["Emission Color"].default_value = (1, 1, 1, 1)
     bsdf.inputs["Emission Strength"].default_value = 1.0

@@ -1,12 +1,12 @@
-"""Safe refractive-index expression parser (core.expression)."""
+"""Safe refractive-index expression parser (core.paths.expression)."""
 import ast
 import time
 
 import numpy as np
 import pytest
 
-from symplectic_raytracing.core import dual
-from symplectic_raytracing.core.expression import (MAX_DEPTH, MAX_LENGTH, MAX_NODES, CompiledExpression,
+from symplectic_raytracing.core.paths import dual
+from symplectic_raytracing.core.paths.expression import (MAX_DEPTH, MAX_LENGTH, MAX_NODES, CompiledExpression,
                              ExpressionError, compile_expression)
 
 RNG = np.random.default_rng(1234)
@@ -376,7 +376,7 @@ def test_rejects_non_string_text():
 
 
 def test_module_never_calls_eval_exec_or_compile():
-    from symplectic_raytracing.core import expression as module
+    from symplectic_raytracing.core.paths import expression as module
     source = open(module.__file__, encoding="utf-8").read()
     tree = ast.parse(source)
     called = {node.func.id for node in ast.walk(tree)

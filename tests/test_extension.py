@@ -107,7 +107,8 @@ def built_zip(tmp_path_factory):
 def test_zip_holds_the_extension_and_only_its_own_wheels(built_zip):
     names = zipfile.ZipFile(built_zip).namelist()
     for required in ("blender_manifest.toml", "__init__.py", "properties.py",
-                     "operators/render.py", "operators/settings.py", "operators/demo.py",
+                     "operators/render.py", "pipeline/settings.py", "pipeline/build.py",
+                     "operators/demo.py", "core/paths/tracer.py", "core/render/shading.py",
                      "ui/panel.py", "core/__init__.py", "bridge/embree.py",
                      "presets/symplectic_raytracing/schwarzschild.py",
                      "presets/symplectic_raytracing/heat_shimmer.py",

@@ -1,4 +1,4 @@
-"""The field contract (core/fields/base.py), checked on every field family.
+"""The field contract (core/paths/fields/base.py), checked on every field family.
 
 Each concrete ``Field`` subclass exported by ``core.fields`` needs an example here (the
 first test fails for one without); every written-out derivative (``grad_q``,
@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core.fields.base import Field, gradient
+from symplectic_raytracing.core.paths.fields.base import Field, gradient
 
 
 def _examples():
-    shimmer = core.profiles.heat_shimmer(turbulence_kelvin=1.5, ground_z=-1.0)
+    shimmer = core.paths.profiles.heat_shimmer(turbulence_kelvin=1.5, ground_z=-1.0)
     return {
         "flat": core.fields.flat(),
         "kerr_schild": core.fields.schwarzschild(1.0, form="kerr_schild", center=(0.3, -0.2, 0.1)),
@@ -113,7 +113,7 @@ def test_contract_members_exist_and_step_defaults_are_positive(name):
                    "check_observer", "enter", "captured", "asymptotic_direction", "step_for"):
         assert callable(getattr(field, member)), member
     assert field.region is not None
-    for method in core.integrators.METHODS:
+    for method in core.paths.integrators.METHODS:
         assert field.step_for(method) > 0
     assert field.default_max_steps >= 1
     field.check_observer(Q)                   # these cameras are allowed

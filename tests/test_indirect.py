@@ -1,4 +1,4 @@
-"""core/indirect.py: diffuse bounces against closed forms, the straight criterion on
+"""core/render/indirect.py: diffuse bounces against closed forms, the straight criterion on
 both sides, bent shadow rays against an independent geodesic integration."""
 import math
 
@@ -7,10 +7,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import indirect, shading
-from symplectic_raytracing.core.intersect import (PlaneIntersector, SphereIntersector,
+from symplectic_raytracing.core.render import indirect, shading
+from symplectic_raytracing.core.paths.intersect import (PlaneIntersector, SphereIntersector,
                                                   union)
-from symplectic_raytracing.core.secondary import SecondaryRays
+from symplectic_raytracing.core.render.secondary import SecondaryRays
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Frame, PathState, Scene, Transport
 
 
 def looking_down(n, height=0.5, tilt=0.3):
@@ -25,10 +27,11 @@ def one_material_scene(albedo, emission=(0, 0, 0), world=None, lights=()):
                                 world=world or shading.World(color=(0, 0, 0)))
 
 
-def radiance(field, origins, directions, scene, isect, **secondary):
+def radiance(field, origins, directions, scene, isect, **transport):
     res = core.trace(field, origins, directions, intersect=isect)
-    sec = SecondaryRays(field, intersect=isect, **secondary)
-    return shading.radiance(res, scene, isect, secondary=sec, keys=sec.keys(len(res)))
+    sec = SecondaryRays(Tracing(field), isect, Transport(**transport))
+    return shading.radiance(res, scene, isect, secondary=sec,
+                            path=PathState(keys=sec.keys(len(res))))
 
 
 # ----------------------------------------------------------------- sampling
@@ -109,7 +112,7 @@ def test_zero_bounces_is_the_occluded_world_and_none_the_ambient_of_before():
     zero = radiance(core.fields.flat(), o, d, scene, isect, diffuse_bounces=0)
     np.testing.assert_array_equal(zero, 0.0)
     res = core.trace(core.fields.flat(), o, d, intersect=isect)
-    sec = SecondaryRays(core.fields.flat(), intersect=isect)
+    sec = SecondaryRays(Tracing(core.fields.flat()), isect)
     assert not sec.active
     np.testing.assert_array_equal(shading.shade(res, scene, isect, secondary=sec),
                                   shading.shade(res, scene, isect))
@@ -119,9 +122,9 @@ def test_zero_bounces_is_the_occluded_world_and_none_the_ambient_of_before():
 def test_bounces_are_checked():
     for bad in (-1, 17, 1.5, True):
         with pytest.raises(ValueError, match="diffuse_bounces must be an integer in"):
-            SecondaryRays(core.fields.flat(), diffuse_bounces=bad)
+            SecondaryRays(Tracing(core.fields.flat()), None, Transport(diffuse_bounces=bad))
     with pytest.raises(ValueError, match="pixel_angle"):
-        SecondaryRays(core.fields.flat(), pixel_angle=0.0)
+        SecondaryRays(Tracing(core.fields.flat()), pixel_angle=0.0)
 
 
 # ------------------------------------------------------- deviation bounds
@@ -159,7 +162,7 @@ def test_medium_deviation_bounds_the_traced_stray():
     """n = 1 + g z: a ray along x curves at g / n, strays by g L^2 / (2 n) to first
     order; the bound is twice that (DEVIATION_FACTOR)."""
     g = 1e-3
-    field = core.fields.medium(core.profiles.expression(f"1 + {g} * z"))
+    field = core.fields.medium(core.paths.profiles.expression(f"1 + {g} * z"))
     o = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
     res = core.trace(field, o, np.tile([1.0, 0.0, 0.0], (2, 1)), step=0.05,
                      intersect=PlaneIntersector((1, 0, 0), 20.0))
@@ -193,8 +196,8 @@ def test_straight_side_far_hole_gives_todays_shadows_bit_for_bit():
     d = np.stack([rng.uniform(-0.4, 0.4, n), np.ones(n), rng.uniform(-1.2, -0.5, n)], 1)
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     res = core.trace_plane(field, o, d, intersect=isect)
-    plain = SecondaryRays(field, core.trace_plane, intersect=isect)
-    bent = SecondaryRays(field, core.trace_plane, intersect=isect, pixel_angle=1e-3)
+    plain = SecondaryRays(Tracing(field, core.trace_plane), isect)
+    bent = SecondaryRays(Tracing(field, core.trace_plane), isect, pixel_angle=1e-3)
     assert bent.active and not plain.active
     keys = plain.keys(n)
     a = shading.shade(res, scene, isect, secondary=plain, keys=keys)
@@ -299,7 +302,7 @@ def test_sun_aim_leaves_towards_the_sun():
 def test_rays_start_only_where_an_observer_can_stand():
     """Bent segments need a static observer at their start: n > 0 in a medium, outside
     the horizon of a hole (here off the origin, in both forms); the rest stay straight."""
-    medium = core.fields.medium(core.profiles.expression("1 + z"))
+    medium = core.fields.medium(core.paths.profiles.expression("1 + z"))
     pts = np.array([[0.0, 0.0, -2.0], [0.0, 0.0, 0.5]])
     np.testing.assert_array_equal(indirect.startable(medium, pts), [False, True])
     for form in ("kerr_schild", "isotropic"):
@@ -312,8 +315,8 @@ def test_bounces_are_the_same_however_the_image_is_sliced():
     """Bounce directions come from each image ray's own stream: a job traced in slices
     of 5 rays gives the image of one slice, bit for bit, with bounces and bent shadows
     (a hole beside the floor)."""
-    from symplectic_raytracing.core.camera import CameraModel
-    from symplectic_raytracing.operators.job import RenderJob
+    from symplectic_raytracing.core.render.camera import CameraModel
+    from symplectic_raytracing.pipeline.job import RenderJob
     m = np.eye(4)
     m[2, 3] = 1.0
     cam = CameraModel(matrix_world=m, resolution_x=8, resolution_y=6)
@@ -322,9 +325,7 @@ def test_bounces_are_the_same_however_the_image_is_sliced():
     field = core.fields.schwarzschild(0.05, center=(0.6, 0.0, 0.4))
     images = []
     for slice_rays in (None, 5):
-        job = RenderJob(field, origins, directions, 8, 6, 2, {}, isect, scene,
-                        slice_rays=slice_rays, trace=core.trace_plane, diffuse_bounces=1,
-                        pixel_angle=cam.pixel_angle())
+        job = RenderJob(Tracing(field, core.trace_plane, {}), Scene(scene, isect), Frame((origins, directions), 8, 6, samples=2, pixel_angle=cam.pixel_angle(), slice_rays=slice_rays), Transport(diffuse_bounces=1))
         job.run()
         images.append(job.image())
     assert job.secondary.active and job.total > 1
@@ -334,7 +335,7 @@ def test_bounces_are_the_same_however_the_image_is_sliced():
 @pytest.mark.parametrize("field", [core.fields.flat(), core.fields.schwarzschild(1.0),
                                    core.fields.schwarzschild(1.0, form="isotropic"),
                                    core.fields.kerr(1.0, 0.5),
-                                   core.fields.medium(core.profiles.expression("1 + 0.01*z"))],
+                                   core.fields.medium(core.paths.profiles.expression("1 + 0.01*z"))],
                          ids=lambda f: f.name)
 def test_every_field_bounds_its_deviation(field):
     """path_deviation: one non-negative number (or inf) per segment, 0 for a point."""
@@ -351,7 +352,7 @@ def test_a_bounce_to_the_sky_chains_the_frequency_shifts():
     (1/sqrt(1 - r_g/r_f)) and the floor's light for the camera (static emitter), so the
     pixel is albedo L (1/sqrt(1 - r_g/r_o))^3: the sky's own shift at the camera (flat
     spectrum: I_nu scales as g^3), to rounding."""
-    from symplectic_raytracing.operators.job import RenderJob
+    from symplectic_raytracing.pipeline.job import RenderJob
     r_g, x_f = 1.0, 50.0
     field = core.fields.schwarzschild(r_g, form="kerr_schild")
     n = 64
@@ -362,8 +363,7 @@ def test_a_bounce_to_the_sky_chains_the_frequency_shifts():
     floor = PlaneIntersector((1.0, 0.0, 0.0), x_f)          # faces +x: away from the hole
     scene = one_material_scene((0.5, 0.5, 0.5),
                                world=shading.World(color=(1.0, 1.0, 1.0), strength=1.0))
-    job = RenderJob(field, o, d, n, 1, 1, {}, floor, scene, frequency_shift=True,
-                    diffuse_bounces=1, pixel_angle=1e-3)
+    job = RenderJob(Tracing(field, None, {}), Scene(scene, floor), Frame((o, d), n, 1, samples=1, pixel_angle=1e-3), Transport(diffuse_bounces=1, frequency_shift=True))
     job.run()
     rgb = job.image()[0, :, :3]
     expected = 0.5 * (1.0 / math.sqrt(1.0 - r_g / (x_f + 3.0))) ** 3
@@ -374,8 +374,8 @@ def test_a_bounce_ray_sees_only_what_diffuse_rays_may_see():
     """A roof hidden from diffuse rays (Ray Visibility > Diffuse off) lets a floor's
     bounce rays reach the uniform world: the floor shows albedo * L, as with no roof,
     while with the roof visible the floor is black (0 bounces: the occluded world)."""
-    from symplectic_raytracing.core.intersect import RayIntersectors, RayVisibility
-    from symplectic_raytracing.operators.job import RenderJob
+    from symplectic_raytracing.core.paths.intersect import RayIntersectors, RayVisibility
+    from symplectic_raytracing.pipeline.job import RenderJob
     o, d = looking_down(40, height=0.5, tilt=0.0)
     floor = PlaneIntersector((0, 0, 1), 0.0, geometry=0)
     roof = PlaneIntersector((0, 0, 1), 2.0, geometry=1)
@@ -389,9 +389,7 @@ def test_a_bounce_ray_sees_only_what_diffuse_rays_may_see():
                             glossy=[True, True], transmission=[True, True],
                             shadow=[True, True])
         rays = RayIntersectors.build(both, vis)
-        job = RenderJob(flat, o, d, 40, 1, 1, {}, both, scene, diffuse_bounces=0,
-                        pixel_angle=1e-3, ray_intersectors=rays,
-                        shadow_intersect=rays.shadow)
+        job = RenderJob(Tracing(flat, None, {}), Scene(scene, both, views=rays, shadow=rays.shadow), Frame((o, d), 40, 1, samples=1, pixel_angle=1e-3), Transport(diffuse_bounces=0))
         job.run()
         seen[hidden] = job.image()[0, :, :3]
     np.testing.assert_array_equal(seen[False], 0.0)
@@ -406,7 +404,7 @@ def test_the_specular_layers_reflection_is_straight_where_its_lobe_hides_the_ben
     the medium bends them less than alpha L / sqrt(S 64), so none is traced (the
     tracer sees no layer ray; a diffuse bounce is absent here); at roughness 0 the
     mirror direction's stray exceeds the pixel footprint and every one is traced."""
-    field = core.fields.medium(core.profiles.expression("1 + 0.0001 * z"))
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.0001 * z"))
     mat = shading.Material(base_color=(0.5, 0.5, 0.5), roughness=roughness,
                            specular_ior_level=0.5)
     scene = shading.ShadingScene([mat], np.zeros(1, np.int32),
@@ -422,9 +420,7 @@ def test_the_specular_layers_reflection_is_straight_where_its_lobe_hides_the_ben
     def counting_trace(f, origins, directions, **options):
         calls.append(len(origins))
         return core.trace(f, origins, directions, **options)
-    sec = SecondaryRays(field, counting_trace, intersect=isect, pixel_angle=1e-4,
-                        bounds=np.array([[-50.0, -50.0, -1.0], [50.0, 50.0, 30.0]]),
-                        coat_reflections=True)
+    sec = SecondaryRays(Tracing(field, counting_trace), isect, Transport(coat_reflections=True), pixel_angle=1e-4, bounds=np.array([[-50.0, -50.0, -1.0], [50.0, 50.0, 30.0]]))
     rgb = shading.shade(res, scene, isect, secondary=sec, keys=sec.keys(n))[:, :3]
     assert np.all(np.isfinite(rgb)) and rgb.mean() > 0.3
     if straight:

@@ -53,7 +53,7 @@ def closed_room():
 
 
 def render_mean(ext, scene):
-    job, _warnings = ext.operators.render.build_job(
+    job, _warnings = ext.pipeline.build.build_job(
         scene, bpy.context.evaluated_depsgraph_get(), engine=True)
     assert job.secondary.diffuse_bounces == scene.symplectic.diffuse_bounces
     assert job.secondary.pixel_angle > 0
@@ -63,15 +63,15 @@ def render_mean(ext, scene):
 
 def test_the_defaults_are_cores_and_checked(ext):
     s = bpy.context.scene.symplectic
-    assert s.diffuse_bounces == ext.core.indirect.DEFAULT_DIFFUSE_BOUNCES == 4
-    assert s.indirect_light == ext.core.indirect.DEFAULT_INDIRECT_LIGHT is True
-    settings = ext.operators.settings
+    assert s.diffuse_bounces == ext.core.render.indirect.DEFAULT_DIFFUSE_BOUNCES == 4
+    assert s.indirect_light == ext.core.render.indirect.DEFAULT_INDIRECT_LIGHT is True
+    settings = ext.pipeline.settings
     assert settings.check_settings({"diffuse_bounces": 17}) == (
         "Diffuse Bounces must be >= 0 and <= 16, got 17")
     scene = closed_room()
     scene.symplectic.indirect_light = False
     scene.symplectic.diffuse_bounces = 2          # set, but Indirect Light is off
-    job, warnings = ext.operators.render.build_job(
+    job, warnings = ext.pipeline.build.build_job(
         scene, bpy.context.evaluated_depsgraph_get(), engine=True)
     assert job.secondary.diffuse_bounces is None
     assert any(w.startswith("Diffuse Bounces: not used while Indirect Light is off")

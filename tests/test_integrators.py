@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import integrators
-from symplectic_raytracing.core.integrators import METHODS, NINESTAGE4, YOSHIDA4
+from symplectic_raytracing.core.paths import integrators
+from symplectic_raytracing.core.paths.integrators import METHODS, NINESTAGE4, YOSHIDA4
 from symplectic_raytracing.reference.exact_flows import (ELL, N0, OMEGA, oscillator_exact,  # noqa: F401
                                                         oscillator_field, rotor_exact, rotor_field)
 
@@ -60,7 +60,7 @@ def test_empirical_order_non_separable(method):
 
 
 def parabola_field(a=1.0, b=0.3):
-    return core.fields.medium(core.profiles.from_callable(lambda x, y, z, t: np.sqrt(a + b * z)))
+    return core.fields.medium(core.paths.profiles.from_callable(lambda x, y, z, t: np.sqrt(a + b * z)))
 
 
 @pytest.mark.parametrize("method", ["strang", "yoshida4", "ninestage4"])

@@ -106,7 +106,7 @@ def test_camera_photons_are_light_in_an_orthonormal_frame_of_the_observer(observ
 
 
 def test_velocity_is_dh_dp_of_the_physical_hamiltonian_and_capture_is_exact_radii():
-    from symplectic_raytracing.core.fields.base import gradient
+    from symplectic_raytracing.core.paths.fields.base import gradient
     axis = np.array([0.6, 0.0, 0.8])
     field = core.fields.kerr(R_G, 0.7, center=(0.3, -0.2, 0.1), axis=axis)
     o, d = camera_fan(12, seed=2)
@@ -220,7 +220,7 @@ def run_orbits(chi, delta=1e-3, step=0.05):
     q = np.array([[math.sqrt(r * r + a * a), 0.0, 0.0] for _, _, r, _ in rows])
     p = field.canonical_momentum(q, [x for *_, x in rows], 0.0)
     rc = np.array([row[1] for row in rows])
-    integ = core.integrators.get("yoshida4")
+    integ = core.paths.integrators.get("yoshida4")
     phi_total = np.zeros(len(q))
     phi = np.arctan2(q[:, 1], q[:, 0])
     dev_max = np.zeros(len(q))
@@ -419,7 +419,7 @@ def test_frequency_shift_at_spin_zero_is_the_schwarzschild_fields_ray_for_ray():
     """Sky, surface and captured rays at a = 0 (a plane behind the hole): the same g as
     the Schwarzschild Kerr-Schild field (same rays to 1e-7 M), but 0 for captured light."""
     ks, k0, o, d = _spin_zero_pair([4.0, 9.0, 40.0, 60.0, 80.0, 150.0])
-    plane = core.intersect.PlaneIntersector([0.0, 1.0, 0.0], 4.0)
+    plane = core.paths.intersect.PlaneIntersector([0.0, 1.0, 0.0], 4.0)
     a = core.trace(ks, o, d, method="yoshida4", step=0.1, intersect=plane)
     b = core.trace(k0, o, d, method="yoshida4", step=0.1, intersect=plane)
     assert set(a.status) == {Status.CAPTURED, Status.HIT, Status.ESCAPED}, a.counts()
@@ -493,7 +493,7 @@ def test_static_emitters_are_seen_through_the_closed_form_lapse_and_ergosphere_z
     static emitters give g = u^t_o (1 - Omega_o b_z) / u^t_static(r_e, theta_e), those
     inside the ergosphere g = u^t_o (1 - Omega_o b_z) / (u^t_Z (1 - Omega_Z b_z))."""
     chi = 0.9
-    ball = core.intersect.SphereIntersector((0.0, 0.0, 0.0), 2.0)
+    ball = core.paths.intersect.SphereIntersector((0.0, 0.0, 0.0), 2.0)
     rng = np.random.default_rng(2)
     o = np.tile([[0.5, -12.0, 4.0]], (24, 1))
     d = -o[0] / np.linalg.norm(o[0]) + 0.06 * rng.standard_normal((24, 3))
@@ -529,7 +529,7 @@ def test_a_static_emitter_at_the_static_cameras_own_radius_is_seen_unshifted():
     g = 1. (The same light seen by the ZAMO there is Doppler shifted: g != 1.)"""
     chi = 0.9
     rho = math.sqrt(64.0 + chi ** 2)
-    ball = core.intersect.SphereIntersector((0.0, 0.0, 0.0), rho)
+    ball = core.paths.intersect.SphereIntersector((0.0, 0.0, 0.0), rho)
     o = np.tile([[rho * (1 - 1e-9), 0.0, 0.0]], (2, 1))
     d = np.array([[-0.35, 1.0, 0.0], [-0.35, -1.0, 0.0]])
     d /= np.linalg.norm(d, axis=1)[:, None]
@@ -544,11 +544,11 @@ def test_a_static_emitter_at_the_static_cameras_own_radius_is_seen_unshifted():
 
 
 def test_the_disks_shift_is_this_shift_with_the_gas_in_place_of_the_static_emitter():
-    """The same camera (core.disk.observer_terms is this ZAMO) and, on the disk's hits,
+    """The same camera (core.render.disk.observer_terms is this ZAMO) and, on the disk's hits,
     g_disk u^t_gas (1 - Omega_gas b_z) = g_static_emitter u^t_static (both = -k . u_o)."""
     chi = 0.9
     field = core.fields.kerr(R_G, chi, influence_radius=15 * R_G)
-    disk = core.disk.AccretionDisk(R_G, spin=chi, outer=12 * R_G)
+    disk = core.render.disk.AccretionDisk(R_G, spin=chi, outer=12 * R_G)
     rng = np.random.default_rng(5)
     o = np.tile([[0.0, -14.0, 2.5]], (24, 1))
     d = -o[0] / np.linalg.norm(o[0]) + 0.25 * rng.standard_normal((24, 3))

@@ -1,4 +1,4 @@
-"""The explicit symplectic Kerr-Schild method (core.integrators kind "split", SPLIT9 /
+"""The explicit symplectic Kerr-Schild method (core.paths.integrators kind "split", SPLIT9 /
 SPLIT4 over KerrSchild.exact_flows): its flows, order, accuracy, long-run behaviour and
 cameras just outside the horizon."""
 import math
@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import Status, integrators
-from symplectic_raytracing.core.dual import gradient, variables
-from symplectic_raytracing.core.integrators import SPLIT4, SPLIT9
+from symplectic_raytracing.core import Status
+from symplectic_raytracing.core.paths import integrators
+from symplectic_raytracing.core.paths.dual import gradient, variables
+from symplectic_raytracing.core.paths.integrators import SPLIT4, SPLIT9
 from symplectic_raytracing.reference.exact_flows import oscillator_field, rotor_field
 from symplectic_raytracing.reference.schwarzschild import (deflection, fan, measured_deflection,
                                                            wrapped_error)

@@ -3,8 +3,8 @@ Temperature. Core tests against closed forms; the export ones read them from bpy
 import numpy as np
 import pytest
 
-from symplectic_raytracing.core import intersect as ci
-from symplectic_raytracing.core import shading as sh
+from symplectic_raytracing.core.paths import intersect as ci
+from symplectic_raytracing.core.render import shading as sh
 
 
 def _lit_scene(*lights):

@@ -6,11 +6,11 @@ import pytest
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
-from symplectic_raytracing.core.intersect import PlaneIntersector
+from symplectic_raytracing.core.paths.intersect import PlaneIntersector
 
 
 def test_heat_shimmer_index_follows_gladstone_dale():
-    prof = core.profiles.heat_shimmer(ground_celsius=50.0, air_celsius=20.0, layer_height=0.1)
+    prof = core.paths.profiles.heat_shimmer(ground_celsius=50.0, air_celsius=20.0, layer_height=0.1)
     n_ground = prof(0.0, 0.0, np.array([0.0]), 0.0)
     n_air = prof(0.0, 0.0, np.array([5.0]), 0.0)
     np.testing.assert_allclose(n_ground - 1, 2.93e-4 * 273.15 / 323.15, rtol=1e-12)
@@ -20,7 +20,7 @@ def test_heat_shimmer_index_follows_gladstone_dale():
 
 
 def test_mirage_turns_rays_below_the_critical_angle_back_up():
-    prof = core.profiles.heat_shimmer(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15)
+    prof = core.paths.profiles.heat_shimmer(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15)
     field = core.fields.medium(prof)
     ground = PlaneIntersector([0, 0, 1], 0.0)
     crit = prof.critical_angle
@@ -39,7 +39,7 @@ def test_mirage_turns_rays_below_the_critical_angle_back_up():
 
 
 def test_turbulence_drifts_with_time_and_stays_differentiable():
-    prof = core.profiles.heat_shimmer(turbulence_kelvin=2.0, turbulence_scale=0.3, wind=(2.0, 0.0))
+    prof = core.paths.profiles.heat_shimmer(turbulence_kelvin=2.0, turbulence_scale=0.3, wind=(2.0, 0.0))
     z = np.array([0.05])
     a = prof(np.array([0.0]), 0.0, z, 0.0)
     b = prof(np.array([0.0]), 0.0, z, 0.5)
@@ -55,7 +55,7 @@ def test_turbulence_drifts_with_time_and_stays_differentiable():
     # sinusoids (issue 9: 2x instead of 16x the cost of still air), good to ~1e-13 in n;
     # the sideways components (~5e-6) are sums of cancelling terms, so the accuracy is
     # stated against the gradient's magnitude: 1e-5 of |grad| (measured ~1e-6)
-    from symplectic_raytracing.core.fields.base import gradient
+    from symplectic_raytracing.core.paths.fields.base import gradient
     generic = gradient(lambda c: -0.5 * prof.index_generic(c[0], c[1], c[2], 0.3) ** 2, q)[1]
     # (the differences of the float64 generic formula: the traced values use float32
     # sinusoids too, whose ~1e-13 noise over 2e-5 m would swamp the check)
@@ -70,7 +70,7 @@ def test_turbulence_drifts_with_time_and_stays_differentiable():
 
 
 def test_paper_mirage_is_eq_18_as_an_index():
-    prof = core.profiles.paper_mirage(camera_height=1.0)
+    prof = core.paths.profiles.paper_mirage(camera_height=1.0)
     x, z = np.array([0.2]), np.array([0.4])   # z' = z - 1 = -0.6
     m = 0.85 - 0.3 * (-0.6) ** 3 + 0.03 * np.cos(3 * np.pi * 0.2)
     np.testing.assert_allclose(prof(x, 0.0, z, 0.0), m ** -0.5, rtol=1e-14)
@@ -78,8 +78,8 @@ def test_paper_mirage_is_eq_18_as_an_index():
 
 def test_expression_profile_traces_like_the_same_callable():
     text = "1 + a*exp(-z/h)"
-    e = core.fields.medium(core.profiles.expression(text, a=0.0003, h=0.2), top=3.0)
-    c = core.fields.medium(core.profiles.from_callable(
+    e = core.fields.medium(core.paths.profiles.expression(text, a=0.0003, h=0.2), top=3.0)
+    c = core.fields.medium(core.paths.profiles.from_callable(
         lambda x, y, z, t: 1 + 0.0003 * np.exp(-z / 0.2), top=3.0))
     o = np.array([[0.0, 0.0, 1.0]])
     d = np.array([[1.0, 0.0, -0.01]])
@@ -92,9 +92,9 @@ def test_expression_profile_traces_like_the_same_callable():
 
 def test_broken_expression_is_reported_with_position():
     with pytest.raises(ValueError, match="column"):
-        core.profiles.expression("1 + 0.0003*exp(-z/0.2")
+        core.paths.profiles.expression("1 + 0.0003*exp(-z/0.2")
     with pytest.raises(ValueError):
-        core.profiles.expression("__import__('os').system('true')")
+        core.paths.profiles.expression("__import__('os').system('true')")
 
 
 @pytest.mark.parametrize("kwargs, word", [
@@ -105,11 +105,11 @@ def test_broken_expression_is_reported_with_position():
 ])
 def test_bad_heat_shimmer_arguments(kwargs, word):
     with pytest.raises(ValueError, match=word):
-        core.profiles.heat_shimmer(**kwargs)
+        core.paths.profiles.heat_shimmer(**kwargs)
 
 
 def test_camera_in_a_nonsense_medium_is_refused():
-    field = core.fields.medium(core.profiles.expression("-1 + 0*z"))
+    field = core.fields.medium(core.paths.profiles.expression("-1 + 0*z"))
     with pytest.raises(ValueError, match="refractive index must be finite and > 0"):
         core.trace(field, [[0.0, 0, 0]], [[1.0, 0, 0]])
 
@@ -120,7 +120,7 @@ def _snell_exit_error(step, method="yoshida4", n=lambda z: np.sqrt(1 + 0.02 * z)
     """Stratified n(z) below top = 1: n cos(elevation) is conserved (references.md), so a
     ray leaving through the top has an exact direction whatever the profile."""
     top = 1.0
-    field = core.fields.medium(core.profiles.expression(text), top=top)
+    field = core.fields.medium(core.paths.profiles.expression(text), top=top)
     elev0 = np.radians([2.0, 5.0, 10.0, 20.0])
     d = np.stack([np.cos(elev0), np.zeros(4), np.sin(elev0)], axis=1)
     res = core.trace(field, np.zeros((4, 3)), d, method=method, step=step, max_steps=4000)
@@ -151,8 +151,8 @@ def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
     """Issue 9: the paper-mirage demo's escaped directions were off by up to 2.2 px
     (the region exit was first order); measured 0.02 px at 960x540 at the default step
     (0.05) against ninestage4 at 0.0025 (here: 8x tighter, 4096x below its error)."""
-    from symplectic_raytracing.core.camera import CameraModel
-    field = core.fields.medium(core.profiles.paper_mirage(camera_height=0.5, ground_z=0.0))
+    from symplectic_raytracing.core.render.camera import CameraModel
+    field = core.fields.medium(core.paths.profiles.paper_mirage(camera_height=0.5, ground_z=0.0))
     eye, pitch = np.array([0.0, 0.0, 0.5]), np.radians(-12.0)
     fwd = np.array([0.0, np.cos(pitch), np.sin(pitch)])
     right = np.array([1.0, 0.0, 0.0])
@@ -171,7 +171,7 @@ def test_paper_mirage_escaped_directions_within_a_tenth_of_a_pixel():
     px = np.linalg.norm(res.direction[esc] - ref.direction[esc], axis=1) / cam.pixel_angle()
     assert px.max() < 0.1, px.max()
     # and the hit points (the paving) as seen from the camera: chord hits moved onto the
-    # path (core.dense_output); on the chords they were off by up to 0.3 px at 0.02
+    # path (core.paths.dense_output); on the chords they were off by up to 0.3 px at 0.02
     hit = res.status == Status.HIT
     assert hit.sum() > 300
     dist = np.linalg.norm(ref.position[hit] - eye, axis=1)
@@ -187,7 +187,7 @@ def test_rays_finished_over_the_scene_get_snells_direction_at_infinity(turbulenc
     Snell's: the same as tracing them through the whole layer, where taking them as
     straight from the box would be off by ~1e-6 / angle rad (0.4 px of the demo at
     0.15 deg)."""
-    prof = core.profiles.heat_shimmer(turbulence_kelvin=turbulence, turbulence_scale=2.7,
+    prof = core.paths.profiles.heat_shimmer(turbulence_kelvin=turbulence, turbulence_scale=2.7,
                                       wind=(3.0, 0.0))
     field = core.fields.medium(prof)
     elev = np.radians(np.array([0.02, 0.05, 0.15, 0.5]))

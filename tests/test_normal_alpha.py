@@ -10,10 +10,12 @@ import pytest
 from conftest import bump_term
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import secondary as sec
-from symplectic_raytracing.core import shading
-from symplectic_raytracing.core.intersect import TriangleIntersector
-from symplectic_raytracing.core.shading import Light, Material, ShadingScene, World, shade
+from symplectic_raytracing.core.render import secondary as sec
+from symplectic_raytracing.core.render import shading
+from symplectic_raytracing.core.paths.intersect import TriangleIntersector
+from symplectic_raytracing.core.render.shading import Light, Material, ShadingScene, World, shade
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Transport
 
 BLACK = World(color=(0, 0, 0), strength=0.0)
 FLAT = core.fields.flat()
@@ -182,7 +184,7 @@ def test_a_mirror_with_a_tilted_normal_map_reflects_about_the_tilted_normal():
     scene, tris = scene_of([quad()], [mirror])
     o, d = down_rays(POINTS)
     d = unit(d + [0.1, 0.05, 0.0])
-    bounces = sec.SecondaryRays(FLAT, intersect=tris)
+    bounces = sec.SecondaryRays(Tracing(FLAT), tris)
     res = core.trace(FLAT, o, d, intersect=tris)
     rays = bounces.spawn(res.position, res.direction, res.hit, scene, bounces.keys(len(res)))
     n = mapped_normal(colour)
@@ -203,7 +205,7 @@ def test_an_alpha_plane_mixes_alpha_front_with_one_minus_alpha_behind():
     scene, tris = scene_of([quad(1.0), quad(0.0)], [emitter(front, 0.3), emitter(behind)])
     o, d = down_rays(POINTS)
     res = core.trace(FLAT, o, d, intersect=tris)
-    bounces = sec.SecondaryRays(FLAT, intersect=tris)
+    bounces = sec.SecondaryRays(Tracing(FLAT), tris)
     # float64 radiance (shade rounds to float32): the mix, to rounding
     np.testing.assert_allclose(shading.radiance(res, scene, tris, secondary=bounces),
                                np.tile(0.3 * front + 0.7 * behind, (len(o), 1)), rtol=1e-12)
@@ -256,7 +258,7 @@ def test_alpha_from_a_texture_alpha_channel_cuts_out_the_mask():
     xs = np.array([-3.0, -1.0, -0.1, 0.1, 1.0, 3.5])
     o, d = down_rays(np.stack([xs, np.full(6, 0.3), np.zeros(6)], axis=1))
     res = core.trace(FLAT, o, d, intersect=tris)
-    out = shade(res, scene, tris, secondary=sec.SecondaryRays(FLAT, intersect=tris))
+    out = shade(res, scene, tris, secondary=sec.SecondaryRays(Tracing(FLAT), tris))
     np.testing.assert_array_equal(out[:, :3], np.where((xs < 0)[:, None], behind, front))
 
 
@@ -268,7 +270,7 @@ def test_film_transparent_carries_what_is_seen_of_the_world_through_alpha():
                            [emitter(front, 0.3), emitter(behind)], world=sky)
     o, d = down_rays([(-2.0, 0.0, 0.0), (2.0, 0.0, 0.0), (6.0, 0.0, 0.0)])
     res = core.trace(FLAT, o, d, intersect=tris)
-    bounces = sec.SecondaryRays(FLAT, intersect=tris)
+    bounces = sec.SecondaryRays(Tracing(FLAT), tris)
     out = shade(res, scene, tris, secondary=bounces, film_transparent=True)
     np.testing.assert_allclose(out[0], list(0.3 * front) + [0.3], rtol=1e-6)  # float32
     np.testing.assert_allclose(out[1], list(0.3 * front + 0.7 * behind) + [1.0], rtol=1e-6)
@@ -285,13 +287,13 @@ def test_transparent_depth_limits_the_layers_a_ray_passes():
     o, d = down_rays([(0.5, 0.5, 0.0)])
     res = core.trace(FLAT, o, d, intersect=tris)
     for depth in (0, 1, 2, 3):
-        bounces = sec.SecondaryRays(FLAT, intersect=tris, transparent_depth=depth)
+        bounces = sec.SecondaryRays(Tracing(FLAT), tris, Transport(transparent_depth=depth))
         want = sum(0.5 ** (k + 1) * 0.1 * (k + 1) for k in range(min(depth + 1, 3)))
         blue = 0.5 ** 3 if depth >= 3 else 0.0
         np.testing.assert_allclose(shading.radiance(res, scene, tris, secondary=bounces)[0],
                                    [want, 0, blue], rtol=1e-12)
     with pytest.raises(ValueError, match="transparent_depth"):
-        sec.SecondaryRays(FLAT, transparent_depth=-1)
+        sec.SecondaryRays(Tracing(FLAT), None, Transport(transparent_depth=-1))
 
 
 def test_opaque_scenes_make_no_extra_intersector_calls():
@@ -310,7 +312,7 @@ def test_opaque_scenes_make_no_extra_intersector_calls():
     o, d = down_rays(POINTS)
     res = core.trace(FLAT, o, d, intersect=counting)
     calls.clear()
-    shade(res, scene, counting, secondary=sec.SecondaryRays(FLAT, intersect=counting))
+    shade(res, scene, counting, secondary=sec.SecondaryRays(Tracing(FLAT), counting))
     assert calls == [len(POINTS)] * 2
     assert not scene.see_through
 
@@ -329,7 +331,7 @@ def test_bad_alpha_and_normal_map_values_are_refused_with_the_field_named():
 
 
 def test_bump_shadowing_is_cycles_term_and_darkens_bumps_past_the_terminator():
-    """core.shading.bump_shadowing against the term written out from Cycles' source
+    """core.render.shading.bump_shadowing against the term written out from Cycles' source
     (conftest.bump_term), over random tilts and light directions; 0 for light from
     behind the smooth surface that the bump faces, 1 where the map changes nothing; and what it means: a bump
     tilted towards a grazing sun is lit less than Lambert about the bump says."""
@@ -373,7 +375,7 @@ def test_a_normal_mapped_floors_bounce_rays_take_the_bump_term():
         mat = Material(base_color=(0.5, 0.5, 0.5), normal_map=nm)
         scene, tris = scene_of([quad()], [mat], world=world)
         res = core.trace(FLAT, o, d, intersect=tris)
-        rays = sec.SecondaryRays(FLAT, diffuse_bounces=0)
+        rays = sec.SecondaryRays(Tracing(FLAT), None, Transport(diffuse_bounces=0))
         out[label] = shade(res, scene, tris, secondary=rays, keys=keys)[:, 0].astype(float)
     np.testing.assert_allclose(out["plain"], 0.5, rtol=1e-6)
     n = mapped_normal(colour)
@@ -426,7 +428,7 @@ def test_a_holdout_is_a_hole_for_camera_rays_only():
                              world=World(color=(0.3, 0.3, 0.3)))
     scene2.triangle_holdout = np.array([False, False, True, True, False, False])
     res2 = core.trace(FLAT, o[:1], d[:1], intersect=tris2)
-    rgba2 = shade(res2, scene2, tris2, secondary=sec.SecondaryRays(FLAT, intersect=tris2))
+    rgba2 = shade(res2, scene2, tris2, secondary=sec.SecondaryRays(Tracing(FLAT), tris2))
     assert rgba2[0, 3] == np.float32(0.25)
     opaque, opaque_tris = scene_of([veil], [Material(base_color=(1, 1, 1),
                                                      emission=(0.8, 0.8, 0.8))], [sun],
@@ -442,7 +444,7 @@ def test_a_holdout_is_a_hole_for_camera_rays_only():
                              world=World(color=(0.3, 0.3, 0.3)))
     scene3.triangle_holdout = np.array([False, False, True, True])
     ray = core.trace(FLAT, [[1.5, 0.0, 0.5]], [unit([-1.0, 0.0, -1.0])], intersect=tris3)
-    seen = shade(ray, scene3, tris3, secondary=sec.SecondaryRays(FLAT, intersect=tris3))
+    seen = shade(ray, scene3, tris3, secondary=sec.SecondaryRays(Tracing(FLAT), tris3))
     # the roof's underside: no sun, the ambient world times its green albedo
     np.testing.assert_allclose(seen[0], [0.06, 0.27, 0.06, 1.0], rtol=1e-6)
 

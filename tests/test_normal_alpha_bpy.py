@@ -51,7 +51,7 @@ def principled(name, base=(1, 1, 1, 1)):
     bsdf = mat.node_tree.nodes["Principled BSDF"]
     bsdf.inputs["Base Color"].default_value = base
     # Lambert alone: the closed forms here are about the normal and alpha, not the
-    # dielectric specular layer (core.principled, tests/test_principled.py)
+    # dielectric specular layer (core.render.principled, tests/test_principled.py)
     bsdf.inputs["Specular IOR Level"].default_value = 0.0
     return mat, mat.node_tree, bsdf
 

@@ -1,4 +1,4 @@
-"""The orbital-plane Schwarzschild tracer (core/orbital_plane.py, issue 8) against exact
+"""The orbital-plane Schwarzschild tracer (core/paths/orbital_plane.py, issue 8) against exact
 references: scipy orbit integrals, the static observer's shadow and Einstein rings
 (references.md), exact hit points on far planes, and the general 3-D tracer at tight
 steps."""
@@ -9,8 +9,8 @@ import pytest
 from scipy import integrate, optimize
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import orbital_plane
-from symplectic_raytracing.core.intersect import (PlaneIntersector, SphereIntersector,
+from symplectic_raytracing.core.paths import orbital_plane
+from symplectic_raytracing.core.paths.intersect import (PlaneIntersector, SphereIntersector,
                                                   TriangleIntersector)
 from symplectic_raytracing.reference.schwarzschild import closest_approach, deflection
 from symplectic_raytracing.reference.scenes import cube_triangles
@@ -412,7 +412,7 @@ def test_radial_rays_and_flat_space():
 # ------------------------------------------------------------------ the orbit map
 
 def test_binet_map_is_sixth_order_and_exact_for_straight_rays():
-    from symplectic_raytracing.core.integrators import YOSHIDA4
+    from symplectic_raytracing.core.paths.integrators import YOSHIDA4
     u0, w0 = np.array([0.1]), np.array([0.2])
     # r_g = 0: the rotation is the straight line, exact at any step
     u, w = u0, w0
@@ -437,7 +437,7 @@ def test_binet_map_is_sixth_order_and_exact_for_straight_rays():
     _, _, c, s = orbital_plane.binet_step(u0, w0, h, 1.0, rotation=True)
     assert abs(c[0] - math.cos(0.37)) < 1e-15 and abs(s[0] - math.sin(0.37)) < 1e-15
     # the kick is the dual-number gradient of the potential -r_g u^3 / 2
-    from symplectic_raytracing.core import dual
+    from symplectic_raytracing.core.paths import dual
     (x,) = dual.variables(np.array([0.37]))
     force = -dual.gradient(0.5 * x * x - 0.5 * x * x * x, 1, 1)[:, 0]
     assert abs(force[0] - (-0.37 + 1.5 * 0.37 ** 2)) < 1e-15
@@ -469,7 +469,7 @@ def _demo_room_rays(w, h):
     y /= np.linalg.norm(y)
     m = np.eye(4)
     m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = np.cross(y, -f), y, -f, loc
-    cam = core.camera.CameraModel(matrix_world=m, resolution_x=w, resolution_y=h, lens=16.0)
+    cam = core.render.camera.CameraModel(matrix_world=m, resolution_x=w, resolution_y=h, lens=16.0)
     o, d = cam.rays()
     return o, d, 36.0 / 16.0 / w
 
@@ -562,7 +562,7 @@ def test_camera_inside_the_photon_sphere_with_horizon_capture_agrees_with_the_3d
 
 
 def test_occlusion_options_stop_offset_and_chord_hits():
-    """The options shadow rays use (core.indirect.BentShadows): ``stop_length`` ends a
+    """The options shadow rays use (core.render.indirect.BentShadows): ``stop_length`` ends a
     ray's path there (ESCAPED) and leaves the rays that hit first as they were;
     ``refine=False`` reports the chord hit, within the sagitta tolerance of the refined
     one and on the same wall; ``path_offset`` sizes chords as seen from farther away:

@@ -1,13 +1,15 @@
-"""The Principled BSDF's dielectric specular layer (core/principled.py): its tables
+"""The Principled BSDF's dielectric specular layer (core/render/principled.py): its tables
 against direct integrations in solid angle, the lobe's normalisation, the white
 furnace, Cycles' IOR mapping, and Specular IOR Level 0 as the Lambert of before."""
 import numpy as np
 import pytest
 
-from symplectic_raytracing.core import principled as P
-from symplectic_raytracing.core import secondary, shading
-from symplectic_raytracing.core.intersect import Hits
-from symplectic_raytracing.core.shading import Light, Material, ShadingScene, World
+from symplectic_raytracing.core.render import principled as P
+from symplectic_raytracing.core.render import microfacet, secondary, shading
+from symplectic_raytracing.core.paths.intersect import Hits
+from symplectic_raytracing.core.render.shading import Light, Material, ShadingScene, World
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Transport
 
 
 def hemisphere(n=240):
@@ -50,11 +52,11 @@ def fresnel_factor_solid_angle(rough, mu, eta, n=240):
     a2 = rough ** 4
     cos_vh = np.clip(h @ v, 0.0, 1.0)
     d = a2 / (np.pi * (1.0 + (a2 - 1.0) * h[:, 2] ** 2) ** 2)
-    g1 = 1.0 / (1.0 + secondary.smith_lambda(np.full(len(h), mu), rough * rough))
+    g1 = 1.0 / (1.0 + microfacet.smith_lambda(np.full(len(h), mu), rough * rough))
     dv = g1 * cos_vh * d / mu
     o_z = 2.0 * cos_vh * h[:, 2] - mu
     f0 = P.f0_from_ior(eta)
-    s = np.clip((secondary.fresnel_dielectric(cos_vh, eta) - f0) / (1 - f0), 0, 1)
+    s = np.clip((microfacet.fresnel_dielectric(cos_vh, eta) - f0) / (1 - f0), 0, 1)
     return float(np.sum(np.where(o_z > 0, s, 0.0) * dv * w))
 
 
@@ -129,7 +131,7 @@ def test_fresnel_mean_fit():
     x, w = np.polynomial.legendre.leggauss(200)
     mu, wm = 0.5 * (x + 1), 0.5 * w
     for eta in (1.1, 1.5, 2.0, 3.0):
-        exact = np.sum(2 * mu * secondary.fresnel_dielectric(mu, eta) * wm)
+        exact = np.sum(2 * mu * microfacet.fresnel_dielectric(mu, eta) * wm)
         assert P.fresnel_mean(eta) == pytest.approx(exact, abs=7e-3)
 
 
@@ -295,7 +297,7 @@ def test_metallic_mix_weights_the_layer_like_the_base():
     points = np.array([[0.0, 0, 0], [0.4, 0.2, 0]])
     dirs = np.array([[0.0, 0.3, -1.0], [0.1, 0.5, -1.0]])
     surf = shading.surface(points, dirs, hits, scene)
-    rays = secondary.SecondaryRays(field=None, trace=lambda *a, **k: None, max_depth=0)
+    rays = secondary.SecondaryRays(Tracing(None, lambda *a, **k: None), None, Transport(max_depth=0))
     colour = rays.surface(points, dirs, hits, scene)
     assert colour == pytest.approx(0.7 * surf.diffuse, rel=1e-12)
 
@@ -331,7 +333,7 @@ def coated_floor_rays(mu, n):
 
 
 def floor_scene(material, world):
-    from symplectic_raytracing.core.intersect import TriangleIntersector
+    from symplectic_raytracing.core.paths.intersect import TriangleIntersector
     tri = np.array([[[-50, -50, 0], [50, -50, 0], [50, 50, 0]],
                     [[-50, -50, 0], [50, 50, 0], [-50, 50, 0]]], float)
     scene = ShadingScene([material], [0, 0], world=world)
@@ -356,14 +358,13 @@ def test_a_traced_mirror_layer_reflects_the_world_in_its_mirror_direction():
     o, d = coated_floor_rays(mu, 4)
     flat = core.fields.flat()
     res = core.trace(flat, o, d, intersect=tris)
-    traced = secondary.SecondaryRays(flat, intersect=tris, coat_reflections=True)
+    traced = secondary.SecondaryRays(Tracing(flat), tris, Transport(coat_reflections=True))
     rgb = shading.shade(res, scene, tris, secondary=traced)[:, :3].astype(float)
-    f = float(secondary.fresnel_dielectric(np.array([mu]), 1.5)[0])
+    f = float(microfacet.fresnel_dielectric(np.array([mu]), 1.5)[0])
     assert f > 0.25
     mirror = d * [1, 1, -1]
     np.testing.assert_allclose(rgb, f * world.radiance(mirror), rtol=1e-6)
-    mean = shading.shade(res, scene, tris, secondary=secondary.SecondaryRays(
-        flat, intersect=tris))[:, :3].astype(float)
+    mean = shading.shade(res, scene, tris, secondary=secondary.SecondaryRays(Tracing(flat), tris))[:, :3].astype(float)
     a = coat_layer(0.0, mu, base=(0, 0, 0)).albedo[0]      # the tables' A: F within 1 %
     assert abs(a[0] / f - 1) < 0.01
     np.testing.assert_allclose(mean, a * world.mean_radiance()[None, :].repeat(4, 0),
@@ -381,7 +382,7 @@ def test_traced_rough_layer_under_a_uniform_world_averages_to_the_layers_light()
     o, d = coated_floor_rays(0.8, 40000)
     flat = core.fields.flat()
     res = core.trace(flat, o, d, intersect=tris)
-    traced = secondary.SecondaryRays(flat, intersect=tris, coat_reflections=True)
+    traced = secondary.SecondaryRays(Tracing(flat), tris, Transport(coat_reflections=True))
     keys = traced.keys(len(o))
     rgb = shading.shade(res, scene, tris, secondary=traced, keys=keys)[:, 0].astype(float)
     lay = coat_layer(0.4, 0.8, base=(0.5, 0.5, 0.5))
@@ -406,8 +407,7 @@ def test_at_the_depth_limit_the_layer_keeps_the_worlds_mean(bounces):
     res = core.trace(flat, o, d, intersect=tris)
     out = {}
     for traced in (True, False):
-        sec = secondary.SecondaryRays(flat, intersect=tris, max_depth=0,
-                                      coat_reflections=traced, diffuse_bounces=bounces)
+        sec = secondary.SecondaryRays(Tracing(flat), tris, Transport(max_depth=0, diffuse_bounces=bounces, coat_reflections=traced))
         out[traced] = shading.shade(res, scene, tris, secondary=sec, keys=sec.keys(8))
     np.testing.assert_array_equal(out[True], out[False])
     lay = coat_layer(0.4, 0.8, base=(0.5, 0.5, 0.5))

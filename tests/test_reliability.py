@@ -16,9 +16,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import dual
-from symplectic_raytracing.core.expression import ExpressionError, compile_expression
-from symplectic_raytracing.operators import settings as settings_mod
+from symplectic_raytracing.core.paths import dual
+from symplectic_raytracing.core.paths.expression import ExpressionError, compile_expression
+from symplectic_raytracing.pipeline import settings as settings_mod
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Frame, Scene
 
 # ------------------------------------------------------------------ expression fuzzer
 _atoms = st.one_of(
@@ -133,26 +135,25 @@ def test_unknown_choices_a_blend_can_carry_are_named(key, value):
 def test_an_exception_inside_the_intersector_reaches_the_caller():
     def broken(o, v, t):
         raise RuntimeError("intersector exploded")
-    field = core.fields.medium(core.profiles.expression("1 + 0.01*z"))
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.01*z"))
     with pytest.raises(RuntimeError, match="intersector exploded"):
         core.trace(field, [[0, 0, 1.0]], [[1, 0, 0]], step=0.1, max_steps=5, intersect=broken)
 
 
 def test_a_render_where_every_ray_fails_is_finite_and_marked():
-    from symplectic_raytracing.core.camera import CameraModel
-    from symplectic_raytracing.core.shading import Material, ShadingScene, World
-    from symplectic_raytracing.operators.job import RenderJob
+    from symplectic_raytracing.core.render.camera import CameraModel
+    from symplectic_raytracing.core.render.shading import Material, ShadingScene, World
+    from symplectic_raytracing.pipeline.job import RenderJob
     m = np.eye(4)
     m[2, 3] = 1.0
     cam = CameraModel(matrix_world=m, resolution_x=8, resolution_y=6)
     o, d = cam.rays(1, 0)
-    field = core.fields.medium(core.profiles.expression("sqrt(x - 100)"))   # NaN everywhere
+    field = core.fields.medium(core.paths.profiles.expression("sqrt(x - 100)"))   # NaN everywhere
     scene = ShadingScene([Material()], np.zeros(0, np.int32), None, [], World())
-    job = RenderJob(field, o, d, 8, 6, 1, {"method": "strang", "step": 0.1, "max_steps": 5},
-                    core.intersect.no_intersector, scene)
+    job = RenderJob(Tracing(field, None, {"method": "strang", "step": 0.1, "max_steps": 5}), Scene(scene, core.paths.intersect.no_intersector), Frame((o, d), 8, 6, samples=1))
     with pytest.raises(ValueError, match="refractive index"):
         field.check_observer(o)                 # the operator refuses it up front...
-    job.field = core.fields.medium(core.profiles.expression("1 + 0*sqrt(z - 0.5)"))
+    job.field = core.fields.medium(core.paths.profiles.expression("1 + 0*sqrt(z - 0.5)"))
     job.trace_options["max_steps"] = 20         # the rays reach z < 0.5 after 5 steps
     job.run()                                   # ... and NaN mid-path fails rays visibly
     img = job.image()

@@ -1,12 +1,13 @@
-"""operators/job.py: slicing, averaging and statistics of a render, without bpy."""
+"""pipeline/job.py: slicing, averaging and statistics of a render, without bpy."""
 import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core.camera import CameraModel
-from symplectic_raytracing.core.intersect import PlaneIntersector
-from symplectic_raytracing.core.shading import Material, ShadingScene, World
-from symplectic_raytracing.operators.job import RenderJob, summary
+from symplectic_raytracing.core.render.camera import CameraModel
+from symplectic_raytracing.core.paths.intersect import PlaneIntersector
+from symplectic_raytracing.core.render.shading import Material, ShadingScene, World
+from symplectic_raytracing.pipeline.job import RenderJob
+from symplectic_raytracing.pipeline.report import summary
 
 
 def camera(width=8, height=6):
@@ -24,9 +25,10 @@ def plane_scene():
 def job(field=None, samples=1, slice_rays=None, width=8, height=6, **options):
     cam = camera(width, height)
     origins, directions = cam.rays(samples, seed=0)
-    return RenderJob(field or core.fields.flat(), origins, directions, width, height, samples,
-                     {"method": "strang", **options}, PlaneIntersector((0, 0, 1), 0.0),
-                     plane_scene(), slice_rays=slice_rays)
+    return RenderJob(Tracing(field or core.fields.flat(), None, {"method": "strang", **options}),
+                     Scene(plane_scene(), PlaneIntersector((0, 0, 1), 0.0)),
+                     Frame((origins, directions), width, height, samples=samples,
+                           slice_rays=slice_rays))
 
 
 def test_slices_are_whole_pixels_in_order():
@@ -67,7 +69,7 @@ def test_samples_are_averaged_per_pixel():
 
 
 def test_statistics_count_statuses_and_steps():
-    field = core.fields.medium(core.profiles.expression("1 + 0.01*z"))   # no top: all bent
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.01*z"))   # no top: all bent
     j = job(field=field, step=0.05, max_steps=10)
     j.run()
     stats = j.stats()
@@ -82,16 +84,18 @@ def test_wrong_number_of_rays_is_refused():
     cam = camera()
     origins, directions = cam.rays(1)
     with pytest.raises(ValueError, match="expected 96 rays"):
-        RenderJob(core.fields.flat(), origins, directions, 8, 6, 2, {}, None, plane_scene())
+        RenderJob(Tracing(core.fields.flat(), None, {}), Scene(plane_scene(), None), Frame((origins, directions), 8, 6, samples=2))
 
 
 # ------------------------------------------------------------ every core (issue 9)
-from symplectic_raytracing.operators.job import ParallelRun  # noqa: E402
+from symplectic_raytracing.pipeline.parallel import ParallelRun  # noqa: E402
 
 
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Frame, Scene
 def bent_job(slice_rays=12, width=8, height=6, samples=2):
     """A medium that bends the rays, so every slice does real integration steps."""
-    field = core.fields.medium(core.profiles.expression("1 + 0.05*z*z"))
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.05*z*z"))
     return job(field, samples=samples, slice_rays=slice_rays, width=width, height=height,
                step=0.05, max_steps=400)
 
@@ -165,15 +169,15 @@ def test_a_worker_error_reaches_the_caller():
 def test_a_streamed_job_equals_the_array_job_and_keeps_memory_to_the_slice():
     import tracemalloc
     cam = camera(96, 64)
-    field = core.fields.medium(core.profiles.expression("1 + 0.05*z*z"))
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.05*z*z"))
     opts = {"method": "strang", "step": 0.05, "max_steps": 60}
 
     def make(streamed):
         rays = ((lambda p0, p1: cam.pixel_rays(p0, p1, 4, 0)) if streamed
                 else cam.rays(4, 0))
-        o, d = (rays, None) if streamed else rays
-        return RenderJob(field, o, d, 96, 64, 4, opts, PlaneIntersector((0, 0, 1), 0.0),
-                         plane_scene(), slice_rays=1024)
+        return RenderJob(Tracing(field, None, opts),
+                         Scene(plane_scene(), PlaneIntersector((0, 0, 1), 0.0)),
+                         Frame(rays, 96, 64, samples=4, slice_rays=1024))
     tracemalloc.start()
     arrays = make(False)
     arrays.run()

@@ -111,7 +111,7 @@ def test_disable_and_enable_again_cleanly(ext):
         assert "render" not in dir(bpy.ops.symplectic)      # the operator is gone
         with pytest.raises(KeyError):
             bpy.ops.symplectic.render.get_rna_type()
-        settings = ext.operators.settings
+        settings = ext.pipeline.settings
         assert settings.PRESET_DIR not in bpy.utils.preset_paths(settings.PRESET_SUBDIR)
     finally:
         addon_utils.enable(ext.module, default_set=True, handle_error=None)
@@ -124,7 +124,7 @@ def test_disable_and_enable_again_cleanly(ext):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["schwarzschild", "heat_shimmer", "paper_mirage"])
 def test_each_demo_renders_with_its_preset(ext, name):
-    settings = ext.operators.settings
+    settings = ext.pipeline.settings
     scene = demo(name, 32, 18)
     preset = settings.read_preset(settings.preset_path(name))
     for key, value in preset.items():
@@ -218,7 +218,7 @@ def test_heat_shimmer_shows_the_sky_below_the_horizon(ext):
     assert mirage_pixels.sum() >= w // 4, "the hot road should mirror the sky"
     # ... and only within the critical angle of the hot layer (plus a pixel).
     s = scene.symplectic
-    critical = math.degrees(core.profiles.heat_shimmer(
+    critical = math.degrees(core.paths.profiles.heat_shimmer(
         s.ground_celsius, s.air_celsius, s.layer_height, s.pressure_hpa, s.ground_z).critical_angle)
     pixel = math.degrees(scene.camera.data.sensor_width / scene.camera.data.lens / w)
     assert depression[mirage_pixels].max() < critical + pixel
@@ -322,7 +322,7 @@ def test_cancelled_render_keeps_a_valid_partial_image(ext):
     assert job.step() and job.step()
     image, stats = render_mod.write_result(bpy.context, job)
     assert not stats["complete"] and stats["slices_done"] == 2 and stats["rays"] == 32 * 8
-    assert "cancelled after 2/6 slices" in ext.operators.job.summary(stats)
+    assert "cancelled after 2/6 slices" in ext.pipeline.report.summary(stats)
     pixels = np.empty(32 * 24 * 4, np.float32)
     image.pixels.foreach_get(pixels)
     pixels = pixels.reshape(24, 32, 4)
@@ -350,7 +350,7 @@ def test_diagnostics_images_come_with_the_render(ext):
     # the termination map paints exactly the black (captured) pixels of the render with
     # the CAPTURED colour
     captured = pixels[..., :3].max(axis=2) < 1e-6
-    colour = np.array(core.diagnostics.STATUS_COLORS[core.Status.CAPTURED][:3], np.float32)
+    colour = np.array(core.render.diagnostics.STATUS_COLORS[core.Status.CAPTURED][:3], np.float32)
     on = np.abs(images["status"][..., :3] - colour).max(axis=2) < 1e-4
     assert captured.sum() == stats["captured_rays"] > 0
     np.testing.assert_array_equal(on, captured)
@@ -373,7 +373,7 @@ def test_samples_are_averaged(ext):
 # ------------------------------------------------------------------------ presets
 
 def test_shipped_presets_are_found_and_load_like_the_demo(ext):
-    settings = ext.operators.settings
+    settings = ext.pipeline.settings
     paths = bpy.utils.preset_paths(settings.PRESET_SUBDIR)
     assert any(os.path.samefile(p, settings.PRESET_DIR) for p in paths)
     for name in settings.preset_names():
@@ -390,7 +390,7 @@ def test_shipped_presets_are_found_and_load_like_the_demo(ext):
 
 
 def test_add_preset_writes_what_read_preset_reads(ext):
-    settings = ext.operators.settings
+    settings = ext.pipeline.settings
     s = bpy.context.scene.symplectic
     s.phenomenon, s.integrator, s.step, s.wind, s.expression = \
         'MEDIUM', 'NINESTAGE4', 0.125, (2.0, -3.0), "1 + 0.001*z"
@@ -536,8 +536,8 @@ def test_render_script_sets_indirect_light_and_diffuse_bounces(ext):
         script.apply_options(scene, script.parse_args(["--specular-reflections", word]),
                              ext=None)
         assert scene.symplectic.coat_reflections is value
-    assert ext.operators.settings.diffuse_bounces(
-        ext.operators.settings.settings_from_scene(scene)) == 2
+    assert ext.pipeline.settings.diffuse_bounces(
+        ext.pipeline.settings.settings_from_scene(scene)) == 2
 
 
 # ------------------------------------------------ failures are visible (issue 11)
@@ -554,7 +554,7 @@ def test_unfinished_rays_are_coloured_and_reported(ext):
 
 
 def test_report_levels_follow_how_many_rays_did_not_finish(ext):
-    level = ext.operators.job.report_level
+    level = ext.pipeline.report.report_level
     base = {"rays": 100, "max_steps_rays": 0, "failed_rays": 0}
     assert level(base) == 'INFO'
     assert level(dict(base, failed_rays=1)) == 'WARNING'

@@ -316,7 +316,7 @@ def _straight_render(scene, export, width=48, height=36):
     """Flat-space render of a demo: camera rays -> Embree -> shade (no tracer)."""
     from types import SimpleNamespace
 
-    from symplectic_raytracing.core.shading import ESCAPED, HIT, shade
+    from symplectic_raytracing.core.render.shading import ESCAPED, HIT, shade
     pytest.importorskip("embreex")
     scene.render.resolution_x, scene.render.resolution_y = width, height
     origins, directions = scene_export.camera_model(scene).rays(1, 0)
@@ -385,7 +385,7 @@ def test_principled_metallic_roughness_transmission_and_ior_are_read():
 
 
 def test_principled_specular_ior_level_tint_and_distribution_are_read():
-    """The dielectric specular layer's inputs (core.principled): Blender's defaults give
+    """The dielectric specular layer's inputs (core.render.principled): Blender's defaults give
     level 0.5 and a white tint with Multiscatter GGX; set values are read; a linked
     one is named and read as the default; the node's GGX turns the compensation off."""
     plain, _ = _principled("Default")

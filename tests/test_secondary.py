@@ -1,4 +1,4 @@
-"""core.secondary: mirrors, glass and glossy lobes, traced through the same field (issue 13).
+"""core.render.secondary: mirrors, glass and glossy lobes, traced through the same field (issue 13).
 
 Exact references: the law of reflection on a plane, Snell's law through a slab and a
 sphere (closed forms), the Fresnel equations (normal incidence ((n-1)/(n+1))^2 and the
@@ -12,10 +12,13 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import secondary as sec
-from symplectic_raytracing.core.intersect import Hits, PlaneIntersector, SphereIntersector
-from symplectic_raytracing.core.shading import Light, Material, ShadingScene, World, shade
-from symplectic_raytracing.operators.job import RenderJob
+from symplectic_raytracing.core.render import microfacet
+from symplectic_raytracing.core.render import secondary as sec
+from symplectic_raytracing.core.paths.intersect import Hits, PlaneIntersector, SphereIntersector
+from symplectic_raytracing.core.render.shading import Light, Material, ShadingScene, World, shade
+from symplectic_raytracing.pipeline.job import RenderJob
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Frame, Scene, Transport
 
 BLACK = World(color=(0, 0, 0), strength=0.0)
 
@@ -67,7 +70,7 @@ GLOW = Material(name="glow", base_color=(0, 0, 0), emission=(1.0, 0.5, 0.25))
 
 def test_fresnel_at_normal_incidence_and_against_the_s_p_amplitudes():
     for n in (1.33, 1.5, 2.4):
-        assert sec.fresnel_dielectric(np.array([1.0]), n)[0] == pytest.approx(
+        assert microfacet.fresnel_dielectric(np.array([1.0]), n)[0] == pytest.approx(
             ((n - 1) / (n + 1)) ** 2, rel=1e-12)
     theta = np.linspace(0.0, 1.5, 16)
     n = 1.5
@@ -75,27 +78,27 @@ def test_fresnel_at_normal_incidence_and_against_the_s_p_amplitudes():
     ct = np.sqrt(1 - (np.sin(theta) / n) ** 2)
     rs = (ci - n * ct) / (ci + n * ct)
     rp = (n * ci - ct) / (n * ci + ct)
-    np.testing.assert_allclose(sec.fresnel_dielectric(ci, n), (rs ** 2 + rp ** 2) / 2,
+    np.testing.assert_allclose(microfacet.fresnel_dielectric(ci, n), (rs ** 2 + rp ** 2) / 2,
                                rtol=1e-12, atol=1e-15)
     # leaving glass: total beyond the critical angle, the same law below it
     crit = np.arcsin(1 / n)
-    assert np.all(sec.fresnel_dielectric(np.cos([crit + 1e-6, 1.2]), 1 / n) == 1.0)
-    assert sec.fresnel_dielectric(np.cos([crit - 0.05]), 1 / n)[0] < 1.0
-    assert sec.fresnel_dielectric(np.array([0.7]), 1.0)[0] == 0.0   # no interface
+    assert np.all(microfacet.fresnel_dielectric(np.cos([crit + 1e-6, 1.2]), 1 / n) == 1.0)
+    assert microfacet.fresnel_dielectric(np.cos([crit - 0.05]), 1 / n)[0] < 1.0
+    assert microfacet.fresnel_dielectric(np.array([0.7]), 1.0)[0] == 0.0   # no interface
 
 
 def test_snell_and_total_internal_reflection_directions():
     theta = np.array([0.0, 0.3, 0.7, 1.2])
     d = np.stack([np.sin(theta), np.zeros(4), -np.cos(theta)], axis=1)
     up = np.tile([0.0, 0.0, 1.0], (4, 1))
-    t, tir = sec.refract(d, up, 1.5)
+    t, tir = microfacet.refract(d, up, 1.5)
     assert not tir.any()
     np.testing.assert_allclose(t[:, 0], np.sin(theta) / 1.5, atol=1e-15)   # sin law
     np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0, atol=1e-15)
     assert np.all(t[:, 2] < 0)
-    _, tir = sec.refract(d, up, 1 / 1.5)
+    _, tir = microfacet.refract(d, up, 1 / 1.5)
     np.testing.assert_array_equal(tir, np.sin(theta) > 1 / 1.5)
-    np.testing.assert_allclose(sec.reflect(d, up), d * [1, 1, -1], atol=1e-15)
+    np.testing.assert_allclose(microfacet.reflect(d, up), d * [1, 1, -1], atol=1e-15)
 
 
 # ------------------------------------------------------------------ mirror, flat space
@@ -107,13 +110,13 @@ def mirror_and_wall():
 
 def test_a_mirror_plane_reflects_exactly_where_geometry_says():
     intersect = mirror_and_wall()
-    bounces = sec.SecondaryRays(core.fields.flat(), core.trace, {}, intersect)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat(), core.trace, {}), intersect)
     scene = scene_of(MIRROR, GLOW)
     res, rays, out = first_bounce(bounces, scene, [[0, 0, 1]], [unit([1, 0, -1])], intersect)
     np.testing.assert_allclose(res.position, [[1, 0, 0]], atol=1e-12)
     assert len(rays) == 1 and rays.kind[0] == 0
     np.testing.assert_allclose(rays.directions, [unit([1, 0, 1])], atol=1e-15)
-    eps = core.shading.SHADOW_EPSILON * 2.0            # off the surface by eps (1 + |p|)
+    eps = core.render.shading.SHADOW_EPSILON * 2.0            # off the surface by eps (1 + |p|)
     np.testing.assert_allclose(out.position, [[5, 0, 4 + eps]], atol=1e-12)
     assert out.status[0] == core.Status.HIT and out.hit.primitive[0] == 1
     np.testing.assert_allclose(rays.weight, [[1, 1, 1]])   # white metal: F0 = 1
@@ -129,7 +132,7 @@ def test_a_mirror_plane_reflects_exactly_where_geometry_says():
     np.testing.assert_allclose(shade(res, half, intersect, secondary=bounces)[0, :3],
                                [0.5, 0.25, 0.125], rtol=1e-6)
     # max_depth 0: nothing is traced, the mirror shows nothing
-    none = sec.SecondaryRays(core.fields.flat(), core.trace, {}, intersect, max_depth=0)
+    none = sec.SecondaryRays(Tracing(core.fields.flat(), core.trace, {}), intersect, Transport(max_depth=0))
     assert np.all(shade(res, scene, intersect, secondary=none)[0, :3] == 0)
 
 
@@ -137,7 +140,7 @@ def test_mirror_facing_the_sky_shows_the_world_along_the_reflection():
     sky = World(color=(0.2, 0.4, 0.6), strength=2.0)
     intersect = PlaneIntersector((0, 0, 1), 0.0)
     scene = scene_of(MIRROR, world=sky)
-    bounces = sec.SecondaryRays(core.fields.flat(), intersect=intersect)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat()), intersect)
     res = core.trace(core.fields.flat(), [[0, 0, 1]], [unit([0.3, 0.1, -1])],
                      intersect=intersect)
     np.testing.assert_allclose(shade(res, scene, intersect, secondary=bounces)[0, :3],
@@ -151,7 +154,7 @@ def test_glass_slab_refracts_by_snell_and_leaves_parallel():
     bottom = PlaneIntersector((0, 0, -1), 1.0, 1)      # z = -1, outward normal -z
     intersect = Union(top, bottom)
     scene = scene_of(GLASS, GLASS)
-    bounces = sec.SecondaryRays(core.fields.flat(), core.trace, {}, intersect)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat(), core.trace, {}), intersect)
     theta = np.array([0.0, 0.4, 0.9])
     d0 = np.stack([np.sin(theta), np.zeros(3), -np.cos(theta)], axis=1)
     origins = -d0 + [0, 0, 0]                           # one unit before the entry point
@@ -177,7 +180,7 @@ def test_glass_sphere_deviates_rays_by_twice_the_refraction_angle():
     radius, n = 1.0, 1.5
     intersect = SphereIntersector((0, 0, 0), radius)
     scene = scene_of(Material(base_color=(1, 1, 1), transmission=1.0, roughness=0.0, ior=n))
-    bounces = sec.SecondaryRays(core.fields.flat(), core.trace, {}, intersect)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat(), core.trace, {}), intersect)
     b = np.array([0.0, 0.3, 0.6, 0.9])
     origins = np.stack([b, np.zeros(4), np.full(4, 5.0)], axis=1)
     d0 = np.tile([0.0, 0.0, -1.0], (4, 1))
@@ -194,7 +197,7 @@ def test_glass_sphere_deviates_rays_by_twice_the_refraction_angle():
     expect = np.stack([-np.sin(deviation), np.zeros(4), -np.cos(deviation)], axis=1)
     # each crossing starts eps = SHADOW_EPSILON (1 + |p|) off the surface (2e-4 here),
     # which moves the inside chord by that much: the exit direction follows within ~eps
-    eps = core.shading.SHADOW_EPSILON * 2.0
+    eps = core.render.shading.SHADOW_EPSILON * 2.0
     np.testing.assert_allclose(out.directions[leaving], expect, atol=1.5 * eps)
     # the sphere in a white furnace: close to the sky's radiance, never above it
     furnace = scene_of(scene.materials[0], world=World(color=(1, 1, 1), strength=1.0))
@@ -207,7 +210,7 @@ def test_total_internal_reflection_beyond_the_critical_angle():
     crit = np.arcsin(1 / n)
     sphere = SphereIntersector((0, 0, 0), 1.0)
     scene = scene_of(Material(base_color=(1, 1, 1), transmission=1.0, roughness=0.0, ior=n))
-    bounces = sec.SecondaryRays(core.fields.flat(), intersect=sphere)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat()), sphere)
     # from the centre's side inside the sphere, hitting the surface at a chosen angle
     angles = np.array([crit - 0.02, crit + 0.02, 1.2])
     p = np.tile([0.0, 0.0, 1.0], (3, 1))                  # the hit point (north pole)
@@ -239,7 +242,7 @@ def test_energy_is_never_created():
     d[::2] *= -1
     hit = Hits(np.ones(m), np.zeros(m, np.int32), np.arange(m, dtype=np.int32),
                np.zeros(m), np.zeros(m), normal)
-    bounces = sec.SecondaryRays(core.fields.flat(), min_weight=0.0)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat()), None, Transport(min_weight=0.0))
     rays = bounces.spawn(np.zeros((m, 3)), d, hit, scene, bounces.keys(m))
     assert np.all(rays.weight >= 0) and np.all(rays.weight <= 1 + 1e-12)
     total = np.zeros((m, 3))
@@ -263,7 +266,7 @@ def test_rough_metal_samples_a_glossy_lobe_seeded_per_ray():
     spreads = []
     for roughness in (0.1, 0.3, 0.6):
         scene = scene_of(Material(base_color=(1, 1, 1), metallic=1.0, roughness=roughness))
-        bounces = sec.SecondaryRays(core.fields.flat(), intersect=floor, seed=7)
+        bounces = sec.SecondaryRays(Tracing(core.fields.flat()), floor, seed=7)
         rays = bounces.spawn(res.position, res.direction, res.hit, scene, bounces.keys(n))
         assert np.all(rays.directions[:, 2] > 0)         # never below the surface
         cos = rays.directions @ mirror
@@ -272,7 +275,7 @@ def test_rough_metal_samples_a_glossy_lobe_seeded_per_ray():
         assert np.degrees(np.arccos(mean @ mirror)) < 2 + 40 * roughness ** 2
         again = bounces.spawn(res.position, res.direction, res.hit, scene, bounces.keys(n))
         np.testing.assert_array_equal(again.directions, rays.directions)   # seeded
-        other = sec.SecondaryRays(core.fields.flat(), intersect=floor, seed=8)
+        other = sec.SecondaryRays(Tracing(core.fields.flat()), floor, seed=8)
         assert not np.array_equal(other.spawn(res.position, res.direction, res.hit, scene,
                                               other.keys(n)).directions, rays.directions)
     assert spreads[0] < spreads[1] < spreads[2]            # wider lobes for rougher metal
@@ -300,7 +303,7 @@ def test_metallic_0_transmission_0_gives_exactly_todays_colours():
                      intersect=intersect)
     assert set(np.unique(res.hit.primitive)) == {0, 1}
     today = shade(res, scene_of(*plain, world=world, lights=lights), intersect)
-    bounces = sec.SecondaryRays(core.fields.flat(), intersect=intersect)
+    bounces = sec.SecondaryRays(Tracing(core.fields.flat()), intersect)
     same = shade(res, scene_of(*plain, world=world, lights=lights), intersect,
                  secondary=bounces)
     np.testing.assert_array_equal(same, today)
@@ -319,11 +322,14 @@ def test_bad_material_and_settings_are_refused_with_a_message():
                          ({"ior": np.nan}, "ior")]:
         with pytest.raises(ValueError, match=text):
             Material(**kwargs)
-    for kwargs, text in [({"max_depth": -1}, "max_depth"), ({"max_depth": 2.5}, "max_depth"),
-                         ({"seed": 0.5}, "seed"), ({"min_weight": 1.0}, "min_weight"),
-                         ({"trace": 3}, "trace"), ({"intersect": 3}, "intersect")]:
+    for make, text in [(lambda: Transport(max_depth=-1), "max_depth"),
+                       (lambda: Transport(max_depth=2.5), "max_depth"),
+                       (lambda: sec.SecondaryRays(Tracing(core.fields.flat()), seed=0.5), "seed"),
+                       (lambda: Transport(min_weight=1.0), "min_weight"),
+                       (lambda: Tracing(core.fields.flat(), trace=3), "trace"),
+                       (lambda: sec.SecondaryRays(Tracing(core.fields.flat()), 3), "intersect")]:
         with pytest.raises(ValueError, match=text):
-            sec.SecondaryRays(core.fields.flat(), **kwargs)
+            make()
 
 
 # ------------------------------------------------------- curved space: lensed mirrors
@@ -332,12 +338,12 @@ def test_a_mirror_in_a_stratified_medium_reflects_a_bent_ray():
     """n = 1 + g z is symmetric under x -> -x, so the reflection in the mirror x = 0 is
     the mirror image of the camera ray continued through it: traced the same way."""
     g = 0.01
-    field = core.fields.medium(core.profiles.expression("1 + g*z", g=g))
+    field = core.fields.medium(core.paths.profiles.expression("1 + g*z", g=g))
     wall = 6.0
     mirror = PlaneIntersector((1, 0, 0), 0.0, 0)
     intersect = Union(mirror, PlaneIntersector((-1, 0, 0), -wall, 1))
     options = {"step": 0.02}
-    bounces = sec.SecondaryRays(field, core.trace, options, intersect)
+    bounces = sec.SecondaryRays(Tracing(field, core.trace, options), intersect)
     scene = scene_of(MIRROR, GLOW)
     camera = np.array([[3.0, 0.0, 1.0], [3.0, 0.5, 1.2]])
     d0 = unit([[-1.0, 0.0, 0.0], [-1.0, 0.1, -0.05]])
@@ -368,9 +374,9 @@ def test_reflections_near_a_black_hole_go_through_the_orbital_plane_tracer():
     camera = np.array([[0.0, 0.0, 12.0], [1.0, 0.0, 12.0]])
     d0 = unit([[0.0, -6.0, -12.0], [0.5, -6.0, -12.0]])
     results = {}
-    for name, trace, opts in [("plane", core.orbital_plane.trace_plane, {}),
+    for name, trace, opts in [("plane", core.paths.orbital_plane.trace_plane, {}),
                               ("general", core.trace, {"step": 0.05, "max_steps": 200000})]:
-        bounces = sec.SecondaryRays(field, trace, opts, mirror)
+        bounces = sec.SecondaryRays(Tracing(field, trace, opts), mirror)
         res, rays, out = first_bounce(bounces, scene, camera, d0, mirror)
         assert np.all(out.status == core.Status.ESCAPED)
         results[name] = (res, rays, out)
@@ -392,14 +398,13 @@ def test_render_job_renders_a_mirror_and_stays_picklable():
     rng = np.random.default_rng(2)
     d = unit(np.c_[np.ones(w * h * 2), rng.uniform(-0.2, 0.2, w * h * 2),
                    rng.uniform(-1.2, -0.8, w * h * 2)])
-    job = RenderJob(core.fields.flat(), origins, d, w, h, 2, {}, intersect, scene,
-                    slice_rays=8)
+    job = RenderJob(Tracing(core.fields.flat(), None, {}), Scene(scene, intersect), Frame((origins, d), w, h, samples=2, slice_rays=8))
     job.run()
     np.testing.assert_allclose(job.image()[..., :3].reshape(-1, 3), [[1.0, 0.5, 0.25]] * 16,
                                rtol=1e-6)
     again = pickle.loads(pickle.dumps(job))
     assert again.secondary.max_depth == sec.DEFAULT_MAX_DEPTH
-    one = RenderJob(core.fields.flat(), origins, d, w, h, 2, {}, intersect, scene)
+    one = RenderJob(Tracing(core.fields.flat(), None, {}), Scene(scene, intersect), Frame((origins, d), w, h, samples=2))
     one.run()
     np.testing.assert_array_equal(one.rgba, job.rgba)    # slicing changes nothing
 
@@ -410,8 +415,8 @@ def test_rays_that_cannot_start_in_the_medium_go_on_straight():
     reflected rays cannot start in the field, so they are traced straight, as a diffuse
     bounce from there is, and the mirror shows the sky along its mirror direction
     (the render used to stop with "refractive index must be finite")."""
-    field = core.fields.medium(core.profiles.paper_mirage(camera_height=1.0))
-    from symplectic_raytracing.core import indirect
+    field = core.fields.medium(core.paths.profiles.paper_mirage(camera_height=1.0))
+    from symplectic_raytracing.core.render import indirect
     assert not indirect.startable(field, [[0.0, 0.0, 3.0 - 1e-6]])[0]
     sky = World(color=(0.2, 0.4, 0.6), strength=2.0)
     intersect = PlaneIntersector((0, 0, -1), -3.0)          # facing down, at z = 3
@@ -420,7 +425,7 @@ def test_rays_that_cannot_start_in_the_medium_go_on_straight():
                                                        [-0.2, 0.4, 1]])
     flat = core.fields.flat()
     res = core.trace(flat, origins, directions, intersect=intersect)
-    bounces = sec.SecondaryRays(field, intersect=intersect)
+    bounces = sec.SecondaryRays(Tracing(field), intersect)
     rgb = shade(res, scene, intersect, secondary=bounces)[:, :3]
     # the reflection points down, into the sky-less scene below: the plane z = 3 seen
     # from its back, i.e. the world in the mirrored direction (no other geometry)

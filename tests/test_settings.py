@@ -1,11 +1,11 @@
-"""operators/settings.py: scene settings (a plain dict) -> core objects, without bpy."""
+"""pipeline/settings.py: scene settings (a plain dict) -> core objects, without bpy."""
 import math
 
 import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.operators import settings as st
+from symplectic_raytracing.pipeline import settings as st
 
 
 def base(**changes):
@@ -47,7 +47,7 @@ def test_influence_zero_means_the_core_default():
 def test_massless_hole_is_passed_to_core_and_bends_nothing():
     field = st.build_field(base(bh_radius=0.0))
     assert field.r_g == 0.0
-    assert isinstance(field.region, core.regions.Nowhere)
+    assert isinstance(field.region, core.paths.regions.Nowhere)
 
 
 def test_too_small_influence_radius_is_a_value_error():
@@ -61,7 +61,7 @@ def test_heat_shimmer_gets_every_physical_parameter():
                                 turbulence_kelvin=1.5, turbulence_scale=0.7, wind=(2.0, -1.0),
                                 seed=5, time=1.25))
     p = field.profile
-    assert isinstance(p, core.profiles.HeatShimmer)
+    assert isinstance(p, core.paths.profiles.HeatShimmer)
     assert (p.ground_celsius, p.air_celsius, p.layer_height, p.pressure_hpa, p.ground_z,
             p.turbulence_kelvin, p.turbulence_scale) == (60.0, 20.0, 0.3, 900.0, 2.0, 1.5, 0.7)
     np.testing.assert_array_equal(p.wind, (2.0, -1.0))
@@ -144,11 +144,11 @@ def test_trace_options_zero_means_field_default():
 
 
 def test_every_integrator_choice_is_a_core_method():
-    identifiers = [item[0] for item in core.integrators.enum_items()]
+    identifiers = [item[0] for item in core.paths.integrators.enum_items()]
     assert identifiers == ["EULER", "STRANG", "YOSHIDA4", "NINESTAGE4", "RK4", "SPLIT9", "SPLIT4"]
-    assert [st.method_name({"integrator": i}) for i in identifiers] == list(core.integrators.METHODS)
+    assert [st.method_name({"integrator": i}) for i in identifiers] == list(core.paths.integrators.METHODS)
     # Automatic: the field's measured best method
-    assert core.integrators.enum_items(automatic=True)[0][0] == "AUTO"
+    assert core.paths.integrators.enum_items(automatic=True)[0][0] == "AUTO"
     for form, method in (("KERR_SCHILD", "split9"), ("ISOTROPIC", "ninestage4")):
         s = base(bh_form=form, integrator="AUTO", bh_tracer="GENERAL")
         assert st.plan_render(s).options["method"] == method
@@ -264,7 +264,7 @@ def test_plan_render_gives_the_core_objects_once():
 
 def test_a_black_hole_takes_the_orbital_plane_tracer_and_names_what_it_does_not_use():
     plan = st.plan_render(base(bh_form="ISOTROPIC"))
-    assert plan.trace is core.orbital_plane.trace_plane and plan.orbital_plane
+    assert plan.trace is core.paths.orbital_plane.trace_plane and plan.orbital_plane
     assert plan.warnings == []
     plan = st.plan_render(base(integrator="RK4", step=0.1, bh_influence=10.0))
     assert len(plan.warnings) == 1
@@ -335,9 +335,9 @@ def test_scene_box_is_padded_per_axis_by_its_own_extent():
 
 # ------------------------------------------------------------ Diffuse Bounces (issue 13)
 def test_diffuse_bounces_are_checked_and_off_without_indirect_light():
-    assert st.diffuse_bounces({}) == core.indirect.DEFAULT_DIFFUSE_BOUNCES  # on by default
+    assert st.diffuse_bounces({}) == core.render.indirect.DEFAULT_DIFFUSE_BOUNCES  # on by default
     assert st.diffuse_bounces({"indirect_light": False}) is None
-    assert st.diffuse_bounces({"indirect_light": True}) == core.indirect.DEFAULT_DIFFUSE_BOUNCES
+    assert st.diffuse_bounces({"indirect_light": True}) == core.render.indirect.DEFAULT_DIFFUSE_BOUNCES
     assert st.diffuse_bounces({"indirect_light": False, "diffuse_bounces": 3}) is None
     assert st.diffuse_bounces({"indirect_light": True, "diffuse_bounces": 3}) == 3
     assert st.diffuse_bounces({"indirect_light": True, "diffuse_bounces": 0}) == 0

@@ -1,12 +1,12 @@
-"""core.shading: lighting laws, shadows, textures, sky mapping and status colours."""
+"""core.render.shading: lighting laws, shadows, textures, sky mapping and status colours."""
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from symplectic_raytracing.core.intersect import (Hits, PlaneIntersector, SphereIntersector,
+from symplectic_raytracing.core.paths.intersect import (Hits, PlaneIntersector, SphereIntersector,
                             TriangleIntersector, no_intersector)
-from symplectic_raytracing.core.shading import (CAPTURED, ESCAPED, FAILED, HIT, MAX_STEPS, Light, Material,
+from symplectic_raytracing.core.render.shading import (CAPTURED, ESCAPED, FAILED, HIT, MAX_STEPS, Light, Material,
                           ShadingScene, World, equirectangular_uv, sample_texture, shade)
 
 BLACK_WORLD = World(color=(0, 0, 0), strength=0.0)
@@ -238,7 +238,7 @@ def test_invalid_arguments_raise():
 
 
 def test_near_clip_looks_past_surfaces_nearer_than_clip_start():
-    from symplectic_raytracing.core.intersect import NearClip
+    from symplectic_raytracing.core.paths.intersect import NearClip
     planes = [PlaneIntersector((0, 0, 1), 0.5, geometry=0), PlaneIntersector((0, 0, 1), 2.0, geometry=1)]
 
     def both(o, v, t):
@@ -255,7 +255,7 @@ def test_near_clip_looks_past_surfaces_nearer_than_clip_start():
 
 # ------------------------------------------------ frequency shift (issue 12, item 2)
 def test_shift_colour_is_the_identity_at_g_1_and_moves_red_to_blue_when_g_grows():
-    from symplectic_raytracing.core.shading import shift_colour
+    from symplectic_raytracing.core.render.shading import shift_colour
     rgb = np.array([[0.2, 0.5, 0.9], [1.0, 0.0, 0.0], [0.3, 0.3, 0.3]])
     np.testing.assert_allclose(shift_colour(rgb, np.ones(3)), rgb, rtol=1e-14)
     grey = shift_colour(rgb[2:], np.array([1.054]))
@@ -279,7 +279,7 @@ def test_a_static_camera_sees_the_sky_blueshifted_by_the_lapse():
 def test_a_zero_shift_is_black_without_a_warning():
     """g = 0 (Kerr's captured rays) is black, silently: no log(0) warning in a render."""
     import warnings
-    from symplectic_raytracing.core.shading import shift_colour
+    from symplectic_raytracing.core.render.shading import shift_colour
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         out = shift_colour(np.full((2, 3), 0.5), [0.0, 1.0])
@@ -288,14 +288,14 @@ def test_a_zero_shift_is_black_without_a_warning():
 
 # ------------------------------------------------------------- soft shadows (issue 13)
 
-from symplectic_raytracing.core.secondary import _mix  # noqa: E402
-from symplectic_raytracing.core.shading import light_sample  # noqa: E402
+from symplectic_raytracing.core.render.sampling import mix  # noqa: E402
+from symplectic_raytracing.core.render.shading import light_sample  # noqa: E402
 
 N_SOFT = 20000
 
 
 def soft_keys(n, seed=1):
-    return _mix(np.arange(n, dtype=np.uint64) + np.uint64(seed) * np.uint64(1 << 40))
+    return mix(np.arange(n, dtype=np.uint64) + np.uint64(seed) * np.uint64(1 << 40))
 
 
 def ground_estimates(light, n=N_SOFT, point=(0.0, 0.0, 0.0), intersect=None, seed=1):
@@ -400,8 +400,8 @@ def test_penumbra_of_a_straight_edge_under_a_disk_light():
     edge = HalfPlane(h)
     n = N_SOFT
     keys = soft_keys(n)
-    from symplectic_raytracing.core.secondary import _uniform
-    u1, u2 = _uniform(keys, 2), _uniform(keys, 3)
+    from symplectic_raytracing.core.render.sampling import uniform
+    u1, u2 = uniform(keys, 2), uniform(keys, 3)
     for x0 in (-0.6, -0.3, -0.1, 0.0, 0.2, 0.45):
         p = np.tile((x0, 0.0, 0.0), (n, 1))
         normals = np.tile((0.0, 0.0, 1.0), (n, 1))

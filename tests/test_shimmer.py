@@ -7,9 +7,9 @@ import pytest
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
-from symplectic_raytracing.core.dual import value, variables
-from symplectic_raytracing.core.fields.base import gradient
-from symplectic_raytracing.core.intersect import Hits, PlaneIntersector
+from symplectic_raytracing.core.paths.dual import value, variables
+from symplectic_raytracing.core.paths.fields.base import gradient
+from symplectic_raytracing.core.paths.intersect import Hits, PlaneIntersector
 
 # the heat_shimmer preset (presets/symplectic_raytracing/heat_shimmer.py)
 PRESET = dict(ground_celsius=55.0, air_celsius=25.0, layer_height=0.15,
@@ -24,7 +24,7 @@ def _rng_points(n, seed=0, top=1.5):
 
 
 def test_no_turbulence_is_exactly_the_mean_profile():
-    prof = core.profiles.heat_shimmer()
+    prof = core.paths.profiles.heat_shimmer()
     assert prof.turbulence_kelvin == 0 and len(prof.wave_k) == 0
     assert prof.default_step == pytest.approx(0.9)
     q = _rng_points(200)
@@ -35,7 +35,7 @@ def test_no_turbulence_is_exactly_the_mean_profile():
 
 
 def test_written_out_gradient_matches_generic_dual_arithmetic():
-    prof = core.profiles.heat_shimmer(**PRESET)
+    prof = core.paths.profiles.heat_shimmer(**PRESET)
     q = _rng_points(3000, seed=1)
     for t in (0.0, 1.7, 40.0):
         v1, g1 = gradient(lambda d: prof(*d, t), q)
@@ -58,7 +58,7 @@ def test_written_out_gradient_matches_generic_dual_arithmetic():
 def test_a_point_gets_the_same_index_in_any_batch_to_a_stated_tolerance():
     """Split or parallel traces: BLAS and float32 SIMD sinusoids are not bit-for-bit
     the same across batch sizes; n agrees to 1e-12, its gradient to 1e-8 relative."""
-    prof = core.profiles.heat_shimmer(**PRESET)
+    prof = core.paths.profiles.heat_shimmer(**PRESET)
     q = _rng_points(20000, seed=9, top=0.8)
     n, g = prof.index_and_gradient(*q.T, 1.3)
     scale = np.abs(g[2]).max()
@@ -70,7 +70,7 @@ def test_a_point_gets_the_same_index_in_any_batch_to_a_stated_tolerance():
 
 
 def test_fluctuations_have_the_stated_rms_envelope_and_cutoff():
-    prof = core.profiles.heat_shimmer(**PRESET)
+    prof = core.paths.profiles.heat_shimmer(**PRESET)
     rng = np.random.default_rng(3)
     n = 40000
     xy = np.c_[rng.uniform(-500, 500, n), rng.uniform(-500, 500, n)]
@@ -83,14 +83,14 @@ def test_fluctuations_have_the_stated_rms_envelope_and_cutoff():
     # above 6 L nothing is evaluated and n is the mean
     before = prof.sin_evaluations
     z = np.full(100, prof.cutoff + 0.01)
-    mean = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    mean = core.paths.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
     np.testing.assert_array_equal(prof(xy[:100, 0], xy[:100, 1], z, 3.0), mean(xy[:100, 0], xy[:100, 1], z, 3.0))
     assert prof.sin_evaluations == before
     assert prof.cutoff <= prof.top - prof.ground_z
 
 
 def test_spectrum_spans_the_stated_sizes_with_kolmogorov_weights():
-    prof = core.profiles.heat_shimmer(**PRESET)
+    prof = core.paths.profiles.heat_shimmer(**PRESET)
     k = prof.wave_k
     lam_h = 2 * np.pi / np.hypot(k[:, 0], k[:, 1])
     lam_z = 2 * np.pi / np.abs(k[:, 2])
@@ -105,11 +105,11 @@ def test_spectrum_spans_the_stated_sizes_with_kolmogorov_weights():
     assert np.all(np.floor(ang / (np.pi / len(k))) == np.arange(len(k)))
     # the step resolves the shortest horizontal wavelength (k h = 2 pi / 3)
     assert prof.default_step == pytest.approx(0.9)
-    assert core.profiles.heat_shimmer(turbulence_kelvin=1.0, turbulence_scale=0.6).default_step == pytest.approx(0.2)
+    assert core.paths.profiles.heat_shimmer(turbulence_kelvin=1.0, turbulence_scale=0.6).default_step == pytest.approx(0.2)
 
 
 def test_pattern_is_frozen_and_carried_by_the_wind():
-    prof = core.profiles.heat_shimmer(**{**PRESET, "wind": (3.0, -1.0)})
+    prof = core.paths.profiles.heat_shimmer(**{**PRESET, "wind": (3.0, -1.0)})
     q = _rng_points(500, seed=4, top=0.6)
     t = 2.5
     a = prof(q[:, 0], q[:, 1], q[:, 2], t)
@@ -181,7 +181,7 @@ def _predicted(mean, turb, path, y_end, times):
 
 
 def test_time_shift_trick_equals_tracing_at_the_time():
-    turb = core.profiles.heat_shimmer(**PRESET)
+    turb = core.paths.profiles.heat_shimmer(**PRESET)
     elev = np.radians([-0.15, -0.1])
     z, _, scene = _fan_at_times(turb, elev, [0.0, 4.0], 300.0)
     d = np.stack([0 * elev, np.cos(elev), np.sin(elev)], 1)
@@ -200,8 +200,8 @@ def test_distant_edge_jitters_as_the_path_integral_predicts():
     the first-order estimate keeps only the size (rms within 2.5x per ray, 1.5x over
     the fan). Rays into the layer jitter by more than 0.8 px rms in the demo's 480-pixel
     image."""
-    mean = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
-    turb = core.profiles.heat_shimmer(**PRESET)
+    mean = core.paths.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    turb = core.paths.profiles.heat_shimmer(**PRESET)
     wall = 300.0
     elev = np.radians(np.linspace(-0.2, -0.05, 7))
     times = np.linspace(0.0, 240.0, 80)
@@ -252,8 +252,8 @@ def test_turbulence_costs_steps_only_where_its_waves_are_and_few_sinusoids():
     value and 12 sines + 12 cosines per gradient, only below the cutoff, and a step's
     closing force is the next step's opening one: counted here, per ray-step below the
     cutoff at most 24 + 12 / H_EVERY + the refills' and exits' share."""
-    still = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
-    turb = core.profiles.heat_shimmer(**PRESET)
+    still = core.paths.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": 0.0})
+    turb = core.paths.profiles.heat_shimmer(**PRESET)
     assert turb.default_step == still.default_step
     L = turb.layer_height
     h = np.array([0.0, 2.0, 2.9, 4.0, 5.9, 6.1, 8.4, 11.0]) * L
@@ -283,7 +283,7 @@ def test_layered_steps_are_as_accurate_as_one_step_everywhere(kelvin, fewer):
     0.4x here; turbulence 0.8x: its waves keep their step) at no loss of accuracy: hit points and sky directions of the demo camera's rays
     (ground, a wall 800 m away, rays that leave upwards) against yoshida4 at an eighth
     of the step, in pixels of the 960-pixel-wide demo."""
-    prof = core.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": kelvin})
+    prof = core.paths.profiles.heat_shimmer(**{**PRESET, "turbulence_kelvin": kelvin})
     o, d, _ = _cost_rays(64, 36)
     ground, wall = PlaneIntersector([0, 0, 1], 0.0, 0), PlaneIntersector([0, 1, 0], 800.0, 1)
 

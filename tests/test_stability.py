@@ -18,8 +18,9 @@ import pytest
 from numpy.polynomial import Polynomial
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import Status, integrators
-from symplectic_raytracing.core.integrators import METHODS
+from symplectic_raytracing.core import Status
+from symplectic_raytracing.core.paths import integrators
+from symplectic_raytracing.core.paths.integrators import METHODS
 from symplectic_raytracing.reference.schwarzschild import fan
 from symplectic_raytracing.reference.exact_flows import ELL, N0, OMEGA, oscillator_field
 
@@ -315,13 +316,13 @@ def test_absurd_steps_give_finite_flagged_results(form, method, step, must_fail)
     assert_all_finite(res)
     if must_fail:
         assert res.counts()["FAILED"] > 0, res.counts()
-    from symplectic_raytracing.core import diagnostics
+    from symplectic_raytracing.core.render import diagnostics
     for name, img in diagnostics.diagnostic_images(res, 12, 12).items():
         assert np.all(np.isfinite(img)), name
 
 
 def test_absurd_steps_in_a_medium_stay_finite():
-    field = core.fields.medium(core.profiles.heat_shimmer(turbulence_kelvin=2.0))
+    field = core.fields.medium(core.paths.profiles.heat_shimmer(turbulence_kelvin=2.0))
     origin = np.array([[0.0, 0.0, 0.3]])
     a = np.linspace(-0.02, 0.02, 64)
     d = np.stack([np.ones_like(a), 0.1 * a, a], axis=1)

@@ -4,7 +4,7 @@ import pytest
 
 from symplectic_raytracing import core
 from symplectic_raytracing.core import Status
-from symplectic_raytracing.core.intersect import Hits, PlaneIntersector, SphereIntersector
+from symplectic_raytracing.core.paths.intersect import Hits, PlaneIntersector, SphereIntersector
 
 
 def test_flat_field_is_the_classical_ray_tracer():
@@ -69,7 +69,7 @@ def test_progress_is_reported_per_chunk():
 
 
 def test_max_steps_and_hamiltonian_error_are_reported():
-    field = core.fields.medium(core.profiles.expression("1 + 0.01*sin(x)"))  # everywhere
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.01*sin(x)"))  # everywhere
     res = core.trace(field, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], max_steps=25, step=0.1)
     assert res.status[0] == Status.MAX_STEPS and res.steps[0] == 25
     assert 0 < res.hamiltonian_error[0] < 1e-6
@@ -77,7 +77,7 @@ def test_max_steps_and_hamiltonian_error_are_reported():
 
 def test_nan_from_the_field_is_a_failed_ray_not_an_exception():
     # n^2 < 0 past x = 1: sqrt gives NaN; the ray must end FAILED, never a NaN position
-    field = core.fields.medium(core.profiles.from_callable(
+    field = core.fields.medium(core.paths.profiles.from_callable(
         lambda x, y, z, t: np.sqrt(1.0 - x)))
     res = core.trace(field, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], max_steps=500, step=0.1)
     assert res.status[0] == Status.FAILED
@@ -128,7 +128,7 @@ def test_core_imports_with_numpy_only():
 def test_rays_leaving_the_scene_bounds_finish_straight():
     # a medium everywhere: without bounds the ray runs to max_steps; with a box around
     # the scene it finishes as soon as it is outside and moving away
-    field = core.fields.medium(core.profiles.expression("1 + 0.001*z"))
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0.001*z"))
     o, d = np.array([[0.0, 0.0, 1.0]]), np.array([[1.0, 0.0, 0.0]])
     free = core.trace(field, o, d, step=0.1, max_steps=200)
     boxed = core.trace(field, o, d, step=0.1, max_steps=200, bounds=[[-1, -1, -1], [2, 1, 3]])
@@ -141,7 +141,7 @@ def test_rays_leaving_the_scene_bounds_finish_straight():
 def test_rays_never_end_in_nan():
     """Issue 11: a vanishing index (n ~ 1e-170) and a Kerr-Schild camera 1e-9 r_g outside
     the horizon used to leave NaN positions; such rays are FAILED, finite."""
-    field = core.fields.medium(core.profiles.expression("1e-170 + 0*z"))
+    field = core.fields.medium(core.paths.profiles.expression("1e-170 + 0*z"))
     res = core.trace(field, [[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], step=0.1, max_steps=5)
     ks = core.fields.schwarzschild(1.0, form="kerr_schild")
     res2 = core.trace(ks, [[1 + 1e-9, 0, 0]] * 3, [[1, 0, 0], [0, 1, 0], [-1, 0, 0]],

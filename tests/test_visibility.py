@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 
 from symplectic_raytracing import core
-from symplectic_raytracing.core import intersect as ci
-from symplectic_raytracing.core.shading import Light, Material, ShadingScene, World
-from symplectic_raytracing.operators.job import RenderJob
+from symplectic_raytracing.core.paths import intersect as ci
+from symplectic_raytracing.core.render.shading import Light, Material, ShadingScene, World
+from symplectic_raytracing.pipeline.job import RenderJob
+from symplectic_raytracing.core.paths.tracer import Tracing
+from symplectic_raytracing.core.render.records import Frame, Scene
 
 BLACK = World(color=(0, 0, 0), strength=0.0)
 RED = Material(name="red", base_color=(0, 0, 0), emission=(1.0, 0.0, 0.0))
@@ -62,8 +64,7 @@ def render(intersect, scene, directions, vis=None, origins=None):
     o = np.zeros_like(d) if origins is None else np.asarray(origins, float)
     rays = None if vis is None else ci.RayIntersectors.build(intersect, vis)
     camera = intersect if rays is None else rays.camera
-    job = RenderJob(core.fields.flat(), o, d, len(d), 1, 1, {}, camera, scene,
-                    ray_intersectors=rays)
+    job = RenderJob(Tracing(core.fields.flat(), None, {}), Scene(scene, camera, views=rays), Frame((o, d), len(d), 1, samples=1))
     job.run()
     return job.rgba[:, :3].astype(np.float64), job
 
@@ -183,8 +184,7 @@ def test_the_diffuse_mask_is_exposed_for_a_diffuse_bounce():
     shapes = Shapes(ci.PlaneIntersector((0, 0, 1), 0.0), ci.SphereIntersector((0, 0, 2), 0.5))
     vis = visibility(2, diffuse=[1])
     rays = ci.RayIntersectors.build(shapes, vis)
-    job = RenderJob(core.fields.flat(), np.zeros((1, 3)), np.array([[0, 0, 1.0]]), 1, 1, 1,
-                    {}, rays.camera, scene_of(RED, BLUE), ray_intersectors=rays)
+    job = RenderJob(Tracing(core.fields.flat(), None, {}), Scene(scene_of(RED, BLUE), rays.camera, views=rays), Frame((np.zeros((1, 3)), np.array([[0, 0, 1.0]])), 1, 1, samples=1))
     assert job.secondary.diffuse is rays.diffuse and rays.diffuse is not shapes
     up = np.array([[0, 0, 1.0]])
     h = rays.diffuse(np.array([[0, 0, 0.1]]), up, np.inf)

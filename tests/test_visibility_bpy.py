@@ -184,7 +184,7 @@ def test_ray_visibility_flags_are_exported_per_instance(ext):
     assert set(rows) == {"Plain", "Ghost", "Inst/Crate"}
 
     def flags(name):
-        return [bool(getattr(vis, r)[rows[name]]) for r in ext.core.intersect.RAY_TYPES]
+        return [bool(getattr(vis, r)[rows[name]]) for r in ext.core.paths.intersect.RAY_TYPES]
 
     # RAY_TYPES: camera, diffuse, glossy, transmission, shadow
     assert flags("Plain") == [True] * 5

@@ -1,5 +1,5 @@
 """bridge.world_bake: world node set-ups evaluated by Cycles into an equirectangular map
-(issue 13, item 3), its orientation against core.shading.equirectangular_uv, and that
+(issue 13, item 3), its orientation against core.render.shading.equirectangular_uv, and that
 the user's data is as it was after a bake."""
 import math
 
@@ -9,7 +9,7 @@ import pytest
 bpy = pytest.importorskip("bpy")
 
 from symplectic_raytracing.bridge import scene_export, world_bake  # noqa: E402
-from symplectic_raytracing.core.shading import World  # noqa: E402
+from symplectic_raytracing.core.render.shading import World  # noqa: E402
 
 pytestmark = pytest.mark.bpy
 

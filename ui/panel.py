@@ -6,7 +6,7 @@ from bl_operators.presets import AddPresetBase
 
 from ..operators.demo import SYMPLECTIC_OT_add_demo_scene
 from ..operators.render import SYMPLECTIC_OT_render
-from ..operators.settings import PRESET_PROPERTIES, PRESET_SUBDIR, PRESET_VARIABLE
+from ..pipeline.settings import PRESET_PROPERTIES, PRESET_SUBDIR, PRESET_VARIABLE
 
 
 class SYMPLECTIC_MT_presets(bpy.types.Menu):
@@ -35,7 +35,7 @@ class SYMPLECTIC_MT_demo_scenes(bpy.types.Menu):
         self.layout.operator_enum(SYMPLECTIC_OT_add_demo_scene.bl_idname, "demo")
 
 
-def _form(layout):
+def property_form(layout):
     """``layout`` set up as a two-column property form (labels left, no decorators)."""
     layout.use_property_split = True
     layout.use_property_decorate = False
@@ -73,7 +73,7 @@ class SYMPLECTIC_PT_main(_SidebarPanel, bpy.types.Panel):
 def draw_phenomenon(layout, scene):
     """The Phenomenon settings (sidebar and Render Properties)."""
     s = scene.symplectic
-    layout = _form(layout)
+    layout = property_form(layout)
     layout.prop(s, "phenomenon")
     if s.phenomenon == 'BLACK_HOLE':
         col = layout.column()
@@ -131,13 +131,13 @@ def draw_emitters(layout, scene):
     """Emitter Velocity and Light Speed (sidebar and Render Properties); a lowered
     Light Speed is labelled artistic."""
     s = scene.symplectic
-    layout = _form(layout)
+    layout = property_form(layout)
     layout.prop(s, "emitter_velocity")
     col = layout.column()
     col.active = s.emitter_velocity == 'OBJECT'
     col.prop(s, "light_speed")
     if s.emitter_velocity == 'OBJECT':
-        from ..core.relativity import SPEED_OF_LIGHT
+        from ..core.render.relativity import SPEED_OF_LIGHT
         physical = SPEED_OF_LIGHT / (scene.unit_settings.scale_length or 1.0)
         if 0.0 < s.light_speed < physical:
             col.label(text="Artistic: slower than light", icon='INFO')
@@ -166,7 +166,7 @@ def draw_integrator(layout, scene):
     """The Integrator settings (sidebar and Render Properties); greyed out where the
     orbital-plane tracer does not use them."""
     s = scene.symplectic
-    layout = _form(layout)
+    layout = property_form(layout)
     layout.active = not (s.phenomenon == 'BLACK_HOLE' and s.bh_tracer == 'ORBITAL_PLANE')
     layout.prop(s, "integrator", text="Method")
     layout.prop(s, "step")
@@ -188,7 +188,7 @@ class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
     def draw(self, context):
         scene = context.scene
         s = scene.symplectic
-        layout = _form(self.layout)
+        layout = property_form(self.layout)
         col = layout.column(align=True)
         col.prop(scene.render, "resolution_x", text="Resolution X")
         col.prop(scene.render, "resolution_y", text="Y")

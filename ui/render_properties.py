@@ -6,7 +6,7 @@ plus Blender's own Film Transparent and Threads, which the engine honours.
 import bpy
 
 from ..operators.engine import SymplecticRenderEngine
-from .panel import _form, draw_emitters, draw_integrator, draw_phenomenon
+from .panel import property_form, draw_emitters, draw_integrator, draw_phenomenon
 
 
 class _EnginePanel:
@@ -48,7 +48,7 @@ class SYMPLECTIC_RENDER_PT_sampling(_EnginePanel, bpy.types.Panel):
 
     def draw(self, context):
         s = context.scene.symplectic
-        layout = _form(self.layout)
+        layout = property_form(self.layout)
         layout.prop(s, "samples")
         layout.prop(s, "indirect_light")
         row = layout.row()
@@ -63,7 +63,7 @@ class SYMPLECTIC_RENDER_PT_film(_EnginePanel, bpy.types.Panel):
     bl_label = "Film"
 
     def draw(self, context):
-        layout = _form(self.layout)
+        layout = property_form(self.layout)
         layout.prop(context.scene.render, "film_transparent", text="Transparent")
 
 
@@ -73,7 +73,7 @@ class SYMPLECTIC_RENDER_PT_performance(_EnginePanel, bpy.types.Panel):
 
     def draw(self, context):
         render = context.scene.render
-        layout = _form(self.layout)
+        layout = property_form(self.layout)
         layout.prop(render, "threads_mode")
         sub = layout.column()
         sub.enabled = render.threads_mode == 'FIXED'

@@ -3,7 +3,7 @@
 material would not look the same.
 
 Cycles' Principled BSDF (metallic m, transmission t; the layer's weight is
-(1 - m)(1 - t), :mod:`core.secondary` applies it):
+(1 - m)(1 - t), :mod:`core.render.secondary` applies it):
 
 * the layer's index: F0 = ((ior - 1) / (ior + 1))^2, scaled by 2 * Specular IOR
   Level unless the level is exactly 0.5, and eta = ior_from_F0(F0) (F0 clamped to
@@ -21,11 +21,11 @@ Cycles' Principled BSDF (metallic m, transmission t; the layer's weight is
   layer's albedo as Cycles estimates it: (E + Fms (1 - E)) * mix(F0 tint, 1, s), s
   = ggx_gen_schlick_ior_s(roughness, mu, eta) the VNDF-mean Fresnel factor.
 
-E, E_avg and s come from core/principled_tables.npz (scripts/principled_tables.py:
+E, E_avg and s come from core/render/principled_tables.npz (scripts/principled_tables.py:
 our quadrature on Cycles' node grids), read with Cycles' bilinear / trilinear lookup.
 
 Light: each light sample is evaluated analytically (no extra rays). What the layer
-reflects of the world and the scene is traced by ``core.secondary`` when asked
+reflects of the world and the scene is traced by ``core.render.secondary`` when asked
 (``SecondaryRays(coat_reflections=True)``, Blender's Specular Reflections, on by
 default): :meth:`Layer.sample` draws the reflected ray from the lobe. Without it (the
 core's default) the layer reflects the world's mean radiance times A
@@ -39,7 +39,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .secondary import fresnel_dielectric, smith_lambda
+from .microfacet import basis, dot, fresnel_dielectric, reflect, sample_visible_normal, smith_lambda
 
 _TABLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "principled_tables.npz")
 
@@ -119,10 +119,6 @@ def fresnel_factor_mean(rough, mu, eta):
     return lookup(tables()["ggx_gen_schlick_ior_s"], rough, mu, z)
 
 
-def _dot(a, b) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
-
-
 @dataclass
 class Layer:
     """The specular layer at the M hit rows ``rows`` that have one (None: every hit):
@@ -144,7 +140,7 @@ class Layer:
     base: np.ndarray
 
     def __post_init__(self):
-        self.cos_v = _dot(self.v, self.n)
+        self.cos_v = dot(self.v, self.n)
         self.lam_v = smith_lambda(self.cos_v, self.alpha)
         self.f0_real = f0_from_ior(self.eta)
         self.highlights = np.zeros_like(self.f0)
@@ -170,26 +166,25 @@ class Layer:
     def sample(self, u1, u2):
         """One sample of the layer's reflection per layer row: (M,3) unit directions and
         (M,3) weights. The microfacet normal is drawn from GGX's visible normals (Heitz
-        2018, as ``core.secondary``'s rough mirrors; roughness 0: the shading normal),
+        2018, as ``core.render.secondary``'s rough mirrors; roughness 0: the shading normal),
         the view mirrored about it, weighted by the remapped dielectric Fresnel at it
         (as the highlights), Smith's G2/G1 and the multiple-scattering factor, so the
         weight's mean over the lobe is the layer's albedo (Cycles' model; the same
         estimate of the light it reflects that Cycles' glossy sampling makes). A sample
         below the shading normal carries nothing. ``u1``, ``u2``: (M,) uniforms."""
-        from .secondary import basis, reflect, sample_visible_normal
         n, v = self.n, self.v
         h = n.copy()
         rough = np.flatnonzero(self.alpha > 0)
         if len(rough):
             tx, ty = basis(n[rough])
             vr = v[rough]
-            v_local = np.stack([_dot(vr, tx), _dot(vr, ty), _dot(vr, n[rough])], axis=1)
+            v_local = np.stack([dot(vr, tx), dot(vr, ty), dot(vr, n[rough])], axis=1)
             hl = sample_visible_normal(v_local, self.alpha[rough], np.asarray(u1)[rough],
                                        np.asarray(u2)[rough])
             h[rough] = hl[:, :1] * tx + hl[:, 1:2] * ty + hl[:, 2:] * n[rough]
-        cos_vh = np.clip(_dot(v, h), 0.0, 1.0)
+        cos_vh = np.clip(dot(v, h), 0.0, 1.0)
         d = reflect(-v, h)
-        cos_d = _dot(d, n)
+        cos_d = dot(d, n)
         with np.errstate(divide="ignore", invalid="ignore"):
             g = np.where(self.alpha > 0, (1.0 + self.lam_v) / (
                 1.0 + self.lam_v + smith_lambda(cos_d, self.alpha)), 1.0)
@@ -207,12 +202,12 @@ class Layer:
     def _lobe(self, vectors, irradiance) -> np.ndarray:
         """(M,3) highlight of one light sample per layer row (see :meth:`reflect`)."""
         w = self._take(vectors)
-        w = w / np.sqrt(np.maximum(_dot(w, w), 1e-300))[:, None]
-        cos_w = _dot(w, self.n)
+        w = w / np.sqrt(np.maximum(dot(w, w), 1e-300))[:, None]
+        cos_w = dot(w, self.n)
         h = self.v + w
-        inv = 1.0 / np.sqrt(np.maximum(_dot(h, h), 1e-300))
-        cos_h = np.clip(_dot(h, self.n) * inv, 0.0, 1.0)
-        cos_hv = np.clip(_dot(h, self.v) * inv, 0.0, 1.0)
+        inv = 1.0 / np.sqrt(np.maximum(dot(h, h), 1e-300))
+        cos_h = np.clip(dot(h, self.n) * inv, 0.0, 1.0)
+        cos_hv = np.clip(dot(h, self.v) * inv, 0.0, 1.0)
         a2 = self.alpha * self.alpha
         t = 1.0 + (a2 - 1.0) * cos_h * cos_h
         ok = (cos_w > 0) & (self.cos_v > 0) & (self.alpha > 0)
@@ -233,7 +228,7 @@ class Layer:
     def add(self, vectors, irradiance) -> None:
         """Gather the highlight of one light sample per hit: ``vectors`` (N,3) towards
         the light (any length), ``irradiance`` (N,3) on the shading normal (the light's
-        cosine included), as :func:`core.shading.surface`'s light loop has them."""
+        cosine included), as :func:`core.render.shading.surface`'s light loop has them."""
         self.highlights += self._lobe(vectors, irradiance)
 
     def reflect(self, vectors, irradiance) -> np.ndarray:

@@ -1,12 +1,12 @@
 """The field contract: what every Hamiltonian for light provides to the tracer.
 
-A *field* is one phenomenon that bends light. The tracer (:mod:`core.tracer`) and the
-integrators (:mod:`core.integrators`) code against :class:`Field` and nothing else:
+A *field* is one phenomenon that bends light. The tracer (:mod:`core.paths.tracer`) and the
+integrators (:mod:`core.paths.integrators`) code against :class:`Field` and nothing else:
 
 Physics (``q``, ``p`` are tuples of three components, arrays or duals):
 
 * ``hamiltonian(q, p)`` -- the H that is integrated (possibly re-timed, K = g H);
-  derivatives come from :mod:`core.dual`. Separable fields (``separable = True``)
+  derivatives come from :mod:`core.paths.dual`. Separable fields (``separable = True``)
   give ``kinetic(p)`` and ``potential(q)`` instead and H = T + V.
 * ``physical(q, p)`` on ``(N, 3)`` arrays -- the H before any re-timing: the value
   whose drift the tracer reports as the Hamiltonian error.
@@ -23,7 +23,7 @@ Camera and scene:
   (a static observer) at ``origins`` sees along unit scene ``directions``;
 * ``check_observer(origins)`` -- raises ``ValueError`` for a camera that cannot be
   such an observer (inside a horizon, where n <= 0 ...), before any work;
-* ``region`` -- where the field bends light (:mod:`core.regions`); straight outside;
+* ``region`` -- where the field bends light (:mod:`core.paths.regions`); straight outside;
 * ``enter(q, d, q0, p0)`` -- the momentum where a straight ray enters the region
   (fields with conserved quantities keep them);
 * ``straight_beyond_scene`` -- whether a ray outside the scene's box moving away from
@@ -221,7 +221,7 @@ class Field(abc.ABC):
         """Direction at infinity of a ray that has left the region (straight there)."""
         return unit(self.velocity(q, p))
 
-    # -- observers and emitters (core.relativity) ---------------------------------
+    # -- observers and emitters (core.render.relativity) ---------------------------------
     def rest_direction(self, q, p):
         """(N,3) spatial momentum over energy, k / E, of the light received along the
         traced state (q, p), in the orthonormal frame of the observer at rest at q
@@ -233,13 +233,13 @@ class Field(abc.ABC):
     def observer_energy(self, origins, q, p, observer="rest"):
         """-k . u (N,) of an observer at rest at ``origins`` for the light whose traced
         state is (q, p) at the other end of the ray, in the tracer's normalisation
-        E = 1: 1 without gravity (:mod:`core.relativity`)."""
+        E = 1: 1 without gravity (:mod:`core.render.relativity`)."""
         return np.ones(len(np.atleast_2d(np.asarray(q, float))))
 
     def path_deviation(self, a, b) -> np.ndarray:
         """(N,) bound on how far a ray leaving ``a`` along the chord to ``b`` strays
         sideways from the chord before it has come that far (scene units): what decides
-        whether a shadow or bounce segment may be tested straight (``core.indirect``).
+        whether a shadow or bounce segment may be tested straight (``core.render.indirect``).
         A field that cannot bound it says inf: its segments are always traced."""
         return np.full(len(np.asarray(a).reshape(-1, 3)), np.inf)
 

@@ -9,7 +9,7 @@ cubic Hermite interpolant of the two end states and their velocities dq/ds (dens
 output, error O(l^4)); a chord hit is moved to where that curve crosses the hit
 triangle's plane (Newton), and a short chord along the tangent there is intersected
 again for the triangle, barycentrics and normal at the moved point. The same scheme
-as ``core.orbital_plane`` uses with its exact path.
+as ``core.paths.orbital_plane`` uses with its exact path.
 """
 from __future__ import annotations
 

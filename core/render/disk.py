@@ -30,13 +30,14 @@ against a direct quadrature of the Page-Thorne integral (reference/disk.py).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from .fields.base import check_number, check_vector
-from .fields.kerr import Kerr, axis_frame, photon_orbit_radius
-from .fields.schwarzschild import FORMS, Isotropic, KerrSchild
-from .intersect import Hits
+from ..paths.fields.base import check_number, check_vector
+from ..paths.fields.kerr import Kerr, axis_frame, photon_orbit_radius
+from ..paths.fields.schwarzschild import FORMS, Isotropic, KerrSchild
+from ..paths.intersect import Hits
 from .shading import CHANNEL_NM
 
 __all__ = ["isco_radius", "photon_orbit_radius", "AccretionDisk", "page_thorne_flux",
@@ -47,7 +48,7 @@ _H = 6.62607015e-34
 _C = 299792458.0
 _K = 1.380649e-23
 
-#: channel frequencies (Hz) of core.shading.CHANNEL_NM (R, G, B)
+#: channel frequencies (Hz) of core.render.shading.CHANNEL_NM (R, G, B)
 CHANNEL_HZ = tuple(_C / (nm * 1e-9) for nm in CHANNEL_NM)
 #: Rec. 709 / sRGB luminance weights of linear R, G, B (the exposure convention)
 LUMINANCE = (0.2126, 0.7152, 0.0722)
@@ -191,6 +192,21 @@ def _luminance(rgb):
 
 # ------------------------------------------------------------------- the disk
 
+@dataclass(frozen=True)
+class DiskLook:
+    """The disk's artistic controls, off by default or neutral (not physics):
+    ``brightness`` (a multiplier of the emitted radiance, 1 = the exposure of
+    :meth:`AccretionDisk.emission`), and ``texture`` in [0, 1): the depth of a
+    deterministic log-spiral modulation of the emission (``texture_seed`` picks its
+    phases and pitches, ``texture_arms`` its number of bands, see
+    :meth:`AccretionDisk.structure`). Checked where the disk is made."""
+
+    brightness: float = 1.0
+    texture: float = 0.0
+    texture_seed: int = 0
+    texture_arms: int = 3
+
+
 class AccretionDisk:
     """A thin Novikov-Thorne disk around a Schwarzschild or Kerr hole.
 
@@ -206,17 +222,18 @@ class AccretionDisk:
     (counter-clockwise about ``axis``); ``form``: the scene coordinates of the field the
     disk is traced in ("kerr_schild", Schwarzschild's or Kerr's; "isotropic", spin 0 only).
 
-    Artistic controls, off by default or neutral (not physics): ``brightness`` (a
-    multiplier of the emitted radiance, 1 = the exposure of :meth:`emission`), and
-    ``texture`` in [0, 1): the depth of a deterministic log-spiral modulation of the
-    emission (``texture_seed`` picks its phases and pitches, ``texture_arms`` its number
-    of bands, see :meth:`structure`).
+    ``look``: the artistic controls (a :class:`DiskLook`, neutral by default).
     """
 
     def __init__(self, r_g, center=(0.0, 0.0, 0.0), axis=(0.0, 0.0, 1.0), inner=None,
                  outer=None, peak_temperature=1.0e4, spin=0.0, prograde=True,
-                 form="kerr_schild", brightness=1.0, texture=0.0, texture_seed=0,
-                 texture_arms=3):
+                 form="kerr_schild", look: "DiskLook | None" = None):
+        look = DiskLook() if look is None else look
+        if not isinstance(look, DiskLook):
+            raise ValueError(f"look must be a DiskLook, got {type(look).__name__}")
+        self.look = look
+        brightness, texture = look.brightness, look.texture
+        texture_seed, texture_arms = look.texture_seed, look.texture_arms
         self.r_g = check_number("r_g", r_g, low=0.0, low_open=True)
         self.M = 0.5 * self.r_g
         self.center = check_vector("center", center)
@@ -317,14 +334,14 @@ class AccretionDisk:
         return np.array([self.center - ext, self.center + ext])
 
     def intersector(self, geometry=0):
-        """An intersector ``(origins, vectors, tmax) -> Hits`` (core/intersect.py) for the
+        """An intersector ``(origins, vectors, tmax) -> Hits`` (core/paths/intersect.py) for the
         annulus: the first crossing of the plane axis . (x - center) = 0 on each segment
         origins + t vectors, 0 <= t <= tmax, with inner <= r <= outer (areal radius, converted
         from the scene radius of the form). Hits carry ``t``, ``geometry`` (this argument:
         give it an id no mesh of the scene uses), ``primitive`` 0, ``u`` = (r - inner) /
         (outer - inner) in [0, 1], ``v`` = azimuth / 2 pi in [0, 1) (:meth:`azimuth`), and
         ``normal`` = ``axis`` (whichever side was hit). Compose with the scene's intersector
-        through :func:`core.intersect.union`."""
+        through :func:`core.paths.intersect.union`."""
         g = int(geometry)
         if g < 0 or g != geometry:
             raise ValueError(f"geometry must be an integer >= 0 (a geometry id), got {geometry!r}")
@@ -365,7 +382,7 @@ class AccretionDisk:
     def emission(self, r, g, azimuth=None):
         """Observed linear RGB radiance (N,3) of disk gas at areal radii ``r`` seen through
         frequency shifts ``g``: the channels are the blackbody's specific intensity at the
-        frequencies of core.shading.CHANNEL_NM, observed: g^3 B_nu(nu_c / g, T(r)) =
+        frequencies of core.render.shading.CHANNEL_NM, observed: g^3 B_nu(nu_c / g, T(r)) =
         B_nu(nu_c, g T(r)) (a blackbody stays one), times the exposure 1 / Y_peak with
         Y_peak the luminance (LUMINANCE weights) of B_nu(nu_c, peak_temperature), so the
         peak-temperature blackbody at g = 1 has luminance exactly 1; times ``brightness``
@@ -482,7 +499,7 @@ class AccretionDisk:
     # -------------------------------------------------------------- an emitter geometry
     def light(self, points, momenta, field=None, origins=None, observer_energy=None):
         """Observed RGB (M,3) of rays that ended on the disk at ``points`` with traced
-        ``momenta`` (the emitter hook of core.relativity / core.shading.radiance):
+        ``momenta`` (the emitter hook of core.render.relativity / core.render.shading.radiance):
         ``field`` None: unshifted (g = 1, Frequency Shift off); ``observer_energy`` None:
         seen by the camera (the field's observer) at ``origins``, g =
         :meth:`frequency_shift`; else g = observer_energy / (u^t (1 - Omega b_z)),

@@ -1,4 +1,4 @@
-"""Refractive media: H = (|p|^2 - n^2)/2 for a profile n(x, y, z, t) (core.profiles)."""
+"""Refractive media: H = (|p|^2 - n^2)/2 for a profile n(x, y, z, t) (core.paths.profiles)."""
 from __future__ import annotations
 
 import numpy as np
@@ -136,7 +136,7 @@ class Medium(Field):
 
 
 def medium(profile, time=0.0, top=None) -> Medium:
-    """A refractive medium from a profile (see :mod:`core.profiles`)."""
+    """A refractive medium from a profile (see :mod:`core.paths.profiles`)."""
     if not callable(profile):
         raise ValueError(f"profile must be callable n(x, y, z, t), got {type(profile).__name__}")
     return Medium(profile, time=time, top=top)

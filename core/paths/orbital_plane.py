@@ -79,7 +79,7 @@ def binet_step(u, w, h, r_g, rotation=False, weights=YOSHIDA6A):
     """One composed step of length ``h`` (per ray) of u'' = -u + 1.5 r_g u^2.
 
     Composition of S2 = kick(h/2) rotate(h) kick(h/2) with ``weights`` (default Yoshida's
-    sixth-order solution A; ``core.integrators.YOSHIDA4`` gives the fourth-order triple
+    sixth-order solution A; ``core.paths.integrators.YOSHIDA4`` gives the fourth-order triple
     jump); the rotation is the exact harmonic flow, the kick the exact flow of
     -r_g u^3 / 2, so the map is explicit, symplectic and exact for r_g = 0.
     ``rotation=True`` also returns (cos h, sin h), composed from the sub-rotations.
@@ -792,6 +792,6 @@ def _concat_hits(records):
                   for f in ("t", "geometry", "primitive", "u", "v", "normal")))
 
 
-#: trace_plane takes ``path_offset`` (core.secondary and core.indirect pass the camera ->
+#: trace_plane takes ``path_offset`` (core.render.secondary and core.render.indirect pass the camera ->
 #: origin distance of their rays to tracers that have this mark)
 trace_plane.accepts_path_offset = True

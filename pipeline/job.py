@@ -12,16 +12,16 @@ transparent black, so the image of a cancelled job is valid.
 """
 from __future__ import annotations
 
-import multiprocessing
-import os
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .. import core
-from ..core.secondary import DEFAULT_MAX_DEPTH, SecondaryRays
+from ..core.paths.tracer import Tracing
+from ..core.render.records import Frame, Scene, Transport
+from ..core.render.relativity import Relativity
+from ..core.render.secondary import SecondaryRays
 
 #: Rays traced per slice (rounded down to whole pixels): one tracer pool of 8k rays,
 #: about a second of work for the demo scenes, so progress and the ETA move smoothly.
@@ -49,110 +49,73 @@ PASS_CHANNELS = {"Depth": 1, "Normal": 3, "IndexOB": 1, "IndexMA": 1,
 
 
 class RenderJob:
-    """The primary rays of an image and their accumulated colours.
+    """The primary rays of an image, traced and shaded slice by slice, and their
+    accumulated colours, passes and statistics.
 
-    ``origins``/``directions`` are ordered ``(j*W + i)*S + s`` (sample ``s`` of pixel
-    column ``i``, row ``j`` from the bottom), as ``core.camera.CameraModel.rays`` gives
-    them; ``trace_options`` are ``core.trace`` keyword arguments (method, step,
-    max_steps); ``intersect`` follows the ``core.intersect`` protocol.
+    ``tracing``: how rays move (a :class:`core.paths.tracer.Tracing`: field, tracer,
+    options); ``scene``: what they meet (:class:`core.render.records.Scene`);
+    ``frame``: which rays for which pixels and what is written
+    (:class:`core.render.records.Frame`); ``transport``: how far light is followed
+    (:class:`core.render.records.Transport`). Every record is built once by
+    ``pipeline.build`` from the Blender scene (or by hand in tests and scripts).
     """
 
-    def __init__(self, field, origins, directions, width, height, samples, trace_options,
-                 intersect, shading_scene, diagnostics=False, slice_rays=None, trace=None,
-                 passes=False, transparent=False, object_pass_index=None,
-                 triangle_material_pass=None, row_aligned=False, clip_end=None,
-                 frequency_shift=False, shadow_intersect=None,
-                 secondary_depth=DEFAULT_MAX_DEPTH, seed=0, disk=None, disk_geometry=None,
-                 motion=None, ray_intersectors=None, diffuse_bounces=None,
-                 pixel_angle=None, scene_bounds=None, coat_reflections=False):
-        """``passes``: also keep per-pixel Depth (path length to the hit), Normal,
-        object/material Pass Index and the diagnostics (:data:`PASS_CHANNELS`);
-        ``transparent``: Film Transparent, samples that escape to the world get alpha 0
-        (colours premultiplied, as Blender's Combined pass); ``row_aligned``: slices are
-        whole image rows (the render engine writes each as a tile); ``clip_end``: the
-        camera's Clip End, surfaces farther along the path show the world;
-        ``secondary_depth``: generations of reflected / refracted rays of metallic and
-        transmissive materials (traced by the same tracer through the same field,
-        ``core.secondary``), ``seed`` their random streams (rough surfaces); ``disk``: a
-        ``core.disk.AccretionDisk`` that ``intersect`` reports as geometry
-        ``disk_geometry``: its hits are shaded as its blackbody light (shifted by the
-        orbiting gas's g when ``frequency_shift`` is on), not as a material, by every
-        generation of rays (``core.relativity``); ``motion``: a
-        ``core.relativity.RigidMotion`` of the geometries (Emitter Velocity: Object
-        Motion), whose surfaces are moving emitters (Doppler); a black hole with
-        ``frequency_shift`` off shifts nothing, so it is not used there;
-        ``ray_intersectors``: a ``core.intersect.RayIntersectors``, the scene each kind
-        of ray sees (objects hidden from some rays): its ``shadow`` member is the shadow
-        rays' scene (unless ``shadow_intersect`` is given), ``camera`` the scene a camera
-        ray goes on in through alpha surfaces, ``glossy`` / ``transmission`` the
-        reflections' and refractions' (``intersect`` stays the camera rays' own, with
-        Clip Start and the disk); ``diffuse`` is kept as ``self.secondary.diffuse``.;
-        ``diffuse_bounces`` (None: the unoccluded ambient world) and ``pixel_angle``
-        (None: straight shadow rays), ``scene_bounds`` (the (2,3) box of the scene's
-        triangles: where straight segments end): ``core.indirect`` via
-        ``SecondaryRays``; ``coat_reflections``: trace the reflection of Principled's
-        specular layer (``SecondaryRays(coat_reflections=)``)."""
+    def __init__(self, tracing: Tracing, scene: Scene, frame: Frame,
+                 transport: Transport | None = None):
+        transport = Transport() if transport is None else transport
+        self.tracing, self.scene, self.frame, self.transport = tracing, scene, frame, transport
+        field = tracing.field
         self.field = field
-        self.width, self.height, self.samples = int(width), int(height), int(samples)
+        self.width, self.height, self.samples = frame.width, frame.height, frame.samples
         pixels = self.width * self.height
-        if callable(origins):
+        if callable(frame.rays):
             # a ray source (p0, p1) -> (origins, directions) of pixels [p0, p1): rays are
             # made where a slice is traced, so memory is bounded by the slice
-            self.ray_source, self.origins, self.directions = origins, None, None
+            self.ray_source, self.origins, self.directions = frame.rays, None, None
         else:
+            origins, directions = frame.rays
             self.ray_source = None
             self.origins = np.asarray(origins, float)
             self.directions = np.asarray(directions, float)
             if len(self.origins) != pixels * self.samples:
                 raise ValueError("expected {} rays for {}x{} pixels x {} samples, got {}".format(
-                    pixels * self.samples, width, height, samples, len(self.origins)))
-        self.trace_options = dict(trace_options)
-        self.trace = core.trace if trace is None else trace     # the tracer the plan chose
-        self.intersect = intersect
-        self.shading_scene = shading_scene
-        per_slice = max(1, (SLICE_RAYS if slice_rays is None else slice_rays) // self.samples)
-        if row_aligned:
+                    pixels * self.samples, self.width, self.height, self.samples,
+                    len(self.origins)))
+        self.trace_options = dict(tracing.options)
+        self.trace = tracing.trace                 # the tracer the plan chose
+        self.intersect = scene.intersect
+        self.shading_scene = scene.shading
+        per_slice = max(1, (SLICE_RAYS if frame.slice_rays is None else frame.slice_rays)
+                        // self.samples)
+        if frame.row_aligned:
             per_slice = max(self.width, per_slice // self.width * self.width)
-        self.clip_end = None if clip_end is None else float(clip_end)
+        self.clip_end = frame.clip_end
         # shadow rays see the whole scene (Clip Start hides surfaces from the camera only)
-        self.ray_intersectors = ray_intersectors
-        if shadow_intersect is None and ray_intersectors is not None:
-            shadow_intersect = ray_intersectors.shadow
-        self.shadow_intersect = intersect if shadow_intersect is None else shadow_intersect
+        self.ray_intersectors = scene.views
+        self.shadow_intersect = scene.shadow
         # reflections and refractions: the camera rays' tracer, options and field, the
         # whole scene (Clip Start, like Clip End, is the camera's only)
-        indirect = dict(diffuse_bounces=diffuse_bounces, pixel_angle=pixel_angle,
-                        bounds=scene_bounds, samples=self.samples,
-                        coat_reflections=bool(coat_reflections))
-        if ray_intersectors is None:
-            self.secondary = SecondaryRays(field, self.trace, self.trace_options,
-                                           self.shadow_intersect, max_depth=secondary_depth,
-                                           seed=seed, **indirect)
-        else:
-            self.secondary = SecondaryRays(field, self.trace, self.trace_options,
-                                           ray_intersectors.camera, max_depth=secondary_depth,
-                                           seed=seed, glossy=ray_intersectors.glossy,
-                                           transmission=ray_intersectors.transmission,
-                                           diffuse=ray_intersectors.diffuse, **indirect)
-        self.frequency_shift = bool(frequency_shift) and hasattr(field, "frequency_shift")
-        self.disk = disk
-        self.disk_geometry = None if disk is None else int(disk_geometry)
-        self.disk_shift = bool(frequency_shift)
-        if motion is not None and hasattr(field, "frequency_shift") and not frequency_shift:
+        self.secondary = SecondaryRays(tracing, scene.secondary_view, transport,
+                                       seed=frame.seed, pixel_angle=frame.pixel_angle,
+                                       bounds=scene.bounds, samples=self.samples)
+        shift = transport.frequency_shift
+        self.frequency_shift = shift and hasattr(field, "frequency_shift")
+        self.disk = scene.disk
+        self.disk_geometry = scene.disk_geometry
+        self.disk_shift = shift
+        motion = scene.motion
+        if motion is not None and hasattr(field, "frequency_shift") and not shift:
             motion = None                 # Frequency Shift off: colours as they are
         self.relativity = None
-        if disk is not None or self.frequency_shift or motion is not None:
-            from ..core.relativity import Relativity
+        if self.disk is not None or self.frequency_shift or motion is not None:
             self.relativity = Relativity(
                 field, gravity=self.frequency_shift, motion=motion,
-                emitters={} if disk is None else {self.disk_geometry: disk})
-            self.shading_scene = replace(shading_scene, relativity=self.relativity)
-        self.passes = bool(passes)
-        self.transparent = bool(transparent)
-        self.object_pass_index = (np.zeros(0, np.int32) if object_pass_index is None
-                                  else np.asarray(object_pass_index, np.int32))
-        self.triangle_material_pass = (np.zeros(0, np.int32) if triangle_material_pass is None
-                                       else np.asarray(triangle_material_pass, np.int32))
+                emitters={} if self.disk is None else {self.disk_geometry: self.disk})
+            self.shading_scene = replace(scene.shading, relativity=self.relativity)
+        self.passes = frame.passes
+        self.transparent = frame.transparent
+        self.object_pass_index = scene.object_pass_index
+        self.triangle_material_pass = scene.triangle_material_pass
         if self.passes:
             self.pass_buffers = {name: np.zeros((pixels, c), np.float32)
                                  for name, c in PASS_CHANNELS.items()}
@@ -167,8 +130,8 @@ class RenderJob:
         self.max_h_error = 0.0
         self.seconds = 0.0          # wall time spent rendering
         self.cpu_seconds = 0.0      # compute time summed over slices (all workers)
-        self.diagnostics = bool(diagnostics)
-        if self.diagnostics:   # per-ray records for core.diagnostics (the error maps)
+        self.diagnostics = frame.diagnostics
+        if self.diagnostics:   # per-ray records for core.render.diagnostics (the error maps)
             n = pixels * self.samples
             self.ray_steps = np.zeros(n, np.int32)
             self.ray_status = np.zeros(n, np.uint8)      # RUNNING = not traced (yet)
@@ -203,7 +166,7 @@ class RenderJob:
         if self.relativity is not None:
             colour = self._shade_relativistic(result, origins, directions, keys)
         else:
-            colour = np.asarray(core.shading.shade(result, self.shading_scene,
+            colour = np.asarray(core.render.shading.shade(result, self.shading_scene,
                                                    self.shadow_intersect,
                                                    secondary=self.secondary, keys=keys,
                                                    film_transparent=self.transparent),
@@ -218,13 +181,13 @@ class RenderJob:
                            time.perf_counter() - start, passes)
 
     def _shade_relativistic(self, result, origins, directions, keys):
-        """Camera rays' RGBA with ``core.relativity``: emitter geometries (the disk) shaded
-        by ``core.shading.radiance`` at every generation, the camera generation's sky and
+        """Camera rays' RGBA with ``core.render.relativity``: emitter geometries (the disk) shaded
+        by ``core.render.shading.radiance`` at every generation, the camera generation's sky and
         surfaces shifted here by ``Relativity.camera_shift`` (the static-emitter g of
         before, over D of moving surfaces)."""
         rel = self.relativity
         origins = np.broadcast_to(np.asarray(origins, float), (len(result), 3))
-        colour = np.asarray(core.shading.shade(result, self.shading_scene, self.shadow_intersect,
+        colour = np.asarray(core.render.shading.shade(result, self.shading_scene, self.shadow_intersect,
                                                secondary=self.secondary, keys=keys,
                                                film_transparent=self.transparent,
                                                origins=origins, directions=directions),
@@ -233,7 +196,7 @@ class RenderJob:
             on = rel.emitter_mask(result)
             own = colour[on]                       # emitters are shifted already
             g = rel.camera_shift(origins, result)
-            colour[:, :3] = core.shading.shift_colour(colour[:, :3], g)
+            colour[:, :3] = core.render.shading.shift_colour(colour[:, :3], g)
             colour[on] = own
         return colour
 
@@ -313,11 +276,12 @@ class RenderJob:
 
     def run(self, workers: int | None = 1) -> None:
         """Trace every remaining slice: here (``workers=1``) or on ``workers`` processes
-        (None: every core)."""
+        (None: every core, :class:`pipeline.parallel.ParallelRun`)."""
         if workers == 1:
             while self.step():
                 pass
         else:
+            from .parallel import ParallelRun
             ParallelRun(self, workers).start().wait()
 
     def image(self) -> np.ndarray:
@@ -326,15 +290,15 @@ class RenderJob:
 
     def diagnostic_images(self) -> dict:
         """{"steps", "hamiltonian_error", "status"} -> (H', W, 4) images with legends
-        (core.diagnostics), or {} when diagnostics are off. Valid for partial jobs."""
+        (core.render.diagnostics), or {} when diagnostics are off. Valid for partial jobs."""
         if not self.diagnostics:
             return {}
         from types import SimpleNamespace
         record = SimpleNamespace(steps=self.ray_steps, status=self.ray_status,
                                  hamiltonian_error=self.ray_h_error)
-        titles = ("orbital_plane" if self.trace is core.orbital_plane.trace_plane
+        titles = ("orbital_plane" if self.trace is core.paths.orbital_plane.trace_plane
                   else "general")
-        return core.diagnostics.diagnostic_images(record, self.width, self.height,
+        return core.render.diagnostics.diagnostic_images(record, self.width, self.height,
                                                   self.samples, titles=titles)
 
     def stats(self) -> dict:
@@ -359,136 +323,3 @@ class RenderJob:
             "slices_total": self.total,
             "complete": self.finished,
         }
-
-
-# --------------------------------------------------------------------------- workers
-_WORKER_JOB = None     # in a worker process: the job it traces (set by its initializer)
-
-
-def _set_worker_job(job):
-    global _WORKER_JOB
-    _WORKER_JOB = job
-
-
-def _trace_in_worker(k):
-    return _WORKER_JOB.trace_slice(k)
-
-
-def default_workers() -> int:
-    """Every core this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:          # macOS, Windows
-        return max(1, os.cpu_count() or 1)
-
-
-class ParallelRun:
-    """Trace a job's remaining slices on ``workers`` processes; the caller polls.
-
-    ``start()`` forks the workers (where the platform can fork; threads otherwise, which
-    still keep the caller free), ``poll()`` stores the slices that have finished and
-    returns True while any remain, ``cancel()`` stops at once (processes are
-    terminated; what was stored stays), ``wait()`` polls to the end. One worker traces
-    in the calling thread's place: ``poll`` then traces one slice per call.
-    """
-
-    def __init__(self, job: RenderJob, workers: int | None = None):
-        self.job = job
-        self.workers = default_workers() if workers is None else int(workers)
-        if self.workers < 1:
-            raise ValueError(f"workers must be >= 1, got {workers!r}")
-        self.mode = None
-        self.pending = {}
-        self.started = None
-
-    def start(self) -> "ParallelRun":
-        self.started = time.perf_counter()
-        todo = [k for k in range(self.job.total) if not self.job.stored[k]]
-        if self.workers == 1 or len(todo) <= 1:
-            self.mode = "inline"
-            return self
-        workers = min(self.workers, len(todo))
-        if "fork" in multiprocessing.get_all_start_methods():
-            # the job reaches each worker as its initializer's argument: inherited by the
-            # fork (never pickled), also by a worker the pool re-forks after one died
-            self.pool = multiprocessing.get_context("fork").Pool(
-                workers, initializer=_set_worker_job, initargs=(self.job,))
-            self.mode = "processes"
-            self.pending = {k: self.pool.apply_async(_trace_in_worker, (k,)) for k in todo}
-            self.pool.close()
-        else:
-            self.pool = ThreadPoolExecutor(workers, thread_name_prefix="symplectic")
-            self.mode = "threads"
-            self.pending = {k: self.pool.submit(self.job.trace_slice, k) for k in todo}
-        return self
-
-    def poll(self) -> bool:
-        """Store finished slices (raises a worker's exception); True while slices remain."""
-        job = self.job
-        if self.mode == "inline":
-            more = job.step()
-        else:
-            for k in [k for k, r in self.pending.items()
-                      if (r.ready() if self.mode == "processes" else r.done())]:
-                r = self.pending.pop(k)
-                job.store(r.get() if self.mode == "processes" else r.result())
-            more = bool(self.pending)
-            if not more:
-                self._close()
-        job.seconds = time.perf_counter() - self.started
-        return more
-
-    def wait(self, interval: float = 0.02) -> None:
-        while self.poll():
-            if self.mode != "inline":
-                time.sleep(interval)
-
-    def cancel(self) -> None:
-        """Stop now; slices already traced stay in the image."""
-        if self.mode == "processes":
-            for k in [k for k, r in self.pending.items() if r.ready() and r.successful()]:
-                self.job.store(self.pending.pop(k).get())
-            self.pool.terminate()
-            self.pool.join()
-        elif self.mode == "threads":
-            self.pool.shutdown(wait=True, cancel_futures=True)
-            for k, f in list(self.pending.items()):
-                if f.done() and not f.cancelled() and f.exception() is None:
-                    self.job.store(f.result())
-        self.pending = {}
-        if self.started is not None:
-            self.job.seconds = time.perf_counter() - self.started
-
-    def _close(self):
-        if self.mode == "processes":
-            self.pool.join()
-        elif self.mode == "threads":
-            self.pool.shutdown(wait=True)
-
-
-def report_level(stats: dict) -> str:
-    """'INFO' when every traced ray finished, 'WARNING' when some did not (they show as
-    orange / magenta pixels), 'ERROR' when most of them did not."""
-    bad = stats["max_steps_rays"] + stats["failed_rays"]
-    if bad == 0:
-        return 'INFO'
-    return 'ERROR' if bad * 2 > max(stats["rays"], 1) else 'WARNING'
-
-
-#: the report line that follows a summary with unfinished rays
-UNFINISHED_HINT = ("Rays that did not finish show orange (they ran out of steps: raise Max "
-                   "Steps) or magenta (a step failed: try a smaller Step or another "
-                   "Integrator)")
-
-
-def summary(stats: dict) -> str:
-    """The operator's closing report line."""
-    text = ("Rendered {width}x{height}, {rays} rays in {seconds:.2f} s, "
-            "mean {mean_steps:.1f} steps/ray".format(**stats))
-    bad = stats["max_steps_rays"] + stats["failed_rays"]
-    text += "; {} rays did not finish ({} max steps, {} failed)".format(
-        bad, stats["max_steps_rays"], stats["failed_rays"])
-
-    if not stats["complete"]:
-        text += " (cancelled after {slices_done}/{slices_total} slices)".format(**stats)
-    return text

@@ -9,6 +9,9 @@ for good report their asymptotic direction, which is what a sky is looked up wit
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field as dc_field
+from typing import Callable, Optional
+
 import numpy as np
 
 from . import dense_output, integrators
@@ -98,7 +101,7 @@ def trace(field, origins, directions, method="yoshida4", step=None, max_steps=No
     ``step``: integration step (affine parameter; for media and far from a black hole
     about the path length per step, in scene units); default ``field.step_for(method)``,
     the step measured to meet the field's accuracy target with that method.
-    ``intersect``: the scene, see :mod:`core.intersect`; None is an empty scene.
+    ``intersect``: the scene, see :mod:`core.paths.intersect`; None is an empty scene.
     ``progress(done, total)`` is called as rays finish.
     ``bounds``: optional (2, 3) box around the scene's objects, for fields whose rays
     cannot turn back towards it once outside and moving away (``field.
@@ -109,6 +112,40 @@ def trace(field, origins, directions, method="yoshida4", step=None, max_steps=No
     origins, directions = camera_rays(field, origins, directions)
     return _trace(field, origins, directions, None, method, step, max_steps, intersect,
                   chunk_size, progress, bounds)
+
+
+@dataclass(frozen=True)
+class Tracing:
+    """How rays are traced: a ``field``, the tracer that suits it (``trace``: a callable
+    ``(field, origins, directions, intersect=..., **options) -> TraceResult``, default
+    :func:`trace`; :func:`core.paths.orbital_plane.trace_plane` for a Schwarzschild hole)
+    and its keyword ``options`` (method, step, max_steps, bounds, pixel_angle ...).
+
+    One record for every generation of rays of a render: the camera's, and the
+    reflected, refracted, bounce and shadow rays that follow them, so a mirror beside a
+    hole shows a lensed reflection. Picklable when the field is."""
+
+    field: object
+    trace: Optional[Callable] = None
+    options: dict = dc_field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.trace is None:
+            object.__setattr__(self, "trace", trace)
+        if not callable(self.trace):
+            raise ValueError("trace must be a tracer callable (field, origins, directions, "
+                             "intersect=..., **options) -> TraceResult")
+        object.__setattr__(self, "options", dict(self.options or {}))
+
+    def __call__(self, origins, directions, intersect=None, **overrides) -> TraceResult:
+        """Trace ``origins`` along ``directions`` through ``intersect``'s scene with the
+        options, ``overrides`` replacing some of them."""
+        return self.trace(self.field, origins, directions, intersect=intersect,
+                          **dict(self.options, **overrides))
+
+    def with_options(self, **changes) -> "Tracing":
+        """The same field and tracer with some options changed."""
+        return Tracing(self.field, self.trace, dict(self.options, **changes))
 
 
 def trace_canonical(field, q0, p0, method="yoshida4", step=None, max_steps=None,
@@ -367,7 +404,7 @@ class _Run:
             any_hit = bool(hit.any())
             if any_hit:
                 # chord hits moved onto the step's dense-output path (order 4, not the
-                # chord's sagitta: core.dense_output)
+                # chord's sagitta: core.paths.dense_output)
                 path, mom = dense_output.step_path(field, q[hit], p[hit], qn[hit], pn[hit],
                                                    h if factor is None else hs[hit])
                 s_hit, x_hit, rec_hit = dense_output.refine_hits(

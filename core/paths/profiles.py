@@ -373,7 +373,7 @@ class PaperMirage(Profile):
         self.top = self.z_camera + 0.5
         # yoshida4 at 0.05 (2.5x the former 0.02, measured on the demo at 960x540 against
         # ninestage4 at 0.0025): escaped directions within 0.02 px, hit points within
-        # 0.01 px now that chord hits are moved onto the path (core.dense_output)
+        # 0.01 px now that chord hits are moved onto the path (core.paths.dense_output)
         self.default_step = 0.05
         self.default_max_steps = 20000
 
@@ -425,7 +425,7 @@ def expression(text, **parameters) -> ExpressionProfile:
     """n(x, y, z, t) from text such as ``1 + 0.0003*exp(-z/0.2)``.
 
     Named ``parameters`` are numbers the text may use. Raises
-    :class:`core.expression.ExpressionError` (a ValueError) on anything that is not
+    :class:`core.paths.expression.ExpressionError` (a ValueError) on anything that is not
     arithmetic, the listed functions, x, y, z, t, pi, e or a given parameter. The
     region of influence is everywhere; pass ``top=`` to :func:`core.fields.medium`
     to straighten rays above a height.

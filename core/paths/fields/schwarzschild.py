@@ -256,7 +256,7 @@ class KerrSchild(_Schwarzschild):
         self.default_max_steps = int(min(6 * self.influence_radius / self.default_step + 2000,
                                          MAX_DEFAULT_STEPS)) if self.r_g > 0 else 10
         # nine stages take steps 5x longer for the same deflection error; the explicit
-        # exact-sub-flow methods (core.integrators.SPLIT9 / SPLIT4, re-timed by r/r_g):
+        # exact-sub-flow methods (core.paths.integrators.SPLIT9 / SPLIT4, re-timed by r/r_g):
         # split9 at 0.03 r_g gives 2.6e-8 rad, split4 at 0.01 r_g 1.1e-8 (docs/accuracy.md)
         self.step_scale = {"ninestage4": 5.0, "split9": 1.5, "split4": 0.5}
 
@@ -274,7 +274,7 @@ class KerrSchild(_Schwarzschild):
     def physical(self, q, p):
         return self._h_and_r(tuple(q.T), tuple(p.T))[0]
 
-    # -- explicit symplectic steps without Newton (core.integrators kind "split") --
+    # -- explicit symplectic steps without Newton (core.paths.integrators kind "split") --
     def split_hamiltonian(self, q, p):
         """K_s = (r / r_g) H, the re-timing under which H splits into two parts with
         closed-form flows (:meth:`exact_flows`); dual-aware like :meth:`hamiltonian`.

@@ -15,7 +15,7 @@ Grammar (a subset of Python expression syntax)::
 Evaluation uses only Python operators and the numpy ufuncs ``np.sin``, ``np.cos``,
 ``np.tan``, ``np.tanh``, ``np.exp``, ``np.log``, ``np.sqrt``, ``np.abs``,
 ``np.arctan2``, ``np.minimum``, ``np.maximum`` and ``np.power``, so the same compiled
-expression works on floats, numpy arrays and the dual numbers of :mod:`core.dual`
+expression works on floats, numpy arrays and the dual numbers of :mod:`core.paths.dual`
 (which implement those operators and ufuncs).
 
 Limits keep hostile input cheap to reject: at most :data:`MAX_LENGTH` characters,

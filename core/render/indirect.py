@@ -5,7 +5,7 @@ curved paths.
 (:func:`cosine_directions`, from the ray's own random stream, dimensions
 :data:`BOUNCE_DIMENSIONS`), weighted by ``albedo (1 - metallic)(1 - transmission)``
 (cosine sampling cancels the Lambert BRDF's cos / pi). What it reaches is shaded as a
-camera ray would be, through the same tracer and field (``core.secondary``): the world
+camera ray would be, through the same tracer and field (``core.render.secondary``): the world
 along the asymptotic direction if it escapes (the *occluded* world light, which
 replaces the unoccluded ambient term ``albedo * World.mean_radiance()``), black if a
 hole captures it, a surface's emission, and, while the bounce count allows, that
@@ -30,7 +30,7 @@ pixel: it is also straight when its stray is below ``L / sqrt(S * 64)`` (L its
 length to the straight hit or the box, S the samples per pixel, 64 the pixels of an
 8 x 8 patch: :func:`bounce_angle`), the angle to which the patch's samples resolve
 the lobe, so the bias of a straight bounce stays below the patch's noise. The
-specular layer's traced reflection (``core.secondary``, Specular Reflections) samples
+specular layer's traced reflection (``core.render.secondary``, Specular Reflections) samples
 a GGX lobe of width about alpha = roughness^2: it is straight when its stray is below
 ``alpha L / sqrt(S * 64)`` or the pixel footprint (``Spawned.lobe``); at roughness
 exactly 0 the layer is a mirror and its ray is always traced, as a mirror's is. Segments
@@ -51,7 +51,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .result import Status
+from ..paths.result import Status
+from .microfacet import basis
 
 #: Diffuse Bounces of a new scene: Cycles' default (docs/indirect.md has why)
 DEFAULT_DIFFUSE_BOUNCES = 4
@@ -65,7 +66,7 @@ MAX_DIFFUSE_BOUNCES = 16
 #: random-stream dimensions of the bounce direction: clear of the rough lobes' 0, 1 and
 #: the lights' 2 + 2k, 3 + 2k for up to 499 lights
 BOUNCE_DIMENSIONS = (1000, 1001)
-#: ``core.secondary._child`` branch of a bounce ray's stream (0, 1: reflected, refracted)
+#: ``core.render.sampling.child`` branch of a bounce ray's stream (0, 1: reflected, refracted)
 BOUNCE_BRANCH = 2
 #: pixels whose noise the eye averages (an 8 x 8 patch): sets the bounce criterion
 PATCH_PIXELS = 64
@@ -93,7 +94,6 @@ def check_bounces(value, name: str = "diffuse_bounces"):
 def cosine_directions(normals, u1, u2) -> np.ndarray:
     """Unit directions (N,3) about unit ``normals`` with density cos(theta) / pi
     (Malley: uniform on the disk, lifted to the hemisphere)."""
-    from .secondary import basis
     n = np.asarray(normals, float)
     r = np.sqrt(u1)
     phi = 2.0 * np.pi * u2
@@ -158,7 +158,7 @@ def startable(field, origins) -> np.ndarray:
     o = np.asarray(origins, float).reshape(-1, 3)
     index = getattr(field, "index", None)
     if getattr(field, "name", "") == "medium" and callable(index):   # n(x, y, z), scene coords
-        from .dual import value
+        from ..paths.dual import value
         with np.errstate(invalid="ignore"):
             n = np.broadcast_to(np.asarray(value(index(o[:, 0], o[:, 1], o[:, 2])), float),
                                 (len(o),))
@@ -178,7 +178,7 @@ def startable(field, origins) -> np.ndarray:
 
 
 class BentShadows:
-    """Shadow tests for the shading points of one :func:`core.shading.surface` call:
+    """Shadow tests for the shading points of one :func:`core.render.shading.surface` call:
     ``occluded(rows, origins, vectors, tmax)`` -> (M,) blocked, ``rows`` into the
     points; straight (the intersector, bit for bit as before) where
     :func:`straight_enough` says so for ``footprint[rows]``, traced elsewhere."""

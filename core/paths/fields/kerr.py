@@ -322,7 +322,7 @@ class Kerr(Field):
     def rest_frame(self, q):
         """``(u, e)`` as :meth:`observer_frame`, of the observer *at rest* at scene points
         ``q``: the static observer where one exists (g_tt < 0), the ZAMO inside the
-        ergosphere (core.relativity: the frame of emitters and of mirrors at rest)."""
+        ergosphere (core.render.relativity: the frame of emitters and of mirrors at rest)."""
         q = np.atleast_2d(np.asarray(q, float))
         inside = ~(self.metric(q, physical=False)[:, 0, 0] < 0)
         u, e = np.zeros((len(q), 4)), np.zeros((len(q), 3, 4))
@@ -461,7 +461,7 @@ class Kerr(Field):
 
         ``observer``: None or "camera" (the field's observer, as above) or "rest" (the
         observer at rest at ``origins``: static, the ZAMO inside the ergosphere; the
-        observer of a mirror's reflected rays, core.relativity).
+        observer of a mirror's reflected rays, core.render.relativity).
 
         At spin 0 this is the Schwarzschild field's frequency_shift (static camera,
         g = sqrt(1 - r_g/r_e) / sqrt(1 - r_g/r_o), 1/sqrt(1 - r_g/r_o) for the sky)."""

@@ -25,9 +25,9 @@ shifted by (1/sqrt(1 - r_g/r_m)) (sqrt(1 - r_g/r_m)/sqrt(1 - r_g/r_o)), the sky'
 * Emitter geometries (``emitters``: geometry id -> an object with
   ``light(points, momenta, field=None, origins=None, observer_energy=None) -> (M,3)``):
   their rays show their own light, shifted by themselves from the observer's
-  -k . u (:meth:`AccretionDisk.light <core.disk.AccretionDisk.light>`).
+  -k . u (:meth:`AccretionDisk.light <core.render.disk.AccretionDisk.light>`).
 
-:func:`core.shading.radiance` calls this for every generation: the emitter geometries
+:func:`core.render.shading.radiance` calls this for every generation: the emitter geometries
 always, the sky's and surfaces' shift from the second generation on (the camera
 generation's is applied by the caller to the whole camera colour, as before:
 :meth:`Relativity.camera_shift`).
@@ -39,7 +39,7 @@ from typing import Optional
 
 import numpy as np
 
-from .result import Status
+from ..paths.result import Status
 
 #: the speed of light in m/s (exact, SI)
 SPEED_OF_LIGHT = 299792458.0
@@ -241,7 +241,7 @@ class Relativity:
         geom = np.asarray(result.hit.geometry)[rows]
         if self.shift and origins is None:
             raise ValueError("origins of the rays are needed to shift an emitter's light "
-                             "(pass origins= to core.shading.shade / radiance)")
+                             "(pass origins= to core.render.shading.shade / radiance)")
         o = None if origins is None else np.broadcast_to(
             np.asarray(origins, float), (len(result.status), 3))[rows]
         energy = None

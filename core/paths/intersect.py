@@ -201,7 +201,7 @@ class TriangleIntersector:
 class union:
     """The nearest hit of several intersectors over the same segments (``Hits.nearest``
     entry by entry), itself an intersector; e.g. the scene's Embree one and an accretion
-    disk's (``core.disk.AccretionDisk.intersector``). Their geometry ids must not clash.
+    disk's (``core.render.disk.AccretionDisk.intersector``). Their geometry ids must not clash.
     ``triangle_count``: the sum of the members' counts where all of them report one,
     else None (unknown, treated as "has geometry")."""
 

@@ -2,10 +2,10 @@
 
 A camera ray that ends on a metallic or transmissive surface spawns secondary rays at
 the hit point; they are traced by the *same* tracer (``core.trace`` or
-``core.orbital_plane.trace_plane``, with the camera rays' keyword options) through the
+``core.paths.orbital_plane.trace_plane``, with the camera rays' keyword options) through the
 *same* field and scene, so a mirror beside a black hole shows a lensed reflection and a
 glass sphere in a mirage refracts a bent sky. What they reach is shaded as a camera ray
-would be (:func:`core.shading.radiance`: surfaces, the world at infinity, black for a
+would be (:func:`core.render.shading.radiance`: surfaces, the world at infinity, black for a
 capture, the unfinished colours), recursively up to ``max_depth`` generations.
 
 The material model (Blender's Principled BSDF, reduced to what a ray tracer of this
@@ -15,11 +15,11 @@ kind traces; ``m`` = metallic, ``t`` = transmission, ``c`` = base colour or text
           + [m F_metal(c) + (1 - m) t F] G_r L_reflected
           + (1 - m) t (1 - F) c G_t L_refracted
 
-* ``L_diffuse``: the dielectric part of :mod:`core.shading` (Lambert lights, straight
+* ``L_diffuse``: the dielectric part of :mod:`core.render.shading` (Lambert lights, straight
   shadow rays, ambient world), with Principled's dielectric specular layer over it
-  where the material has one (:mod:`core.principled`: Specular IOR Level > 0); with
-  m = t = 0 a material looks exactly as :func:`core.shading.surface` shades it.
-  With ``diffuse_bounces`` or ``pixel_angle`` set, :mod:`core.indirect` adds diffuse
+  where the material has one (:mod:`core.render.principled`: Specular IOR Level > 0); with
+  m = t = 0 a material looks exactly as :func:`core.render.shading.surface` shades it.
+  With ``diffuse_bounces`` or ``pixel_angle`` set, :mod:`core.render.indirect` adds diffuse
   bounce rays (replacing the ambient world; under a specular layer they are dimmed as
   the base is) and bent shadow rays (:meth:`SecondaryRays.surface_indirect`).
 * ``F_metal``: Schlick's Fresnel with F0 = the base colour, white at grazing incidence
@@ -41,7 +41,7 @@ kind traces; ``m`` = metallic, ``t`` = transmission, ``c`` = base colour or text
 
 Every weight is <= 1 per channel and the weights of one hit sum to <= 1 when the base
 colour is <= 1: shading never creates energy. Secondary rays start
-:data:`core.shading.SHADOW_EPSILON` (relative) off the surface, on the side they
+:data:`core.render.shading.SHADOW_EPSILON` (relative) off the surface, on the side they
 leave to. A branch is traced only while the product of the weights along it (its
 throughput, largest channel) is above ``min_weight`` (default :data:`MIN_WEIGHT`,
 a step of an 8-bit display of a white sky); rays past ``max_depth``
@@ -53,7 +53,7 @@ Alpha (Principled Alpha < 1, or an Image Texture's alpha): as in Cycles the surf
 is alpha times the whole material plus 1 - alpha times a Transparent BSDF, whose ray
 goes on in the same direction from just past the surface, through the same field
 (:meth:`SecondaryRays.see_through`); up to ``transparent_depth`` surfaces per ray
-(default :data:`core.shading.TRANSPARENT_MAX_BOUNCES`, Cycles' Transparent bounces),
+(default :data:`core.render.shading.TRANSPARENT_MAX_BOUNCES`, Cycles' Transparent bounces),
 counted apart from ``max_depth`` (a reflection starts its own count).
 """
 from __future__ import annotations
@@ -64,18 +64,19 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from . import shading
+from ..paths.fields import flat
+from ..paths.intersect import RayIntersectors
+from ..paths.result import TraceResult
+from ..paths.tracer import Tracing
+from ..paths.tracer import trace as straight_trace
+from . import indirect, sampling, shading
+from .records import (DEFAULT_MAX_DEPTH, MAX_DEPTH_LIMIT, MIN_WEIGHT,  # noqa: F401
+                      TRANSPARENT_DEPTH_LIMIT, PathState, Transport)
+from .microfacet import (basis, dot, fresnel_dielectric, reflect, refract, sample_visible_normal,
+                         schlick, smith_lambda)
 
-#: generations of secondary rays after the camera ray (a glass sphere needs 2)
-DEFAULT_MAX_DEPTH = 4
 #: Spawned.kind of diffuse bounce rays (0 reflected, 1 refracted, 2 through alpha)
 BOUNCE_KIND = 3
-#: the most generations a SecondaryRays accepts
-MAX_DEPTH_LIMIT = 16
-#: the most alpha surfaces one ray may be continued through (``transparent_depth``)
-TRANSPARENT_DEPTH_LIMIT = 1024
-#: branches whose throughput (largest channel) falls below this are not traced
-MIN_WEIGHT = 1.0 / 256
 #: the specular layer's reflection is traced at a hit with probability
 #: min(1, A / COAT_SELECT) (A: the layer's albedo there, largest channel, times the
 #: dielectric weight), its weight divided by that probability (Russian roulette: the
@@ -87,128 +88,12 @@ COAT_DIMENSIONS = (1002, 1003, 1004)
 #: Specular Reflections of a new Blender scene: on, as Cycles traces the layer (the
 #: core's own SecondaryRays default stays off: the world's mean, as before)
 DEFAULT_COAT_REFLECTIONS = True
-#: ``_child`` branch of a layer reflection's stream (0, 1 reflected, refracted; 2 a
-#: diffuse bounce, core.indirect.BOUNCE_BRANCH)
+#: ``sampling.child`` branch of a layer reflection's stream (0, 1 reflected, refracted; 2 a
+#: diffuse bounce, core.render.indirect.BOUNCE_BRANCH)
 COAT_BRANCH = 4
-#: ``_child`` branch of the ray that goes on through an alpha surface (its own: the
+#: ``sampling.child`` branch of the ray that goes on through an alpha surface (its own: the
 #: bounce ray from the same hit must not share its stream)
 ALPHA_BRANCH = 5
-
-_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-_M1 = np.uint64(0xBF58476D1CE4E5B9)
-_M2 = np.uint64(0x94D049BB133111EB)
-
-
-def _mix(x) -> np.ndarray:
-    """The splitmix64 finaliser: a bijective scramble of uint64 values (vectorised)."""
-    x = np.asarray(x, np.uint64)
-    with np.errstate(over="ignore"):
-        x = (x ^ (x >> np.uint64(30))) * _M1
-        x = (x ^ (x >> np.uint64(27))) * _M2
-    return x ^ (x >> np.uint64(31))
-
-
-def _uniform(keys, dimension: int) -> np.ndarray:
-    """A uniform number in [0, 1) per key for the given dimension."""
-    with np.errstate(over="ignore"):
-        k = np.asarray(keys, np.uint64) + np.uint64(dimension + 1) * _M2
-    return (_mix(k) >> np.uint64(11)).astype(np.float64) * (1.0 / 2.0 ** 53)
-
-
-def _child(keys, branch: int) -> np.ndarray:
-    with np.errstate(over="ignore"):
-        return _mix(np.asarray(keys, np.uint64) + np.uint64(branch + 1) * _GOLDEN)
-
-
-def _dot(a, b) -> np.ndarray:
-    return np.einsum("ij,ij->i", a, b)
-
-
-# ---------------------------------------------------------------- optics, per ray
-
-def reflect(d, n) -> np.ndarray:
-    """Mirror directions ``d`` (N,3) about unit normals ``n`` (N,3)."""
-    d = np.asarray(d, float)
-    n = np.asarray(n, float)
-    return d - 2.0 * _dot(d, n)[:, None] * n
-
-
-def refract(d, n, eta):
-    """Snell's law: unit ``d`` crossing into a medium of relative index ``eta``
-    (far side over near side) through unit normals ``n`` facing the incoming side
-    (d . n < 0). Returns (unit refracted directions, total-internal-reflection mask);
-    the direction is meaningless where the mask is set."""
-    d = np.asarray(d, float)
-    n = np.asarray(n, float)
-    eta = np.broadcast_to(np.asarray(eta, float), (len(d),))
-    cos_i = np.clip(-_dot(d, n), 0.0, 1.0)
-    sin2_t = (1.0 - cos_i * cos_i) / (eta * eta)
-    tir = sin2_t > 1.0
-    cos_t = np.sqrt(np.maximum(1.0 - sin2_t, 0.0))
-    t = d / eta[:, None] + (cos_i / eta - cos_t)[:, None] * n
-    norm = np.linalg.norm(t, axis=1, keepdims=True)
-    return np.where(norm > 0, t / np.where(norm > 0, norm, 1.0), 0.0), tir
-
-
-def fresnel_dielectric(cos_i, eta) -> np.ndarray:
-    """Exact unpolarised Fresnel reflectance for the cosine of incidence ``cos_i`` and
-    relative index ``eta`` (far over near); 1 beyond the critical angle."""
-    c = np.clip(np.abs(np.asarray(cos_i, float)), 0.0, 1.0)
-    eta = np.broadcast_to(np.asarray(eta, float), c.shape)
-    g2 = eta * eta - 1.0 + c * c
-    g = np.sqrt(np.maximum(g2, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = (g - c) / (g + c)
-        b = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
-        f = 0.5 * a * a * (1.0 + b * b)
-    f = np.where(np.isfinite(f), f, 1.0)          # g = c = 0: grazing at eta = 1
-    return np.where(g2 < 0, 1.0, np.clip(f, 0.0, 1.0))
-
-
-def schlick(f0, cos_i) -> np.ndarray:
-    """Schlick's Fresnel (N,3) for reflectance ``f0`` (N,3) at normal incidence."""
-    c = np.clip(np.asarray(cos_i, float), 0.0, 1.0)[:, None]
-    return f0 + (1.0 - f0) * (1.0 - c) ** 5
-
-
-def smith_lambda(cos_theta, alpha) -> np.ndarray:
-    """GGX Smith Lambda for directions at ``cos_theta`` from the normal."""
-    c2 = np.clip(np.asarray(cos_theta, float) ** 2, 1e-12, 1.0)
-    return 0.5 * (np.sqrt(1.0 + alpha * alpha * (1.0 - c2) / c2) - 1.0)
-
-
-def basis(n):
-    """Two unit tangents (N,3) completing unit normals ``n`` to a right-handed frame."""
-    n = np.asarray(n, float)
-    helper = np.where((np.abs(n[:, 0]) > 0.9)[:, None], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0])
-    t = np.cross(helper, n)
-    t /= np.linalg.norm(t, axis=1, keepdims=True)
-    return t, np.cross(n, t)
-
-
-def sample_visible_normal(v_local, alpha, u1, u2) -> np.ndarray:
-    """GGX microfacet normals (N,3, local frame, z along the normal) drawn from the
-    distribution of normals visible from ``v_local`` (unit, z > 0), Heitz 2018."""
-    v = np.asarray(v_local, float)
-    alpha = np.broadcast_to(np.asarray(alpha, float), (len(v),))
-    vh = np.stack([alpha * v[:, 0], alpha * v[:, 1], v[:, 2]], axis=1)
-    vh /= np.linalg.norm(vh, axis=1, keepdims=True)
-    lensq = vh[:, 0] ** 2 + vh[:, 1] ** 2
-    inv = np.where(lensq > 0, 1.0 / np.sqrt(np.where(lensq > 0, lensq, 1.0)), 0.0)
-    t1 = np.where((lensq > 0)[:, None],
-                  np.stack([-vh[:, 1] * inv, vh[:, 0] * inv, np.zeros(len(v))], axis=1),
-                  [1.0, 0.0, 0.0])
-    t2 = np.cross(vh, t1)
-    r = np.sqrt(u1)
-    phi = 2.0 * np.pi * u2
-    p1 = r * np.cos(phi)
-    p2 = r * np.sin(phi)
-    s = 0.5 * (1.0 + vh[:, 2])
-    p2 = (1.0 - s) * np.sqrt(np.maximum(1.0 - p1 * p1, 0.0)) + s * p2
-    p3 = np.sqrt(np.maximum(1.0 - p1 * p1 - p2 * p2, 0.0))
-    nh = p1[:, None] * t1 + p2[:, None] * t2 + p3[:, None] * vh
-    ne = np.stack([alpha * nh[:, 0], alpha * nh[:, 1], np.maximum(nh[:, 2], 1e-12)], axis=1)
-    return ne / np.linalg.norm(ne, axis=1, keepdims=True)
 
 
 def outward(scene, hit) -> np.ndarray:
@@ -243,7 +128,7 @@ class Spawned:
     camera, ``keys`` (M,) their random streams, ``lobe`` (M,) the angular width (rad)
     of the lobe each ray was drawn from (1: a diffuse bounce's cosine lobe, alpha: the
     specular layer's GGX lobe, 0 or None: a mirror or refraction direction), which lets
-    :mod:`core.indirect`'s criterion leave a ray straight where the field bends it less
+    :mod:`core.render.indirect`'s criterion leave a ray straight where the field bends it less
     than its lobe's samples resolve."""
 
     parent: np.ndarray
@@ -265,82 +150,74 @@ class Spawned:
 
 class SecondaryRays:
     """Traces the reflections and refractions of metallic and transmissive materials
-    with ``trace(field, origins, directions, intersect=..., **trace_options)``, the
-    tracer of the camera rays (default ``core.trace``). ``intersect``: the scene for
-    secondary rays (default: the one :func:`core.shading.shade` is given for shadow
-    rays; never a camera's Clip Start). ``max_depth``: generations of secondary rays
-    (0: none); ``seed``: the random streams of rough surfaces; ``min_weight``: see the
-    module text; ``transparent_depth``: alpha surfaces one ray goes on through.
-    ``diffuse_bounces`` (None: the unoccluded ambient world of before, no bounce rays)
-    and ``pixel_angle`` (rad; None: straight shadow rays as before, else shadow and
-    bounce segments are bent where the field bends them by more than the pixel
-    footprint; ``bounds`` the (2,3) box of the scene, where straight segments end,
-    default the trace options'; ``samples`` per pixel, for the bounce criterion): see
-    :mod:`core.indirect`. Holds only what the render job holds (picklable when the
-    field is)."""
+    (and, with :attr:`active`, diffuse bounces and bent shadow rays) with ``tracing``,
+    the camera rays' :class:`core.paths.tracer.Tracing` (field, tracer, options).
 
-    def __init__(self, field, trace: Optional[Callable] = None, trace_options=None,
-                 intersect: Optional[Callable] = None, max_depth: int = DEFAULT_MAX_DEPTH,
-                 seed: int = 0, min_weight: float = MIN_WEIGHT,
-                 transparent_depth: int = shading.TRANSPARENT_MAX_BOUNCES,
-                 glossy: Optional[Callable] = None, transmission: Optional[Callable] = None,
-                 diffuse: Optional[Callable] = None, diffuse_bounces=None,
-                 pixel_angle=None, bounds=None, samples=1, coat_reflections: bool = False):
-        if trace is None:
-            from .tracer import trace
-        if not callable(trace):
-            raise ValueError("trace must be a tracer callable (field, origins, directions, "
-                             "intersect=..., **options) -> TraceResult")
+    ``scene``: what the secondary rays see, an intersector (every kind of ray the same
+    scene: the one :func:`core.render.shading.shade` is given for shadow rays, never a
+    camera's Clip Start) or a :class:`core.paths.intersect.RayIntersectors` (objects
+    hidden from some kinds of ray: its ``camera`` member for the continuation through
+    alpha surfaces, ``glossy``, ``transmission``, ``diffuse`` for each kind).
+    ``transport``: a :class:`core.render.records.Transport` (depth limits, bounces,
+    Specular Reflections). ``seed``: the random streams; ``pixel_angle`` (rad; None:
+    straight shadow rays, else shadow and bounce segments are bent where the field
+    bends them by more than the pixel footprint); ``bounds`` the (2,3) box of the scene,
+    where straight segments end, default the tracing options'; ``samples`` per pixel,
+    for the bounce criterion: see :mod:`core.render.indirect`. Holds only what the
+    render job holds (picklable when the field is)."""
+
+    def __init__(self, tracing: Tracing, scene=None, transport: Optional[Transport] = None,
+                 seed: int = 0, pixel_angle=None, bounds=None, samples=1):
+        if not isinstance(tracing, Tracing):
+            raise ValueError("tracing must be a core.paths.tracer.Tracing (field, tracer, "
+                             f"options), got {type(tracing).__name__}")
+        transport = Transport() if transport is None else transport
+        if not isinstance(transport, Transport):
+            raise ValueError("transport must be a core.render.records.Transport, got "
+                             f"{type(transport).__name__}")
+        if isinstance(scene, RayIntersectors):
+            intersect, glossy = scene.camera, scene.glossy
+            transmission, diffuse = scene.transmission, scene.diffuse
+        else:
+            intersect, glossy = scene, None
+            transmission = diffuse = None
         if intersect is not None and not callable(intersect):
             raise ValueError("intersect must be a callable (origins, vectors, tmax) -> Hits")
-        if isinstance(max_depth, bool) or not float(max_depth).is_integer() \
-                or not 0 <= max_depth <= MAX_DEPTH_LIMIT:
-            raise ValueError(f"max_depth must be an integer in [0, {MAX_DEPTH_LIMIT}], "
-                             f"got {max_depth!r}")
         if isinstance(seed, bool) or not float(seed).is_integer():
             raise ValueError(f"seed must be an integer, got {seed!r}")
-        if isinstance(transparent_depth, bool) or not float(transparent_depth).is_integer() \
-                or not 0 <= transparent_depth <= TRANSPARENT_DEPTH_LIMIT:
-            raise ValueError("transparent_depth must be an integer in "
-                             f"[0, {TRANSPARENT_DEPTH_LIMIT}], got {transparent_depth!r}")
-        self.transparent_depth = int(transparent_depth)
-        min_weight = float(min_weight)
-        if not 0.0 <= min_weight < 1.0:
-            raise ValueError(f"min_weight must be in [0, 1), got {min_weight!r}")
-        self.field = field
-        self.trace = trace
-        self.trace_options = dict(trace_options or {})
+        self.tracing = tracing
+        self.field = tracing.field
+        self.trace = tracing.trace
+        self.trace_options = dict(tracing.options)
         for name, it in (("glossy", glossy), ("transmission", transmission),
                          ("diffuse", diffuse)):
             if it is not None and not callable(it):
                 raise ValueError(f"{name} must be a callable (origins, vectors, tmax) -> Hits")
         self.intersect = intersect
-        # ray visibility (core.intersect.RayIntersectors): the scene reflected and
+        # ray visibility (core.paths.intersect.RayIntersectors): the scene reflected and
         # refracted rays see, None: ``intersect``'s; ``diffuse``: for a diffuse bounce
         self.glossy = glossy
         self.transmission = transmission
         self.diffuse = diffuse
-        self.max_depth = int(max_depth)
+        self.transport = transport
+        self.max_depth = transport.max_depth
+        self.transparent_depth = transport.transparent_depth
+        self.min_weight = transport.min_weight
+        self.diffuse_bounces = transport.diffuse_bounces
+        self.coat_reflections = transport.coat_reflections
         self.seed = int(seed)
-        self.min_weight = min_weight
-        from . import indirect
-        self.diffuse_bounces = indirect.check_bounces(diffuse_bounces)
         if pixel_angle is not None:
             pixel_angle = float(pixel_angle)
             if not (np.isfinite(pixel_angle) and pixel_angle > 0):
                 raise ValueError(f"pixel_angle must be a finite angle > 0 (rad), "
                                  f"got {pixel_angle!r}")
         self.pixel_angle = pixel_angle
-        self.bent_shadows = pixel_angle is not None and getattr(field, "name", "") != "flat"
+        self.bent_shadows = pixel_angle is not None and getattr(self.field, "name", "") != "flat"
         self.bounds = (self.trace_options.get("bounds") if bounds is None
                        else np.asarray(bounds, float).reshape(2, 3))
         if isinstance(samples, bool) or not float(samples).is_integer() or samples < 1:
             raise ValueError(f"samples must be an integer >= 1, got {samples!r}")
         self.samples = int(samples)
-        if not isinstance(coat_reflections, (bool, np.bool_)):
-            raise ValueError("coat_reflections must be True or False, got "
-                             f"{coat_reflections!r}")
-        self.coat_reflections = bool(coat_reflections)
 
     def traces_coat(self, scene) -> bool:
         """Whether the specular layer's reflection is traced in ``scene`` (asked for, and
@@ -356,15 +233,13 @@ class SecondaryRays:
         """(n,) uint64 random streams of rays ``first .. first + n - 1`` (the ray's
         index in its image, so every pixel sample has its own and slicing changes
         nothing)."""
-        base = _mix(np.uint64(self.seed % 2 ** 64) ^ _GOLDEN)
-        with np.errstate(over="ignore"):
-            return _mix(base + np.arange(first, first + n, dtype=np.uint64) * _GOLDEN)
+        return sampling.ray_keys(self.seed, n, first)
 
     # ------------------------------------------------------------------ spawning
     def spawn(self, points, directions, hit, scene, keys, surf=None,
               throughput=None) -> Spawned:
         """The reflected and refracted rays of the hits whose material needs them
-        (``surf``: their :func:`core.shading.surface`, computed when not given)."""
+        (``surf``: their :func:`core.render.shading.surface`, computed when not given)."""
         points = np.asarray(points, float).reshape(-1, 3)
         directions = np.asarray(directions, float).reshape(-1, 3)
         n_hits = len(points)
@@ -388,9 +263,9 @@ class SecondaryRays:
         v = -d
         ng = surf.geometric[rows]
         n = surf.normal[rows].copy()
-        back = _dot(v, n) <= 1e-9              # a smooth normal turned away: use the face's
+        back = dot(v, n) <= 1e-9              # a smooth normal turned away: use the face's
         n[back] = ng[back]
-        entering = _dot(outward(scene, hit.take(rows)), d) < 0
+        entering = dot(outward(scene, hit.take(rows)), d) < 0
         eta = np.where(entering, ior, 1.0 / ior)
         albedo = np.clip(surf.albedo[rows], 0.0, None)
 
@@ -399,25 +274,25 @@ class SecondaryRays:
         if len(rough):
             tx, ty = basis(n[rough])
             vr = v[rough]
-            v_local = np.stack([_dot(vr, tx), _dot(vr, ty), _dot(vr, n[rough])], axis=1)
-            u1 = _uniform(keys[rows[rough]], 0)
-            u2 = _uniform(keys[rows[rough]], 1)
+            v_local = np.stack([dot(vr, tx), dot(vr, ty), dot(vr, n[rough])], axis=1)
+            u1 = sampling.uniform(keys[rows[rough]], 0)
+            u2 = sampling.uniform(keys[rows[rough]], 1)
             hl = sample_visible_normal(v_local, alpha[rough], u1, u2)
             h[rough] = hl[:, :1] * tx + hl[:, 1:2] * ty + hl[:, 2:] * n[rough]
-        cos_vh = np.clip(_dot(v, h), 0.0, 1.0)
-        lam_v = smith_lambda(_dot(v, n), alpha)
+        cos_vh = np.clip(dot(v, h), 0.0, 1.0)
+        lam_v = smith_lambda(dot(v, n), alpha)
 
         r_dir = reflect(d, h)
-        g_r = np.where(alpha > 0, (1 + lam_v) / (1 + lam_v + smith_lambda(_dot(r_dir, n), alpha)),
+        g_r = np.where(alpha > 0, (1 + lam_v) / (1 + lam_v + smith_lambda(dot(r_dir, n), alpha)),
                        1.0)
         fresnel = fresnel_dielectric(cos_vh, eta)
         w_r = (m[:, None] * schlick(albedo, cos_vh)
-               + ((1 - m) * t * fresnel)[:, None]) * (g_r * (_dot(r_dir, ng) > 0))[:, None]
+               + ((1 - m) * t * fresnel)[:, None]) * (g_r * (dot(r_dir, ng) > 0))[:, None]
 
         t_dir, tir = refract(d, h, eta)
-        g_t = np.where(alpha > 0, (1 + lam_v) / (1 + lam_v + smith_lambda(_dot(t_dir, n), alpha)),
+        g_t = np.where(alpha > 0, (1 + lam_v) / (1 + lam_v + smith_lambda(dot(t_dir, n), alpha)),
                        1.0)
-        ok_t = ~tir & (_dot(t_dir, ng) < 0)
+        ok_t = ~tir & (dot(t_dir, ng) < 0)
         w_t = ((1 - m) * t * (1 - fresnel) * g_t * ok_t)[:, None] * albedo
 
         eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[rows]), axis=1))
@@ -432,8 +307,8 @@ class SecondaryRays:
                                                points[rows] - offset])[keep],
                        directions=np.concatenate([r_dir, t_dir])[keep],
                        weight=weight[keep], throughput=through[keep],
-                       keys=np.concatenate([_child(keys[rows], 0),
-                                            _child(keys[rows], 1)])[keep])
+                       keys=np.concatenate([sampling.child(keys[rows], 0),
+                                            sampling.child(keys[rows], 1)])[keep])
         return rays if coat is None else _join(rays, coat)
 
     def _coat_rays(self, points, surf, keys, throughput, metallic, transmission):
@@ -452,22 +327,22 @@ class SecondaryRays:
         if not len(cand):
             return None
         p = np.minimum(a[cand] / COAT_SELECT, 1.0)
-        pick = _uniform(keys[cand], COAT_DIMENSIONS[2]) < p
+        pick = sampling.uniform(keys[cand], COAT_DIMENSIONS[2]) < p
         cand, p = cand[pick], p[pick]
         if not len(cand):
             return None
         sub = layer.take(cand)              # every candidate has a layer (A > 0)
-        d, w = sub.sample(_uniform(keys[cand], COAT_DIMENSIONS[0]),
-                          _uniform(keys[cand], COAT_DIMENSIONS[1]))
+        d, w = sub.sample(sampling.uniform(keys[cand], COAT_DIMENSIONS[0]),
+                          sampling.uniform(keys[cand], COAT_DIMENSIONS[1]))
         ng = surf.geometric[cand]
-        w = w * ((dielectric[cand] / p) * (_dot(d, ng) > 0))[:, None]
+        w = w * ((dielectric[cand] / p) * (dot(d, ng) > 0))[:, None]
         eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[cand]), axis=1))
         through = throughput[cand] * np.max(w, axis=1)
         keep = through > self.min_weight
         return Spawned(parent=cand[keep], kind=np.zeros(int(keep.sum()), np.int8),
                        origins=(points[cand] + eps[:, None] * ng)[keep],
                        directions=d[keep], weight=w[keep], throughput=through[keep],
-                       keys=_child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep])
+                       keys=sampling.child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep])
 
     def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None,
                    offset=None):
@@ -478,17 +353,13 @@ class SecondaryRays:
         options = self.trace_options
         if offset is not None and getattr(self.trace, "accepts_path_offset", False):
             options = dict(options, path_offset=offset)
-        from . import indirect
         ok = (np.ones(len(rays.origins), bool) if getattr(self.field, "name", "") == "flat"
               else indirect.startable(self.field, rays.origins))
         if ok.all():
             return self.trace(self.field, rays.origins, rays.directions, intersect=scene,
                               **options)
         # a surface where no ray can start in the field (a medium's index undefined
-        # there): its rays go on straight, as the diffuse bounces' do (core.indirect)
-        from .fields import flat
-        from .result import TraceResult
-        from .tracer import trace as straight_trace
+        # there): its rays go on straight, as the diffuse bounces' do (core.render.indirect)
         result = TraceResult.empty(len(ok))
         bad = np.flatnonzero(~ok)
         indirect.merge_results(result, straight_trace(
@@ -531,10 +402,10 @@ class SecondaryRays:
         rays = self.spawn(points, directions, hit, scene, keys, surf, throughput)
         for tracer, group in self._by_visibility(rays):
             result = tracer.trace_rays(group, intersect)
-            light = shading.radiance(result, scene, intersect, shadows, tracer, group.keys,
-                                     depth + 1, throughput=group.throughput,
-                                     origins=group.origins, directions=group.directions,
-                                     observer_geometry=np.asarray(hit.geometry)[group.parent])
+            light = shading.radiance(result, scene, intersect, shadows, tracer, PathState(
+                keys=group.keys, depth=depth + 1, throughput=group.throughput,
+                origins=group.origins, directions=group.directions,
+                observer_geometry=np.asarray(hit.geometry)[group.parent]))
             np.add.at(colour, group.parent, group.weight * light)
         return colour
 
@@ -549,15 +420,18 @@ class SecondaryRays:
                 for tracer, idx in self._kind_groups(rays)]
 
     def see_through(self, rgb, rows, alpha, result, scene, intersect=None, shadows=True,
-                    keys=None, depth: int = 0, throughput=None, film=None,
-                    layer: int = 0, world_transparent: bool = True) -> None:
+                    path: Optional[PathState] = None, film=None,
+                    world_transparent: bool = True) -> None:
         """Mix the surfaces hit by ``rows`` of ``result`` with a Transparent BSDF, in
         place: ``rgb[rows] = alpha rgb[rows] + (1 - alpha) L`` where L is what the ray
         sees when it goes on straight (same direction, from just past the surface, the
-        same tracer and field), shaded by :func:`core.shading.radiance` at ``layer + 1``.
+        same tracer and field), shaded by :func:`core.render.shading.radiance` one alpha
+        layer further along ``path`` (a :class:`core.render.records.PathState`).
         Rows past ``transparent_depth`` layers, or whose throughput falls below
         ``min_weight``, add nothing behind. ``film`` (see ``radiance``): its ``rows``
         become (1 - alpha) times the continued rays' own."""
+        path = PathState() if path is None else path
+        keys, depth, throughput, layer = path.keys, path.depth, path.throughput, path.layer
         rows = np.asarray(rows, np.int64)
         alpha = np.asarray(alpha, float)
         rgb[rows] *= alpha[:, None]
@@ -576,19 +450,19 @@ class SecondaryRays:
         points = np.asarray(result.position, float).reshape(-1, 3)[r]
         d = np.asarray(result.direction, float).reshape(-1, 3)[r]
         d = d / np.linalg.norm(d, axis=1, keepdims=True)
-        geometric, _ = shading._normals(scene, hits, np.asarray(hits.primitive, np.int64), d)
+        geometric, _ = shading.surface_normals(scene, hits, np.asarray(hits.primitive, np.int64), d)
         eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
         rays = Spawned(parent=r, kind=np.full(len(r), 2, np.int8),
                        origins=points - eps[:, None] * geometric, directions=d,
                        weight=np.repeat(weight[:, None], 3, axis=1),
-                       throughput=through[go], keys=_child(keys[r], ALPHA_BRANCH))
+                       throughput=through[go], keys=sampling.child(keys[r], ALPHA_BRANCH))
         traced = self.trace_rays(rays, intersect)
         behind = None if film is None else np.zeros(len(r))
-        light = shading.radiance(traced, scene, intersect, shadows, self, rays.keys, depth,
-                                 throughput=rays.throughput, film=behind, layer=layer + 1,
-                                 world_transparent=world_transparent,
-                                 origins=rays.origins, directions=rays.directions,
-                                 observer_geometry=np.asarray(hits.geometry))
+        light = shading.radiance(traced, scene, intersect, shadows, self, PathState(
+            keys=rays.keys, depth=depth, layer=layer + 1, throughput=rays.throughput,
+            origins=rays.origins, directions=rays.directions,
+            observer_geometry=np.asarray(hits.geometry)), film=behind,
+            world_transparent=world_transparent)
         rgb[r] += rays.weight * light
         if film is not None:
             film[r] = weight * behind
@@ -597,14 +471,12 @@ class SecondaryRays:
     def surface_indirect(self, points, directions, hit, scene, intersect, shadows, keys,
                          depth=0, throughput=None, diffuse_depth=None,
                          distance=None) -> np.ndarray:
-        """:meth:`surface` with diffuse bounces and bent shadows (:mod:`core.indirect`):
+        """:meth:`surface` with diffuse bounces and bent shadows (:mod:`core.render.indirect`):
         ``diffuse_depth`` (N,) the diffuse bounces before each hit (default 0; a hit
         past ``diffuse_bounces`` adds only its emission), ``distance`` (N,) the path
         length from the camera (the pixel footprint of the straight criterion).
         Reflected, refracted and bounce rays of one generation share one tracer call
         (bounce rays the straight criterion passes go to Embree alone)."""
-        from . import indirect
-        from .result import TraceResult
         n = len(points)
         keys = np.asarray(keys, np.uint64).reshape(-1)
         dd = (np.zeros(n, np.int64) if diffuse_depth is None
@@ -648,24 +520,24 @@ class SecondaryRays:
             parts.append((rays, dd[rays.parent], False))
         if bounces is not None:
             w = np.clip(surf.albedo, 0.0, None) * diffuse_w[:, None]
-            if surf.base is not None:         # under a specular layer (core.principled)
+            if surf.base is not None:         # under a specular layer (core.render.principled)
                 w = w * surf.base[:, None]
             th = through[rows] * np.max(w, axis=1)
             b = np.flatnonzero(th > self.min_weight)
             if len(b):
                 r = rows[b]
                 d = indirect.cosine_directions(
-                    surf.normal[b], _uniform(keys[r], indirect.BOUNCE_DIMENSIONS[0]),
-                    _uniform(keys[r], indirect.BOUNCE_DIMENSIONS[1]))
+                    surf.normal[b], sampling.uniform(keys[r], indirect.BOUNCE_DIMENSIONS[0]),
+                    sampling.uniform(keys[r], indirect.BOUNCE_DIMENSIONS[1]))
                 ng = surf.geometric[b]
                 eps = shading.SHADOW_EPSILON * (1.0 + np.max(np.abs(points[r]), axis=1))
                 rays = Spawned(parent=r, kind=np.full(len(r), BOUNCE_KIND, np.int8),
                                origins=points[r] + eps[:, None] * ng, directions=d,
-                               weight=w[b] * ((_dot(d, ng) > 0) if surf.smooth is None else
-                                              (_dot(d, ng) > 0) * shading.bump_shadowing(
+                               weight=w[b] * ((dot(d, ng) > 0) if surf.smooth is None else
+                                              (dot(d, ng) > 0) * shading.bump_shadowing(
                                                   surf.smooth[b], surf.normal[b], d)
                                               )[:, None], throughput=th[b],
-                               keys=_child(keys[r], indirect.BOUNCE_BRANCH),
+                               keys=sampling.child(keys[r], indirect.BOUNCE_BRANCH),
                                lobe=np.ones(len(r)))
                 parts.append((rays, dd[r] + 1, True))
         if not parts:
@@ -678,8 +550,6 @@ class SecondaryRays:
         traced = np.ones(len(rays), bool)
         result = TraceResult.empty(len(rays))
         if bounce.any() and getattr(self.field, "name", "") != "flat":
-            from .fields import flat
-            from .tracer import trace as straight_trace
             for tracer, idx in groups:    # straight where allowed, in the scene it sees
                 bi = idx[bounce[idx]]
                 if not len(bi):
@@ -714,13 +584,11 @@ class SecondaryRays:
         for tracer, idx in groups:
             part = result if len(idx) == len(rays) else _take_result(
                 result, np.isin(np.arange(len(rays)), idx))
-            light = shading.radiance(part, scene, intersect, shadows, tracer, rays.keys[idx],
-                                     depth + 1, throughput=rays.throughput[idx],
-                                     diffuse_depth=child_dd[idx],
-                                     distance=dist[rays.parent[idx]],
-                                     origins=rays.origins[idx],
-                                     directions=rays.directions[idx],
-                                     observer_geometry=geometry[rays.parent[idx]])
+            light = shading.radiance(part, scene, intersect, shadows, tracer, PathState(
+                keys=rays.keys[idx], depth=depth + 1, throughput=rays.throughput[idx],
+                diffuse_depth=child_dd[idx], distance=dist[rays.parent[idx]],
+                origins=rays.origins[idx], directions=rays.directions[idx],
+                observer_geometry=geometry[rays.parent[idx]]))
             np.add.at(colour, rays.parent[idx], rays.weight[idx] * light)
         return colour
 
@@ -752,7 +620,7 @@ def _take(rays: Spawned, sel) -> Spawned:
 
 
 def _take_surface(surf, idx):
-    """The rows ``idx`` of a :class:`core.shading.Surface`."""
+    """The rows ``idx`` of a :class:`core.render.shading.Surface`."""
     return shading.Surface(*(getattr(surf, f)[idx] for f in
                              ("diffuse", "emission", "albedo", "geometric", "normal",
                               "material")),
@@ -772,7 +640,6 @@ def _join(*parts) -> "Spawned":
 
 def _take_result(res, mask):
     """The rows ``mask`` of a TraceResult."""
-    from .result import TraceResult
     return TraceResult(res.position[mask], res.direction[mask], res.momentum[mask],
                        res.status[mask], res.steps[mask], res.hit.take(np.flatnonzero(mask)),
                        res.hamiltonian_error[mask], res.path_length[mask])

@@ -10,7 +10,7 @@ render of a Blender scene looks familiar:
   unoccluded world ambient term (albedo times the world's mean radiance), plus the
   material's emission. Materials with a Specular IOR Level > 0 (Blender's default
   0.5) add Principled's dielectric specular layer over that diffuse base
-  (:mod:`core.principled`: the GGX highlight of every light sample, the world's mean
+  (:mod:`core.render.principled`: the GGX highlight of every light sample, the world's mean
   in it, and the base dimmed by the layer's albedo, as Cycles does).
 * ESCAPED: the world along ``result.direction``, which for an escaped ray is the
   asymptotic direction at infinity (a black hole bends the whole sky).
@@ -55,11 +55,11 @@ node: tangent space with the mesh's MikkTSpace tangents, or world space) replace
 shading normal the lights' cosines and the specular layers use (the geometric normal
 still places the shadow rays); ``alpha`` < 1 (Principled Alpha, or an Image Texture's
 alpha) mixes the surface with a Transparent BSDF as Cycles does: the ray goes on
-straight through it (:meth:`core.secondary.SecondaryRays.see_through`) and shadow rays
+straight through it (:meth:`core.render.secondary.SecondaryRays.see_through`) and shadow rays
 see a transmittance 1 - alpha (:func:`shadow_transmittance`).
 
 Shadow rays are straight segments from the hit point to the lamp here; where the
-field bends a segment by more than the pixel footprint, :mod:`core.indirect` (through
+field bends a segment by more than the pixel footprint, :mod:`core.render.indirect` (through
 ``surface(occluded=)``) traces it instead, and its diffuse bounces replace the
 unoccluded ambient term with the world each bounce ray sees (``ambient=False``).
 
@@ -74,7 +74,10 @@ from typing import Callable, List, Optional
 
 import numpy as np
 
-from .result import Status
+from ..paths.result import Status
+from . import sampling
+from .records import TRANSPARENT_MAX_BOUNCES, PathState
+from .microfacet import basis
 
 HIT, ESCAPED, CAPTURED, MAX_STEPS, FAILED = (Status.HIT, Status.ESCAPED, Status.CAPTURED,
                                              Status.MAX_STEPS, Status.FAILED)
@@ -89,9 +92,6 @@ NORMAL_MAP_SPACES = ("TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WO
 #: colour into a float (Rec. 709 luminance of scene-linear RGB), or its Alpha
 BUMP_CHANNELS = ("LUMINANCE", "ALPHA")
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-#: surfaces a ray (camera or shadow) passes through before it stops: Cycles' default
-#: Light Paths > Max Bounces > Transparent
-TRANSPARENT_MAX_BOUNCES = 8
 INTERPOLATIONS = ("Linear", "Closest")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 
@@ -130,7 +130,7 @@ def _fraction(value, name: str, low: float = 0.0, high: float = 1.0) -> float:
 @dataclass
 class Material:
     """Principled-like material: base colour or texture, emission (colour * strength),
-    and the specular layers :mod:`core.secondary` traces: ``metallic`` (a mirror tinted
+    and the specular layers :mod:`core.render.secondary` traces: ``metallic`` (a mirror tinted
     by the base colour), ``transmission`` (glass of index ``ior``, tinted by the base
     colour), both blurred by ``roughness`` (GGX, alpha = roughness^2). With metallic 0
     and transmission 0 (the defaults) a material is the diffuse one of before: base
@@ -162,7 +162,7 @@ class Material:
     bump_distance: float = 1.0
     bump_invert: bool = False
     bump_interpolation: str = "Linear"
-    #: Principled's dielectric specular layer (core.principled): 0 (the default here,
+    #: Principled's dielectric specular layer (core.render.principled): 0 (the default here,
     #: and what every material was before) is no layer; Blender's default is 0.5,
     #: which bridge.scene_export passes on
     specular_ior_level: float = 0.0                # [0, 1000]
@@ -226,7 +226,7 @@ class Material:
     @property
     def coat(self) -> bool:
         """Whether it has Principled's dielectric specular layer over the diffuse base
-        (core.principled: the layer's index is not 1; metallic or transmission 1 leave
+        (core.render.principled: the layer's index is not 1; metallic or transmission 1 leave
         no base for it)."""
         if self.metallic >= 1 or self.transmission >= 1 or self.specular_ior_level <= 0:
             return False
@@ -389,7 +389,7 @@ class ShadingScene:
     #: (G,3,3) per mesh instance (``Hits.geometry``): object -> world for normals (the
     #: inverse transpose), for Object-space normal maps
     object_normal_matrices: Optional[np.ndarray] = None
-    #: a core.relativity.Relativity (emitter geometries, frequency shifts of secondary
+    #: a core.render.relativity.Relativity (emitter geometries, frequency shifts of secondary
     #: rays, moving surfaces), or None: every surface at rest, nothing shifted here
     relativity: Optional[object] = None
     #: (T,) bool: triangles of Holdout objects (Cycles' Object > Visibility > Holdout, or
@@ -407,7 +407,7 @@ class ShadingScene:
 
     @property
     def specular(self) -> bool:
-        """Whether any material needs secondary rays (:mod:`core.secondary`)."""
+        """Whether any material needs secondary rays (:mod:`core.render.secondary`)."""
         return any(m.specular for m in self.materials)
 
     @property
@@ -537,7 +537,7 @@ def _albedo(scene: ShadingScene, primitive, u, v) -> tuple:
     return albedo, emission
 
 
-def _normals(scene: ShadingScene, hit, primitive, directions) -> tuple:
+def surface_normals(scene: ShadingScene, hit, primitive, directions) -> tuple:
     """Unit (geometric, shading) normals on the side the ray arrives from.
 
     Surfaces are two-sided. The geometric normal places shadow-ray origins (a smooth
@@ -610,15 +610,13 @@ def _point_keys(points) -> np.ndarray:
     """(N,) uint64 random streams from the points' float64 bits: the streams of shading
     points whose caller passes no ``keys`` (the same point always gets the same one,
     however the rays are sliced)."""
-    from .secondary import _mix
     bits = np.ascontiguousarray(points, np.float64).reshape(-1, 3).view(np.uint64)
-    return _mix(_mix(_mix(bits[:, 0]) ^ bits[:, 1]) ^ bits[:, 2])
+    return sampling.mix(sampling.mix(sampling.mix(bits[:, 0]) ^ bits[:, 1]) ^ bits[:, 2])
 
 
 def _cone_directions(axis, one_minus_cos, u1, u2):
     """Unit directions (N,3) uniform in solid angle within cones about unit ``axis``
     (N,3) of half-angle with 1 - cos = ``one_minus_cos`` (N,); also their cosines."""
-    from .secondary import basis
     cos_t = 1.0 - u1 * one_minus_cos
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
     phi = 2.0 * np.pi * u2
@@ -946,14 +944,14 @@ class Surface:
     """What shading found at N hit points (all (N,3) unless noted): ``diffuse`` is the
     reflected direct + ambient light of the dielectric part of the material (the
     diffuse base and, where the material has one, the specular layer over it, see
-    :mod:`core.principled`; no emission), ``geometric``
+    :mod:`core.render.principled`; no emission), ``geometric``
     and ``normal`` the unit geometric and shading normals on the side the ray arrives
     from, ``material`` (N,) the index into ``ShadingScene.materials``, ``base`` (N,) the
     weight the specular layer leaves the diffuse base (None: no layer, 1), which the
     diffuse bounce light under the layer takes too, ``smooth`` the shading normals before
     a normal map turned them (None: no map changed any), for :func:`bump_shadowing`,
-    ``coat`` the specular layer itself (:class:`core.principled.Layer`), whose
-    reflection :mod:`core.secondary` traces when asked to."""
+    ``coat`` the specular layer itself (:class:`core.render.principled.Layer`), whose
+    reflection :mod:`core.render.secondary` traces when asked to."""
 
     diffuse: np.ndarray
     emission: np.ndarray
@@ -963,7 +961,7 @@ class Surface:
     material: np.ndarray
     base: Optional[np.ndarray] = None
     smooth: Optional[np.ndarray] = None
-    coat: object = None           # the specular layer (core.principled.Layer), or None
+    coat: object = None           # the specular layer (core.render.principled.Layer), or None
 
 
 def material_index(scene: ShadingScene, primitive) -> np.ndarray:
@@ -1081,15 +1079,15 @@ def surface(points, directions, hit, scene: ShadingScene,
             keys=None, ambient: bool = True, occluded: Optional[Callable] = None,
             coat_world: bool = True) -> Surface:
     """The diffuse layer at hit points: direct light + ambient, plus emission, albedo and
-    normals (what :mod:`core.secondary` mixes with the specular layers).
+    normals (what :mod:`core.render.secondary` mixes with the specular layers).
 
     Lights with a size (:attr:`Light.sampled`) are sampled once per point from the
     point's random stream ``keys`` (N,) uint64 (the camera ray's, so the pixel samples
     average the penumbra; default: from the points' coordinates), dimensions
     ``2 + 2 k`` and ``3 + 2 k`` for the k-th light (0 and 1 are the rough surfaces').
     ``ambient`` False leaves out the unoccluded world term (diffuse bounces see the
-    world instead, ``core.indirect``); ``occluded(rows, origins, vectors, tmax)`` ->
-    blocked replaces the straight shadow test (``core.indirect.BentShadows``).
+    world instead, ``core.render.indirect``); ``occluded(rows, origins, vectors, tmax)`` ->
+    blocked replaces the straight shadow test (``core.render.indirect.BentShadows``).
     ``coat_world`` False (or False at the rows of an (N,) mask) leaves out the world's
     mean radiance in the specular layer (its reflection is traced instead:
     ``SecondaryRays(coat_reflections=True)``)."""
@@ -1099,7 +1097,7 @@ def surface(points, directions, hit, scene: ShadingScene,
     u = np.asarray(hit.u, dtype=np.float64)
     v = np.asarray(hit.v, dtype=np.float64)
     albedo, emission = _albedo(scene, primitive, u, v)
-    geometric, smooth = _normals(scene, hit, primitive, directions)
+    geometric, smooth = surface_normals(scene, hit, primitive, directions)
     normals = _bumped(scene, hit, primitive,
                       _normal_mapped(scene, hit, primitive, directions, smooth))
     bumped = None if normals is smooth else np.flatnonzero(np.any(normals != smooth, axis=1))
@@ -1117,12 +1115,11 @@ def surface(points, directions, hit, scene: ShadingScene,
     for k, light in enumerate(scene.lights):
         if light.sampled:
             if stream is None:
-                from .secondary import _uniform
                 stream = (_point_keys(points) if keys is None
                           else np.asarray(keys, np.uint64).reshape(-1))
             e, vectors, tmax = light_sample(light, points, origins, normals,
-                                            _uniform(stream, 2 + 2 * k),
-                                            _uniform(stream, 3 + 2 * k))
+                                            sampling.uniform(stream, 2 + 2 * k),
+                                            sampling.uniform(stream, 3 + 2 * k))
         else:
             e, vectors, tmax = _light_irradiance(light, points, normals)
         lit = np.any(e > 0, axis=1)
@@ -1158,7 +1155,7 @@ def surface(points, directions, hit, scene: ShadingScene,
     if ambient:
         direct = direct + albedo * world_mean
     base = None
-    if coat is not None:       # the specular layer over the diffuse base (core.principled)
+    if coat is not None:       # the specular layer over the diffuse base (core.render.principled)
         if isinstance(coat_world, (bool, np.bool_)):
             coat_mean = world_mean if coat_world else 0.0
         else:
@@ -1216,9 +1213,9 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     directly or straight through alpha surfaces, is left out and alpha is 1 minus that
     fraction (premultiplied colours, as Blender's Combined pass).
 
-    ``intersect`` (the scene's intersector, see core.intersect) is used for the
+    ``intersect`` (the scene's intersector, see core.paths.intersect) is used for the
     shadow rays; pass None or ``shadows=False`` to skip them. ``secondary``: a
-    :class:`core.secondary.SecondaryRays` that traces the reflected and refracted rays
+    :class:`core.render.secondary.SecondaryRays` that traces the reflected and refracted rays
     of metallic and transmissive materials (None: every surface is diffuse, as when no
     material is metallic or transmissive); ``keys`` (N,) uint64 seed its random numbers
     per ray (default: the ray's index; see ``SecondaryRays.keys``). ``origins``,
@@ -1228,9 +1225,9 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     """
     film = (np.zeros(len(np.asarray(result.status).reshape(-1)))
             if film_transparent or scene.holdout else None)
-    rgb = radiance(result, scene, intersect, shadows, secondary, keys, depth=0, film=film,
-                   world_transparent=bool(film_transparent),
-                   origins=origins, directions=directions)
+    rgb = radiance(result, scene, intersect, shadows, secondary,
+                   PathState(keys=keys, origins=origins, directions=directions), film=film,
+                   world_transparent=bool(film_transparent))
     out = np.ones((len(rgb), 4), dtype=np.float32)
     out[:, :3] = rgb
     if film is not None:
@@ -1239,14 +1236,14 @@ def shade(result, scene: ShadingScene, intersect: Optional[Callable] = None,
 
 
 def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
-             shadows: bool = True, secondary=None, keys=None, depth: int = 0,
-             throughput=None, film=None, layer: int = 0, origins=None, directions=None,
-             observer_geometry=None, diffuse_depth=None, distance=None,
-             world_transparent: bool = True) -> np.ndarray:
-    """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows;
-    ``depth`` counts the reflections and refractions before this ray, ``throughput``
-    (N,) the weight they left it, see :mod:`core.secondary`). Alpha surfaces are seen
-    through with ``secondary`` (:meth:`core.secondary.SecondaryRays.see_through`;
+             shadows: bool = True, secondary=None, path: Optional[PathState] = None,
+             film=None, world_transparent: bool = True) -> np.ndarray:
+    """(N,3) float64 radiance arriving along each traced ray (what :func:`shade` shows).
+    ``path``: a :class:`core.render.records.PathState`, where these rays stand on their
+    paths (default: camera rays); its ``depth`` counts the reflections and refractions
+    before this ray, ``throughput`` (N,) the weight they left it, see
+    :mod:`core.render.secondary`. Alpha surfaces are seen
+    through with ``secondary`` (:meth:`core.render.secondary.SecondaryRays.see_through`;
     without it every surface is opaque); ``layer`` counts the ones this ray already
     passed. ``film`` (N,) float64, when given, receives the fraction of each ray that is
     transparent in the image: what reaches a holdout surface (``scene.triangle_holdout``)
@@ -1255,7 +1252,7 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     shade as their material, as in Cycles: only camera rays and their continuations
     through alpha surfaces carry a film.)
 
-    With ``scene.relativity`` (a :class:`core.relativity.Relativity`) every generation
+    With ``scene.relativity`` (a :class:`core.render.relativity.Relativity`) every generation
     draws the rays that end on an emitter geometry (the accretion disk) as that
     emitter's light, seen by the ray's observer, and every ray but the camera's own
     (``depth`` or ``layer`` > 0) has its sky and surfaces shifted by g relative to the
@@ -1265,7 +1262,9 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
     g's of observers at rest chain). Without it: as before, bit for bit.
 
     ``diffuse_depth`` (N,) the diffuse bounces before this ray and ``distance`` (N,) the
-    path length from the camera to its origin (:mod:`core.indirect`)."""
+    path length from the camera to its origin (:mod:`core.render.indirect`)."""
+    path = PathState() if path is None else path
+    keys, depth, throughput = path.keys, path.depth, path.throughput
     status = np.asarray(result.status).reshape(-1)
     n = len(status)
     rgb = np.zeros((n, 3))
@@ -1295,11 +1294,11 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
             extra = {}
             if getattr(secondary, "active", False):
                 travelled = np.asarray(result.path_length, float).reshape(-1)[hit_rows]
-                if distance is not None:
-                    travelled = travelled + np.asarray(distance, float)[hit_rows]
+                if path.distance is not None:
+                    travelled = travelled + np.asarray(path.distance, float)[hit_rows]
                 extra = {"distance": travelled, "diffuse_depth":
-                         None if diffuse_depth is None else
-                         np.asarray(diffuse_depth, np.int64)[hit_rows]}
+                         None if path.diffuse_depth is None else
+                         np.asarray(path.diffuse_depth, np.int64)[hit_rows]}
             rgb[hit_rows] = secondary.surface(
                 position, direction[hit_rows], hits, scene, intersect, shadows,
                 ray_keys[hit_rows], depth,
@@ -1312,7 +1311,7 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
                                        else np.asarray(keys, np.uint64)[hit_rows])
     if see is not None:
         secondary.see_through(rgb, see[0], see[1], result, scene, intersect, shadows,
-                              keys, depth, throughput, film, layer, world_transparent)
+                              path, film, world_transparent)
 
     sky_rows = np.nonzero((status != HIT) & (status != CAPTURED)
                           & (status != MAX_STEPS) & (status != FAILED))[0]
@@ -1322,17 +1321,18 @@ def radiance(result, scene: ShadingScene, intersect: Optional[Callable] = None,
             rgb[sky_rows] = 0.0
             film[sky_rows] = 1.0
     if rel is not None:
-        camera = depth == 0 and layer == 0
+        camera = path.camera
+        origins, directions = path.origins, path.directions
         if not camera and rel.shift:
             if origins is None:
                 raise ValueError("radiance needs the rays' origins and directions to shift "
                                  "secondary rays (scene.relativity is set)")
-            g = rel.shift_from(origins, directions, result, observer_geometry)
+            g = rel.shift_from(origins, directions, result, path.observer_geometry)
             rgb = shift_colour(rgb, g)
         emit_rows = np.nonzero(on_emitter)[0]
         if len(emit_rows):
             rgb[emit_rows] = rel.emitter_light(result, emit_rows, origins, directions,
-                                               observer_geometry, camera=camera)
+                                               path.observer_geometry, camera=camera)
     for code, colour in UNFINISHED_COLOURS.items():
         rgb[status == code] = colour
     return rgb

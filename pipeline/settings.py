@@ -17,7 +17,7 @@ import os
 import numpy as np
 
 from .. import core
-from ..core import indirect as core_indirect
+from ..core.render import indirect as core_indirect
 
 #: Largest image side the operator accepts (Blender itself allows 65536).
 MAX_RESOLUTION = 16384
@@ -83,7 +83,7 @@ class SettingsError(ValueError):
 
 
 #: Numeric settings checked here, as the UI labels them: key -> (label, low, high, unit).
-#: (Physical profile parameters are checked by core.profiles, which names them.)
+#: (Physical profile parameters are checked by core.paths.profiles, which names them.)
 LIMITS = {
     "bh_radius": ("Black hole radius r_g", 0.0, None, " scene units"),
     "step": ("Step", 0.0, None, " (0 = automatic)"),
@@ -147,7 +147,7 @@ def spin_axis(matrix_world) -> tuple:
 def expression_error(text: str) -> str:
     """Why ``text`` is not a usable refractive-index expression ("" when it is)."""
     try:
-        core.profiles.expression(text)
+        core.paths.profiles.expression(text)
     except ValueError as exc:        # core.ExpressionError is a ValueError
         return str(exc)
     return ""
@@ -189,7 +189,7 @@ def build_field(settings: dict, camera_height: float | None = None):
 
 
 def build_profile(settings: dict, camera_height: float | None = None):
-    """The ``core.profiles`` refractive-index profile of a MEDIUM setting."""
+    """The ``core.paths.profiles`` refractive-index profile of a MEDIUM setting."""
     kind = _choice(settings, "profile", "profile", ("HEAT_SHIMMER", "PAPER_MIRAGE", "EXPRESSION"),
                    "HEAT_SHIMMER")
     ground_z = _float(settings, "ground_z", 0.0)
@@ -201,7 +201,7 @@ def build_profile(settings: dict, camera_height: float | None = None):
             raise SettingsError(f"Wind must be two numbers (m/s), got {wind!r}") from None
         if len(wind) != 2 or not all(math.isfinite(w) for w in wind):
             raise SettingsError(f"Wind must be two finite numbers (m/s), got {wind!r}")
-        return core.profiles.heat_shimmer(
+        return core.paths.profiles.heat_shimmer(
             ground_celsius=_float(settings, "ground_celsius"),
             air_celsius=_float(settings, "air_celsius"),
             layer_height=_float(settings, "layer_height"),
@@ -219,24 +219,24 @@ def build_profile(settings: dict, camera_height: float | None = None):
                 raise SettingsError("Paper mirage: the camera must be above Ground Z "
                                     "(or set Camera Height)")
             height = float(camera_height)
-        return core.profiles.paper_mirage(camera_height=height, ground_z=ground_z)
+        return core.paths.profiles.paper_mirage(camera_height=height, ground_z=ground_z)
     message = expression_error(settings.get("expression", ""))
     if message:
         raise SettingsError("Invalid refractive-index " + message)
-    return core.profiles.expression(settings["expression"])
+    return core.paths.profiles.expression(settings["expression"])
 
 
 def method_name(settings: dict, field=None) -> str:
-    """The ``core.integrators`` method of the Integrator setting ("AUTO": the field's
+    """The ``core.paths.integrators`` method of the Integrator setting ("AUTO": the field's
     ``preferred_method``, yoshida4 without a field)."""
     identifier = settings.get("integrator", "AUTO")
-    if identifier == core.integrators.AUTOMATIC[0]:
+    if identifier == core.paths.integrators.AUTOMATIC[0]:
         return field.preferred_method if field is not None else "yoshida4"
     try:
-        return core.integrators.from_identifier(identifier).name
+        return core.paths.integrators.from_identifier(identifier).name
     except ValueError:
         raise SettingsError("Unknown integrator {!r}: choose one of {}".format(
-            settings.get("integrator"), ", ".join(i[0] for i in core.integrators.enum_items(
+            settings.get("integrator"), ", ".join(i[0] for i in core.paths.integrators.enum_items(
                 automatic=True)))) from None
 
 
@@ -252,7 +252,7 @@ def trace_options(settings: dict, field=None) -> dict:
 
 
 def diffuse_bounces(settings: dict) -> int | None:
-    """The Diffuse Bounces setting (``core.indirect``; default
+    """The Diffuse Bounces setting (``core.render.indirect``; default
     ``core_indirect.DEFAULT_DIFFUSE_BOUNCES``), checked: an integer in [0, 16]; None
     while Indirect Light is off (the unoccluded ambient world, no bounce rays)."""
     raw = settings.get("diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
@@ -286,20 +286,20 @@ def padded_bounds(triangles, pad_fraction=1e-3):
 
 class RenderPlan:
     """What a render needs from the settings, validated once: the field, the tracer
-    (``core.trace``, or ``core.orbital_plane.trace_plane`` for a black hole), its keyword
+    (``core.trace``, or ``core.paths.orbital_plane.trace_plane`` for a black hole), its keyword
     options, samples, seed, and one warning per setting that does not apply."""
 
     def __init__(self, field, options, samples, seed, trace=None, warnings=(), disk=None):
         self.field, self.options, self.samples, self.seed = field, options, samples, seed
         self.trace = core.trace if trace is None else trace
         self.warnings = list(warnings)
-        self.disk = disk            # a core.disk.AccretionDisk, or None
+        self.disk = disk            # a core.render.disk.AccretionDisk, or None
         self.moving_emitters = False   # Emitter Velocity: Object Motion, and it applies
         self.light_speed = None        # c in scene units per second (moving emitters)
 
     @property
     def orbital_plane(self) -> bool:
-        return self.trace is core.orbital_plane.trace_plane
+        return self.trace is core.paths.orbital_plane.trace_plane
 
 
 def plan_render(settings: dict, resolution=None, camera_location=None,
@@ -317,7 +317,7 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
 
 
 #: physical light speed, m/s
-SPEED_OF_LIGHT = core.relativity.SPEED_OF_LIGHT
+SPEED_OF_LIGHT = core.render.relativity.SPEED_OF_LIGHT
 
 
 def light_speed(settings: dict) -> float:
@@ -407,7 +407,7 @@ def _plan_render(settings, resolution, camera_location, camera_height) -> Render
         warnings = ([f"{', '.join(unused)}: not used by the Orbital Plane tracer (exact at any "
                      "distance, its own 6th-order Binet map); pick Tracer: General 3-D to use "
                      "them"] if unused else [])
-        return RenderPlan(field, {}, samples, seed, trace=core.orbital_plane.trace_plane,
+        return RenderPlan(field, {}, samples, seed, trace=core.paths.orbital_plane.trace_plane,
                           warnings=warnings, disk=disk)
     notes = []
     if settings.get("phenomenon") == "BLACK_HOLE" and settings.get("bh_disk", False) \
@@ -418,7 +418,7 @@ def _plan_render(settings, resolution, camera_location, camera_height) -> Render
 
 def build_disk(settings: dict, field):
     """The accretion disk of a BLACK_HOLE setting with Accretion Disk on (a
-    ``core.disk.AccretionDisk`` about the field's centre and spin axis), or None."""
+    ``core.render.disk.AccretionDisk`` about the field's centre and spin axis), or None."""
     if settings.get("phenomenon") != "BLACK_HOLE" or not settings.get("bh_disk", False) \
             or not getattr(field, "r_g", 0) > 0:
         return None
@@ -427,21 +427,22 @@ def build_disk(settings: dict, field):
     outer = _float(settings, "bh_disk_outer", 12.0)
     prograde = not bool(settings.get("bh_disk_retrograde", False))
     spin = field.spin if spinning else 0.0
-    isco = core.disk.isco_radius(r_g, spin, prograde)
+    isco = core.render.disk.isco_radius(r_g, spin, prograde)
     if not outer * r_g > isco:
         raise SettingsError(f"Disk Outer Radius must be > {isco / r_g:.4g} r_g (the innermost "
                             f"stable circular orbit for this spin), got {outer:g}")
     labels = {"peak_temperature": "Disk Peak Temperature", "brightness": "Disk Brightness",
               "texture": "Disk Texture"}
     try:
-        return core.disk.AccretionDisk(
+        return core.render.disk.AccretionDisk(
             r_g, center=field.center,
             axis=tuple(field.axis) if spinning else tuple(settings.get("axis", (0.0, 0.0, 1.0))),
             outer=outer * r_g, spin=spin, prograde=prograde,
             form="kerr_schild" if spinning else field.form,
             peak_temperature=_float(settings, "bh_disk_temperature", 8000.0),
-            brightness=_float(settings, "bh_disk_brightness", 1.0),
-            texture=_float(settings, "bh_disk_texture", 0.0))
+            look=core.render.disk.DiskLook(
+                brightness=_float(settings, "bh_disk_brightness", 1.0),
+                texture=_float(settings, "bh_disk_texture", 0.0)))
     except ValueError as exc:
         text = str(exc)
         for key, label in labels.items():

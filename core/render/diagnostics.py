@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from .result import Status
+from ..paths.result import Status
 
 __all__ = ["diagnostic_images", "STATUS_COLORS", "STATUS_LABELS", "strip_height",
            "font_scale", "pixel_statistics", "colormap", "render_text"]
