@@ -194,6 +194,12 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         description="Shortest horizontal wavelength of the fluctuations in metres (the "
                     "automatic step is a third of it: smaller costs more)",
     )
+    turbulence_seed: IntProperty(
+        name="Turbulence Seed", default=0, min=0,
+        description="Which pattern of warm and cool air the turbulence is: part of the "
+                    "scene, so it depends on the scene time only, not on the render's Seed "
+                    "or samples",
+    )
     wind: FloatVectorProperty(
         name="Wind", size=2, default=(1.0, 0.0), soft_min=-50.0, soft_max=50.0,
         description="Wind velocity (x, y) in m/s carrying the turbulence along (animates with time)",
@@ -261,7 +267,8 @@ class SymplecticSettings(bpy.types.PropertyGroup):
     )
     seed: IntProperty(
         name="Seed", default=0, min=0,
-        description="Seed of the pixel jitter and of the turbulence",
+        description="Seed of the pixel jitter, lens and light samples and of rough and "
+                    "diffuse bounces (the heat shimmer's air has its own Turbulence Seed)",
     )
     image_name: StringProperty(
         name="Image", default="Symplectic Render",

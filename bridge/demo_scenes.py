@@ -26,6 +26,9 @@ DEMO_NAMES = ("schwarzschild", "heat_shimmer", "paper_mirage", "kerr_disk")
 TITLES = {"schwarzschild": "Schwarzschild", "heat_shimmer": "Heat Shimmer",
           "paper_mirage": "Paper Mirage", "kerr_disk": "Kerr Disk"}
 PREFIX = "Symplectic Demo"
+#: each demo's frame range: the heat shimmer's air drifts with the wind (2 s at 24 fps
+#: show it move); the others are still, one frame (Ctrl F12 renders no copies)
+FRAME_RANGES = {"heat_shimmer": (1, 48)}
 
 ROOM_SIZE = 10.0          # m, the black-hole room (r_g = 0.1 room size)
 BLACK_HOLE_RADIUS = 0.7   # r_g in metres (0.07 of the 10 m room)
@@ -640,5 +643,6 @@ def build_demo_scene(name: str, scene=None) -> dict:
         scene = bpy.data.scenes.new(f"{PREFIX} \u2013 {TITLES[name]}")
     objects, lights = [], []
     camera, black_hole, settings = _BUILDERS[name](scene, objects, lights)
+    scene.frame_start, scene.frame_end = FRAME_RANGES.get(name, (1, 1))
     return {"scene": scene, "camera": camera, "black_hole": black_hole,
             "objects": objects, "lights": lights, "settings": settings}

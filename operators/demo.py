@@ -10,6 +10,7 @@ from bpy.props import EnumProperty
 
 from ..bridge import demo_scenes
 from ..pipeline import settings as settings_mod
+from .engine import SymplecticRenderEngine
 
 _ITEMS = []   # Blender needs the enum items kept alive while the menu is open
 
@@ -26,7 +27,9 @@ def demo_items(_self, _context):
 
 
 def apply_demo_settings(scene, name, built) -> None:
-    """Load the demo's preset into ``scene.symplectic`` and point it at the demo's objects."""
+    """Load the demo's preset into ``scene.symplectic``, point it at the demo's objects
+    and select the Symplectic engine, so F12 on a new demo renders the curved light."""
+    scene.render.engine = SymplecticRenderEngine.bl_idname
     s = scene.symplectic
     settings_mod.apply_values(s, settings_mod.read_preset(settings_mod.preset_path(name)))
     hole = built.get("black_hole")

@@ -31,7 +31,7 @@ PRESET_PROPERTIES = (
     "bh_disk_brightness", "bh_disk_texture",
     "profile",
     "ground_celsius", "air_celsius", "layer_height", "pressure_hpa", "ground_z",
-    "turbulence_kelvin", "turbulence_scale", "wind",
+    "turbulence_kelvin", "turbulence_scale", "turbulence_seed", "wind",
     "mirage_camera_height", "expression",
     "emitter_velocity", "light_speed",
     "integrator", "step", "max_steps", "samples", "indirect_light", "diffuse_bounces",
@@ -90,6 +90,7 @@ LIMITS = {
     "max_steps": ("Max steps", 0, 10_000_000, " (0 = automatic)"),
     "samples": ("Samples", 1, 1 << 16, ""),
     "seed": ("Seed", 0, 2 ** 31 - 1, ""),
+    "turbulence_seed": ("Turbulence Seed", 0, 2 ** 31 - 1, ""),
     "diffuse_bounces": ("Diffuse Bounces", 0, core_indirect.MAX_DIFFUSE_BOUNCES, ""),
 }
 
@@ -210,7 +211,9 @@ def build_profile(settings: dict, camera_height: float | None = None):
             turbulence_kelvin=_float(settings, "turbulence_kelvin"),
             turbulence_scale=_float(settings, "turbulence_scale"),
             wind=wind,
-            seed=int(_number(settings, "seed")),
+            # the air is part of the scene: its pattern follows the scene time and its
+            # own seed, never the render's Seed or samples (issue 21)
+            seed=int(_number(settings, "turbulence_seed", 0)),
         )
     if kind == "PAPER_MIRAGE":
         height = _float(settings, "mirage_camera_height", 0.0)

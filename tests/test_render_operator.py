@@ -121,6 +121,17 @@ def test_disable_and_enable_again_cleanly(ext):
 
 # ---------------------------------------------------------------------- the demos
 
+@pytest.mark.parametrize("name", ["schwarzschild", "heat_shimmer", "paper_mirage",
+                                  "kerr_disk"])
+def test_add_demo_scene_selects_the_engine_and_a_frame_range(ext, name):
+    """Issue 21: F12 on a new demo renders the curved light (not EEVEE's straight view);
+    Ctrl F12 renders the shimmer's drift, one frame of a still demo."""
+    scene = demo(name, 32, 18)
+    assert scene.render.engine == "SYMPLECTIC"
+    expected = (1, 48) if name == "heat_shimmer" else (1, 1)
+    assert (scene.frame_start, scene.frame_end) == expected
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["schwarzschild", "heat_shimmer", "paper_mirage"])
 def test_each_demo_renders_with_its_preset(ext, name):

@@ -68,12 +68,21 @@ def test_heat_shimmer_gets_every_physical_parameter():
     assert field.time == 1.25
 
 
-def test_turbulence_follows_the_seed():
-    def waves(seed):
+def test_turbulence_follows_its_own_seed_and_the_time_not_the_render_seed():
+    """Issue 21: the air is part of the scene; a new render Seed or more samples must
+    not change the shimmer's pattern, only the scene time moves it."""
+    def profile(**kw):
         return st.build_field(base(phenomenon="MEDIUM", turbulence_kelvin=1.5,
-                                   seed=seed)).profile.wave_k
-    np.testing.assert_array_equal(waves(5), waves(5))
-    assert not np.allclose(waves(5), waves(6))
+                                   **kw)).profile
+    np.testing.assert_array_equal(profile(seed=5).wave_k, profile(seed=6).wave_k)
+    np.testing.assert_array_equal(profile(seed=5, samples=16).wave_k, profile(seed=0).wave_k)
+    np.testing.assert_array_equal(profile(turbulence_seed=5).wave_k,
+                                  profile(turbulence_seed=5, seed=9).wave_k)
+    assert not np.allclose(profile(turbulence_seed=5).wave_k, profile(turbulence_seed=6).wave_k)
+    x = np.array([0.3, -1.0]), np.array([0.2, 0.5]), np.array([0.05, 0.1])
+    early = st.build_field(base(phenomenon="MEDIUM", turbulence_kelvin=1.5, time=0.0))
+    late = st.build_field(base(phenomenon="MEDIUM", turbulence_kelvin=1.5, time=1.0, seed=3))
+    assert np.max(np.abs(early.profile(*x, early.time) - late.profile(*x, late.time))) > 1e-7
 
 
 def test_paper_mirage_uses_the_camera_height_unless_set():

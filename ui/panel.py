@@ -112,6 +112,7 @@ def draw_phenomenon(layout, scene):
             sub = col.column(align=True)
             sub.prop(s, "turbulence_kelvin", text="Turbulence K")
             sub.prop(s, "turbulence_scale", text="Scale")
+            sub.prop(s, "turbulence_seed", text="Pattern Seed")
             col.prop(s, "wind", text="Wind m/s")
         elif s.profile == 'PAPER_MIRAGE':
             col.prop(s, "mirage_camera_height")
