@@ -17,7 +17,7 @@ import time
 import bpy
 
 from ..bridge import world_bake
-from ..pipeline.parallel import ParallelRun
+from ..pipeline.parallel import ParallelRun, WorkerLost
 from ..pipeline.report import UNFINISHED_HINT, describe, progress_text, report_level, summary
 from ..pipeline.build import RenderError, build_job
 
@@ -102,6 +102,8 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
                 time.sleep(0.02)
         except Exception as exc:          # a numerics bug: report it, keep what was traced
             run.cancel()
+            if isinstance(exc, WorkerLost):   # a worker died: the slices that came are shown
+                self._write_tiles(job, view_layer.name, passes, written)
             LAST_RENDER["error"] = "Render failed: {}".format(describe(exc))
             self.report({'ERROR'}, LAST_RENDER["error"])
             self.error_set(LAST_RENDER["error"])

@@ -256,6 +256,93 @@ def test_a_failed_render_keeps_the_previous_image(ext, monkeypatch):
     np.testing.assert_array_equal(now, good)
 
 
+class _HangGuard:
+    """Fail (an exception inside the render loop) instead of hanging past ``seconds``."""
+
+    def __init__(self, seconds):
+        self.seconds = seconds
+
+    def __enter__(self):
+        import signal
+
+        def expire(*_args):
+            raise TimeoutError("the render did not end: a lost slice is waited for")
+        self.before = signal.signal(signal.SIGALRM, expire)
+        signal.setitimer(signal.ITIMER_REAL, self.seconds)
+
+    def __exit__(self, *_exc):
+        import signal
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, self.before)
+
+
+def kill_a_worker(ext, monkeypatch, victim=2):
+    """Six slices on two workers, and the worker that takes slice ``victim`` is killed
+    by SIGKILL (what the OOM killer sends)."""
+    import signal
+    monkeypatch.setattr(ext.pipeline.job, "SLICE_RAYS", 32)     # 16 wide: 2 rows a slice
+    parent = os.getpid()
+    trace_slice = ext.pipeline.job.RenderJob.trace_slice
+
+    def dying(job, k):
+        if k == victim and os.getpid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return trace_slice(job, k)
+    monkeypatch.setattr(ext.pipeline.job.RenderJob, "trace_slice", dying)
+
+
+LOST = r"worker \d+ for slice 2 was killed by signal 9 \(SIGKILL: out of memory\?\)"
+
+
+def test_a_killed_worker_fails_f12_in_one_line_and_shows_the_finished_tiles(ext, monkeypatch):
+    scene, _floor, _cam = floor_scene(16, 12)
+    scene.render.threads_mode = 'FIXED'
+    scene.render.threads = 2
+    kill_a_worker(ext, monkeypatch)
+    engine = ext.operators.engine.SymplecticRenderEngine
+    write_tiles = engine._write_tiles
+    seen = {}
+
+    def recording(self, job, layer, passes, written):
+        write_tiles(self, job, layer, passes, written)
+        seen.update(stored=set(np.flatnonzero(job.stored)), written=set(written),
+                    total=job.total)
+    monkeypatch.setattr(engine, "_write_tiles", recording)
+    with _HangGuard(60):
+        with pytest.raises(RuntimeError, match=LOST):
+            bpy.ops.render.render()          # error_set: Blender reports it (and -b -f)
+    last = ext.operators.engine.LAST_RENDER
+    assert not last["ok"] and "\n" not in last["error"]
+    assert last["error"].startswith("Render failed: worker ")
+    assert seen["total"] == 6 and 2 not in seen["stored"]
+    assert seen["written"] == seen["stored"]     # every slice that came is in the result
+
+
+def test_a_killed_worker_fails_the_sidebar_render_and_the_script(ext, monkeypatch, capsys):
+    import importlib.util
+    from types import SimpleNamespace
+    scene, _floor, _cam = floor_scene(16, 12)
+    scene.render.threads_mode = 'FIXED'
+    scene.render.threads = 2
+    kill_a_worker(ext, monkeypatch)
+    with _HangGuard(60):
+        with pytest.raises(RuntimeError, match="previous image is kept\\): " + LOST):
+            bpy.ops.symplectic.render()
+    assert scene.symplectic.image_name not in bpy.data.images   # nothing half written
+    spec = importlib.util.spec_from_file_location(
+        "render_script_under_test", os.path.join(os.path.dirname(os.path.dirname(
+            os.path.abspath(__file__))), "scripts", "render.py"))
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    capsys.readouterr()
+    with _HangGuard(60):
+        ok = script.render_one(SimpleNamespace(package=ext), scene, None, "lost")
+    err = capsys.readouterr().err
+    assert ok is False                       # main() exits with status 1
+    assert err.startswith("lost: FAILED: ") and "killed by signal 9" in err
+    assert "Traceback" not in err and err.count("\n") == 1
+
+
 def test_clip_and_lens_settings_reach_the_camera_model(ext):
     scene, _floor, cam = floor_scene()
     cam.data.lens = 35.0
