@@ -176,3 +176,26 @@ def test_a_normal_parallel_run_equals_single_core_bit_for_bit_and_leaves_no_work
     np.testing.assert_array_equal(job.image(), single.image())
     assert job.steps == single.steps and job.max_h_error == single.max_h_error
     assert alive(pids) == [] and run.procs == []
+
+
+def test_a_worker_killed_while_sending_its_result_never_blocks_the_caller():
+    """The worker dies with half its result in the pipe (the caller was not reading):
+    the cut-off message is dropped, the run still ends with WorkerLost."""
+    import threading
+    job = make_job()
+    parent = os.getpid()
+    trace = job.trace_slice
+
+    def trace_slice(k):
+        result = trace(k)
+        if os.getpid() != parent and k == 1:
+            result.padding = np.ones(1_000_000)           # 8 MB: far over a pipe's buffer
+            threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGKILL)).start()
+        return result
+    job.trace_slice = trace_slice
+    run = ParallelRun(job, workers=2).start()
+    pids = [w.pid for w in run.procs]
+    time.sleep(1.5)               # no poll meanwhile: the send stops at the full pipe
+    with pytest.raises(WorkerLost, match=r"for slice 1 was killed by signal 9"):
+        poll_until_end(run)
+    assert not job.stored[1] and alive(pids) == []
