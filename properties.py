@@ -241,6 +241,40 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Samples", default=1, min=1, max=4096, soft_max=64,
         description="Rays per pixel (jittered inside the pixel, averaged)",
     )
+    use_denoising: BoolProperty(
+        name="Denoise", default=True,
+        description="Denoise the finished image with Open Image Denoise (the one Blender "
+                    "ships), guided by the first hits' albedo and normal, as Cycles does",
+    )
+    denoising_input_passes: EnumProperty(
+        name="Passes", default='RGB_ALBEDO_NORMAL',
+        items=[('RGB', "None", "Don't use utility passes for denoising"),
+               ('RGB_ALBEDO', "Albedo", "Use albedo pass for denoising"),
+               ('RGB_ALBEDO_NORMAL', "Albedo and Normal",
+                "Use albedo and normal passes for denoising")],
+        description="Passes used by the denoiser to distinguish noise from shader and "
+                    "geometry detail",
+    )
+    denoising_prefilter: EnumProperty(
+        name="Prefilter", default='ACCURATE',
+        items=[('NONE', "None", "No prefiltering, use when guiding passes are noise-free"),
+               ('FAST', "Fast", "Denoise color and guiding passes together"),
+               ('ACCURATE', "Accurate", "Prefilter noisy guiding passes before denoising "
+                                        "color")],
+        description="Prefilter noisy guiding (albedo and normal) passes to improve "
+                    "denoising quality",
+    )
+    denoising_quality: EnumProperty(
+        name="Quality", default='HIGH',
+        items=[('HIGH', "High", "High quality"), ('BALANCED', "Balanced", "Balanced "
+               "between performance and quality"), ('FAST', "Fast", "High performance")],
+        description="Overall denoising quality",
+    )
+    denoising_store_passes: BoolProperty(
+        name="Denoising Data", default=False,
+        description="Write the denoiser's guides as the Denoising Albedo and Denoising "
+                    "Normal passes (for the compositor's Denoise node), as Cycles does",
+    )
     indirect_light: BoolProperty(
         name="Indirect Light", default=DEFAULT_INDIRECT_LIGHT,
         description="Trace diffuse bounce rays, as Cycles' light paths: surfaces are lit "
@@ -284,12 +318,14 @@ classes = (SymplecticSettings,)
 
 # ---------------------------------------------------------------- versioning of files
 #: stamped on every scene's settings when a file is saved; files without it were saved
-#: before Indirect Light and Specular Reflections became on by default
-DEFAULTS_VERSION = 2
+#: before Indirect Light and Specular Reflections became on by default (version 2),
+#: files stamped 2 before Denoise became on by default (version 3)
+DEFAULTS_VERSION = 3
 _STAMP = "defaults_version"
-#: the settings whose default changed, and what a file saved before then meant by
-#: leaving them alone (Blender stores only the values a user set)
-OLD_DEFAULTS = {"indirect_light": False, "coat_reflections": False}
+#: per version, the settings whose default it changed, and what a file saved before
+#: then meant by leaving them alone (Blender stores only the values a user set)
+DEFAULT_CHANGES = {2: {"indirect_light": False, "coat_reflections": False},
+                   3: {"use_denoising": False}}
 
 
 def keep_old_defaults(scene) -> list:
@@ -300,14 +336,18 @@ def keep_old_defaults(scene) -> list:
     left as they are."""
     props = scene.symplectic
     stored = set(props.keys())
-    if _STAMP in stored:
+    saved = int(props.get(_STAMP, 0))
+    if saved >= DEFAULTS_VERSION:
         return []
     changed = []
-    if scene.render.engine == "SYMPLECTIC" or stored:
-        for name, value in OLD_DEFAULTS.items():
-            if name not in stored:
-                setattr(props, name, value)
-                changed.append(name)
+    if scene.render.engine == "SYMPLECTIC" or stored - {_STAMP}:
+        for version, defaults in sorted(DEFAULT_CHANGES.items()):
+            if version <= saved:
+                continue
+            for name, value in defaults.items():
+                if name not in stored:
+                    setattr(props, name, value)
+                    changed.append(name)
     props[_STAMP] = DEFAULTS_VERSION
     return changed
 

@@ -30,6 +30,8 @@ STANDARD_PASSES = {
 }
 #: the engine's own passes, on when Output > Diagnostics is on
 DIAGNOSTIC_PASSES = ("Steps", "Hamiltonian Error", "Termination")
+#: the denoiser's guides, on with Denoising Data (Cycles' names): pass -> (ids, type)
+DENOISING_PASSES = {"Denoising Normal": ("XYZ", 'VECTOR'), "Denoising Albedo": ("RGB", 'COLOR')}
 
 #: what the last render did, for scripts and tests (Blender reports an exception inside
 #: render() only on the console and still returns FINISHED): ok, frame, stats, summary,
@@ -44,6 +46,8 @@ def enabled_passes(scene, view_layer) -> list:
              if getattr(view_layer, toggle, False)]
     if scene.symplectic.diagnostics:
         names += list(DIAGNOSTIC_PASSES)
+    if scene.symplectic.denoising_store_passes:
+        names += list(DENOISING_PASSES)
     return names
 
 
@@ -62,6 +66,9 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
             if name in STANDARD_PASSES:
                 _toggle, channels, ids, kind = STANDARD_PASSES[name]
                 self.register_pass(scene, renderlayer, name, channels, ids, kind)
+            elif name in DENOISING_PASSES:
+                ids, kind = DENOISING_PASSES[name]
+                self.register_pass(scene, renderlayer, name, 3, ids, kind)
             else:
                 self.register_pass(scene, renderlayer, name, 1, "X", 'VALUE')
 
@@ -108,6 +115,13 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
             self.report({'ERROR'}, LAST_RENDER["error"])
             self.error_set(LAST_RENDER["error"])
             return
+        if not cancelled:
+            for warning in job.finish():          # the denoiser, when asked
+                self.report({'WARNING'}, warning)
+                LAST_RENDER["warnings"].append(warning)
+            if job.denoised:                      # the denoised image replaces the tiles
+                written.clear()
+                self._write_tiles(job, view_layer.name, passes, written)
         stats = job.stats()
         LAST_RENDER.update(ok=not cancelled and stats["complete"], stats=stats,
                            summary=summary(stats))

@@ -92,6 +92,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         return job
 
     def _finish(self, context, job):
+        for warning in job.finish():              # the denoiser, when asked
+            self.report({'WARNING'}, warning)
         _image, stats = write_result(context, job)
         for warning in getattr(job, "warnings_after", ()):
             self.report({'WARNING'}, warning)

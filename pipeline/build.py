@@ -16,6 +16,7 @@ import os
 import numpy as np
 
 from .. import core
+from ..bridge import denoise as bridge_denoise
 from ..bridge import embree, scene_export, world_bake
 from ..bridge import image as bridge_image
 from ..core.paths.tracer import Tracing
@@ -79,7 +80,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
             x0, y0 = min(max(x0, 0), width - 1), min(max(y0, 0), height - 1)
             x1, y1 = max(min(x1, width), x0 + 1), max(min(y1, height), y0 + 1)
             box = (x0, y0, x1, y1)
-        check_memory(box, plan.samples, engine, settings["diagnostics"])
+        denoise = settings_mod.denoise_options(settings)
+        check_memory(box, plan.samples, engine, settings["diagnostics"],
+                     denoise=denoise is not None)
         rays = RaySource(camera_model, box, plan.samples, plan.seed)
         # the camera must be a valid observer: every origin on a coarse grid of the image
         # (all of them coincide for a pinhole; orthographic origins span the view plane)
@@ -153,11 +156,18 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
         disk=plan.disk, disk_geometry=disk_geometry, motion=motion,
         object_pass_index=exported.object_pass_index,
         triangle_material_pass=exported.triangle_material_pass)
+    if denoise is not None:
+        usable, why = bridge_denoise.available()
+        if not usable:
+            warnings.append(why)
+            denoise = None
+    store_denoising = engine and bool(settings.get("denoising_store_passes", False))
     frame = Frame(rays, jw, jh, samples=plan.samples, seed=plan.seed,
                   pixel_angle=camera_model.pixel_angle(), clip_end=clip_end,
                   passes=engine, diagnostics=settings["diagnostics"] and not engine,
                   transparent=engine and render.film_transparent, row_aligned=engine,
-                  slice_rays=slice_rays)
+                  slice_rays=slice_rays, denoise=denoise,
+                  denoising_data=denoise is not None or store_denoising)
     transport = Transport(
         diffuse_bounces=settings_mod.diffuse_bounces(settings),
         coat_reflections=bool(settings.get(
@@ -233,6 +243,9 @@ class RaySource:
 #: bytes the render keeps per pixel (colour) and per ray (diagnostics), and the passes
 BYTES_PER_PIXEL, BYTES_PER_RAY_DIAGNOSTICS = 16, 13
 BYTES_PER_PIXEL_PASSES = 4 * 9
+#: the denoiser's guides (albedo, normal), the noisy copy and OIDN's float32 images
+#: (colour, guides prefiltered, output)
+BYTES_PER_PIXEL_DENOISE = 4 * 6 + 16 + 4 * 3 * 4
 
 
 def available_memory():
@@ -251,11 +264,12 @@ def available_memory():
         return None
 
 
-def check_memory(box, samples, engine, diagnostics, available=None) -> None:
+def check_memory(box, samples, engine, diagnostics, available=None, denoise=False) -> None:
     """Refuse, before allocating, a render whose buffers cannot fit: the image's colour
     (and passes), the per-ray diagnostics, and a slice per worker (bounded)."""
     pixels = (box[2] - box[0]) * (box[3] - box[1])
-    need = pixels * (BYTES_PER_PIXEL + (BYTES_PER_PIXEL_PASSES if engine else 0))
+    need = pixels * (BYTES_PER_PIXEL + (BYTES_PER_PIXEL_PASSES if engine else 0)
+                     + (BYTES_PER_PIXEL_DENOISE if denoise else 0))
     if diagnostics and not engine:
         need += pixels * samples * BYTES_PER_RAY_DIAGNOSTICS
     if available is None:

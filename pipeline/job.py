@@ -22,6 +22,7 @@ from ..core.paths.tracer import Tracing
 from ..core.render.records import Frame, Scene, Transport
 from ..core.render.relativity import Relativity
 from ..core.render.secondary import SecondaryRays
+from ..bridge import denoise as bridge_denoise
 
 #: Rays traced per slice (rounded down to whole pixels): one tracer pool of 8k rays,
 #: about a second of work for the demo scenes, so progress and the ETA move smoothly.
@@ -43,6 +44,8 @@ class SliceResult:
 
 #: Depth of pixels whose rays hit nothing (Blender's Z pass convention)
 NO_DEPTH = 1.0e10
+#: the denoiser's guides a job keeps with Frame.denoising_data: name -> channels
+DENOISING_CHANNELS = {"Denoising Albedo": 3, "Denoising Normal": 3}
 #: the passes a job can fill per pixel: name -> channels
 PASS_CHANNELS = {"Depth": 1, "Normal": 3, "IndexOB": 1, "IndexMA": 1,
                  "Steps": 1, "Hamiltonian Error": 1, "Termination": 1}
@@ -116,10 +119,16 @@ class RenderJob:
         self.transparent = frame.transparent
         self.object_pass_index = scene.object_pass_index
         self.triangle_material_pass = scene.triangle_material_pass
+        self.denoising_data = frame.denoising_data
+        self.denoised = False        # set by denoise(): rgba holds the denoised colour
+        self.pass_buffers = {}
         if self.passes:
-            self.pass_buffers = {name: np.zeros((pixels, c), np.float32)
-                                 for name, c in PASS_CHANNELS.items()}
+            self.pass_buffers.update({name: np.zeros((pixels, c), np.float32)
+                                      for name, c in PASS_CHANNELS.items()})
             self.pass_buffers["Depth"][:] = NO_DEPTH
+        if self.denoising_data:
+            self.pass_buffers.update({name: np.zeros((pixels, c), np.float32)
+                                      for name, c in DENOISING_CHANNELS.items()})
         self.bounds = [(p, min(p + per_slice, pixels)) for p in range(0, pixels, per_slice)]
         self.done = 0                                        # slices stored
         self.stored = np.zeros(len(self.bounds), bool)
@@ -175,6 +184,8 @@ class RenderJob:
             colour[np.asarray(result.status) == core.Status.ESCAPED] = 0.0
         rgba = colour.reshape(p1 - p0, s, 4).mean(axis=1)
         passes = self._pixel_passes(result, p1 - p0) if self.passes else None
+        if self.denoising_data:
+            passes = dict(passes or {}, **self._denoising_passes(result, colour, p1 - p0))
         return SliceResult(k, rgba, np.asarray(result.steps, np.int32),
                            np.asarray(result.status, np.uint8),
                            np.asarray(result.hamiltonian_error, float),
@@ -210,16 +221,7 @@ class RenderJob:
         any_hit = nhit > 0
         length = np.where(hit, np.asarray(result.path_length).reshape(pixels, s), 0.0)
         depth = np.where(any_hit, length.sum(axis=1) / np.maximum(nhit, 1), NO_DEPTH)
-        n = np.asarray(result.hit.normal, float)
-        d = np.asarray(result.direction, float)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            n = n / np.linalg.norm(n, axis=1, keepdims=True)
-        n = np.where((np.einsum("ij,ij->i", n, d) > 0)[:, None], -n, n)   # facing the ray
-        n = np.where(hit.reshape(-1)[:, None] & np.isfinite(n), n, 0.0).reshape(pixels, s, 3)
-        normal = n.sum(axis=1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            size = np.linalg.norm(normal, axis=1, keepdims=True)
-            normal = np.where(size > 0, normal / np.where(size > 0, size, 1.0), 0.0)
+        normal = self._mean_normal(result, hit)
         first = np.argmax(hit, axis=1)
         rows = np.arange(pixels) * s + first
         geom = np.asarray(result.hit.geometry)[rows]
@@ -239,6 +241,71 @@ class RenderJob:
                 "IndexMA": col(ma), "Steps": col(steps), "Hamiltonian Error": col(herr),
                 "Termination": col(status)}
 
+    @staticmethod
+    def _mean_normal(result, hit) -> np.ndarray:
+        """(pixels, 3) unit normal facing the rays, averaged over the samples that hit
+        (``hit`` (pixels, samples)); 0 where none did."""
+        pixels, s = hit.shape
+        n = np.asarray(result.hit.normal, float)
+        d = np.asarray(result.direction, float)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n = n / np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.where((np.einsum("ij,ij->i", n, d) > 0)[:, None], -n, n)   # facing the ray
+        n = np.where(hit.reshape(-1)[:, None] & np.isfinite(n), n, 0.0).reshape(pixels, s, 3)
+        normal = n.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            size = np.linalg.norm(normal, axis=1, keepdims=True)
+            return np.where(size > 0, normal / np.where(size > 0, size, 1.0), 0.0)
+
+    def _denoising_passes(self, result, colour, pixels: int) -> dict:
+        """The denoiser's guides of one slice, averaged over the samples: the albedo of
+        the first surface (its base colour; the clipped light itself where a ray sees
+        the world, the disk or an unfinished colour) and its normal, as Cycles' Denoising
+        Albedo and Normal."""
+        s = self.samples
+        status = np.asarray(result.status).reshape(-1)
+        albedo = np.clip(np.asarray(colour, float)[:, :3], 0.0, 1.0)
+        surface = status == core.Status.HIT
+        if self.disk_geometry is not None:
+            surface &= np.asarray(result.hit.geometry) != self.disk_geometry
+        rows = np.flatnonzero(surface)
+        if len(rows):
+            albedo[rows] = core.render.shading.base_albedo(self.shading_scene,
+                                                          result.hit.take(rows))
+        hit = (status == core.Status.HIT).reshape(pixels, s)
+        return {"Denoising Albedo": albedo.reshape(pixels, s, 3).mean(axis=1)
+                .astype(np.float32),
+                "Denoising Normal": self._mean_normal(result, hit).astype(np.float32)}
+
+    def denoise(self, options) -> None:
+        """Replace the image's colour by Open Image Denoise's (``options``: a
+        ``bridge.denoise.DenoiseOptions``), guided by the first hits' albedo and normal;
+        alpha is kept, the noisy colour stays in ``noisy_rgba``. Needs the job made with
+        ``Frame.denoising_data``; raises ``bridge.denoise.DenoiseError`` when OIDN is
+        missing or refuses."""
+        if not self.denoising_data:
+            raise ValueError("denoise needs a job made with Frame(denoising_data=True)")
+        shape = (self.height, self.width, 3)
+        self.noisy_rgba = self.rgba.copy()
+        out = bridge_denoise.denoise(
+            self.rgba[:, :3].reshape(shape),
+            self.pass_buffers["Denoising Albedo"].reshape(shape),
+            self.pass_buffers["Denoising Normal"].reshape(shape), options)
+        self.rgba[:, :3] = out.reshape(-1, 3)
+        self.denoised = True
+
+    def finish(self) -> list:
+        """What a complete render gets after its last slice: the denoiser, when the
+        frame asks for it (an incomplete, cancelled one stays as traced). Returns one
+        warning line per thing that could not be done (the noisy image is kept)."""
+        if self.frame.denoise is None or not self.finished or self.denoised:
+            return []
+        try:
+            self.denoise(self.frame.denoise)
+        except bridge_denoise.DenoiseError as exc:
+            return [f"{exc}: the image is not denoised"]
+        return []
+
     def store(self, r: SliceResult) -> None:
         """Write a traced slice into the image and the statistics (once per slice)."""
         if self.stored[r.index]:
@@ -247,7 +314,7 @@ class RenderJob:
         s = self.samples
         rays = slice(p0 * s, p1 * s)
         self.rgba[p0:p1] = r.rgba
-        if self.passes and r.passes is not None:
+        if r.passes is not None:
             for name, values in r.passes.items():
                 self.pass_buffers[name][p0:p1] = values
         self.steps += int(r.steps.sum())
@@ -322,4 +389,5 @@ class RenderJob:
             "slices_done": self.done,
             "slices_total": self.total,
             "complete": self.finished,
+            "denoised": self.denoised,
         }

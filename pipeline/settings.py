@@ -17,6 +17,7 @@ import os
 import numpy as np
 
 from .. import core
+from ..bridge import denoise as bridge_denoise
 from ..core.render import indirect as core_indirect
 
 #: Largest image side the operator accepts (Blender itself allows 65536).
@@ -35,7 +36,8 @@ PRESET_PROPERTIES = (
     "mirage_camera_height", "expression",
     "emitter_velocity", "light_speed",
     "integrator", "step", "max_steps", "samples", "indirect_light", "diffuse_bounces",
-    "coat_reflections",
+    "coat_reflections", "use_denoising", "denoising_input_passes", "denoising_prefilter",
+    "denoising_quality",
 )
 
 #: The variable a preset file binds to ``bpy.context.scene.symplectic``.
@@ -321,6 +323,20 @@ def plan_render(settings: dict, resolution=None, camera_location=None,
 
 #: physical light speed, m/s
 SPEED_OF_LIGHT = core.render.relativity.SPEED_OF_LIGHT
+
+
+def denoise_options(settings: dict):
+    """Cycles' Denoise settings as ``bridge.denoise.DenoiseOptions``, or None when
+    Denoise is off (a settings dict without it: off, as scripts made before it)."""
+    if not bool(settings.get("use_denoising", False)):
+        return None
+    try:
+        return bridge_denoise.DenoiseOptions(
+            input_passes=settings.get("denoising_input_passes", "RGB_ALBEDO_NORMAL"),
+            prefilter=settings.get("denoising_prefilter", "ACCURATE"),
+            quality=settings.get("denoising_quality", "HIGH"))
+    except ValueError as exc:
+        raise SettingsError(str(exc)) from None
 
 
 def light_speed(settings: dict) -> float:

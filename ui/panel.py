@@ -182,6 +182,20 @@ class SYMPLECTIC_PT_integrator(_SidebarPanel, bpy.types.Panel):
         draw_integrator(self.layout, context.scene)
 
 
+def draw_denoise(layout, scene, header=True):
+    """Cycles' Denoise settings (the engine's Sampling > Denoise and the sidebar)."""
+    s = scene.symplectic
+    if header:
+        layout.prop(s, "use_denoising")
+    col = layout.column()
+    col.active = s.use_denoising
+    col.prop(s, "denoising_input_passes")
+    row = col.row()
+    row.active = s.denoising_input_passes != 'RGB'
+    row.prop(s, "denoising_prefilter")
+    col.prop(s, "denoising_quality")
+
+
 class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
     bl_label = "Output"
     bl_parent_id = SYMPLECTIC_PT_main.__name__
@@ -201,6 +215,7 @@ class SYMPLECTIC_PT_output(_SidebarPanel, bpy.types.Panel):
         row.prop(s, "diffuse_bounces")
         layout.prop(s, "coat_reflections")
         layout.prop(s, "seed")
+        draw_denoise(layout, scene)
         layout.prop(s, "image_name")
         layout.prop(s, "diagnostics")
 

@@ -6,7 +6,7 @@ plus Blender's own Film Transparent and Threads, which the engine honours.
 import bpy
 
 from ..operators.engine import SymplecticRenderEngine
-from .panel import property_form, draw_emitters, draw_integrator, draw_phenomenon
+from .panel import draw_denoise, draw_emitters, draw_integrator, draw_phenomenon, property_form
 
 
 class _EnginePanel:
@@ -59,6 +59,19 @@ class SYMPLECTIC_RENDER_PT_sampling(_EnginePanel, bpy.types.Panel):
         layout.prop(s, "diagnostics", text="Diagnostic Passes")
 
 
+class SYMPLECTIC_RENDER_PT_denoise(_EnginePanel, bpy.types.Panel):
+    bl_label = "Denoise"
+    bl_parent_id = "SYMPLECTIC_RENDER_PT_sampling"
+
+    def draw_header(self, context):
+        self.layout.prop(context.scene.symplectic, "use_denoising", text="")
+
+    def draw(self, context):
+        layout = property_form(self.layout)
+        draw_denoise(layout, context.scene, header=False)
+        layout.prop(context.scene.symplectic, "denoising_store_passes")
+
+
 class SYMPLECTIC_RENDER_PT_film(_EnginePanel, bpy.types.Panel):
     bl_label = "Film"
 
@@ -85,6 +98,7 @@ classes = (
     SYMPLECTIC_RENDER_PT_emitters,
     SYMPLECTIC_RENDER_PT_integrator,
     SYMPLECTIC_RENDER_PT_sampling,
+    SYMPLECTIC_RENDER_PT_denoise,
     SYMPLECTIC_RENDER_PT_film,
     SYMPLECTIC_RENDER_PT_performance,
 )

@@ -137,8 +137,11 @@ class Frame:
     ``i``, row ``j`` from the bottom); ``width``, ``height``, ``samples`` per pixel;
     ``seed``: the random streams (rough surfaces, bounces, lights); ``pixel_angle``
     (rad): the camera's pixel footprint, None for straight shadow rays (else shadow and
-    bounce segments bend where the field bends them more than it); ``clip_end``: the
-    camera's Clip End (surfaces farther along the path show the world); ``passes``:
+    bounce segments bend where the field bends them more than it); ``denoising_data``:
+    also keep the first hits' albedo and normal per pixel (the denoiser's guides,
+    Cycles' Denoising Albedo and Normal); ``denoise``: the denoiser's options when the
+    finished image is to be denoised (the pipeline's ``bridge.denoise.DenoiseOptions``;
+    it needs ``denoising_data``), None: not denoised; ``clip_end``: the camera's Clip End (surfaces farther along the path show the world); ``passes``:
     also keep per-pixel Depth, Normal, Pass Indices and the diagnostics;
     ``diagnostics``: per-ray records for the error maps; ``transparent``: Film
     Transparent (premultiplied alpha 0 where the world is seen); ``row_aligned``:
@@ -157,6 +160,8 @@ class Frame:
     transparent: bool = False
     row_aligned: bool = False
     slice_rays: Optional[int] = None
+    denoising_data: bool = False
+    denoise: Optional[object] = None
 
     def __post_init__(self):
         self.width, self.height = int(self.width), int(self.height)
@@ -165,8 +170,11 @@ class Frame:
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
         self.seed = int(self.seed)
         self.clip_end = None if self.clip_end is None else float(self.clip_end)
-        for name in ("passes", "diagnostics", "transparent", "row_aligned"):
+        for name in ("passes", "diagnostics", "transparent", "row_aligned",
+                     "denoising_data"):
             setattr(self, name, bool(getattr(self, name)))
+        if self.denoise is not None and not self.denoising_data:
+            raise ValueError("denoise needs denoising_data (the albedo and normal guides)")
 
     @property
     def pixels(self) -> int:

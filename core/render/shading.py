@@ -511,6 +511,15 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3 - 2 * x)
 
 
+def base_albedo(scene: ShadingScene, hit) -> np.ndarray:
+    """(N,3) base colour (textured) of the surfaces at ``hit``: the denoiser's albedo
+    guide (what a surface's own pattern is, apart from its light)."""
+    primitive = np.asarray(hit.primitive, np.int64)
+    albedo, emission = _albedo(scene, primitive, np.asarray(hit.u, float),
+                               np.asarray(hit.v, float))
+    return np.maximum(albedo, np.clip(emission, 0.0, 1.0))
+
+
 def _albedo(scene: ShadingScene, primitive, u, v) -> tuple:
     """Per-hit albedo (N,3) and emission (N,3), one pass per material."""
     n = len(primitive)
