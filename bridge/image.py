@@ -5,8 +5,16 @@ The one rule that matters: never destroy a user's image. An existing image is re
 only when this extension made it (tagged with the custom property ``TAG``); an image
 of the same name that the user made is an error that names it. ``check_image_name``
 runs the same test up front, so an operator can refuse before tracing anything.
+A saved file appears complete or not at all (:func:`save_file`): a full disk or a folder
+that cannot be written is one :class:`ImageWriteError` line, never an empty image.
 """
 from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+import uuid
 
 import numpy as np
 
@@ -82,8 +90,6 @@ def persist(image) -> None:
     writing it again later repacks. It keeps a fake user, so an image no editor shows
     is still saved. Exact for the alpha 0 / 1 the tracer writes (EXR stores
     premultiplied colours)."""
-    import os
-    import tempfile
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in image.name) or "render"
     with tempfile.TemporaryDirectory(prefix="symplectic-pack-") as folder:
         path = os.path.join(folder, safe + ".exr")
@@ -115,8 +121,153 @@ def show_in_image_editor(image, context) -> int:
     return count
 
 
+class ImageWriteError(OSError):
+    """An image file that could not be written; the message is one line naming the
+    file and the reason (nothing was left at that path, nor a temporary file)."""
+
+
+#: What a complete file starts or ends with, by extension: a disk that fills up in the
+#: middle of a write can leave a file with a start and no end.
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"    # the IEND chunk, always last
+EXR_MAGIC = b"v/1\x01"
+
+
+def incomplete_file_reason(path: str) -> str | None:
+    """Why the file at ``path`` is not a complete image, or None: empty, or (.png / .exr)
+    without the bytes every complete file of that kind has."""
+    size = os.path.getsize(path)
+    if size == 0:
+        return "nothing was written (0 bytes)"
+    extension = os.path.splitext(path)[1].lower()
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+        fh.seek(max(0, size - len(PNG_END)))
+        tail = fh.read()
+    if extension == ".png" and not (head == PNG_SIGNATURE and tail == PNG_END):
+        return f"the PNG is incomplete ({size} bytes written)"
+    if extension == ".exr" and head[:4] != EXR_MAGIC:
+        return f"the EXR is incomplete ({size} bytes written)"
+    return None
+
+
+@contextlib.contextmanager
+def stderr_captured_into(capture):
+    """Point file descriptor 2 at the file ``capture`` meanwhile: Blender's image writers
+    print their reason (``path: No space left on device``) on the C stderr, which would
+    make a failure more than one line; the caller reads the reason from ``capture``."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError, AttributeError):   # no stderr: nothing to keep clean
+        yield
+        return
+    os.dup2(capture.fileno(), 2)
+    try:
+        yield
+    finally:
+        sys.stderr.flush()
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+def free_space_is_gone(folder: str) -> bool:
+    """Whether ``folder``'s file system is full (one without blocks, /proc, is not)."""
+    try:
+        stats = os.statvfs(folder)
+    except (OSError, AttributeError):      # AttributeError: no statvfs (Windows)
+        return False
+    return stats.f_blocks > 0 and stats.f_bavail == 0
+
+
+def open_error(temp: str) -> str | None:
+    """Why ``temp`` cannot be created, found by trying (and removing it again)."""
+    try:
+        with open(temp, "xb"):
+            pass
+    except FileExistsError:
+        return None
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.remove(temp)
+    return None
+
+
+def write_failure_reason(error: str, printed: str, temp: str) -> str:
+    """The most telling reason for a failed write: what the writer printed about the file
+    (``temp: reason``), a full disk, why the file cannot be created, else the first line
+    of the exception (Blender's can be 'internal error, see console')."""
+    for line in reversed(printed.splitlines()):
+        if line.startswith(temp + ": "):
+            return line[len(temp) + 2:].strip().rstrip(".")
+    if free_space_is_gone(os.path.dirname(temp)):
+        return "No space left on device"
+    cannot_create = open_error(temp)
+    if cannot_create:
+        return cannot_create
+    first = error.strip().splitlines()[0] if error.strip() else "the write failed"
+    return first[len("Error: "):] if first.startswith("Error: ") else first
+
+
+def save_file(path: str, write) -> None:
+    """Call ``write(temporary_path)`` and move the result onto ``path`` only when it is a
+    complete file, so a failed write (a full disk, a folder that cannot be written) never
+    leaves an empty or partial image under the final name, nor a temporary file. The
+    temporary file is in the same folder (same file system: the rename is atomic) and has
+    a short name of its own (a long final name fails at the rename, not halfway).
+    Raises :class:`ImageWriteError` with one line naming ``path`` and the reason."""
+    path = os.path.abspath(path)
+    folder = os.path.dirname(path)
+    extension = os.path.splitext(path)[1]
+    temp = os.path.join(folder, ".symplectic-tmp-{}{}".format(uuid.uuid4().hex[:12], extension))
+
+    def fail(reason: str):
+        return ImageWriteError(f"cannot write '{path}': {reason}")
+
+    if os.path.isdir(path):
+        raise fail("it is a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)       # as Blender's writers do
+    except OSError as exc:
+        raise fail(exc.strerror or str(exc)) from None
+    try:
+        with tempfile.TemporaryFile() as capture:
+            error = ""
+            with stderr_captured_into(capture):
+                try:
+                    write(temp)
+                except (RuntimeError, OSError) as exc:
+                    error = str(exc) or type(exc).__name__
+            capture.seek(0)
+            printed = capture.read().decode("utf-8", "replace")
+        if error or not os.path.isfile(temp):
+            raise fail(write_failure_reason(error, printed, temp))
+        if printed:                        # a successful write's messages stay visible
+            sys.stderr.write(printed)
+            sys.stderr.flush()
+        incomplete = incomplete_file_reason(temp)
+        if incomplete:
+            if free_space_is_gone(folder):
+                incomplete = "No space left on device: " + incomplete
+            raise fail(incomplete)
+        descriptor = os.open(temp, os.O_RDONLY)
+        try:
+            os.fsync(descriptor)       # a delayed write error (e.g. no space) shows here
+        finally:
+            os.close(descriptor)
+        os.replace(temp, path)
+    except ImageWriteError:
+        raise
+    except OSError as exc:
+        raise fail(exc.strerror or str(exc)) from None
+    finally:
+        if os.path.lexists(temp):
+            os.remove(temp)
+
+
 def _save(image, path: str, file_format: str, color_depth: str) -> None:
-    """Save through a throw-away scene, so the user's render settings stay untouched.
+    """Save (through :func:`save_file`: complete or not at all) via a throw-away scene,
+    so the user's render settings stay untouched.
 
     ``save_render`` writes a copy (the image stays GENERATED, unlike
     ``filepath_raw`` + ``save()``), with the given format and the 'Standard' view
@@ -136,16 +287,19 @@ def _save(image, path: str, file_format: str, color_depth: str) -> None:
         view.exposure = 0.0
         view.gamma = 1.0
         view.use_curve_mapping = False
-        image.save_render(bpy.path.abspath(path), scene=scene)
+        save_file(bpy.path.abspath(path),
+                  lambda temp: image.save_render(temp, scene=scene))
     finally:
         bpy.data.scenes.remove(scene)
 
 
 def save_png(image, path: str) -> None:
-    """16-bit PNG, linear values encoded as sRGB with no view transform (Standard)."""
+    """16-bit PNG, linear values encoded as sRGB with no view transform (Standard).
+    Raises :class:`ImageWriteError` (one line) when the file cannot be written."""
     _save(image, path, "PNG", "16")
 
 
 def save_exr(image, path: str) -> None:
-    """32-bit OpenEXR with the linear values as they are."""
+    """32-bit OpenEXR with the linear values as they are. Raises
+    :class:`ImageWriteError` (one line) when the file cannot be written."""
     _save(image, path, "OPEN_EXR", "32")

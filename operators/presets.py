@@ -4,7 +4,8 @@ Blender's preset menus normally use ``script.execute_preset``, which runs the .p
 any file on the preset paths (one downloaded with someone's .blend, say) would run when
 picked. This operator reads the same format with the project's own parser
 (``settings.read_preset``: ``ast``, literals only) and assigns only the preset
-properties (``settings.PRESET_PROPERTIES``); anything else is refused with a message.
+properties (``settings.PRESET_PROPERTIES``); anything else is refused with a message,
+and a line that is not ``symplectic.<setting> = <value>`` is named in a warning.
 """
 import os
 
@@ -16,9 +17,16 @@ from ..pipeline import settings as settings_mod
 
 def load_preset_values(path: str) -> dict:
     """The preset's values, or ValueError with a one-line reason (file and setting)."""
+    return load_preset(path)[0]
+
+
+def load_preset(path: str) -> tuple[dict, str | None]:
+    """The preset's values and a one-line warning naming the lines skipped as not
+    ``symplectic.<setting> = <value>`` (or None); ValueError with a one-line reason
+    when the file cannot be used."""
     name = os.path.basename(path)
     try:
-        values = settings_mod.read_preset(path)
+        values, skipped = settings_mod.read_preset_lines(path)
     except (OSError, SyntaxError, ValueError, TypeError) as exc:
         reason = "not a literal value" if isinstance(exc, ValueError) else str(exc).splitlines()[0]
         raise ValueError(f"Preset '{name}' cannot be read ({reason}): only "
@@ -27,7 +35,7 @@ def load_preset_values(path: str) -> dict:
     if unknown:
         raise ValueError(f"Preset '{name}' sets {', '.join(unknown)}, which presets do not "
                          f"carry (allowed: {', '.join(settings_mod.PRESET_PROPERTIES)})")
-    return values
+    return values, settings_mod.skipped_lines_warning(name, skipped)
 
 
 class SYMPLECTIC_OT_load_preset(bpy.types.Operator):
@@ -41,7 +49,7 @@ class SYMPLECTIC_OT_load_preset(bpy.types.Operator):
 
     def execute(self, context):
         try:
-            values = load_preset_values(self.filepath)
+            values, warning = load_preset(self.filepath)
         except ValueError as exc:
             self.report({'ERROR'}, str(exc))
             return {'CANCELLED'}
@@ -49,12 +57,14 @@ class SYMPLECTIC_OT_load_preset(bpy.types.Operator):
         before = {key: getattr(target, key) for key in values}
         try:
             settings_mod.apply_values(target, values)
-        except (TypeError, ValueError) as exc:    # a value the property refuses
+        except ValueError as exc:    # a value the property refuses (SettingsError, named)
             for key, value in before.items():     # nothing half-applied
                 setattr(target, key, value)
             self.report({'ERROR'}, "Preset '{}': {}".format(os.path.basename(self.filepath),
                                                             str(exc).splitlines()[0]))
             return {'CANCELLED'}
+        if warning:
+            self.report({'WARNING'}, warning)
         preset_menu = getattr(bpy.types, self.menu_idname, None)
         if preset_menu is not None:     # the menu shows the preset's name, as Blender's do
             preset_menu.bl_label = bpy.path.display_name(os.path.basename(self.filepath),

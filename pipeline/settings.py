@@ -482,21 +482,56 @@ def read_preset(path: str) -> dict:
     Accepts the format Blender's AddPresetBase writes:
     ``symplectic = bpy.context.scene.symplectic`` then ``symplectic.<prop> = <literal>``.
     """
+    return read_preset_lines(path)[0]
+
+
+#: The header lines AddPresetBase writes, which bind the preset variable (no warning).
+PRESET_HEADER = ("import bpy", f"{PRESET_VARIABLE} = bpy.context.scene.{PRESET_VARIABLE}")
+
+
+def read_preset_lines(path: str) -> tuple[dict, list[str]]:
+    """:func:`read_preset`'s values and the statements it skips, each as
+    ``'line N: <its text>'``: everything that is neither the header nor
+    ``symplectic.<name> = <literal>`` (a preset is data: a skipped line is named in a
+    warning, never run)."""
     with open(path, encoding="utf-8") as fh:
-        tree = ast.parse(fh.read(), filename=path)
-    values = {}
+        source = fh.read()
+    tree = ast.parse(source, filename=path)
+    values, skipped = {}, []
     for node in tree.body:
-        if not isinstance(node, ast.Assign) or len(node.targets) != 1:
-            continue
-        target = node.targets[0]
+        target = node.targets[0] if isinstance(node, ast.Assign) and len(node.targets) == 1 \
+            else None
         if (isinstance(target, ast.Attribute) and isinstance(target.value, ast.Name)
                 and target.value.id == PRESET_VARIABLE):
             value = ast.literal_eval(node.value)
             values[target.attr] = tuple(value) if isinstance(value, list) else value
-    return values
+            continue
+        text = " ".join((ast.get_source_segment(source, node) or "").split())
+        if text not in PRESET_HEADER:
+            skipped.append(f"line {node.lineno}: {text[:60]}{'...' if len(text) > 60 else ''}")
+    return values, skipped
+
+
+def skipped_lines_warning(name: str, skipped: list[str], shown: int = 3) -> str | None:
+    """One line naming the statements a preset's reading skipped (the first ``shown``
+    of them), or None when there are none."""
+    if not skipped:
+        return None
+    more = f" and {len(skipped) - shown} more" if len(skipped) > shown else ""
+    return (f"Preset '{name}': skipped {len(skipped)} line(s) that are not "
+            f"'{PRESET_VARIABLE}.<setting> = <value>' (presets are data, never run): "
+            + "; ".join(skipped[:shown]) + more)
 
 
 def apply_values(target, values: dict) -> None:
-    """Assign preset values to ``scene.symplectic`` (or anything with those attributes)."""
+    """Assign preset values to ``scene.symplectic`` (or anything with those attributes).
+    A value the property refuses (a wrong type, an unknown choice, an integer it cannot
+    hold) is a SettingsError naming the setting and the value; the values before it stay
+    assigned (the operator puts them back)."""
     for key, value in values.items():
-        setattr(target, key, value)
+        try:
+            setattr(target, key, value)
+        except (TypeError, ValueError, OverflowError) as exc:
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            reason = reason.replace("bpy_struct: item.attr = val: ", "")
+            raise SettingsError(f"{key} = {value!r} is refused: {reason}") from None

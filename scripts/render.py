@@ -22,7 +22,10 @@ put it there). With the bpy module, Blender's user folders go to a temporary dir
 unless ``BLENDER_USER_RESOURCES`` is set. Outputs are PNG (16-bit, view transform
 Standard) or OpenEXR (32-bit linear), chosen by the file extension.
 Exit status: 0 when every render finished with every ray, 1 otherwise (--allow-unfinished
-accepts rays that ran out of steps or failed).
+accepts rays that ran out of steps or failed), 2 for an option the script refuses before
+rendering (a value out of its range, a --blend or --output path that cannot be used).
+Every refusal and failure is one line on stderr. An image file appears complete or not at
+all: it is written under a temporary name in its folder and renamed when it is whole.
 """
 from __future__ import annotations
 
@@ -90,6 +93,105 @@ def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
     if args.all_demos and args.output:
         parser.error("--all-demos writes into --output-dir; leave out --output")
     return args
+
+
+#: Options that set an integer property, with the property they set (``scene.render.<name>``
+#: or ``scene.symplectic.<name>``) and whether a value outside the property's range is
+#: refused here (else only one the property cannot even store is, and the settings
+#: check reports the rest by name, as for a scene's own values).
+INTEGER_OPTIONS = (
+    ("--resolution", "resolution", ("render", "resolution_x"), True),
+    ("--samples", "samples", ("symplectic", "samples"), True),
+    ("--frames", "frames", ("scene", "frame_current"), True),
+    ("--max-steps", "max_steps", ("symplectic", "max_steps"), False),
+    ("--diffuse-bounces", "diffuse_bounces", ("symplectic", "diffuse_bounces"), False),
+)
+#: What an integer custom property (``s["max_steps"] = ...``) can hold.
+STORABLE = (-2 ** 31, 2 ** 31 - 1)
+
+
+def option_ranges(max_resolution: int) -> dict:
+    """``dest -> (option, low, high, strict)`` from the properties the options set (their
+    hard limits, beyond which Blender clamps without a word); the image side is also
+    capped at the operator's ``max_resolution``."""
+    import bpy
+    structs = {"render": bpy.types.RenderSettings.bl_rna, "scene": bpy.types.Scene.bl_rna,
+               "symplectic": bpy.types.Scene.bl_rna.properties["symplectic"].fixed_type}
+    ranges = {}
+    for option, dest, (struct, name), strict in INTEGER_OPTIONS:
+        prop = structs[struct].properties[name]
+        high = min(prop.hard_max, max_resolution) if dest == "resolution" else prop.hard_max
+        ranges[dest] = (option, prop.hard_min, high, strict)
+    return ranges
+
+
+def range_problem(args: argparse.Namespace, ranges: dict) -> str | None:
+    """The first integer option out of its range, in words (option, range, value)."""
+    for dest, (option, low, high, strict) in ranges.items():
+        given = getattr(args, dest, None)
+        if given is None:
+            continue
+        accepted = (low, high) if strict else STORABLE
+        for value in (given if isinstance(given, (list, tuple)) else (given,)):
+            if not accepted[0] <= value <= accepted[1]:
+                return "{} must be {} to {}, got {}".format(
+                    option, low, high, " ".join(str(v) for v in (
+                        given if isinstance(given, (list, tuple)) else (given,))))
+    return None
+
+
+def output_problem(path: str) -> str | None:
+    """Why an image cannot be written at ``path``, found before rendering and without
+    creating anything: a folder in its place, a file where a folder must be, a folder
+    that cannot be written (or made), a file name longer than the file system allows."""
+    path = os.path.abspath(path)
+    if os.path.isdir(path):
+        return "cannot write '{}': it is a folder".format(path)
+    existing = os.path.dirname(path)
+    while not os.path.exists(existing) and os.path.dirname(existing) != existing:
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        return "cannot write '{}': '{}' is a file, not a folder".format(path, existing)
+    try:
+        name_max = os.pathconf(existing, "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):     # not known here (or no pathconf)
+        name_max = 255
+    for part in os.path.relpath(path, existing).split(os.sep):
+        if len(os.fsencode(part)) > name_max:
+            return "cannot write '{}': the name '{}...' is longer than the {} bytes the " \
+                   "file system allows".format(path, part[:24], name_max)
+    if not os.access(existing, os.W_OK | os.X_OK):
+        return "cannot write '{}': the folder '{}' is not writable".format(path, existing)
+    return None
+
+
+def argument_problem(args: argparse.Namespace, ranges: dict) -> str | None:
+    """The first option the script refuses before rendering anything, in one line."""
+    problem = range_problem(args, ranges)
+    if problem:
+        return problem
+    if args.blend:
+        if not args.blend.lower().endswith(".blend"):
+            return "--blend must be a .blend file, got '{}'".format(args.blend)
+        if not os.path.isfile(args.blend):
+            return "--blend: no such file '{}'".format(os.path.abspath(args.blend))
+    if args.all_demos:
+        outputs = [os.path.join(args.output_dir, name + ".png") for name in DEMOS]
+    elif args.frames:
+        outputs = [frame_path(args.output, args.frames[0])]
+    else:
+        outputs = [args.output] if args.output else []
+    for output in outputs:
+        problem = output_problem(output)
+        if problem:
+            return "--{}: {}".format("output-dir" if args.all_demos else "output", problem)
+    return None
+
+
+def refuse(message: str) -> int:
+    """One line in argparse's form; exit status 2, as argparse's own errors."""
+    print("render.py: error: " + message, file=sys.stderr)
+    return 2
 
 
 def script_arguments() -> list[str]:
@@ -207,9 +309,8 @@ def render_one(ext: Extension, scene, output: str | None, label: str,
                 label, stats["width"], stats["height"], stats["rays"],
                 time.perf_counter() - start, stats["mean_steps"], stats["captured_rays"],
                 stats["max_steps_rays"], stats["failed_rays"]))
-    if output:
+    if output:        # an ImageWriteError (one line) goes up to main: nothing more is written
         output = os.path.abspath(output)     # Blender does not resolve plain relative paths
-        os.makedirs(os.path.dirname(output), exist_ok=True)
         if output.lower().endswith(".exr"):
             bridge_image.save_exr(image, output)
         else:
@@ -265,44 +366,74 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parse_args(script_arguments() if argv is None else argv,
                           methods=ext.package.core.paths.integrators.METHODS)
-        if args.blend:
-            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
         settings = ext.package.pipeline.settings
-        ok = True
-        if args.all_demos:
-            for name in DEMOS:
-                scene = build_demo(name)
-                apply_options(scene, args, ext)
-                output = os.path.join(args.output_dir, name + ".png")
-                ok &= render_one(ext, scene, output, name,
-                                 allow_unfinished=args.allow_unfinished)
-            return 0 if ok else 1
-        if not bpy.data.filepath:           # startup file: build the preset's demo
-            if args.preset not in DEMOS:
-                print("Without a .blend file, --preset must name a demo: "
-                      + ", ".join(DEMOS), file=sys.stderr)
+        problem = argument_problem(args, option_ranges(settings.MAX_RESOLUTION))
+        if problem:
+            return refuse(problem)
+        if args.blend:
+            try:
+                bpy.ops.wm.open_mainfile(filepath=os.path.abspath(args.blend))
+            except RuntimeError as exc:
+                print("--blend: cannot open '{}': {}".format(
+                    os.path.abspath(args.blend), first_line(exc)), file=sys.stderr)
                 return 1
-            scene = build_demo(args.preset)
-        else:
-            scene = bpy.context.scene
-            if args.preset:
-                try:
-                    values = ext.package.operators.presets.load_preset_values(
-                        preset_file(args.preset, settings))
-                except ValueError as exc:
-                    print("{}: {}".format(args.preset, exc), file=sys.stderr)
-                    return 1
-                settings.apply_values(scene.symplectic, values)
-        apply_options(scene, args, ext)
-        label = args.preset or os.path.basename(bpy.data.filepath)
-        if args.frames:
-            ok = render_frames(ext, scene, args, label)
-        else:
-            ok = render_one(ext, scene, args.output, label,
-                            allow_unfinished=args.allow_unfinished)
-        return 0 if ok else 1
+        try:
+            return render_scenes(ext, args, settings)
+        except ext.package.bridge.image.ImageWriteError as exc:
+            print("render.py: error: {}".format(exc), file=sys.stderr)
+            return 1
     finally:
         ext.close()
+
+
+def first_line(exc: BaseException) -> str:
+    """An exception's message without Blender's ``Error: `` prefix or further lines."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return text[len("Error: "):] if text.startswith("Error: ") else text
+
+
+def render_scenes(ext: Extension, args: argparse.Namespace, settings) -> int:
+    """Build or open the scene(s), apply the options, render and save; the exit status."""
+    import bpy
+    ok = True
+    if args.all_demos:
+        for name in DEMOS:
+            scene = build_demo(name)
+            apply_options(scene, args, ext)
+            output = os.path.join(args.output_dir, name + ".png")
+            ok &= render_one(ext, scene, output, name,
+                             allow_unfinished=args.allow_unfinished)
+        return 0 if ok else 1
+    if not bpy.data.filepath:           # startup file: build the preset's demo
+        if args.preset not in DEMOS:
+            print("Without a .blend file, --preset must name a demo: "
+                  + ", ".join(DEMOS), file=sys.stderr)
+            return 1
+        scene = build_demo(args.preset)
+    else:
+        scene = bpy.context.scene
+        if args.preset:
+            try:
+                values, warning = ext.package.operators.presets.load_preset(
+                    preset_file(args.preset, settings))
+            except ValueError as exc:
+                print("{}: {}".format(args.preset, exc), file=sys.stderr)
+                return 1
+            if warning:
+                print("Warning: " + warning, file=sys.stderr)
+            try:
+                settings.apply_values(scene.symplectic, values)
+            except ValueError as exc:           # a value the property refuses, named
+                print("{}: {}".format(args.preset, first_line(exc)), file=sys.stderr)
+                return 1
+    apply_options(scene, args, ext)
+    label = args.preset or os.path.basename(bpy.data.filepath)
+    if args.frames:
+        ok = render_frames(ext, scene, args, label)
+    else:
+        ok = render_one(ext, scene, args.output, label,
+                        allow_unfinished=args.allow_unfinished)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
