@@ -160,3 +160,321 @@ def test_a_render_where_every_ray_fails_is_finite_and_marked():
     assert np.all(np.isfinite(img))
     assert job.stats()["failed_rays"] == 48
     np.testing.assert_array_equal(img[..., :3].reshape(-1, 3), [[1.0, 0.0, 1.0]] * 48)
+
+
+# ------------------------------------------------------------------ files, paths, options (issue 23)
+import contextlib  # noqa: E402
+import errno  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from symplectic_raytracing.bridge import image as bridge_image  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCRIPT = os.path.join(ROOT, "scripts", "render.py")
+
+
+def _render_script():
+    """scripts/render.py as a module (its helpers need no bpy)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("render_script_reliability", SCRIPT)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
+def _run_render_script(tmp_path, *args):
+    env = dict(os.environ)
+    env["BLENDER_USER_RESOURCES"] = str(tmp_path / "blender")   # its own user folders
+    return subprocess.run([sys.executable, SCRIPT, *args], capture_output=True, text=True,
+                          timeout=300, env=env, cwd=str(tmp_path))
+
+
+def _assert_one_line(proc, codes, *words):
+    """Exit status in ``codes``, stderr exactly one line holding ``words``, no traceback."""
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode in codes, (proc.returncode, proc.stdout, proc.stderr)
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+    return lines[0]
+
+
+@contextlib.contextmanager
+def _tmpfs(folder, options):
+    """A tmpfs mounted on ``folder`` meanwhile, or pytest.skip saying why not."""
+    if not sys.platform.startswith("linux"):
+        pytest.skip("a tmpfs needs Linux")
+    folder.mkdir(exist_ok=True)
+    try:
+        proc = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(folder)],
+                              capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as exc:
+        pytest.skip(f"cannot run mount: {exc}")
+    if proc.returncode:
+        pytest.skip("mounting a tmpfs is not permitted here ({}); the platform-independent "
+                    "tests cover the same logic".format(proc.stderr.strip() or proc.returncode))
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", str(folder)], capture_output=True, timeout=30)
+
+
+def _fill(folder):
+    """Write into ``folder`` until its file system is full."""
+    with open(folder / "filler", "wb", buffering=0) as fh:
+        try:
+            while True:
+                fh.write(b"\0" * 4096)
+        except OSError as exc:
+            assert exc.errno == errno.ENOSPC, exc
+
+
+@pytest.fixture
+def read_only_folder(tmp_path):
+    """A folder this process cannot write: chmod, or (as root, whom chmod does not stop)
+    a read-only tmpfs."""
+    folder = tmp_path / "read_only"
+    folder.mkdir()
+    folder.chmod(0o555)
+    if not os.access(folder, os.W_OK):
+        yield folder
+        folder.chmod(0o755)
+        return
+    folder.chmod(0o755)
+    with _tmpfs(folder, "ro,size=64k"):
+        assert not os.access(folder, os.W_OK)
+        yield folder
+
+
+_PNG = bridge_image.PNG_SIGNATURE + b"\0" * 16 + bridge_image.PNG_END
+
+
+def test_save_file_moves_only_a_complete_file_onto_the_name(tmp_path, capfd):
+    """Platform-independent: a write that leaves 0 bytes, a partial file or raises is one
+    ImageWriteError line naming the file and the reason; nothing is left in the folder
+    (an earlier image of that name is kept as it was); a complete one is renamed into
+    place, and a writer's own stderr lines about the file do not leak."""
+    target = tmp_path / "out.png"
+
+    def empty(temp):
+        open(temp, "wb").close()
+
+    def partial(temp):
+        with open(temp, "wb") as fh:
+            fh.write(bridge_image.PNG_SIGNATURE + b"\0" * 100)     # no IEND: cut short
+
+    def no_space(temp):
+        open(temp, "wb").close()
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    def blender_says(temp):     # what save_render does: perror on fd 2, then RuntimeError
+        os.write(2, f"{temp}: No space left on device\n".encode())
+        raise RuntimeError("Error: Could not write image: Invalid argument\n"
+                           "Error: Image 'x' could not be saved to '...'\n")
+
+    for write, reason in ((empty, "0 bytes"), (partial, "incomplete"),
+                          (no_space, "No space left on device"),
+                          (blender_says, "No space left on device")):
+        with pytest.raises(bridge_image.ImageWriteError) as caught:
+            bridge_image.save_file(str(target), write)
+        message = str(caught.value)
+        assert "\n" not in message and str(target) in message and reason in message, message
+        assert os.listdir(tmp_path) == [], (write.__name__, os.listdir(tmp_path))
+    assert capfd.readouterr().err == ""
+    target.write_bytes(b"earlier image")
+    with pytest.raises(bridge_image.ImageWriteError):
+        bridge_image.save_file(str(target), empty)
+    assert target.read_bytes() == b"earlier image" and os.listdir(tmp_path) == ["out.png"]
+    bridge_image.save_file(str(target), lambda temp: open(temp, "wb").write(_PNG))
+    assert target.read_bytes() == _PNG and os.listdir(tmp_path) == ["out.png"]
+    with pytest.raises(bridge_image.ImageWriteError, match="File name too long"):
+        bridge_image.save_file(str(tmp_path / ("a" * 300 + ".png")),
+                               lambda temp: open(temp, "wb").write(_PNG))
+    assert os.listdir(tmp_path) == ["out.png"]
+
+
+def test_save_png_and_exr_on_a_full_or_read_only_file_system(tmp_path, read_only_folder):
+    bpy = pytest.importorskip("bpy")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    image = bridge_image.write_image("Render", np.full((6, 8, 4), 0.5, np.float32))
+    for save in (bridge_image.save_png, bridge_image.save_exr):
+        with pytest.raises(bridge_image.ImageWriteError, match="Read-only|Permission"):
+            save(image, str(read_only_folder / "x.png"))
+    with _tmpfs(tmp_path / "full", "size=128k") as full:
+        _fill(full)
+        for save, name in ((bridge_image.save_png, "x.png"), (bridge_image.save_exr, "x.exr")):
+            with pytest.raises(bridge_image.ImageWriteError, match="No space left on device"):
+                save(image, str(full / name))
+            assert os.listdir(full) == ["filler"]
+
+
+@pytest.mark.slow
+def test_render_script_on_a_full_file_system_fails_in_one_line(tmp_path):
+    """The bug: exit 0 and a 0-byte PNG (and a traceback for EXR) on a full disk."""
+    with _tmpfs(tmp_path / "full", "size=128k") as full:
+        _fill(full)
+        for name in ("hole.png", "hole.exr"):
+            proc = _run_render_script(tmp_path, "--preset", "schwarzschild", "--resolution",
+                                      "8", "6", "--output", str(full / name))
+            _assert_one_line(proc, (1,), "cannot write", name, "No space left on device")
+            assert os.listdir(full) == ["filler"]
+
+
+def test_render_script_stops_at_an_image_it_cannot_write(symplectic_extension, tmp_path,
+                                                         monkeypatch, capfd):
+    """Platform-independent, in this process: a save that leaves 0 bytes or raises OSError
+    is one line and exit status 1, and no file is left (not even a temporary one)."""
+    bpy = pytest.importorskip("bpy")
+    package_image = sys.modules[symplectic_extension].bridge.image   # what the script uses
+
+    def empty(temp):
+        open(temp, "wb").close()
+
+    def refused(temp):
+        raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+    script = _render_script()
+    for write, reason in ((empty, "0 bytes"), (refused, os.strerror(errno.EIO))):
+        monkeypatch.setattr(package_image, "save_png",
+                            lambda image, path: package_image.save_file(path, write))
+        bpy.ops.wm.read_homefile(use_empty=True)
+        capfd.readouterr()
+        code = script.main(["--preset", "schwarzschild", "--resolution", "8", "6",
+                            "--output", str(tmp_path / "out" / "hole.png")])
+        err = capfd.readouterr().err.strip().splitlines()
+        assert code == 1 and len(err) == 1, err
+        assert "cannot write" in err[0] and "hole.png" in err[0] and reason in err[0], err
+        assert os.listdir(tmp_path / "out") == []
+
+
+def test_render_script_checks_ranges_and_paths_before_rendering(tmp_path):
+    """The script's own checks, without Blender: an integer option out of its property's
+    range (strict ones at once, the others when the property cannot even store them),
+    and an output path that cannot be made or written, all named in one line."""
+    script = _render_script()
+    ranges = {"resolution": ("--resolution", 4, 16384, True),
+              "samples": ("--samples", 1, 4096, True),
+              "max_steps": ("--max-steps", 0, 10_000_000, False)}
+    problem = lambda *argv: script.range_problem(script.parse_args(list(argv)), ranges)  # noqa: E731
+    assert problem("--resolution", "-5", "5") == "--resolution must be 4 to 16384, got -5 5"
+    assert problem("--resolution", "0", "0") == "--resolution must be 4 to 16384, got 0 0"
+    assert problem("--samples", "-1") == "--samples must be 1 to 4096, got -1"
+    assert problem("--samples", "1000000000") == "--samples must be 1 to 4096, got 1000000000"
+    assert problem("--max-steps", str(10 ** 20)) == \
+        "--max-steps must be 0 to 10000000, got 100000000000000000000"
+    assert problem("--max-steps", "20000000") is None      # the settings check names it
+    assert problem("--resolution", "4", "16384", "--samples", "4096") is None
+    (tmp_path / "a_file").write_text("")
+    assert "is a file, not a folder" in script.output_problem(str(tmp_path / "a_file" / "x.png"))
+    assert "longer than" in script.output_problem(str(tmp_path / ("a" * 300 + ".png")))
+    assert "is a folder" in script.output_problem(str(tmp_path))
+    assert script.output_problem(str(tmp_path / "new" / "deeper" / "x.png")) is None
+    assert not (tmp_path / "new").exists()                 # checking creates nothing
+
+
+@pytest.fixture
+def blend_with_camera(tmp_path):
+    bpy = pytest.importorskip("bpy")
+    bpy.ops.wm.read_homefile(use_empty=True)
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    bpy.context.scene.collection.objects.link(camera)
+    camera.location = (0.0, -8.0, 1.0)
+    camera.rotation_euler = (math.pi / 2, 0.0, 0.0)
+    bpy.context.scene.camera = camera
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    return path
+
+
+_SCHWARZSCHILD = ("--preset", "schwarzschild", "--resolution", "8", "6")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args, code, words", [
+    (("--resolution", "-5", "5"), 2, ("--resolution", "4 to 16384", "-5 5")),
+    (("--resolution", "0", "0"), 2, ("--resolution", "4 to 16384", "0 0")),
+    (("--samples", "-1"), 2, ("--samples", "1 to 4096", "-1")),
+    (("--samples", "1000000000"), 2, ("--samples", "1 to 4096", "1000000000")),
+    (("--max-steps", str(10 ** 20)), 2, ("--max-steps", "0 to 10000000")),
+    (("--max-steps", str(2 ** 31)), 2, ("--max-steps", "0 to 10000000")),
+    (("--diffuse-bounces", str(10 ** 20)), 2, ("--diffuse-bounces", "0 to 16")),
+    (("--frames", "1", str(10 ** 12)), 2, ("--frames",)),
+    (("--blend", "missing.blend"), 2, ("--blend", "no such file", "missing.blend")),
+    (("--blend", "notes.txt"), 2, ("--blend", ".blend file", "notes.txt")),
+    (("--blend", "corrupt.blend"), 1, ("--blend", "cannot open", "corrupt.blend")),
+    (("--output", "a_file/sub/x.png"), 2, ("--output", "a_file", "not a folder")),
+    (("--output", "a" * 300 + ".png"), 2, ("--output", "longer than")),
+    (("--output", "taken.png"), 2, ("--output", "taken.png", "is a folder")),
+])
+def test_render_script_refuses_in_one_line(tmp_path, args, code, words):
+    (tmp_path / "notes.txt").write_text("not a scene")
+    (tmp_path / "corrupt.blend").write_text("not a scene either")
+    (tmp_path / "a_file").write_text("")
+    (tmp_path / "taken.png").mkdir()
+    output = () if "--output" in args else ("--output", "x.png")
+    proc = _run_render_script(tmp_path, *_SCHWARZSCHILD, *args, *output)
+    _assert_one_line(proc, (code,), *words)
+    assert sorted(os.listdir(tmp_path)) == ["a_file", "blender", "corrupt.blend", "notes.txt",
+                                            "taken.png"]
+    assert os.listdir(tmp_path / "taken.png") == []
+
+
+@pytest.mark.slow
+def test_render_script_refuses_a_read_only_output_folder(tmp_path, read_only_folder):
+    for output in (read_only_folder / "x.png", read_only_folder / "missing" / "x.exr"):
+        proc = _run_render_script(tmp_path, *_SCHWARZSCHILD, "--output", str(output))
+        _assert_one_line(proc, (2,), "--output", str(read_only_folder), "not writable")
+    assert os.listdir(read_only_folder) == []
+    proc = _run_render_script(tmp_path, *_SCHWARZSCHILD, "--output", "new/deeper/x.png")
+    assert proc.returncode == 0, proc.stderr                # a missing folder is still made
+    assert (tmp_path / "new" / "deeper" / "x.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_render_script_names_a_preset_value_the_property_refuses(tmp_path, blend_with_camera):
+    for text, words in (("symplectic.phenomenon = 'WORM'\n", ("phenomenon", "'WORM'")),
+                        ("symplectic.max_steps = {}\n".format(10 ** 20), ("max_steps",)),
+                        ("symplectic.samples = 'many'\n", ("samples", "'many'"))):
+        preset = tmp_path / "refused.py"
+        preset.write_text(text)
+        proc = _run_render_script(tmp_path, "--blend", str(blend_with_camera), "--preset",
+                                  str(preset), "--resolution", "8", "6", "--output", "x.png")
+        _assert_one_line(proc, (1,), "refused.py", "is refused", *words)
+        assert not (tmp_path / "x.png").exists()
+
+
+def test_read_preset_names_the_lines_it_skips(tmp_path):
+    path = tmp_path / "odd.py"
+    marker = tmp_path / "ran"
+    path.write_text("import bpy\nsymplectic = bpy.context.scene.symplectic\n"
+                    "open({!r}, 'w')\nsymplectic.step = 0.5\nsymplectic.samples += 1\n"
+                    "for i in range(3): pass\nimport os\n".format(str(marker)))
+    values, skipped = settings_mod.read_preset_lines(str(path))
+    assert values == {"step": 0.5} == settings_mod.read_preset(str(path))
+    assert [line.split(":")[0] for line in skipped] == ["line 3", "line 5", "line 6", "line 7"]
+    assert "symplectic.samples += 1" in skipped[1] and not marker.exists()
+    warning = settings_mod.skipped_lines_warning("odd.py", skipped)
+    assert "\n" not in warning and "odd.py" in warning and "4 line(s)" in warning
+    assert "line 3: open(" in warning and "and 1 more" in warning
+    shipped = settings_mod.read_preset_lines(settings_mod.preset_path("heat_shimmer"))
+    assert shipped[1] == [] and settings_mod.skipped_lines_warning("x", []) is None
+
+
+def test_the_preset_operator_and_the_script_warn_of_skipped_lines(symplectic_extension, tmp_path,
+                                                                  capfd, blend_with_camera):
+    bpy = pytest.importorskip("bpy")
+    preset = tmp_path / "odd.py"
+    preset.write_text("symplectic.step = 0.5\nprint('hello')\n")
+    values, warning = sys.modules[symplectic_extension].operators.presets.load_preset(str(preset))
+    assert values == {"step": 0.5} and "line 2: print('hello')" in warning
+    capfd.readouterr()
+    assert bpy.ops.symplectic.load_preset(filepath=str(preset)) == {'FINISHED'}
+    assert "Warning: " + warning in capfd.readouterr().out     # the operator's WARNING report
+    assert bpy.context.scene.symplectic.step == 0.5
+    proc = _run_render_script(tmp_path, "--blend", str(blend_with_camera), "--preset",
+                              str(preset), "--resolution", "8", "6", "--samples", "1",
+                              "--output", "x.png")
+    assert "Warning: " + warning in proc.stderr and "hello" not in proc.stdout
