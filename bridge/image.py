@@ -123,7 +123,7 @@ def show_in_image_editor(image, context) -> int:
 
 class ImageWriteError(OSError):
     """An image file that could not be written; the message is one line naming the
-    file and the reason (nothing was left at that path, nor a temporary file)."""
+    file and the reason (the path keeps what it had before; no temporary file is left)."""
 
 
 #: What a complete file starts or ends with, by extension: a disk that fills up in the

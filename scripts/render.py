@@ -131,12 +131,11 @@ def range_problem(args: argparse.Namespace, ranges: dict) -> str | None:
         given = getattr(args, dest, None)
         if given is None:
             continue
+        values = given if isinstance(given, (list, tuple)) else (given,)   # W H, A B
         accepted = (low, high) if strict else STORABLE
-        for value in (given if isinstance(given, (list, tuple)) else (given,)):
-            if not accepted[0] <= value <= accepted[1]:
-                return "{} must be {} to {}, got {}".format(
-                    option, low, high, " ".join(str(v) for v in (
-                        given if isinstance(given, (list, tuple)) else (given,))))
+        if not all(accepted[0] <= value <= accepted[1] for value in values):
+            return "{} must be {} to {}, got {}".format(
+                option, low, high, " ".join(str(value) for value in values))
     return None
 
 
