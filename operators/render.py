@@ -11,6 +11,8 @@ operator reports it and returns ``{'CANCELLED'}`` without touching the file.
 """
 from __future__ import annotations
 
+import threading
+
 import bpy
 
 from ..bridge import image as bridge_image
@@ -72,6 +74,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
     _run = None
     _timer = None
     _area = None
+    _denoiser = None          # the thread that denoises the finished image (modal only)
+    _denoise_warnings = ()
 
     @classmethod
     def poll(cls, context):
@@ -91,8 +95,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
             self.report({'WARNING'}, warning)
         return job
 
-    def _finish(self, context, job):
-        for warning in job.finish():              # the denoiser, when asked
+    def _finish(self, context, job, warnings=None):
+        for warning in job.finish() if warnings is None else warnings:   # the denoiser
             self.report({'WARNING'}, warning)
         _image, stats = write_result(context, job)
         for warning in getattr(job, "warnings_after", ()):
@@ -160,15 +164,28 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         wm.progress_end()
         self._header(None)
 
+    def _denoise(self, job):
+        """The denoiser on its own thread: OIDN takes seconds at 1080p and must not
+        freeze the window (it releases the GIL while it runs)."""
+        self._denoise_warnings = job.finish()
+
     def modal(self, context, event):
         job = self._job
         if event.type == 'ESC' and event.value == 'PRESS':
             self._run.cancel()
             self._end(context)
-            self._finish(context, job)
+            stopped = (["Denoise stopped (Esc): the image is not denoised"]
+                       if self._denoiser is not None and self._denoiser.is_alive() else [])
+            self._finish(context, job, warnings=stopped)
             return {'CANCELLED'}
         if event.type != 'TIMER':
             return {'PASS_THROUGH'}
+        if self._denoiser is not None:
+            if self._denoiser.is_alive():
+                return {'RUNNING_MODAL'}
+            self._end(context)
+            self._finish(context, job, warnings=list(self._denoise_warnings))
+            return {'FINISHED'}
         try:
             more = self._run.poll()
         except Exception as exc:
@@ -180,6 +197,12 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         context.window_manager.progress_update(job.done)
         self._header(progress_text(job))
         if more:
+            return {'RUNNING_MODAL'}
+        if job.frame.denoise is not None and job.finished:
+            self._header("Symplectic: denoising")
+            self._denoiser = threading.Thread(target=self._denoise, args=(job,),
+                                              name="symplectic-denoise", daemon=True)
+            self._denoiser.start()
             return {'RUNNING_MODAL'}
         self._end(context)
         self._finish(context, job)

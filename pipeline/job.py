@@ -286,13 +286,16 @@ class RenderJob:
         if not self.denoising_data:
             raise ValueError("denoise needs a job made with Frame(denoising_data=True)")
         shape = (self.height, self.width, 3)
-        self.noisy_rgba = self.rgba.copy()
+        noisy = self.rgba
         out = bridge_denoise.denoise(
-            self.rgba[:, :3].reshape(shape),
+            noisy[:, :3].reshape(shape),
             self.pass_buffers["Denoising Albedo"].reshape(shape),
             self.pass_buffers["Denoising Normal"].reshape(shape), options)
-        self.rgba[:, :3] = out.reshape(-1, 3)
-        self.denoised = True
+        denoised = noisy.copy()
+        denoised[:, :3] = out.reshape(-1, 3)
+        # swapped whole, never written in place: a reader on another thread (the
+        # sidebar's modal timer while this runs in the background) sees one or the other
+        self.noisy_rgba, self.rgba, self.denoised = noisy, denoised, True
 
     def finish(self) -> list:
         """What a complete render gets after its last slice: the denoiser, when the

@@ -59,6 +59,9 @@ def parse_args(argv: list[str], methods=()) -> argparse.Namespace:
     parser.add_argument("--specular-reflections", choices=("on", "off"),
                         help="trace what Principled's specular layer reflects (Render "
                              "Properties > Specular Reflections)")
+    parser.add_argument("--denoise", choices=("on", "off"),
+                        help="denoise the finished image with Open Image Denoise (Render "
+                             "Properties > Sampling > Denoise; on by default, as Cycles)")
     parser.add_argument("--method", choices=list(methods) or None, help="integrator")
     parser.add_argument("--step", type=float, help="integration step (0 = automatic)")
     parser.add_argument("--max-steps", type=int, help="steps before a ray is given up")
@@ -263,6 +266,8 @@ def apply_options(scene, args, ext: Extension) -> None:
         s.indirect_light = args.indirect_light == "on"
     if args.specular_reflections:
         s.coat_reflections = args.specular_reflections == "on"
+    if args.denoise:
+        s.use_denoising = args.denoise == "on"
     if args.diffuse_bounces is not None:
         s["diffuse_bounces"] = args.diffuse_bounces   # unclamped: a bad count is reported
     if args.method:

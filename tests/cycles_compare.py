@@ -250,6 +250,7 @@ def ours_render(scene, ext, samples: int, seed: int):
     scene.render.engine = "SYMPLECTIC"
     scene.render.film_transparent = False
     scene.symplectic.phenomenon = "NONE"
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     scene.symplectic.samples = samples
     scene.symplectic.seed = seed
     engine = ext.operators.engine

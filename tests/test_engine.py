@@ -46,6 +46,7 @@ def floor_scene(width=40, height=30, height_above=4.0, pass_index=7):
     world.color = (0.2, 0.3, 0.5)
     scene.world = world
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     return scene, floor, cam
 
 
@@ -68,6 +69,7 @@ def engine_demo(name, width, height, balls=True):
         if "Ball" in ob.name:
             ob.hide_render = not balls
     scene.render.engine = "SYMPLECTIC"
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
     return scene
@@ -208,6 +210,7 @@ def test_border_renders_only_the_border(ext):
 def test_a_settings_error_is_reported_and_flagged(ext):
     scene, _floor, _cam = floor_scene()
     scene.symplectic.phenomenon = 'BLACK_HOLE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     scene.symplectic.bh_form = 'KERR_SCHILD'
     scene.symplectic.bh_radius = 5.0              # the camera (4 from it) is inside the horizon
     with pytest.raises(RuntimeError, match="inside the black hole's horizon"):
@@ -500,6 +503,7 @@ def test_straight_rays_match_cycles_direct_light(ext, tmp_path):
     cycles = load_pixels(tmp_path / "cycles.exr")
     scene.render.engine = 'SYMPLECTIC'
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     last = f12(scene, ext)
     ours = last["rgba"]
     mask_c, mask_o = cycles[..., 3] > 0.5, ours[..., 3] > 0.5

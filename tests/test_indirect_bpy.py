@@ -93,7 +93,7 @@ def test_bounces_light_a_closed_room(ext):
 
 
 def test_files_saved_before_the_new_defaults_render_as_they_did(ext, tmp_path):
-    """Indirect Light and Specular Reflections became on by default. A file saved
+    """Indirect Light and Specular Reflections, then Denoise became on by default. A file saved
     before then that used this renderer and left them alone meant "off" (Blender stores
     only the values a user set): loading it keeps them off. A file that never used the
     renderer, and a file saved now (stamped on save), keep the new defaults."""
@@ -108,9 +108,17 @@ def test_files_saved_before_the_new_defaults_render_as_they_did(ext, tmp_path):
         assert "indirect_light" not in scene.symplectic.keys()
     assert props.keep_old_defaults(untouched) == []          # never used: new defaults
     assert untouched.symplectic.indirect_light is True
-    assert sorted(props.keep_old_defaults(old)) == ["coat_reflections", "indirect_light"]
+    assert sorted(props.keep_old_defaults(old)) == ["coat_reflections", "indirect_light",
+                                                    "use_denoising"]
     assert old.symplectic.indirect_light is False and old.symplectic.coat_reflections is False
+    assert old.symplectic.use_denoising is False
     assert props.keep_old_defaults(old) == []                 # stamped: done once
+    # a file stamped 2 (Indirect Light on by default already) keeps only Denoise off
+    two = bpy.data.scenes.new("Saved At Version 2")
+    two.render.engine = "SYMPLECTIC"
+    two.symplectic[props._STAMP] = 2
+    assert props.keep_old_defaults(two) == ["use_denoising"]
+    assert two.symplectic.use_denoising is False and two.symplectic.indirect_light is True
     # saved now and loaded again: the stamp keeps the defaults it was saved with
     fresh = bpy.data.scenes.new("Made Now")
     fresh.render.engine = "SYMPLECTIC"

@@ -223,6 +223,7 @@ def top_view(width=24, height=18):
     cam.location = (0.0, 0.0, 4.0)
     scene.camera = cam
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     return scene
 
 

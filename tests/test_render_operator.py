@@ -36,6 +36,7 @@ def demo(name, width, height, balls=True, **settings):
     the shadow would add black pixels that no captured camera ray made)."""
     assert bpy.ops.symplectic.add_demo_scene(demo=name) == {'FINISHED'}
     scene = bpy.context.window.scene
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     for ob in scene.objects:
         if "Ball" in ob.name:
             ob.hide_render = not balls
@@ -162,6 +163,7 @@ def test_massless_black_hole_equals_straight_rays(ext):
     curved, stats = render(scene)
     assert stats["captured_rays"] == 0
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     straight, _ = render(scene)
     np.testing.assert_allclose(curved, straight, atol=1e-5, rtol=0)
 
@@ -215,6 +217,7 @@ def test_heat_shimmer_shows_the_sky_below_the_horizon(ext):
     scene.symplectic.coat_reflections = False
     mirage, _ = render(scene)
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     straight, _ = render(scene)
     camera = ext.bridge.scene_export.camera_model(scene)
     _origins, directions = camera.rays()
@@ -261,6 +264,7 @@ def _camera_only_scene(color=(0.2, 0.4, 0.6)):
 def test_scene_without_geometry_renders_the_world(ext, capfd):
     scene = _camera_only_scene()
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     pixels, stats = render(scene)
     assert stats["hit_rays"] == 0 and stats["escaped_rays"] == 16 * 12
     np.testing.assert_allclose(pixels[..., :3], np.broadcast_to((0.2, 0.4, 0.6), (12, 16, 3)),
@@ -529,8 +533,8 @@ def test_render_script_reports_bad_settings_and_fails(tmp_path):
 
 
 def test_render_script_sets_indirect_light_and_diffuse_bounces(ext):
-    """--indirect-light on/off, --diffuse-bounces N and --specular-reflections on/off
-    reach the scene's settings (and so the render), over what the preset said."""
+    """--indirect-light on/off, --diffuse-bounces N, --specular-reflections on/off and
+    --denoise on/off reach the scene's settings (and so the render), over what the preset said."""
     import importlib.util
     spec = importlib.util.spec_from_file_location(
         "render_script_under_test", os.path.join(ROOT, "scripts", "render.py"))
@@ -547,6 +551,8 @@ def test_render_script_sets_indirect_light_and_diffuse_bounces(ext):
         script.apply_options(scene, script.parse_args(["--specular-reflections", word]),
                              ext=None)
         assert scene.symplectic.coat_reflections is value
+        script.apply_options(scene, script.parse_args(["--denoise", word]), ext=None)
+        assert scene.symplectic.use_denoising is value
     assert ext.pipeline.settings.diffuse_bounces(
         ext.pipeline.settings.settings_from_scene(scene)) == 2
 

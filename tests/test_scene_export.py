@@ -437,6 +437,7 @@ def test_a_principled_metallic_floor_renders_the_mirror_image(symplectic_extensi
     scene.render.resolution_x, scene.render.resolution_y = 32, 24
     scene.render.resolution_percentage = 100
     scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
     scene.collection.objects.link(cam)
     scene.camera = cam

@@ -222,6 +222,7 @@ def _lit_floor(width=24, height=24):
     scene.render.resolution_percentage = 100
     scene.view_settings.view_transform = "Standard"
     scene.symplectic.phenomenon = "NONE"
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     bpy.ops.mesh.primitive_plane_add(size=20.0)
     floor = bpy.context.active_object
     mat = bpy.data.materials.new("White")
@@ -399,6 +400,7 @@ def test_area_light_spread_matches_cycles(ext, tmp_path, spread_deg):
     cycles = _exr(tmp_path / "cycles.exr")[..., 0].astype(np.float64)
     scene.render.engine = "SYMPLECTIC"
     scene.symplectic.phenomenon = "NONE"
+    scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     scene.symplectic.samples = 64
     assert light.data.spread == pytest.approx(math.radians(spread_deg))
     assert bpy.ops.render.render() == {"FINISHED"}
