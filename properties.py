@@ -278,6 +278,11 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         name="Diagnostics", default=False,
         description="Also store per-pixel diagnostics (Hamiltonian error, steps)",
     )
+    last_render_warnings: StringProperty(
+        name="Last Render's Warnings", default="",
+        description="What the last F12 render warned about, one warning a line (written "
+                    "by the engine, cleared when a render starts)",
+    )
 
 
 classes = (SymplecticSettings,)

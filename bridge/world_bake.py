@@ -151,6 +151,19 @@ def _on_main_thread(call):
     return box.get("value")
 
 
+def call_on_main_thread_soon(call) -> None:
+    """Run ``call()`` on Blender's main thread without waiting for it: at once in the
+    background or on the main thread, else from the main thread's timer
+    (:func:`register_main_thread_runner`). For a render thread's small writes to the
+    session's data (the engine's Last Render warnings), which the window's main thread
+    may be drawing at the same time."""
+    import bpy
+    if bpy.app.background or threading.current_thread() is threading.main_thread():
+        call()
+    else:
+        _MAIN_QUEUE.put(call)
+
+
 def child_command(script: str, args) -> list:
     """The command that runs ``script`` with ``args`` in a Blender of its own: the
     Blender executable in the background with factory settings (no user add-ons or

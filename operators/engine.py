@@ -18,7 +18,8 @@ import bpy
 
 from ..bridge import world_bake
 from ..pipeline.parallel import ParallelRun
-from ..pipeline.report import UNFINISHED_HINT, describe, progress_text, report_level, summary
+from ..pipeline.report import (UNFINISHED_HINT, Throttle, describe, progress_text,
+                               report_level, summary, warnings_line)
 from ..pipeline.build import RenderError, build_job
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
@@ -33,10 +34,16 @@ DIAGNOSTIC_PASSES = ("Steps", "Hamiltonian Error", "Termination")
 
 #: what the last render did, for scripts and tests (Blender reports an exception inside
 #: render() only on the console and still returns FINISHED): ok, frame, stats, summary,
-#: warnings, error; with KEEP_BUFFERS also the pixels handed to Blender ("rgba", "passes",
-#: "box": the job's (x0, y0, x1, y1) in the frame)
+#: warnings, error, reports ((level, text) as reported); with KEEP_BUFFERS also the
+#: pixels handed to Blender ("rgba", "passes", "box": the job's (x0, y0, x1, y1) in the
+#: frame)
 LAST_RENDER = {}
 KEEP_BUFFERS = False
+
+#: seconds between stats lines in the background (``blender -b`` prints each one)
+BACKGROUND_STATS_INTERVAL = 0.25
+#: the clock the stats throttle reads (a test injects its own)
+clock = time.monotonic
 
 
 def enabled_passes(scene, view_layer) -> list:
@@ -68,30 +75,36 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
     def render(self, depsgraph):
         scene = depsgraph.scene
         LAST_RENDER.clear()
-        LAST_RENDER.update(frame=scene.frame_current, ok=False)
+        LAST_RENDER.update(frame=scene.frame_current, ok=False, reports=[])
+        show_warnings(scene, [])
         try:
             job, warnings = build_job(scene, depsgraph, engine=True,
                                       set_time=lambda f, sub: self.frame_set(f, subframe=sub))
         except RenderError as exc:
             LAST_RENDER["error"] = str(exc)
-            self.report({'ERROR'}, str(exc))
+            self._report('ERROR', str(exc))
             self.error_set(str(exc))
             return
         for warning in warnings:
-            self.report({'WARNING'}, warning)
+            self._report('WARNING', warning)
+        if warnings:
+            self._report('WARNING', warnings_line(len(warnings)))
         LAST_RENDER["warnings"] = list(warnings)
+        show_warnings(scene, warnings)
         view_layer = depsgraph.view_layer
         passes = ["Combined"] + enabled_passes(scene, view_layer)
         run = ParallelRun(job, job.workers)
         written = set()
         cancelled = False
+        stats_due = Throttle(BACKGROUND_STATS_INTERVAL if bpy.app.background else 0.0, clock)
         try:
             run.start()
             while True:
                 more = run.poll()
                 self._write_tiles(job, view_layer.name, passes, written)
                 self.update_progress(job.done / max(job.total, 1))
-                self.update_stats("", progress_text(job))
+                if stats_due.due(final=not more):
+                    self.show_stats(progress_text(job))
                 if not more:
                     break
                 if self.test_break():
@@ -103,7 +116,7 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
         except Exception as exc:          # a numerics bug: report it, keep what was traced
             run.cancel()
             LAST_RENDER["error"] = "Render failed: {}".format(describe(exc))
-            self.report({'ERROR'}, LAST_RENDER["error"])
+            self._report('ERROR', LAST_RENDER["error"])
             self.error_set(LAST_RENDER["error"])
             return
         stats = job.stats()
@@ -115,9 +128,18 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
                 for name, buf in job.pass_buffers.items()})
         level = report_level(stats)
         if level != 'INFO':
-            self.report({'WARNING'}, UNFINISHED_HINT)
-        self.report({'WARNING' if level == 'INFO' and not LAST_RENDER["ok"] else level},
-                    summary(stats))
+            self._report('WARNING', UNFINISHED_HINT)
+        self._report('WARNING' if level == 'INFO' and not LAST_RENDER["ok"] else level,
+                     summary(stats))
+
+    def show_stats(self, text):
+        """The stats line (Blender's header; a console line in the background)."""
+        self.update_stats("", text)
+
+    def _report(self, level, text):
+        """Report ``text`` to Blender (status bar, Info editor) and keep it in LAST_RENDER."""
+        LAST_RENDER.setdefault("reports", []).append((level, text))
+        self.report({level}, text)
 
     def _write_tiles(self, job, layer, passes, written):
         """Hand every newly stored slice (whole rows of the job's box) to Blender; with
@@ -139,30 +161,26 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
             written.add(k)
 
 
-def _compatible_panels():
-    """Blender's own panels that apply to this engine as they are (colour management,
-    output, camera depth of field, lights, world and material surface)."""
-    names = ("RENDER_PT_color_management", "RENDER_PT_color_management_curves",
-             "RENDER_PT_color_management_display_settings",
-             "RENDER_PT_color_management_white_balance",
-             "DATA_PT_camera_dof", "DATA_PT_camera_dof_aperture", "DATA_PT_light",
-             "DATA_PT_EEVEE_light", "EEVEE_WORLD_PT_surface", "EEVEE_MATERIAL_PT_surface",
-             "EEVEE_MATERIAL_PT_context_material", "MATERIAL_PT_preview",
-             "RENDER_PT_format", "RENDER_PT_frame_range", "RENDER_PT_output")
-    return [getattr(bpy.types, n) for n in names if hasattr(bpy.types, n)]
+def show_warnings(scene, warnings) -> None:
+    """Keep ``warnings`` on the scene (``scene.symplectic.last_render_warnings``, one a
+    line) for Render Properties > Last Render: written by Blender's main thread, which
+    draws it, the scene looked up by name then (F12 renders in a thread of its own)."""
+    name = getattr(scene, "original", scene).name
+    text = "\n".join(warnings)
+
+    def write():
+        original = bpy.data.scenes.get(name)
+        props = getattr(original, "symplectic", None)
+        if props is not None and props.last_render_warnings != text:
+            props.last_render_warnings = text
+    world_bake.call_on_main_thread_soon(write)
 
 
 def register():
     bpy.utils.register_class(SymplecticRenderEngine)
     world_bake.register_main_thread_runner()     # F12's world bake writes from there
-    for panel in _compatible_panels():
-        if hasattr(panel, "COMPAT_ENGINES"):
-            panel.COMPAT_ENGINES.add(SymplecticRenderEngine.bl_idname)
 
 
 def unregister():
     world_bake.unregister_main_thread_runner()
-    for panel in _compatible_panels():
-        if hasattr(panel, "COMPAT_ENGINES"):
-            panel.COMPAT_ENGINES.discard(SymplecticRenderEngine.bl_idname)
     bpy.utils.unregister_class(SymplecticRenderEngine)

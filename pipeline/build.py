@@ -278,6 +278,9 @@ def engine_warnings(scene, camera) -> list:
         out.append("Motion blur is not supported by the Symplectic engine: rendered without it")
     if getattr(camera.data, "type", "PERSP") == "PANO":
         out.append("Panoramic cameras are not supported: rendered as perspective")
+    if getattr(render, "use_multiview", False):
+        out.append("Stereoscopy (multi-view) is not supported by the Symplectic engine: "
+                   "every view is rendered from the scene camera itself")
     return out
 
 

@@ -46,3 +46,31 @@ def progress_text(job) -> str:
         text += ", about {:.0f} s left".format(left) if left < 120 else \
             ", about {:.0f} min left".format(left / 60)
     return text
+
+
+def warning_count(count: int) -> str:
+    """ "1 warning", "3 warnings"."""
+    return "{} warning{}".format(count, "" if count == 1 else "s")
+
+
+def warnings_line(count: int) -> str:
+    """The one line an F12 render adds to the status bar when it warned (each warning is
+    also reported on its own, and listed in Render Properties > Last Render)."""
+    return warning_count(count) + ": see Render Properties > Last Render"
+
+
+class Throttle:
+    """Says when a repeated message is due: at most once per ``interval`` seconds of
+    ``clock`` (the first and the final one always), so a background render's console
+    gets a few stats lines a second however fast its slices finish."""
+
+    def __init__(self, interval: float, clock):
+        self.interval, self.clock = float(interval), clock
+        self.last = None
+
+    def due(self, final: bool = False) -> bool:
+        now = self.clock()
+        if final or self.last is None or now - self.last >= self.interval:
+            self.last = now
+            return True
+        return False

@@ -44,7 +44,7 @@ PRESET_SUBDIR = "symplectic_raytracing"
 PRESET_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
                           "presets", PRESET_SUBDIR)
 
-_SKIP = {"rna_type", "name", "bh_center", "expression_error"}
+_SKIP = {"rna_type", "name", "bh_center", "expression_error", "last_render_warnings"}
 
 
 # -----------------------------------------------------------------------------

@@ -1,10 +1,12 @@
-"""User interface: the "Symplectic" tab of the 3D View sidebar and the render engine's
-panels in the Render Properties."""
+"""User interface: the "Symplectic" tab of the 3D View sidebar, the render engine's
+panels in the Render Properties and the other Properties tabs, and Blender's own
+panels that show for the engine (``builtin_panels``: last, as it adds the engine to
+panels that exist by then)."""
 
 
 def _modules():
-    from . import panel, render_properties
-    return (panel, render_properties)
+    from . import builtin_panels, panel, properties_tabs, render_properties
+    return (panel, render_properties, properties_tabs, builtin_panels)
 
 
 def register():
