@@ -19,7 +19,7 @@ import bpy
 from ..bridge import world_bake
 from ..pipeline.parallel import ParallelRun
 from ..pipeline.report import (UNFINISHED_HINT, Throttle, describe, progress_text,
-                               report_level, summary, warnings_line)
+                               report_level, summary, warning_count, warnings_line)
 from ..pipeline.build import RenderError, build_job
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
@@ -87,8 +87,6 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
             return
         for warning in warnings:
             self._report('WARNING', warning)
-        if warnings:
-            self._report('WARNING', warnings_line(len(warnings)))
         LAST_RENDER["warnings"] = list(warnings)
         show_warnings(scene, warnings)
         view_layer = depsgraph.view_layer
@@ -96,6 +94,7 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
         run = ParallelRun(job, job.workers)
         written = set()
         cancelled = False
+        stats_note = "; " + warning_count(len(warnings)) if warnings else ""
         stats_due = Throttle(BACKGROUND_STATS_INTERVAL if bpy.app.background else 0.0, clock)
         try:
             run.start()
@@ -104,7 +103,7 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
                 self._write_tiles(job, view_layer.name, passes, written)
                 self.update_progress(job.done / max(job.total, 1))
                 if stats_due.due(final=not more):
-                    self.show_stats(progress_text(job))
+                    self.show_stats(progress_text(job) + stats_note)
                 if not more:
                     break
                 if self.test_break():
@@ -131,6 +130,8 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
             self._report('WARNING', UNFINISHED_HINT)
         self._report('WARNING' if level == 'INFO' and not LAST_RENDER["ok"] else level,
                      summary(stats))
+        if warnings:                   # last: the line the status bar keeps showing
+            self._report('WARNING', warnings_line(len(warnings)))
 
     def show_stats(self, text):
         """The stats line (Blender's header; a console line in the background)."""

@@ -308,20 +308,25 @@ def f12(ext):
     return last
 
 
-def test_a_warning_is_counted_in_the_report_and_listed_in_last_render(ext):
+def test_a_warning_is_counted_in_the_report_and_listed_in_last_render(ext, monkeypatch):
+    stats = []
+    monkeypatch.setattr(ext.operators.engine.SymplecticRenderEngine, "show_stats",
+                        lambda self, text: stats.append(text))
     scene = floor_scene()
     scene.render.use_motion_blur = True
     last = f12(ext)
     reports = [text for level, text in last["reports"] if level == 'WARNING']
     assert any(t.startswith("Motion blur is not supported") for t in reports), reports
-    assert any(t.startswith("1 warning:") for t in reports), reports
+    # the count is the last report (what the status bar keeps) and in the stats line
+    assert last["reports"][-1] == ('WARNING', "1 warning: see Render Properties > Last Render")
+    assert stats[-1].endswith("slices; 1 warning"), stats
     lines = ext.ui.render_properties.warning_lines(scene)
     assert len(lines) == 1 and lines[0].startswith("Motion blur is not supported")
     assert drawn("SYMPLECTIC_RENDER_PT_last_render", PanelContext(engine=ENGINE, scene=scene))
     # multi-view is a second one
     scene.render.use_multiview = True
     last = f12(ext)
-    assert any(t.startswith("2 warnings:") for _l, t in last["reports"]), last["reports"]
+    assert last["reports"][-1][1].startswith("2 warnings:"), last["reports"]
     assert len(ext.ui.render_properties.warning_lines(scene)) == 2
     # a render without warnings clears the list and says nothing of warnings
     scene.render.use_motion_blur = scene.render.use_multiview = False

@@ -19,14 +19,15 @@ from ..operators.engine import SymplecticRenderEngine
 #: the engines whose panels suit ours (an external engine's id; EEVEE's before and after 4.2)
 SOURCE_ENGINES = frozenset({"BLENDER_RENDER", "BLENDER_EEVEE", "BLENDER_EEVEE_NEXT"})
 
-#: panel name patterns (fnmatch) left out, with why; a panel whose parent is left out
-#: is too (it could never draw), and a set of COMPAT_ENGINES that a left-out panel shares
-#: with another (the Node Editor's copies) is left alone
+#: panel name patterns (fnmatch, EEVEE's names of 4.2-4.4 and 5.0) left out, with why; a
+#: panel whose parent is left out is too (it could never draw), and a set of
+#: COMPAT_ENGINES that a left-out panel shares with another (the Node Editor's copies of
+#: the light and material panels) is left alone
 EXCLUDED = {
     "RENDER_PT_eevee_*": "EEVEE's render settings (sampling, raytracing, volumes, "
                          "shadows, film, motion blur, curves, performance)",
     "*lightprobe*": "light probes are EEVEE's",
-    "SCENE_PT_eevee_light_probes": "light probes are EEVEE's",
+    "*light_probe*": "light probes are EEVEE's",
     "*freestyle*": "Freestyle is not supported",
     "RENDER_PT_gpencil": "Grease Pencil is not ray traced",
     "RENDER_PT_simplify_greasepencil": "Grease Pencil is not ray traced",
@@ -34,16 +35,15 @@ EXCLUDED = {
     "RENDER_PT_output_views": "multi-view is not supported",
     "DATA_PT_camera_stereoscopy": "multi-view is not supported",
     "DATA_PT_light": "only the light type: DATA_PT_EEVEE_light has it and the rest",
-    "DATA_PT_EEVEE_light_distance": "EEVEE's custom cut-off distance, not read",
-    "DATA_PT_EEVEE_light_influence": "EEVEE's per-ray-kind light factors, not read",
-    "DATA_PT_EEVEE_light_shadow": "EEVEE's shadow maps (Cast Shadow: our Shadow panel)",
-    "EEVEE_WORLD_PT_settings": "EEVEE's world light probe and sun extraction",
-    "EEVEE_WORLD_PT_mist": "no Mist pass is written",
-    "EEVEE_WORLD_PT_volume": "volumes are not rendered",
-    "EEVEE_MATERIAL_PT_volume": "volumes are not rendered",
-    "EEVEE_MATERIAL_PT_displacement": "displacement is not read",
-    "EEVEE_MATERIAL_PT_thickness": "EEVEE's thickness approximation",
-    "EEVEE_MATERIAL_PT_settings_*": "EEVEE's render method, culling, transparency",
+    "DATA_PT_EEVEE_light_*": "EEVEE's cut-off distance, per-ray-kind factors and shadow "
+                             "maps, not read (Cast Shadow: SYMPLECTIC_LIGHT_PT_settings)",
+    "EEVEE_*WORLD_PT_settings": "EEVEE's world light probe and sun extraction",
+    "EEVEE_*WORLD_PT_mist": "no Mist pass is written",
+    "EEVEE_*WORLD_PT_volume": "volumes are not rendered",
+    "EEVEE_*MATERIAL_PT_volume": "volumes are not rendered",
+    "EEVEE_*MATERIAL_PT_displacement": "displacement is not read",
+    "EEVEE_*MATERIAL_PT_thickness": "EEVEE's thickness approximation",
+    "EEVEE_*MATERIAL_PT_settings_*": "EEVEE's render method, culling, transparency",
     "OBJECT_PT_shading": "the shadow terminator offsets, not read",
     "VIEWLAYER_PT_layer_passes": "EEVEE's passes: ours are SYMPLECTIC_VIEWLAYER_PT_passes",
     "VIEWLAYER_PT_filter": "the view layer's filter (sky, surfaces, ...) is not read",
