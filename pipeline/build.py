@@ -278,9 +278,13 @@ def engine_warnings(scene, camera) -> list:
         out.append("Motion blur is not supported by the Symplectic engine: rendered without it")
     if getattr(camera.data, "type", "PERSP") == "PANO":
         out.append("Panoramic cameras are not supported: rendered as perspective")
+    if getattr(render, "use_freestyle", False):
+        out.append("Freestyle is not supported by the Symplectic engine: lines Blender "
+                   "adds for it follow straight rays, not the curved light")
     if getattr(render, "use_multiview", False):
         out.append("Stereoscopy (multi-view) is not supported by the Symplectic engine: "
-                   "every view is rendered from the scene camera itself")
+                   "only the first view is rendered (from the scene camera), the others "
+                   "stay empty")
     return out
 
 

@@ -102,7 +102,8 @@ SHOWN = {
               "VIEWLAYER_PT_layer", "SYMPLECTIC_VIEWLAYER_PT_passes",
               "EEVEE_WORLD_PT_surface", "WORLD_PT_context_world",
               "SYMPLECTIC_RENDER_PT_sampling", "SYMPLECTIC_RENDER_PT_last_render",
-              "SYMPLECTIC_RENDER_PT_performance_compositor"),
+              "SYMPLECTIC_RENDER_PT_performance_compositor",
+              "RENDER_PT_stereoscopy"),       # on in a file: the warning's fix is here
 }
 
 #: EEVEE's own settings, Freestyle, light probes, Grease Pencil, multi-view, and
@@ -115,8 +116,7 @@ HIDDEN = {
               "RENDER_PT_grease_pencil_render", "RENDER_PT_simplify_greasepencil",
               "VIEWLAYER_PT_layer_passes", "VIEWLAYER_PT_eevee_layer_passes_data",
               "VIEWLAYER_PT_filter", "VIEWLAYER_PT_override", "SCENE_PT_eevee_light_probes",
-              "EEVEE_WORLD_PT_volume", "EEVEE_WORLD_PT_mist", "EEVEE_WORLD_PT_settings",
-              "RENDER_PT_stereoscopy"),
+              "EEVEE_WORLD_PT_volume", "EEVEE_WORLD_PT_mist", "EEVEE_WORLD_PT_settings"),
     "mesh": ("EEVEE_MATERIAL_PT_volume", "EEVEE_MATERIAL_PT_settings_surface",
              "EEVEE_MATERIAL_PT_displacement", "MATERIAL_PT_freestyle_line",
              "OBJECT_PT_shading"),
@@ -348,9 +348,20 @@ def test_a_refused_render_clears_the_last_warnings(ext):
 
 def test_multi_view_is_named_in_a_warning(ext):
     scene = floor_scene()
-    scene.render.use_multiview = True
+    scene.render.use_multiview = True     # Blender calls render() once: the first view
     last = f12(ext)
-    assert any("multi-view" in w for w in last["warnings"]), last["warnings"]
+    assert any("multi-view" in w and "only the first view" in w
+               for w in last["warnings"]), last["warnings"]
+
+
+def test_freestyle_on_in_a_file_is_named_in_a_warning(ext):
+    """Its panels are left out (not supported); Blender would still run it after the
+    render (with EEVEE, along straight rays), so a file that has it on is told."""
+    scene = floor_scene()
+    assert not ext.pipeline.build.engine_warnings(scene, scene.camera)
+    scene.render.use_freestyle = True
+    warnings = ext.pipeline.build.engine_warnings(scene, scene.camera)
+    assert len(warnings) == 1 and warnings[0].startswith("Freestyle is not supported")
 
 
 def stats_lines(ext, monkeypatch, seconds_per_look):

@@ -8,7 +8,9 @@ in 4.2-4.4), so an artist keeps the camera's Lens, the mesh's UV Maps and Shape 
 the light, world and material surfaces, Output's format, encoding, metadata and post
 processing, the View Layer, ... Panels without ``COMPAT_ENGINES`` (Object > Transform)
 show for every engine anyway. Left out is :data:`EXCLUDED`: settings of EEVEE (and of
-features) that this engine does not read, so nothing shown is silently ignored.
+features) that this engine does not read, so nothing shown is silently ignored. A
+setting the engine does not support but that a file may hold (Stereoscopy) keeps its
+panel, so the warning that names it can be acted on.
 """
 from fnmatch import fnmatchcase
 
@@ -31,9 +33,6 @@ EXCLUDED = {
     "*freestyle*": "Freestyle is not supported",
     "RENDER_PT_gpencil": "Grease Pencil is not ray traced",
     "RENDER_PT_simplify_greasepencil": "Grease Pencil is not ray traced",
-    "RENDER_PT_stereoscopy": "multi-view is not supported (a warning says so)",
-    "RENDER_PT_output_views": "multi-view is not supported",
-    "DATA_PT_camera_stereoscopy": "multi-view is not supported",
     "DATA_PT_light": "only the light type: DATA_PT_EEVEE_light has it and the rest",
     "DATA_PT_EEVEE_light_*": "EEVEE's cut-off distance, per-ray-kind factors and shadow "
                              "maps, not read (Cast Shadow: SYMPLECTIC_LIGHT_PT_settings)",
