@@ -403,3 +403,24 @@ def test_throttle_keeps_the_first_and_final_message():
         seen.append(throttle.due(final=k == 9))
     assert seen == [True, False, False, True, False, False, True, False, False, True]
     assert warning_count(1) == "1 warning" and warning_count(3) == "3 warnings"
+
+
+def test_a_render_threads_warnings_are_written_by_the_main_thread(monkeypatch):
+    """With a window, F12's render() runs in a thread of its own: the Last Render text
+    is queued for the main thread's timer (which draws the panel), not written there."""
+    import sys
+    import threading
+    import types
+    from symplectic_raytracing.bridge import world_bake
+    monkeypatch.setitem(sys.modules, "bpy", types.SimpleNamespace(
+        app=types.SimpleNamespace(background=False)))      # as in Blender's window
+    seen = []
+    worker = threading.Thread(target=world_bake.call_on_main_thread_soon,
+                              args=(lambda: seen.append(threading.current_thread()),))
+    worker.start()
+    worker.join()                         # it did not wait for the main thread ...
+    assert seen == []
+    world_bake._run_queued()              # ... whose timer runs it (no window in tests)
+    assert seen == [threading.main_thread()]
+    world_bake.call_on_main_thread_soon(lambda: seen.append("now"))   # the main thread
+    assert seen[-1] == "now"
