@@ -92,6 +92,7 @@ def compatible_panels() -> list:
 
 
 def register():
+    """Add our engine to the :func:`compatible_panels` that lack it, remembering which."""
     _ADDED.clear()
     engine = SymplecticRenderEngine.bl_idname
     for panel in compatible_panels():
