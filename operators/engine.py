@@ -163,21 +163,27 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
         self.report({level}, text)
 
     def _write_tiles(self, job, layer, passes, written):
-        """Hand every newly stored slice (whole rows of the job's box) to Blender; with
+        """Hand every newly stored slice to Blender as the rectangle it covers (whole rows
+        of the job's box, or a segment of one row when a row's rays exceed a slice); with
         a border the Render Result is the border itself, so tiles sit relative to it."""
         w = job.width
         for k in range(job.total):
             if k in written or not job.stored[k]:
                 continue
             p0, p1 = job.bounds[k]
-            r0, r1 = p0 // w, (p1 + w - 1) // w
-            result = self.begin_result(0, r0, w, r1 - r0, layer=layer)
+            if p0 % w == 0 and (p1 % w == 0 or p1 == job.width * job.height):
+                x0, y0, tw, th = 0, p0 // w, w, (p1 - p0 + w - 1) // w
+                q0, q1 = p0, min(p0 + tw * th, job.width * job.height)
+            else:                              # a segment of row p0 // w
+                x0, y0, tw, th = p0 % w, p0 // w, p1 - p0, 1
+                q0, q1 = p0, p1
+            result = self.begin_result(x0, y0, tw, th, layer=layer)
             target = result.layers[0].passes
-            target["Combined"].rect.foreach_set(job.rgba[r0 * w:r1 * w].ravel())
+            target["Combined"].rect.foreach_set(job.rgba[q0:q1].ravel())
             for name in passes[1:]:
                 p = target.get(name)
                 if p is not None:
-                    p.rect.foreach_set(job.pass_buffers[name][r0 * w:r1 * w].ravel())
+                    p.rect.foreach_set(job.pass_buffers[name][q0:q1].ravel())
             self.end_result(result)
             written.add(k)
 

@@ -90,8 +90,8 @@ class RenderJob:
         self.shading_scene = scene.shading
         per_slice = max(1, (SLICE_RAYS if frame.slice_rays is None else frame.slice_rays)
                         // self.samples)
-        if frame.row_aligned:
-            per_slice = max(self.width, per_slice // self.width * self.width)
+        if frame.row_aligned and per_slice >= self.width:
+            per_slice = per_slice // self.width * self.width     # whole rows
         self.clip_end = frame.clip_end
         # shadow rays see the whole scene (Clip Start hides surfaces from the camera only)
         self.ray_intersectors = scene.views
@@ -129,7 +129,15 @@ class RenderJob:
         if self.denoising_data:
             self.pass_buffers.update({name: np.zeros((pixels, c), np.float32)
                                       for name, c in DENOISING_CHANNELS.items()})
-        self.bounds = [(p, min(p + per_slice, pixels)) for p in range(0, pixels, per_slice)]
+        if frame.row_aligned and per_slice < self.width:
+            # a row's rays exceed a slice (wide images, many samples): segments of rows,
+            # never across a row's end (the engine writes each as a rectangle)
+            w = self.width
+            self.bounds = [(r * w + x, r * w + min(x + per_slice, w))
+                           for r in range(self.height) for x in range(0, w, per_slice)]
+        else:
+            self.bounds = [(p, min(p + per_slice, pixels))
+                           for p in range(0, pixels, per_slice)]
         self.done = 0                                        # slices stored
         self.stored = np.zeros(len(self.bounds), bool)
         self.next_slice = 0                                  # next one step() traces

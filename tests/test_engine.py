@@ -207,6 +207,20 @@ def test_border_renders_only_the_border(ext):
     assert last["rgba"].shape == (15, 20, 4) and last["stats"]["rays"] == 300
 
 
+def test_many_samples_on_a_wide_row_render_as_row_segments(ext, tmp_path):
+    """Issue 23.3: a row of 64 px at 512 samples (32k rays) exceeds a slice (8192
+    rays): the engine traces it as segments of 16 px and writes each as a rectangle;
+    the file holds exactly the job's image (no segment lost or misplaced)."""
+    scene, _floor, _cam = floor_scene(64, 6)
+    scene.symplectic.samples = 512
+    scene.render.image_settings.file_format = 'OPEN_EXR'
+    scene.render.image_settings.color_depth = "32"
+    last = f12(scene, ext, tmp_path, "segments.exr")
+    assert last["stats"]["slices_total"] == 6 * 4
+    np.testing.assert_allclose(load_pixels(tmp_path / "segments.exr"), last["rgba"],
+                               atol=1e-6)
+
+
 def test_a_settings_error_is_reported_and_flagged(ext):
     scene, _floor, _cam = floor_scene()
     scene.symplectic.phenomenon = 'BLACK_HOLE'

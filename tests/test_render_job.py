@@ -193,3 +193,29 @@ def test_a_streamed_job_equals_the_array_job_and_keeps_memory_to_the_slice():
     assert peak_arrays - peak_streamed > 0.7 * rays_bytes, (peak_arrays, peak_streamed)
 
 
+
+
+# ------------------------------------- slices sized by rays, not by rows (issue 23.3)
+def test_engine_slices_are_row_segments_when_a_row_holds_more_rays_than_a_slice():
+    """A 1920-wide render at 4096 samples put 7.9 M rays in one engine slice (a whole
+    row) and 1.8 GB in each worker: a slice is now at most ``slice_rays`` rays, cut at
+    row ends, and the image is the same as sliced any other way."""
+    cam = camera(12, 4)
+    origins, directions = cam.rays(8, seed=0)
+
+    def make(row_aligned, slice_rays):
+        return RenderJob(Tracing(core.fields.flat(), None, {"method": "strang"}),
+                         Scene(plane_scene(), PlaneIntersector((0, 0, 1), 0.0)),
+                         Frame((origins, directions), 12, 4, samples=8, seed=0,
+                               row_aligned=row_aligned, slice_rays=slice_rays))
+    rows = make(True, 96)                      # a row (12 px x 8 samples) fits: rows
+    assert rows.bounds == [(0, 12), (12, 24), (24, 36), (36, 48)]
+    segments = make(True, 40)                  # 5 px a slice, cut at each row's end
+    assert segments.bounds[:3] == [(0, 5), (5, 10), (10, 12)] and segments.total == 12
+    for p0, p1 in segments.bounds:
+        assert p0 // 12 == (p1 - 1) // 12 and (p1 - p0) * 8 <= 40
+    plain = make(False, 1000)
+    for j in (rows, segments, plain):
+        j.run()
+    np.testing.assert_array_equal(segments.image(), plain.image())
+    np.testing.assert_array_equal(rows.image(), plain.image())
