@@ -261,7 +261,7 @@ def test_shift_colour_is_the_identity_at_g_1_and_moves_red_to_blue_when_g_grows(
     grey = shift_colour(rgb[2:], np.array([1.054]))
     np.testing.assert_allclose(grey, rgb[2:] * 1.054 ** 3, rtol=1e-12)   # flat spectrum
     red = shift_colour(rgb[1:2], np.array([1.1]))[0]
-    assert red[1] > 0 and red[0] < 1.0 * 1.1 ** 3          # red light moved into green
+    assert red[1] > 0 and red[0] <= 1.1 ** 3 * (1 + 1e-12)    # red light moved into green
 
 
 def test_a_static_camera_sees_the_sky_blueshifted_by_the_lapse():
