@@ -38,12 +38,23 @@ def _check_policy(overwrite_policy: str) -> None:
                          f"got {overwrite_policy!r}")
 
 
+#: the longest datablock name Blender keeps (bytes of UTF-8; a longer one is cut, and the
+#: render could no longer be found by the name it was given)
+MAX_IMAGE_NAME_BYTES = 255
+#: the longest file name (bytes) a packed render gets: file systems allow 255
+MAX_PACK_NAME_BYTES = 200
+
+
 def check_image_name(name: str, overwrite_policy: str = REUSE_OWN) -> None:
     """Raise ValueError if :func:`write_image` would refuse ``name``; changes nothing."""
     import bpy
     _check_policy(overwrite_policy)
     if not name or not name.strip():
         raise ValueError("the output image name is empty")
+    size = len(name.encode("utf-8"))
+    if size > MAX_IMAGE_NAME_BYTES:
+        raise ValueError(f"the output image name is {size} bytes long; Blender keeps at "
+                         f"most {MAX_IMAGE_NAME_BYTES}: shorten it")
     existing = bpy.data.images.get(name)
     if overwrite_policy == REUSE_OWN and existing is not None and not is_own_image(existing):
         raise ValueError(f"an image named '{name}' already exists and was not made by "
@@ -90,7 +101,7 @@ def persist(image) -> None:
     writing it again later repacks. It keeps a fake user, so an image no editor shows
     is still saved. Exact for the alpha 0 / 1 the tracer writes (EXR stores
     premultiplied colours)."""
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in image.name) or "render"
+    safe = pack_file_name(image.name)
     with tempfile.TemporaryDirectory(prefix="symplectic-pack-") as folder:
         path = os.path.join(folder, safe + ".exr")
         save_exr(image, path)
@@ -105,6 +116,19 @@ def persist(image) -> None:
         image.filepath_raw = "//" + safe + ".exr"
     image.use_fake_user = True
     image.use_view_as_render = True       # the Image Editor applies the scene's view
+
+
+def pack_file_name(name: str) -> str:
+    """The file name (without .exr) a render of image ``name`` is packed as: ASCII
+    letters, digits and ``-_.``, at most :data:`MAX_PACK_NAME_BYTES` bytes (a long name
+    is cut and ends in a hash of the whole, so two long names stay two files)."""
+    import hashlib
+    safe = "".join(c if (c.isascii() and c.isalnum()) or c in "-_." else "_"
+                   for c in name) or "render"
+    if len(safe) > MAX_PACK_NAME_BYTES:
+        digest = hashlib.sha1(name.encode("utf-8")).hexdigest()[:10]
+        safe = safe[:MAX_PACK_NAME_BYTES - 11] + "-" + digest
+    return safe
 
 
 def show_in_image_editor(image, context) -> int:

@@ -84,3 +84,19 @@ def test_save_png_and_exr_round_trip(tmp_path):
 def test_show_in_image_editor_without_a_window():
     image = bridge_image.write_image("Render", _rgba(2, 2))
     assert bridge_image.show_in_image_editor(image, bpy.context) == 0
+
+
+def test_long_and_foreign_image_names_are_refused_or_packed_safely():
+    """Issue 23.4: a 252+ character output name lost the render when it was packed (the
+    pack file's name was too long); a name Blender would cut is refused up front."""
+    with pytest.raises(ValueError, match="300 bytes long; Blender keeps at most 255"):
+        bridge_image.check_image_name("x" * 300)
+    bridge_image.check_image_name("y" * 255)                 # what Blender keeps: fine
+    name = "R" * 254
+    image = bridge_image.write_image(name, _rgba(3, 2))
+    bridge_image.persist(image)
+    assert image.name == name and image.packed_file is not None
+    assert len(bridge_image.pack_file_name(name)) <= bridge_image.MAX_PACK_NAME_BYTES
+    np.testing.assert_allclose(_pixels(image).reshape(3, 2, 4), _rgba(3, 2), atol=1e-6)
+    assert bridge_image.pack_file_name("Bild für Mondlicht") == "Bild_f_r_Mondlicht"
+    assert bridge_image.pack_file_name("a" * 300) != bridge_image.pack_file_name("a" * 299)

@@ -318,6 +318,7 @@ def test_bad_input_raises_value_error_naming_the_argument():
         (dict(r_g=0.0), "r_g"), (dict(spin=1.0), "spin"), (dict(spin=-0.1), "spin"),
         (dict(inner=2.0), "inner"), (dict(outer=2.5), "outer"),
         (dict(peak_temperature=0.0), "peak_temperature"), (dict(axis=(0, 0, 0)), "axis"),
+        (dict(peak_temperature=5.0), "peak_temperature must be >= 100 K"),
         (dict(form="cartesian"), "form"), (dict(form="isotropic", spin=0.5), "isotropic"),
         (dict(texture=1.0), "texture"), (dict(texture_seed=-1), "texture_seed"),
         (dict(texture_arms=0), "texture_arms"), (dict(brightness=-1.0), "brightness"),

@@ -360,3 +360,14 @@ def test_diffuse_bounces_are_checked_and_off_without_indirect_light():
     assert st.indirect_warnings({"diffuse_bounces": 2, "indirect_light": True}) == []
     assert st.indirect_warnings({"diffuse_bounces": 2, "indirect_light": False})[0].startswith(
         "Diffuse Bounces: not used while Indirect Light is off")
+
+
+def test_a_disk_too_cold_to_draw_is_refused_by_name():
+    """Issue 23.4: a Peak Temperature under ~40 K (from a .blend: the property's own
+    minimum is 500 K) divided by zero in core/render/disk.py; it is one line now."""
+    s = base(phenomenon="BLACK_HOLE", bh_disk=True, bh_disk_temperature=5.0)
+    with pytest.raises(st.SettingsError, match="Disk Peak Temperature must be >= 100 K, "
+                                               "got 5 K"):
+        st.plan_render(s, resolution=(8, 6), camera_location=(0.0, -20.0, 0.0))
+    s["bh_disk_temperature"] = 100.0
+    assert st.plan_render(s, resolution=(8, 6), camera_location=(0.0, -20.0, 0.0)).disk

@@ -192,6 +192,10 @@ def _luminance(rgb):
 
 # ------------------------------------------------------------------- the disk
 
+#: the coldest peak temperature (K) whose visible light is a finite number
+MIN_PEAK_TEMPERATURE = 100.0
+
+
 @dataclass(frozen=True)
 class DiskLook:
     """The disk's artistic controls, off by default or neutral (not physics):
@@ -266,8 +270,11 @@ class AccretionDisk:
             outer = 12.0 * self.r_g
         self.outer = check_number("outer", outer, low=self.inner, low_open=True,
                                   unit=f"(> inner = {self.inner:g}, areal radius)")
-        self.peak_temperature = check_number("peak_temperature", peak_temperature, low=0.0,
-                                             low_open=True, unit="K")
+        # below ~40 K a blackbody's visible light underflows double precision (the
+        # exposure would divide by 0): refuse what cannot be drawn
+        self.peak_temperature = check_number("peak_temperature", peak_temperature,
+                                             low=MIN_PEAK_TEMPERATURE,
+                                             unit="K")
         self.brightness = check_number("brightness", brightness, low=0.0)
         self.texture = check_number("texture", texture, low=0.0)
         if self.texture >= 1.0:
