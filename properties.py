@@ -336,9 +336,13 @@ DEFAULT_CHANGES = {2: {"indirect_light": False, "coat_reflections": False},
 def keep_old_defaults(scene) -> list:
     """For a scene saved before :data:`DEFAULTS_VERSION` that used this renderer (its
     engine, or any setting of ours stored), set the settings whose default changed to
-    what they then meant, so an existing file renders as it did; stamp it. Returns the
-    names set. Scenes of files that never used the renderer, and stamped ones, are
-    left as they are."""
+    what they then meant, so an existing file renders as it did. Returns the names set.
+    Nothing else is written (the stamp is written on save, :func:`_stamp_on_save`), so
+    opening a file that needs no change leaves it unmodified; scenes of files that never
+    used the renderer, stamped ones and library-linked ones (read-only, their own
+    file's business) are left as they are."""
+    if getattr(scene, "library", None) is not None:
+        return []
     props = scene.symplectic
     stored = set(props.keys())
     saved = int(props.get(_STAMP, 0))
@@ -350,10 +354,9 @@ def keep_old_defaults(scene) -> list:
             if version <= saved:
                 continue
             for name, value in defaults.items():
-                if name not in stored:
+                if name not in stored and getattr(props, name) != value:
                     setattr(props, name, value)
                     changed.append(name)
-    props[_STAMP] = DEFAULTS_VERSION
     return changed
 
 
@@ -366,7 +369,8 @@ def _keep_old_defaults_on_load(_file):
 @bpy.app.handlers.persistent
 def _stamp_on_save(_file):
     for scene in bpy.data.scenes:
-        scene.symplectic[_STAMP] = DEFAULTS_VERSION
+        if scene.library is None:         # a linked scene is saved by its own file
+            scene.symplectic[_STAMP] = DEFAULTS_VERSION
 
 
 def register():

@@ -167,14 +167,16 @@ def call_on_main_thread_soon(call) -> None:
 def child_command(script: str, args) -> list:
     """The command that runs ``script`` with ``args`` in a Blender of its own: the
     Blender executable in the background with factory settings (no user add-ons or
-    startup file), or, under the bpy module (no executable), its Python."""
+    startup file), or, under the bpy module (no executable), its Python. Either way a
+    ``--`` ends the command's own options: the script reads what follows the first
+    ``--``, so an argument such as a World named ``--`` or ``-P`` stays an argument."""
     import sys
     import bpy
     binary = bpy.app.binary_path
     if binary and os.path.basename(binary).lower().startswith("blender"):
         return [binary, "--background", "--factory-startup", "--python-exit-code", "1",
                 "--python", script, "--", *args]
-    return [sys.executable, script, *args]
+    return [sys.executable, script, "--", *args]
 
 
 def _bake_in_child(world, frame, subframe, width, height, samples, seed,

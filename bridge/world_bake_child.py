@@ -37,5 +37,7 @@ def main(argv) -> int:
 
 
 if __name__ == "__main__":
+    # the first "--" ends Blender's (or Python's) own arguments: ours follow it, and a
+    # World may itself be called "--"
     args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
     sys.exit(main(args))

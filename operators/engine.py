@@ -21,6 +21,7 @@ from ..pipeline.parallel import ParallelRun, WorkerLost
 from ..pipeline.report import (UNFINISHED_HINT, Throttle, describe, progress_text,
                                report_level, summary, warning_count, warnings_line)
 from ..pipeline.build import RenderError, build_job
+from . import running
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
 STANDARD_PASSES = {
@@ -58,6 +59,32 @@ def enabled_passes(scene, view_layer) -> list:
     return names
 
 
+def render_result_channels(scene, view_layer=None) -> int:
+    """Float channels of Blender's Render Result per pixel for a render of ``scene``:
+    Combined (RGBA) and each enabled pass, for every view layer rendered (the active
+    ``view_layer`` alone with Render Single Layer) and every view (stereoscopy), all of
+    them held at once until the render ends; for the memory check."""
+    render = scene.render
+    layers = [layer for layer in scene.view_layers if layer.use]
+    if getattr(render, "use_single_layer", False) and view_layer is not None:
+        layers = [view_layer]
+    channels = 0
+    for layer in layers or [view_layer or scene.view_layers[0]]:
+        channels += 4
+        for name in enabled_passes(scene, layer):
+            if name in STANDARD_PASSES:
+                channels += STANDARD_PASSES[name][1]
+            elif name in DENOISING_PASSES:
+                channels += 3
+            else:
+                channels += 1
+    views = 1
+    if getattr(render, "use_multiview", False):
+        views = (2 if render.views_format == 'STEREO_3D'
+                 else max(1, sum(1 for v in render.views if v.use)))
+    return channels * views
+
+
 class SymplecticRenderEngine(bpy.types.RenderEngine):
     """Curved light: black holes, mirages and heat shimmer"""
     bl_idname = "SYMPLECTIC"
@@ -83,10 +110,25 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
         scene = depsgraph.scene
         LAST_RENDER.clear()
         LAST_RENDER.update(frame=scene.frame_current, ok=False, reports=[])
+        if running.sidebar_running():    # a second pool beside the sidebar's: refused
+            LAST_RENDER["error"] = running.SIDEBAR_BUSY
+            self._report('ERROR', running.SIDEBAR_BUSY)
+            self.error_set(running.SIDEBAR_BUSY)
+            return
+        running.F12.add(id(self))
+        try:
+            self._render(depsgraph, scene)
+        finally:
+            running.F12.discard(id(self))
+
+    def _render(self, depsgraph, scene):
+        """render()'s work, while this render counts as running (``running.F12``)."""
         show_warnings(scene, [])
         try:
-            job, warnings = build_job(scene, depsgraph, engine=True,
-                                      set_time=lambda f, sub: self.frame_set(f, subframe=sub))
+            job, warnings = build_job(
+                scene, depsgraph, engine=True,
+                set_time=lambda f, sub: self.frame_set(f, subframe=sub),
+                result_channels=render_result_channels(scene, depsgraph.view_layer))
         except RenderError as exc:
             LAST_RENDER["error"] = str(exc)
             self._report('ERROR', str(exc))

@@ -2,10 +2,12 @@
 
 The operator only gathers settings, calls core/bridge and writes the result. The work
 is a ``job.RenderJob``: slices of whole pixels (numpy, core and bridge are imported only
-when a render starts). In the UI a timer-driven modal operator traces one slice per tick
-(progress bar, header "Symplectic: 4/23 slices", ESC cancels and keeps the partial
-image); in background mode, or when called from a script (``bpy.ops.symplectic.render()``
-runs ``execute``), the slices run synchronously.
+when a render starts). In the UI a timer-driven modal operator only collects the slices
+worker processes trace (always at least one process, even for one slice or Threads 1,
+so the window never waits for a slice; progress bar, header "Symplectic: 4/23 slices",
+ESC cancels and keeps the partial image); in background mode, or when called from a
+script (``bpy.ops.symplectic.render()`` runs ``execute``), the caller waits, and one
+worker traces in its place.
 Everything that can be checked is checked before any work starts: on an error the
 operator reports it and returns ``{'CANCELLED'}`` without touching the file.
 """
@@ -19,6 +21,7 @@ from ..bridge import image as bridge_image
 from ..pipeline.build import RenderError, build_job, diagnostic_image_name
 from ..pipeline.parallel import ParallelRun
 from ..pipeline.report import UNFINISHED_HINT, describe, progress_text, report_level, summary
+from . import running
 
 
 def prepare_job(context, slice_rays=None):
@@ -60,8 +63,9 @@ def write_result(context, job):
     return image, stats
 
 
-#: modal renders in progress (one at a time: a second is refused, not run over the first)
-_RUNNING = set()
+#: modal renders in progress (one at a time: a second is refused, not run over the first;
+#: the engine's F12 refuses too while one runs): ``running.SIDEBAR`` itself
+_RUNNING = running.SIDEBAR
 
 
 class SYMPLECTIC_OT_render(bpy.types.Operator):
@@ -85,6 +89,9 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
         if _RUNNING:
             self.report({'ERROR'}, "A Symplectic render is already running: wait for it or "
                         "press Esc to stop it")
+            return None
+        if running.f12_running():        # its pool and buffers beside ours: twice the memory
+            self.report({'ERROR'}, running.F12_BUSY)
             return None
         try:
             job, warnings = prepare_job(context)
@@ -134,7 +141,8 @@ class SYMPLECTIC_OT_render(bpy.types.Operator):
             return {'CANCELLED'}
         self._job = job
         try:
-            self._run = ParallelRun(job, job.workers).start()
+            # a worker process even for one slice or Threads 1: the window stays free
+            self._run = ParallelRun(job, job.workers, keep_caller_free=True).start()
         except Exception as exc:       # e.g. the fork failed: one line, nothing changed
             self.report({'ERROR'}, "Render failed (the previous image is kept): {}".format(
                 describe(exc)))

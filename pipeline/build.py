@@ -22,7 +22,7 @@ from ..bridge import image as bridge_image
 from ..core.paths.tracer import Tracing
 from ..core.render.records import Frame, Scene, Transport
 from . import settings as settings_mod
-from .job import RenderJob
+from .job import SLICE_RAYS, RenderJob
 from .parallel import default_workers
 
 
@@ -30,12 +30,15 @@ class RenderError(Exception):
     """A problem to report to the user (no traceback)."""
 
 
-def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
+def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
+              result_channels=None):
     """The ``RenderJob`` of ``scene`` as ``depsgraph`` evaluates it (the evaluated camera
     and centre object: animation moves them), and the warnings to report.
 
     ``engine``: for the Render Engine: no Image datablock is involved, slices are whole
-    rows (tiles), the passes and Film Transparent are filled, the border is honoured.
+    rows (tiles), the passes and Film Transparent are filled, the border is honoured;
+    ``result_channels``: the float channels of Blender's Render Result for it (every
+    view layer and view rendered), counted by the memory check.
     ``set_time(frame, subframe)``: re-evaluates ``depsgraph`` at another time (the
     engine's ``frame_set``; default ``scene.frame_set``), for the velocities of moving
     emitters (Emitter Velocity: Object Motion); the time is restored afterwards.
@@ -58,6 +61,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
         settings["center"] = tuple(matrix.translation)
         settings["axis"] = settings_mod.spin_axis(matrix)
     location = tuple(camera_eval.matrix_world.translation)
+    # Blender's own Render > Performance > Threads decides how many cores we take
+    workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
+               else default_workers())
     try:
         if not engine:
             bridge_image.check_image_name(settings["image_name"])
@@ -82,7 +88,9 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
             box = (x0, y0, x1, y1)
         denoise = settings_mod.denoise_options(settings)
         check_memory(box, plan.samples, engine, settings["diagnostics"],
-                     denoise=denoise is not None)
+                     denoise=denoise is not None, workers=workers,
+                     result_channels=result_channels, slice_rays=slice_rays,
+                     denoising_data=engine and bool(settings.get("denoising_store_passes")))
         rays = RaySource(camera_model, box, plan.samples, plan.seed)
         # the camera must be a valid observer: every origin on a coarse grid of the image
         # (all of them coincide for a pinhole; orthographic origins span the view plane)
@@ -177,9 +185,7 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None):
     job = RenderJob(tracing, scene_record, frame, transport)
     job.settings = settings
     job.box = box                            # where the job's pixels sit in the frame
-    # Blender's own Render > Performance > Threads decides how many cores we take
-    job.workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
-                   else default_workers())
+    job.workers = workers
     return job, warnings
 
 
@@ -246,6 +252,48 @@ BYTES_PER_PIXEL_PASSES = 4 * 9
 #: the denoiser's guides (albedo, normal), the noisy copy and OIDN's float32 images
 #: (colour, guides prefiltered, output)
 BYTES_PER_PIXEL_DENOISE = 4 * 6 + 16 + 4 * 3 * 4
+#: the denoiser's guides alone (Denoising Data without Denoise)
+BYTES_PER_PIXEL_GUIDES = 4 * 6
+#: the sidebar's Image block: its float RGBA buffer, the copy ``save_render`` makes to
+#: write the EXR it is packed from, and the packed file (``bridge.image.persist``);
+#: the three diagnostics images (Diagnostics on) take as much each
+BYTES_PER_PIXEL_IMAGE = 3 * 16
+#: Blender's Render Result (F12): float32 per channel per pixel, for every view layer
+#: and view rendered; writing the file converts Combined into an image buffer of its
+#: own (float RGBA) and a byte buffer for display while the Result is still held
+BYTES_PER_RESULT_CHANNEL = 4
+BYTES_PER_PIXEL_RESULT_WRITE = 16 + 4
+#: working memory of one slice per ray it traces (rays, tracer state, hits, shading,
+#: secondary rays, the SliceResult), measured with tracemalloc by bench/slice_memory.py
+#: (480x270, 16 samples, one slice of each: Schwarzschild demo 1.4-2.2 kB, heat shimmer
+#: 1.0-3.7 kB, 7.0 kB with the one-time caches its first slice in a process builds),
+#: rounded up to 8 KiB; each worker holds one slice at a time
+BYTES_PER_RAY_SLICE = 8 * 1024
+
+
+def rays_per_slice(width, pixels, samples, slice_rays=None, row_aligned=False) -> int:
+    """At most how many rays one slice of a job traces (RenderJob's slices: SLICE_RAYS
+    rounded down to whole pixels, whole rows for the engine's tiles; tested to bound
+    the job's own slices)."""
+    per = max(1, (SLICE_RAYS if slice_rays is None else int(slice_rays)) // max(samples, 1))
+    if row_aligned:
+        per = max(width, per // max(width, 1) * width)
+    return min(per, max(pixels, 1)) * samples
+
+
+@dataclasses.dataclass
+class MemoryNeeds:
+    """What a render allocates besides the scene (bytes), as :func:`memory_needed`
+    counts it."""
+
+    buffers: int           # the job's colour, passes, guides, diagnostics
+    images: int            # the sidebar's Image blocks, or Blender's Render Result
+    slices: int            # every worker's slice working memory
+    workers: int           # slices traced at once
+
+    @property
+    def total(self) -> int:
+        return self.buffers + self.images + self.slices
 
 
 def available_memory():
@@ -264,24 +312,60 @@ def available_memory():
         return None
 
 
-def check_memory(box, samples, engine, diagnostics, available=None, denoise=False) -> None:
-    """Refuse, before allocating, a render whose buffers cannot fit: the image's colour
-    (and passes), the per-ray diagnostics, and a slice per worker (bounded)."""
-    pixels = (box[2] - box[0]) * (box[3] - box[1])
-    need = pixels * (BYTES_PER_PIXEL + (BYTES_PER_PIXEL_PASSES if engine else 0)
-                     + (BYTES_PER_PIXEL_DENOISE if denoise else 0))
+def memory_needed(box, samples, engine, diagnostics, workers=1, result_channels=None,
+                  denoise=False, denoising_data=False, slice_rays=None) -> MemoryNeeds:
+    """What rendering ``box`` with ``samples`` allocates: the job's buffers (colour,
+    the engine's passes, the denoiser's images, the sidebar's per-ray diagnostics), the
+    sidebar's Image blocks or (``engine``) Blender's Render Result of
+    ``result_channels`` float channels (all view layers and views rendered; default
+    Combined alone) plus its copy while the file is written, and ``workers`` slices'
+    working memory (:data:`BYTES_PER_RAY_SLICE` per ray)."""
+    width, height = box[2] - box[0], box[3] - box[1]
+    pixels = width * height
+    per_pixel = BYTES_PER_PIXEL + (BYTES_PER_PIXEL_PASSES if engine else 0)
+    if denoise:
+        per_pixel += BYTES_PER_PIXEL_DENOISE
+    elif denoising_data:
+        per_pixel += BYTES_PER_PIXEL_GUIDES
+    buffers = pixels * per_pixel
     if diagnostics and not engine:
-        need += pixels * samples * BYTES_PER_RAY_DIAGNOSTICS
+        buffers += pixels * samples * BYTES_PER_RAY_DIAGNOSTICS
+    if engine:
+        channels = 4 if result_channels is None else int(result_channels)
+        images = pixels * (channels * BYTES_PER_RESULT_CHANNEL + BYTES_PER_PIXEL_RESULT_WRITE)
+    else:
+        images = pixels * BYTES_PER_PIXEL_IMAGE * (1 + (3 if diagnostics else 0))
+    rays = rays_per_slice(width, pixels, samples, slice_rays, row_aligned=engine)
+    slices = -(-pixels * samples // max(rays, 1))
+    at_once = max(1, min(int(workers), slices))
+    return MemoryNeeds(int(buffers), int(images), at_once * rays * BYTES_PER_RAY_SLICE,
+                       at_once)
+
+
+def check_memory(box, samples, engine, diagnostics, available=None, denoise=False,
+                 workers=1, result_channels=None, denoising_data=False,
+                 slice_rays=None) -> None:
+    """Refuse, before allocating, a render that cannot fit in the memory free now:
+    :func:`memory_needed` against 80 % of ``available`` (default
+    :func:`available_memory`)."""
+    needs = memory_needed(box, samples, engine, diagnostics, workers=workers,
+                          result_channels=result_channels, denoise=denoise,
+                          denoising_data=denoising_data, slice_rays=slice_rays)
     if available is None:
         available = available_memory()
         if available is None:
             return
-    if need > 0.8 * available:
+    if needs.total > 0.8 * available:
         raise RenderError(
-            "Resolution {}x{} with {} samples needs about {:.1f} GB for its buffers but only "
-            "{:.1f} GB of memory is free: lower the resolution %{}".format(
-                box[2] - box[0], box[3] - box[1], samples, need / 1e9, available / 1e9,
-                " or turn Diagnostics off" if diagnostics else ""))
+            "Resolution {}x{} with {} samples needs about {:.1f} GB ({:.1f} GB of buffers, "
+            "{:.1f} GB of {}, {:.1f} GB for {} worker slice(s)) but only {:.1f} GB of "
+            "memory is free: lower the resolution %, the samples{} or Render > "
+            "Performance > Threads".format(
+                box[2] - box[0], box[3] - box[1], samples, needs.total / 1e9,
+                needs.buffers / 1e9, needs.images / 1e9,
+                "Blender's Render Result" if engine else "images", needs.slices / 1e9,
+                needs.workers, available / 1e9,
+                ", Diagnostics" if diagnostics and not engine else ""))
 
 
 def engine_warnings(scene, camera) -> list:

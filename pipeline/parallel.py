@@ -143,19 +143,24 @@ class ParallelRun:
     ``start()`` forks the workers (where the platform can fork; threads otherwise, which
     still keep the caller free), ``poll()`` stores the slices that have finished and
     returns True while any remain, ``cancel()`` stops at once (processes are
-    terminated; what was stored stays), ``wait()`` polls to the end. One worker traces
-    in the calling thread's place: ``poll`` then traces one slice per call.
+    terminated; what was stored stays), ``wait()`` polls to the end. One worker (or one
+    slice) traces in the calling thread's place: ``poll`` then traces one slice per
+    call, which is fine for scripts, the background and tests, but freezes a window for
+    as long as a slice takes. ``keep_caller_free=True`` (the sidebar's modal render)
+    traces even one slice on one worker process of its own (a thread without fork), so
+    the caller's ``poll`` only ever collects.
 
     A worker's exception, or a worker process that died (:class:`WorkerLost`), is
     raised by ``poll()`` after every worker has been stopped and every slice that had
     arrived was stored; ``cancel()`` afterwards does nothing.
     """
 
-    def __init__(self, job, workers: int | None = None):
+    def __init__(self, job, workers: int | None = None, keep_caller_free: bool = False):
         self.job = job
         self.workers = default_workers() if workers is None else int(workers)
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers!r}")
+        self.keep_caller_free = bool(keep_caller_free)
         self.mode = None
         self.pending = {}      # threads: slice -> future
         self.procs = []        # processes: the live _Workers
@@ -165,7 +170,7 @@ class ParallelRun:
     def start(self) -> "ParallelRun":
         self.started = time.perf_counter()
         todo = [k for k in range(self.job.total) if not self.job.stored[k]]
-        if self.workers == 1 or len(todo) <= 1:
+        if not todo or (not self.keep_caller_free and (self.workers == 1 or len(todo) == 1)):
             self.mode = "inline"
             return self
         workers = min(self.workers, len(todo))

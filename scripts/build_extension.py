@@ -8,7 +8,9 @@ Usage (from anywhere; paths are relative to the repository root)::
 
 Only what git tracks is packed (``git ls-files``, staged into a temporary folder with the
 wheels and the manifest), so stray files in a working tree (keys, caches, renders) never
-reach a zip; the manifest's exclude patterns then leave out tests and references.
+reach a zip; the manifest's exclude patterns then leave out tests and references. A tree
+without git (a source tarball) is walked instead: dot-folders, caches, environments and
+build outputs are skipped and the manifest's exclude patterns applied.
 
 The wheels are downloaded with ``pip download`` into ``wheels/`` (git-ignored, reused on the
 next run). numpy ships with Blender and is never bundled. The packer is Blender's own
@@ -119,18 +121,76 @@ def rewrite_manifest(wheels: list[str], platforms: list[str]) -> None:
         print("updated", os.path.relpath(MANIFEST, ROOT), file=sys.stderr)
 
 
-def tracked_files() -> list[str]:
+#: folders never packed from a tree without git (besides every dot-folder): caches,
+#: environments, build outputs
+WALK_SKIPPED = {"__pycache__", ".venv", "venv", "dist", "wheels", "renders", "tmp", "build",
+                "node_modules"}
+
+
+def tracked_files(root: str = ROOT) -> list[str]:
     """The repository's tracked files (relative paths), from git."""
-    proc = subprocess.run(["git", "-C", ROOT, "ls-files", "-z"], capture_output=True)
+    proc = subprocess.run(["git", "-C", root, "ls-files", "-z"], capture_output=True)
     if proc.returncode != 0:
-        sys.exit("not a git checkout: the extension is built from `git ls-files` only")
+        sys.exit("git ls-files failed in {}: {}".format(
+            root, proc.stderr.decode(errors="replace").strip()))
     return [p for p in proc.stdout.decode().split("\0") if p]
 
 
-def stage(folder: str, wheels: list[str]) -> None:
-    """Copy the tracked files, the wheels and the (rewritten) manifest into ``folder``."""
+def exclude_patterns(root: str = ROOT) -> list[str]:
+    """The manifest's ``[build] paths_exclude_pattern`` (what the packer leaves out)."""
+    import tomllib
+    with open(os.path.join(root, "blender_manifest.toml"), "rb") as fh:
+        return list(tomllib.load(fh).get("build", {}).get("paths_exclude_pattern", []))
+
+
+def excluded(rel: str, patterns: list[str]) -> bool:
+    """Whether ``rel`` (a file's path, '/'-separated) matches one of the gitignore-style
+    ``patterns`` the manifest uses: a leading '/' anchors at the root, a trailing '/'
+    names a folder, anything else matches a name at any depth."""
+    import fnmatch
+    parts = rel.split("/")
+    for pattern in patterns:
+        folder = pattern.endswith("/")
+        body = pattern.strip("/")
+        if pattern.startswith("/"):
+            candidates = ["/".join(parts[:k]) for k in range(1, len(parts) + (not folder))]
+        else:
+            candidates = parts[:-1] if folder else parts
+        if any(fnmatch.fnmatchcase(c, body) for c in candidates):
+            return True
+    return False
+
+
+def walked_files(root: str = ROOT) -> list[str]:
+    """The files of a tree without git (a source tarball): everything but dot-folders and
+    dot-files (``.env`` keys, ``.git``), :data:`WALK_SKIPPED` and what the manifest's
+    exclude patterns name."""
+    patterns = exclude_patterns(root)
+    out = []
+    for base, dirs, names in os.walk(root):
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d not in WALK_SKIPPED)
+        for name in sorted(n for n in names if not n.startswith(".")):   # .env, .git
+            rel = os.path.relpath(os.path.join(base, name), root).replace(os.sep, "/")
+            if not excluded(rel, patterns):
+                out.append(rel)
+    return out
+
+
+def source_files(root: str = ROOT) -> list[str]:
+    """What may be packed: the tracked files where ``root`` is a git checkout (stray,
+    untracked files never reach a zip), else the walked tree (:func:`walked_files`)."""
     import shutil
-    for rel in tracked_files():
+    if os.path.exists(os.path.join(root, ".git")) and shutil.which("git"):
+        return tracked_files(root)
+    print("no git checkout at {}: packing the files found there (the manifest's "
+          "exclude patterns applied)".format(root), file=sys.stderr)
+    return walked_files(root)
+
+
+def stage(folder: str, wheels: list[str]) -> None:
+    """Copy the source files, the wheels and the (rewritten) manifest into ``folder``."""
+    import shutil
+    for rel in source_files():
         src = os.path.join(ROOT, rel)
         if not os.path.isfile(src):       # deleted in the working tree
             continue

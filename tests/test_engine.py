@@ -384,9 +384,11 @@ def test_unread_material_inputs_are_named(ext):
 
 def test_renders_that_cannot_fit_are_refused_before_allocating(ext):
     render = ext.pipeline.build
-    # 16k x 16k streams: only the colour buffer (4.3 GB) is kept, which fits 24 GB
+    # 16k x 16k streams: the colour buffer (4.3 GB), the Image block with its save copy
+    # and packed file (12.9 GB) and one slice are kept, which fits 24 GB
     render.check_memory((0, 0, 16384, 16384), 4, False, False, available=24e9)
-    with pytest.raises(render.RenderError, match="needs about 14.0 GB"):
+    # 14.0 GB of per-ray diagnostics, its images and a slice (issue 23: those counted)
+    with pytest.raises(render.RenderError, match="needs about 14.1 GB"):
         render.check_memory((0, 0, 512, 512), 4096, False, True, available=8e9)
     # the operator refuses it with that message and leaves the scene alone
     scene, _floor, _cam = floor_scene(512, 512)

@@ -78,6 +78,20 @@ print("REPORT " + json.dumps(report))
 '''
 
 
+def inside(path, folder) -> bool:
+    """Whether ``path`` lies in ``folder`` (whole path components: /a/b-1 is not in /a/b,
+    which a string prefix would say)."""
+    from pathlib import Path
+    return Path(os.path.realpath(path)).is_relative_to(os.path.realpath(folder))
+
+
+def installed_copy(installed, tmp_path, root) -> bool:
+    """The installed module is in the test's own folder, not the source checkout (a temp
+    folder inside the checkout is still the test's)."""
+    return inside(installed, tmp_path) and (not inside(installed, root)
+                                            or inside(tmp_path, root))
+
+
 @pytest.fixture(scope="module")
 def built_zip(tmp_path_factory):
     """Build with scripts/build_extension.py; return the zip for this platform."""
@@ -138,7 +152,7 @@ def test_install_enable_render_disable_uninstall(built_zip, tmp_path):
     report = json.loads(lines[-1][len("REPORT "):])
     assert report["install"] == ["FINISHED"]
     installed = os.path.realpath(report["module_file"])
-    assert installed.startswith(str(tmp_path)) and not installed.startswith(ROOT)
+    assert installed_copy(installed, tmp_path, ROOT), (installed, str(tmp_path), ROOT)
     assert report["enabled"] and report["scene_property"]
     assert all(report["registered"].values()), report["registered"]
     assert report["presets"] == ["heat_shimmer.py", "kerr_disk.py", "paper_mirage.py", "schwarzschild.py"]

@@ -99,8 +99,8 @@ def test_files_saved_before_the_new_defaults_render_as_they_did(ext, tmp_path):
     renderer, and a file saved now (stamped on save), keep the new defaults."""
     props = ext.properties
     old = bpy.context.scene
-    assert old.symplectic[props._STAMP] == props.DEFAULTS_VERSION   # stamped on load
-    del old.symplectic[props._STAMP]               # as a scene of an older file
+    # loading stamps nothing (issue 23: opening a file must not modify it); saving does
+    old.symplectic.pop(props._STAMP, None)         # as a scene of an older file
     old.render.engine = "SYMPLECTIC"
     old.symplectic.samples = 4                       # touched: this file used it
     untouched = bpy.data.scenes.new("Never Rendered Here")

@@ -80,16 +80,46 @@ RULES = {
     np.arctan2: (lambda y, x, out: x / (x * x + y * y), lambda y, x, out: -y / (x * x + y * y)),
     np.absolute: (lambda a, out: np.sign(value(a)),),
     np.hypot: (lambda a, b, out: a / out, lambda a, b, out: b / out),
-    # min/max select one input; the partial of the other is zero (ties: first input)
-    np.maximum: (lambda a, b, out: _select(value(a) >= value(b)),
-                 lambda a, b, out: _select(value(a) < value(b))),
-    np.minimum: (lambda a, b, out: _select(value(a) <= value(b)),
-                 lambda a, b, out: _select(value(a) > value(b))),
+    # min/max select one input; the partial of the other is zero (ties: first input);
+    # NaN in either input propagates to the value and every partial, as np.minimum /
+    # np.maximum do for plain values (one rule for both paths)
+    np.maximum: (lambda a, b, out: _select(_picks_first(np.maximum, a, b), a, b),
+                 lambda a, b, out: _select(~_picks_first(np.maximum, a, b), a, b)),
+    np.minimum: (lambda a, b, out: _select(_picks_first(np.minimum, a, b), a, b),
+                 lambda a, b, out: _select(~_picks_first(np.minimum, a, b), a, b)),
 }
 
 
-def _select(mask):
-    return np.asarray(mask, dtype=float)
+def _picks_first(ufunc, a, b):
+    """Where np.minimum / np.maximum of the values takes ``a`` (ties: ``a``)."""
+    va, vb = value(a), value(b)
+    return np.asarray((va <= vb) if ufunc is np.minimum else (va >= vb), bool)
+
+
+def _nan_mask(a, b):
+    """Where either value is NaN (None when neither is anywhere: the common case)."""
+    with np.errstate(invalid="ignore"):
+        mask = np.isnan(value(a)) | np.isnan(value(b))
+    return mask if np.any(mask) else None
+
+
+def _select(mask, a, b):
+    """The 0/1 partial of a min/max input, NaN where either input's value is NaN."""
+    out = np.asarray(mask, dtype=float)
+    nan = _nan_mask(a, b)
+    return out if nan is None else np.where(nan, np.nan, out)
+
+
+def _min_max(ufunc, a, b):
+    """np.minimum / np.maximum of duals: the chosen input with its partials (select,
+    not multiply: the branch not taken may be inf beside a finite one and 0 * inf would
+    poison the derivative); where either value is NaN the value and every partial are
+    NaN, as numpy's own min/max propagate NaN (and the RULES partials say)."""
+    out = where(_picks_first(ufunc, a, b), a, b)
+    nan = _nan_mask(a, b)
+    if nan is None:
+        return out
+    return out * np.where(nan, np.nan, 1.0)     # x * 1 is x exactly, NaN everywhere else
 
 
 def value(x):
@@ -131,11 +161,7 @@ class Dual:
         if ufunc is np.power and not (isinstance(inputs[1], Dual)) and np.ndim(inputs[1]) == 0:
             return _power_const(inputs[0], float(inputs[1]))
         if ufunc is np.minimum or ufunc is np.maximum:
-            # select, not multiply: the branch not taken may be inf/NaN (1/0 beside a
-            # finite one) and 0 * inf would poison the derivative
-            a, b = inputs
-            pick = (value(a) <= value(b)) if ufunc is np.minimum else (value(a) >= value(b))
-            return where(pick, a, b)
+            return _min_max(ufunc, *inputs)
         return _apply(ufunc, rule, inputs)
 
     # --- operators ------------------------------------------------------------
