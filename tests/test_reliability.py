@@ -478,3 +478,357 @@ def test_the_preset_operator_and_the_script_warn_of_skipped_lines(symplectic_ext
                               str(preset), "--resolution", "8", "6", "--samples", "1",
                               "--output", "x.png")
     assert "Warning: " + warning in proc.stderr and "hello" not in proc.stdout
+
+
+# ------------------------------------------------------------------ memory, workers, files (issue 23, items 3 and 6)
+from symplectic_raytracing.pipeline import build as build_mod  # noqa: E402
+from symplectic_raytracing.pipeline import parallel as parallel_mod  # noqa: E402
+
+
+def _lazy_job(width, height, samples, row_aligned=False, slice_rays=None):
+    """A RenderJob whose rays come from a source that is never called (only its slices
+    are looked at)."""
+    from symplectic_raytracing.core.render.shading import Material, ShadingScene, World
+    from symplectic_raytracing.pipeline.job import RenderJob
+
+    def never(p0, p1):
+        raise AssertionError("not traced")
+    field = core.fields.medium(core.paths.profiles.expression("1 + 0*z"))
+    scene = ShadingScene([Material()], np.zeros(0, np.int32), None, [], World())
+    return RenderJob(Tracing(field, None, {"method": "strang", "step": 0.1, "max_steps": 5}),
+                     Scene(scene, core.paths.intersect.no_intersector),
+                     Frame(never, width, height, samples=samples, row_aligned=row_aligned,
+                           slice_rays=slice_rays))
+
+
+@pytest.mark.parametrize("width, height, samples, row_aligned, slice_rays", [
+    (64, 48, 1, False, None), (64, 48, 16, False, None), (333, 7, 3, True, None),
+    (4000, 3, 64, True, None), (8, 6, 4096, False, None), (50, 40, 2, False, 100),
+    (50, 40, 5, True, 100)])
+def test_the_memory_check_bounds_every_slice_the_job_makes(width, height, samples,
+                                                           row_aligned, slice_rays):
+    """rays_per_slice is what memory_needed multiplies by BYTES_PER_RAY_SLICE: never
+    below what the job's largest slice traces."""
+    job = _lazy_job(width, height, samples, row_aligned, slice_rays)
+    largest = max(p1 - p0 for p0, p1 in job.bounds) * samples
+    assert build_mod.rays_per_slice(width, width * height, samples, slice_rays,
+                                    row_aligned) >= largest
+
+
+def test_the_memory_check_counts_result_images_and_every_workers_slice():
+    """Issue 23 item 3: beyond the job's buffers, Blender's Render Result (Combined and
+    every pass's channels, per layer and view, and its copy while the file is written),
+    the sidebar's Image blocks, and a slice per worker; refused in one line naming the
+    resolution, samples and the GB needed and free."""
+    box, pixels = (0, 0, 640, 480), 640 * 480
+    plain = build_mod.memory_needed(box, 16, True, False)
+    assert plain.images == pixels * (4 * 4 + build_mod.BYTES_PER_PIXEL_RESULT_WRITE)
+    passes = build_mod.memory_needed(box, 16, True, False, result_channels=2 * (4 + 3 + 1))
+    assert passes.images - plain.images == pixels * 4 * (2 * 8 - 4)
+    sidebar = build_mod.memory_needed(box, 16, False, False)
+    assert sidebar.images == pixels * build_mod.BYTES_PER_PIXEL_IMAGE
+    rows = build_mod.rays_per_slice(640, pixels, 16, row_aligned=True)   # F12: whole rows
+    assert plain.slices == rows * build_mod.BYTES_PER_RAY_SLICE and plain.workers == 1
+    rays = build_mod.rays_per_slice(640, pixels, 16)
+    many = build_mod.memory_needed(box, 16, False, False, workers=12)
+    assert many.workers == 12 and many.slices == 12 * rays * build_mod.BYTES_PER_RAY_SLICE
+    tiny = build_mod.memory_needed((0, 0, 8, 6), 1, False, False, workers=64)
+    assert tiny.workers == 1            # one slice: one worker's worth, however many cores
+    guides = build_mod.memory_needed(box, 16, True, False, denoising_data=True)
+    assert guides.buffers - plain.buffers == pixels * build_mod.BYTES_PER_PIXEL_GUIDES
+    # the slices alone can be what does not fit: 64 workers x 8192 rays x 8 KiB = 4.3 GB
+    free = (many.buffers + many.images) / 0.8 + 1e6
+    build_mod.check_memory(box, 16, False, False, available=free + 12 * rays * 8192 / 0.8)
+    with pytest.raises(build_mod.RenderError) as caught:
+        build_mod.check_memory(box, 16, False, False, available=free, workers=64)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith("Resolution 640x480 with 16 samples "
+                                                      "needs about ")
+    assert "worker slice" in message and "GB of memory is free" in message
+    assert "Threads" in message
+
+
+def test_a_slice_traced_with_tracemalloc_stays_within_bytes_per_ray_slice(symplectic_extension):
+    """BYTES_PER_RAY_SLICE is measured (bench/slice_memory.py): one full slice of the
+    Schwarzschild demo and of the heat shimmer, the first one in this process with its
+    one-time caches, peaks below it per ray."""
+    bpy = pytest.importorskip("bpy")
+    import tracemalloc
+    package = sys.modules[symplectic_extension]
+    bound = package.pipeline.build.BYTES_PER_RAY_SLICE
+    for demo in ("schwarzschild", "heat_shimmer"):
+        bpy.ops.wm.read_homefile(use_empty=True)
+        bpy.ops.symplectic.add_demo_scene(demo=demo)
+        scene = bpy.context.scene
+        scene.render.resolution_x, scene.render.resolution_y = 64, 36
+        scene.render.resolution_percentage = 100
+        scene.symplectic.samples = 16
+        job, _warnings = package.pipeline.build.build_job(
+            scene, bpy.context.evaluated_depsgraph_get())
+        p0, p1 = job.bounds[0]
+        rays = (p1 - p0) * job.samples
+        assert rays >= 4096                 # a full slice (the last may be short)
+        tracemalloc.start()
+        try:
+            base = tracemalloc.get_traced_memory()[0]
+            tracemalloc.reset_peak()
+            job.trace_slice(0)
+            peak = tracemalloc.get_traced_memory()[1] - base
+        finally:
+            tracemalloc.stop()
+        assert 200 < peak / rays < bound, (demo, peak / rays)
+
+
+class _PidJob:
+    """A one-slice job whose slice records the process that traced it."""
+
+    total = 1
+
+    def __init__(self):
+        self.stored = np.zeros(1, bool)
+        self.done, self.seconds, self.pids = 0, 0.0, []
+
+    def trace_slice(self, k):
+        return os.getpid()
+
+    def store(self, pid):
+        self.pids.append(pid)
+        self.stored[0] = True
+        self.done = 1
+
+    def step(self):
+        if not self.stored[0]:
+            self.store(self.trace_slice(0))
+        return False
+
+
+@pytest.mark.parametrize("workers", [1, 4])
+def test_keep_caller_free_traces_even_one_slice_in_a_child_process(workers):
+    """Issue 23 item 3: the sidebar's modal render (Threads 1, or a one-slice image)
+    must not trace on Blender's UI thread; scripts and the background keep inline."""
+    job = _PidJob()
+    run = parallel_mod.ParallelRun(job, workers, keep_caller_free=True).start()
+    assert run.mode in ("processes", "threads")
+    run.wait()
+    if run.mode == "processes":
+        assert job.pids and job.pids[0] != os.getpid()
+    assert job.done == 1
+    inline = _PidJob()
+    run = parallel_mod.ParallelRun(inline, workers).start()
+    assert run.mode == "inline"
+    run.wait()
+    assert inline.pids == [os.getpid()]
+
+
+def test_the_sidebar_modal_render_asks_for_a_worker_process():
+    """operators/render.py's invoke path (the only one with a window) keeps the caller
+    free; execute (scripts, the background) does not need to."""
+    import ast
+    source = open(os.path.join(ROOT, "operators", "render.py"), encoding="utf-8").read()
+    tree = ast.parse(source)
+    calls = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef) and node.name in ("invoke", "execute"):
+            calls[node.name] = [c for c in ast.walk(node) if isinstance(c, ast.Call)
+                                and getattr(c.func, "id", None) == "ParallelRun"]
+    free = {name: [any(k.arg == "keep_caller_free" and getattr(k.value, "value", None) is True
+                       for k in c.keywords) for c in found] for name, found in calls.items()}
+    assert free == {"invoke": [True], "execute": [False]}
+
+
+def test_min_and_max_treat_nan_alike_for_values_and_duals():
+    """Issue 23 item 6: np.minimum / np.maximum propagate NaN; the dual path did for one
+    argument only (NaN <= x is False, so it picked the other). Now NaN in either
+    argument gives NaN, value and derivative; elsewhere nothing changes."""
+    x = np.array([np.nan, 1.0, 2.0, 0.5, np.nan])
+    y = np.array([1.0, np.nan, 1.0, 3.0, np.nan])
+    for f, name in ((np.minimum, "min"), (np.maximum, "max")):
+        plain = f(x, y)
+        dx, dy = dual.variables(x, y)
+        d = f(dx, dy)
+        np.testing.assert_array_equal(d.val, plain)
+        expression = compile_expression(f"{name}(x, y) + 0*z")
+        np.testing.assert_array_equal(expression(x, y, 0.0), plain)
+        e = expression(*dual.variables(x, y, np.zeros(5)))
+        np.testing.assert_array_equal(e.val, plain)
+        for der in (d.der, e.der[:, :2]):
+            assert np.all(np.isnan(der[[0, 1, 4]]))          # NaN in either: NaN partials
+            first = (x[2:4] <= y[2:4]) if f is np.minimum else (x[2:4] >= y[2:4])
+            np.testing.assert_array_equal(der[2:4], np.stack([first, ~first], 1).astype(float))
+        for a, b in ((dx, 1.0), (1.0, dy), (dx[0], dy[0])):   # a constant, 0-d duals
+            v = f(a, b)
+            np.testing.assert_array_equal(dual.value(v), f(dual.value(a), dual.value(b)))
+        # the rule table says the same
+        pa, pb = (rule(x, y, None) for rule in dual.RULES[f])
+        assert np.all(np.isnan(pa[[0, 1, 4]])) and np.all(np.isnan(pb[[0, 1, 4]]))
+    # inf beside a finite value is still selected, not multiplied (0 * inf)
+    inf = dual.variables(np.array([np.inf, 1.0]))[0]
+    assert np.all(np.isfinite(np.minimum(inf, 2.0).der))
+
+
+def test_the_world_bake_child_reads_its_arguments_after_a_double_dash(symplectic_extension,
+                                                                      tmp_path):
+    """Issue 23 item 6: under the bpy module the separate bake ran ``python child.py
+    ARGS`` and the child read what follows the first "--": a World named "--" (or "-P")
+    broke it. Both commands put "--" before the arguments; the child bakes such a world."""
+    bpy = pytest.importorskip("bpy")
+    world_bake = sys.modules[symplectic_extension].bridge.world_bake
+    args = ["a.blend", "--", "out.npy", "-P", "1", "0.0", "8", "4", "1", "0", "1"]
+    command = world_bake.child_command("child.py", args)
+    cut = command.index("--")
+    assert command[cut + 1:] == args and "child.py" in command[:cut]
+    bpy.ops.wm.read_homefile(use_empty=True)
+    for name in ("--", "-P"):
+        world = bpy.data.worlds.new(name)
+        world.use_nodes = True
+        colour = (0.25, 0.5, 0.75)
+        world.node_tree.nodes["Background"].inputs["Color"].default_value = colour + (1.0,)
+        pixels = world_bake._bake_in_child(world, 1, 0.0, 8, 4, 1, 0, 1)
+        assert pixels.shape == (4, 8, 4) and np.all(np.isfinite(pixels))
+        np.testing.assert_allclose(pixels[..., :3].mean(axis=(0, 1)), colour, rtol=0.02)
+
+
+def test_f12_and_the_sidebar_refuse_to_run_beside_each_other(symplectic_extension):
+    """Issue 23 item 6: a second pool beside the first takes twice the memory. F12
+    refuses (error_set and one report line) while a sidebar render runs, the sidebar
+    while an F12 render of this engine runs."""
+    bpy = pytest.importorskip("bpy")
+    package = sys.modules[symplectic_extension]
+    running = package.operators.running
+    engine = package.operators.engine
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    camera.location = (0.0, 0.0, 4.0)
+    scene.camera = camera
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x, scene.render.resolution_y = 8, 6
+    scene.render.resolution_percentage = 100
+    scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False
+    package.operators.render._RUNNING.add("a modal render")
+    try:
+        with pytest.raises(RuntimeError, match="from the sidebar is running"):
+            bpy.ops.render.render()         # error_set: the operator fails
+        assert engine.LAST_RENDER["error"] == running.SIDEBAR_BUSY
+        assert [line for _level, line in engine.LAST_RENDER["reports"]] == [running.SIDEBAR_BUSY]
+    finally:
+        package.operators.render._RUNNING.discard("a modal render")
+    bpy.ops.render.render()
+    assert engine.LAST_RENDER.get("ok"), engine.LAST_RENDER.get("error")
+    assert not running.F12                  # an F12 render counts only while it runs
+    running.F12.add("an F12 render")
+    try:
+        with pytest.raises(RuntimeError, match="F12 render is running"):
+            bpy.ops.symplectic.render()
+    finally:
+        running.F12.discard("an F12 render")
+    assert bpy.ops.symplectic.render() == {'FINISHED'}
+    assert "\n" not in running.SIDEBAR_BUSY and "\n" not in running.F12_BUSY
+
+
+def test_opening_a_file_writes_nothing_into_its_scenes(symplectic_extension, tmp_path):
+    """Issue 23 item 6: load_post stamped every scene (a write: the file came up
+    modified), linked ones included. Now an up-to-date file's scenes and a scene
+    linked from a library are left exactly as saved; only a scene that needs its old
+    defaults gets them. (bpy.data.is_dirty is always True under the bpy module, so the
+    scenes' ID properties are compared instead.)"""
+    bpy = pytest.importorskip("bpy")
+    props = sys.modules[symplectic_extension].properties
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert props._STAMP not in bpy.context.scene.symplectic.keys()   # nothing written
+    bpy.context.scene.name = "Never Used"
+    used = bpy.data.scenes.new("Used")
+    used.render.engine = "SYMPLECTIC"
+    used.symplectic.samples = 3
+    library = str(tmp_path / "library.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=library, copy=True)
+
+    def snapshot():
+        return {s.name: {k: (v if isinstance(v, (int, float, str)) else repr(v))
+                         for k, v in s.symplectic.items()} for s in bpy.data.scenes}
+    saved = snapshot()
+    assert saved["Used"][props._STAMP] == props.DEFAULTS_VERSION       # stamped on save
+    bpy.ops.wm.open_mainfile(filepath=library)
+    assert snapshot() == saved
+    # an old scene, unstamped, linked from a library: left alone (read-only there)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    old = bpy.data.scenes.new("Old")
+    old.render.engine = "SYMPLECTIC"
+    old.symplectic.samples = 2
+    old_file = str(tmp_path / "old.blend")
+    handlers = list(bpy.app.handlers.save_pre)
+    bpy.app.handlers.save_pre.clear()                     # saved as an older version
+    try:
+        bpy.ops.wm.save_as_mainfile(filepath=old_file, copy=True)
+    finally:
+        bpy.app.handlers.save_pre.extend(handlers)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    with bpy.data.libraries.load(old_file, link=True) as (source, target):
+        target.scenes = ["Old"]
+    linked = bpy.data.scenes["Old", bpy.data.libraries[0].filepath]
+    assert linked.library is not None
+    before = dict(linked.symplectic.items())
+    assert props.keep_old_defaults(linked) == [] and dict(linked.symplectic.items()) == before
+    # opened as the file itself, the old scene gets its old meaning (and only that)
+    bpy.ops.wm.open_mainfile(filepath=old_file)
+    loaded = bpy.data.scenes["Old"].symplectic
+    assert loaded.indirect_light is False and props._STAMP not in loaded.keys()
+    assert props._STAMP not in bpy.data.scenes["Scene"].symplectic.keys()
+
+
+def _build_script():
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(
+        "build_extension_reliability", os.path.join(ROOT, "scripts", "build_extension.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_a_tree_without_git_lists_its_files_by_walking(tmp_path):
+    """Issue 23 item 6: a source tarball (no .git) could not be built (`git ls-files`
+    only). Without a checkout the tree is walked: dot-folders and dot-files, caches,
+    environments and build outputs skipped, the manifest's exclude patterns applied; the
+    same files as the tracked ones the packer keeps."""
+    import shutil
+    script = _build_script()
+    if not os.path.exists(os.path.join(ROOT, ".git")) or shutil.which("git") is None:
+        pytest.skip("needs the git checkout to know the tracked files")
+    tracked = script.tracked_files()
+    tree = tmp_path / "symplectic_raytracing-0.1.0"
+    for rel in tracked:
+        if os.path.isfile(os.path.join(ROOT, rel)):
+            (tree / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(os.path.join(ROOT, rel), tree / rel)
+    strays = ["core/__pycache__/tracer.cpython-311.pyc", ".venv/lib/x.py", "dist/a.zip",
+              "wheels/embreex.whl", ".env", ".ci/run.sh", "renders/hole.png", "core/x.pyc",
+              "scene.blend1", "tmp/scratch.py"]
+    for rel in strays:
+        (tree / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tree / rel).write_text("not for shipping")
+    assert not (tree / ".git").exists()
+    patterns = script.exclude_patterns(str(tree))
+    kept = sorted(rel for rel in tracked if os.path.isfile(os.path.join(ROOT, rel))
+                  and not script.excluded(rel, patterns) and not rel.startswith("."))
+    walked = sorted(script.source_files(str(tree)))
+    assert walked == kept and "core/paths/tracer.py" in walked
+    assert "blender_manifest.toml" in walked and not any(w.startswith("tests/") for w in walked)
+    assert script.source_files() == tracked           # a checkout still uses git
+
+
+def test_install_paths_are_compared_by_components():
+    """Issue 23 item 6: tests/test_extension.py compared paths as strings, so a temp
+    folder whose path begins with the checkout's (/src/x and /src/x-tmp) failed."""
+    pytest.importorskip("bpy")
+    sys.path.insert(0, os.path.join(ROOT, "tests"))
+    try:
+        import test_extension
+    finally:
+        sys.path.pop(0)
+    inside, installed_copy = test_extension.inside, test_extension.installed_copy
+    assert inside("/src/x/a.py", "/src/x") and not inside("/src/x-tmp/a.py", "/src/x")
+    assert installed_copy("/src/x-tmp/ext/__init__.py", "/src/x-tmp", "/src/x")
+    assert not installed_copy("/src/x/__init__.py", "/src/x-tmp", "/src/x")
+    assert installed_copy("/src/x/.tmp/ext/__init__.py", "/src/x/.tmp", "/src/x")
