@@ -680,8 +680,7 @@ def test_the_world_bake_child_reads_its_arguments_after_a_double_dash(symplectic
     bpy.ops.wm.read_homefile(use_empty=True)
     for name in ("--", "-P"):
         world = bpy.data.worlds.new(name)
-        world.use_nodes = True
-        colour = (0.25, 0.5, 0.75)
+        colour = (0.25, 0.5, 0.75)          # a new world has its Background node
         world.node_tree.nodes["Background"].inputs["Color"].default_value = colour + (1.0,)
         pixels = world_bake._bake_in_child(world, 1, 0.0, 8, 4, 1, 0, 1)
         assert pixels.shape == (4, 8, 4) and np.all(np.isfinite(pixels))
@@ -832,3 +831,51 @@ def test_install_paths_are_compared_by_components():
     assert installed_copy("/src/x-tmp/ext/__init__.py", "/src/x-tmp", "/src/x")
     assert not installed_copy("/src/x/__init__.py", "/src/x-tmp", "/src/x")
     assert installed_copy("/src/x/.tmp/ext/__init__.py", "/src/x/.tmp", "/src/x")
+
+
+def test_f12_counts_blenders_render_result_of_every_layer_and_view(symplectic_extension,
+                                                                    monkeypatch):
+    """The Render Result holds Combined and every enabled pass of each view layer
+    rendered (and each view) until the render ends: F12's memory check counts them and
+    refuses in one line when they do not fit."""
+    bpy = pytest.importorskip("bpy")
+    package = sys.modules[symplectic_extension]
+    engine = package.operators.engine
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    layer = scene.view_layers[0]
+    assert engine.render_result_channels(scene, layer) == 4              # Combined
+    layer.use_pass_z, layer.use_pass_normal = True, True
+    assert engine.render_result_channels(scene, layer) == 4 + 1 + 3
+    second = scene.view_layers.new("Second")
+    assert engine.render_result_channels(scene, layer) == 8 + 4
+    scene.render.use_single_layer = True
+    assert engine.render_result_channels(scene, second) == 4
+    scene.render.use_single_layer = False
+    second.use = False
+    scene.symplectic.diagnostics = True                 # Steps, Hamiltonian Error, Termination
+    assert engine.render_result_channels(scene, layer) == 8 + 3
+    scene.render.use_multiview = True                   # stereo: both views are held
+    assert engine.render_result_channels(scene, layer) == 2 * 11
+    scene.render.use_multiview = False
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    scene.camera = camera
+    scene.render.engine = "SYMPLECTIC"
+    scene.render.resolution_x, scene.render.resolution_y = 1920, 1080
+    scene.render.resolution_percentage = 100
+    scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False
+    build = package.pipeline.build
+    need = build.memory_needed((0, 0, 1920, 1080), scene.symplectic.samples, True, True,
+                               workers=1, result_channels=11)
+    scene.render.threads_mode, scene.render.threads = 'FIXED', 1
+    monkeypatch.setattr(build, "available_memory", lambda: (need.total - 1e6) / 0.8)
+    with pytest.raises(RuntimeError, match="Render Result"):
+        bpy.ops.render.render()
+    error = engine.LAST_RENDER["error"]
+    assert error.startswith("Resolution 1920x1080 with ") and "\n" not in error
+    monkeypatch.setattr(build, "available_memory", lambda: (need.total + 1e6) / 0.8)
+    scene.render.resolution_percentage = 1                    # 19x10: renders
+    bpy.ops.render.render()
+    assert engine.LAST_RENDER.get("ok"), engine.LAST_RENDER.get("error")
