@@ -6,7 +6,7 @@ bpy module's Python), loads it, bakes it with ``world_bake._bake`` exactly as th
 thread does, and saves the map as a .npy file. Nothing of the user's session is
 touched: not their data, not their Render Result.
 
-    world_bake_child.py BLEND WORLD_NAME OUT.npy FRAME SUBFRAME WIDTH HEIGHT SAMPLES SEED THREADS
+    world_bake_child.py -- BLEND WORLD_NAME OUT.npy FRAME SUBFRAME WIDTH HEIGHT SAMPLES SEED THREADS
 """
 import importlib.util
 import os
