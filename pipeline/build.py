@@ -272,9 +272,10 @@ BYTES_PER_RAY_SLICE = 8 * 1024
 
 
 def rays_per_slice(width, pixels, samples, slice_rays=None, row_aligned=False) -> int:
-    """At most how many rays one slice of a job traces (RenderJob's slices: SLICE_RAYS
-    rounded down to whole pixels, whole rows for the engine's tiles; tested to bound
-    the job's own slices)."""
+    """How many rays the largest slice of a job traces, known before the job exists
+    (it mirrors RenderJob's slices: SLICE_RAYS rounded down to whole pixels, whole rows
+    for the engine's tiles; a test checks it equals the job's own largest slice, so a
+    change of the slicing must change this too)."""
     per = max(1, (SLICE_RAYS if slice_rays is None else int(slice_rays)) // max(samples, 1))
     if row_aligned:
         per = max(width, per // max(width, 1) * width)

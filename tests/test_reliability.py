@@ -504,15 +504,16 @@ def _lazy_job(width, height, samples, row_aligned=False, slice_rays=None):
 @pytest.mark.parametrize("width, height, samples, row_aligned, slice_rays", [
     (64, 48, 1, False, None), (64, 48, 16, False, None), (333, 7, 3, True, None),
     (4000, 3, 64, True, None), (8, 6, 4096, False, None), (50, 40, 2, False, 100),
-    (50, 40, 5, True, 100)])
+    (50, 40, 5, True, 100), (8, 6, 1, False, None), (8, 6, 2, True, None)])
 def test_the_memory_check_bounds_every_slice_the_job_makes(width, height, samples,
                                                            row_aligned, slice_rays):
-    """rays_per_slice is what memory_needed multiplies by BYTES_PER_RAY_SLICE: never
-    below what the job's largest slice traces."""
+    """rays_per_slice is what memory_needed multiplies by BYTES_PER_RAY_SLICE: exactly
+    what the job's largest slice traces (it mirrors RenderJob's slicing, computed before
+    the job exists; a change of the slicing must change it too)."""
     job = _lazy_job(width, height, samples, row_aligned, slice_rays)
     largest = max(p1 - p0 for p0, p1 in job.bounds) * samples
     assert build_mod.rays_per_slice(width, width * height, samples, slice_rays,
-                                    row_aligned) >= largest
+                                    row_aligned) == largest
 
 
 def test_the_memory_check_counts_result_images_and_every_workers_slice():
