@@ -621,20 +621,68 @@ def test_keep_caller_free_traces_even_one_slice_in_a_child_process(workers):
     assert inline.pids == [os.getpid()]
 
 
-def test_the_sidebar_modal_render_asks_for_a_worker_process():
-    """operators/render.py's invoke path (the only one with a window) keeps the caller
-    free; execute (scripts, the background) does not need to."""
-    import ast
-    source = open(os.path.join(ROOT, "operators", "render.py"), encoding="utf-8").read()
-    tree = ast.parse(source)
-    calls = {}
-    for node in ast.walk(tree):
-        if isinstance(node, ast.FunctionDef) and node.name in ("invoke", "execute"):
-            calls[node.name] = [c for c in ast.walk(node) if isinstance(c, ast.Call)
-                                and getattr(c.func, "id", None) == "ParallelRun"]
-    free = {name: [any(k.arg == "keep_caller_free" and getattr(k.value, "value", None) is True
-                       for k in c.keywords) for c in found] for name, found in calls.items()}
-    assert free == {"invoke": [True], "execute": [False]}
+def test_the_sidebar_modal_render_traces_in_a_worker_process(symplectic_extension,
+                                                              monkeypatch):
+    """The operator's invoke path (a window: the modal timer only collects) with
+    Threads 1 and a one-slice image: its run is a worker process, not the UI thread.
+    (Under the bpy module there is no window: invoke is called on a stand-in operator
+    and context, with ``bpy.app.background`` False as in Blender's window.)"""
+    bpy = pytest.importorskip("bpy")
+    import types
+    render_mod = sys.modules[symplectic_extension].operators.render
+    operator = render_mod.SYMPLECTIC_OT_render
+    bpy.ops.wm.read_homefile(use_empty=True)
+    scene = bpy.context.scene
+    camera = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
+    scene.collection.objects.link(camera)
+    camera.location = (0.0, 0.0, 4.0)
+    scene.camera = camera
+    scene.render.resolution_x, scene.render.resolution_y = 8, 6
+    scene.render.resolution_percentage = 100
+    scene.render.threads_mode, scene.render.threads = 'FIXED', 1
+    scene.symplectic.phenomenon = 'NONE'
+    scene.symplectic.use_denoising = False
+
+    class WindowManager:
+        def __getattr__(self, name):            # progress bar, timers, modal handler
+            return lambda *args, **kwargs: object()
+
+    class Context:
+        window, area, window_manager = object(), None, WindowManager()
+        scene = bpy.context.scene
+
+        @staticmethod
+        def evaluated_depsgraph_get():
+            return bpy.context.evaluated_depsgraph_get()
+
+    class Stand_in:
+        _job = _run = _timer = _area = _denoiser = None
+        invoke, _prepare, _header, _end = (operator.invoke, operator._prepare,
+                                           operator._header, operator._end)
+
+        def __init__(self):
+            self.reports = []
+
+        def report(self, level, text):
+            self.reports.append((level, text))
+
+    monkeypatch.setattr(render_mod, "bpy", types.SimpleNamespace(
+        app=types.SimpleNamespace(background=False)))
+    op = Stand_in()
+    assert op.invoke(Context(), None) == {'RUNNING_MODAL'}, op.reports
+    try:
+        assert op._job.total == 1 and op._job.workers == 1
+        assert op._run.mode == "processes"
+        assert [w.pid for w in op._run.procs] != [os.getpid()]
+        op._run.wait()
+        assert op._job.finished
+    finally:
+        op._run.cancel()
+        op._end(Context())
+    assert not render_mod._RUNNING
+    monkeypatch.undo()                          # scripts and the background: inline
+    run = parallel_mod.ParallelRun(op._job, 1)
+    assert run.start().mode == "inline"
 
 
 def test_min_and_max_treat_nan_alike_for_values_and_duals():
