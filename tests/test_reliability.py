@@ -480,7 +480,7 @@ def test_the_preset_operator_and_the_script_warn_of_skipped_lines(symplectic_ext
     assert "Warning: " + warning in proc.stderr and "hello" not in proc.stdout
 
 
-# ------------------------------------------------------------------ memory, workers, files (issue 23, items 3 and 6)
+# ------------------------------------------------------ memory, workers, files (issue 23, items 3, 6)
 from symplectic_raytracing.pipeline import build as build_mod  # noqa: E402
 from symplectic_raytracing.pipeline import parallel as parallel_mod  # noqa: E402
 
