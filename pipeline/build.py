@@ -22,7 +22,7 @@ from ..bridge import image as bridge_image
 from ..core.paths.tracer import Tracing
 from ..core.render.records import Frame, Scene, Transport
 from . import settings as settings_mod
-from .job import SLICE_RAYS, RenderJob
+from .job import RenderJob, pixels_per_slice
 from .parallel import default_workers
 
 
@@ -273,13 +273,8 @@ BYTES_PER_RAY_SLICE = 8 * 1024
 
 def rays_per_slice(width, pixels, samples, slice_rays=None, row_aligned=False) -> int:
     """How many rays the largest slice of a job traces, known before the job exists
-    (it mirrors RenderJob's slices: SLICE_RAYS rounded down to whole pixels, whole rows
-    for the engine's tiles; a test checks it equals the job's own largest slice, so a
-    change of the slicing must change this too)."""
-    per = max(1, (SLICE_RAYS if slice_rays is None else int(slice_rays)) // max(samples, 1))
-    if row_aligned:
-        per = max(width, per // max(width, 1) * width)
-    return min(per, max(pixels, 1)) * samples
+    (the job's own slicing, ``pipeline.job.pixels_per_slice``)."""
+    return pixels_per_slice(width, pixels, samples, slice_rays, row_aligned) * samples
 
 
 @dataclasses.dataclass

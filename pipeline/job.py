@@ -51,6 +51,16 @@ PASS_CHANNELS = {"Depth": 1, "Normal": 3, "IndexOB": 1, "IndexMA": 1,
                  "Steps": 1, "Hamiltonian Error": 1, "Termination": 1}
 
 
+def pixels_per_slice(width, pixels, samples, slice_rays=None, row_aligned=False) -> int:
+    """Pixels of a job's largest slice: ``slice_rays`` (default :data:`SLICE_RAYS`) rays
+    rounded down to whole pixels; for the engine's tiles (``row_aligned``) whole rows
+    while a row fits, else segments of a row (never across a row's end)."""
+    per = max(1, (SLICE_RAYS if slice_rays is None else int(slice_rays)) // max(samples, 1))
+    if row_aligned and per >= width:
+        per = per // max(width, 1) * width
+    return min(per, max(pixels, 1))
+
+
 class RenderJob:
     """The primary rays of an image, traced and shaded slice by slice, and their
     accumulated colours, passes and statistics.
@@ -88,10 +98,8 @@ class RenderJob:
         self.trace = tracing.trace                 # the tracer the plan chose
         self.intersect = scene.intersect
         self.shading_scene = scene.shading
-        per_slice = max(1, (SLICE_RAYS if frame.slice_rays is None else frame.slice_rays)
-                        // self.samples)
-        if frame.row_aligned and per_slice >= self.width:
-            per_slice = per_slice // self.width * self.width     # whole rows
+        per_slice = pixels_per_slice(self.width, pixels, self.samples, frame.slice_rays,
+                                     frame.row_aligned)
         self.clip_end = frame.clip_end
         # shadow rays see the whole scene (Clip Start hides surfaces from the camera only)
         self.ray_intersectors = scene.views

@@ -508,8 +508,8 @@ def _lazy_job(width, height, samples, row_aligned=False, slice_rays=None):
 def test_the_memory_check_bounds_every_slice_the_job_makes(width, height, samples,
                                                            row_aligned, slice_rays):
     """rays_per_slice is what memory_needed multiplies by BYTES_PER_RAY_SLICE: exactly
-    what the job's largest slice traces (it mirrors RenderJob's slicing, computed before
-    the job exists; a change of the slicing must change it too)."""
+    what the job's largest slice traces (RenderJob's own slicing, pipeline.job.
+    pixels_per_slice, known before the job exists)."""
     job = _lazy_job(width, height, samples, row_aligned, slice_rays)
     largest = max(p1 - p0 for p0, p1 in job.bounds) * samples
     assert build_mod.rays_per_slice(width, width * height, samples, slice_rays,
