@@ -8,13 +8,16 @@ as they finish, ESC stops, and the passes (Depth, Normal, object and material in
 and the diagnostics Steps / Hamiltonian Error / Termination) go to the compositor.
 
 The work is the same ``RenderJob`` as the sidebar's Render button, traced on every core
-(``ParallelRun``); this class only hands settings in and pixels out.
+(``ParallelRun``); this class only hands settings in and pixels out. The Rendered
+viewport (``view_update`` / ``view_draw``) is ``operators.viewport``'s progressive
+session over the same pipeline.
 """
 from __future__ import annotations
 
 import time
 
 import bpy
+import numpy as np
 
 from ..bridge import world_bake
 from ..pipeline.parallel import ParallelRun, WorkerLost
@@ -22,6 +25,7 @@ from ..pipeline.report import (UNFINISHED_HINT, Throttle, describe, progress_tex
                                report_level, summary, warning_count, warnings_line)
 from ..pipeline.build import RenderError, build_job
 from . import running
+from .viewport import ViewportSession
 
 #: pass -> (view-layer toggle, channels, channel ids, type): Blender's standard passes
 STANDARD_PASSES = {
@@ -194,6 +198,52 @@ class SymplecticRenderEngine(bpy.types.RenderEngine):
                      summary(stats))
         if warnings:                   # last: the line the status bar keeps showing
             self._report('WARNING', warnings_line(len(warnings)))
+
+    # ------------------------------------------------------------ Rendered viewport
+    def view_update(self, context, depsgraph):
+        """The scene changed (or the viewport opened): the next draw traces it anew,
+        exporting the scene again (a moving view alone reuses the export)."""
+        self._viewport_scene_changed = True
+
+    def view_draw(self, context, depsgraph):
+        """Draw the viewport's latest image; start, advance or restart its passes
+        (``operators.viewport``); never waits for tracing."""
+        import gpu
+        from gpu_extras.presets import draw_texture_2d
+        session = getattr(self, "_viewport", None)
+        if session is None:
+            session = self._viewport = ViewportSession()
+        region, view = context.region, context.region_data
+        width, height = region.width, region.height
+        key = (width, height, tuple(tuple(row) for row in view.view_matrix),
+               tuple(tuple(row) for row in view.window_matrix))
+        changed = getattr(self, "_viewport_scene_changed", True)
+        if changed or session.needs_restart(key):
+            session.start(depsgraph.scene, depsgraph, view, width, height, key=key,
+                          scene_changed=changed)
+            self._viewport_scene_changed = False
+        busy = session.poll()
+        image = session.image
+        if image is not None and image.shape[:2] == (height, width):
+            if getattr(self, "_viewport_shown", None) is not image:
+                data = np.ascontiguousarray(image, np.float32).ravel()
+                self._viewport_texture = gpu.types.GPUTexture(
+                    (width, height), format='RGBA16F',
+                    data=gpu.types.Buffer('FLOAT', len(data), data))
+                self._viewport_shown = image
+            gpu.state.blend_set('ALPHA_PREMULT')
+            self.bind_display_space_shader(depsgraph.scene)
+            draw_texture_2d(self._viewport_texture, (0, 0), width, height)
+            self.unbind_display_space_shader()
+            gpu.state.blend_set('NONE')
+        self.update_stats("", session.message)
+        if busy:
+            self.tag_redraw()
+
+    def __del__(self):
+        session = getattr(self, "_viewport", None)
+        if session is not None:
+            session.cancel()
 
     def show_stats(self, text):
         """The stats line (Blender's header; a console line in the background)."""

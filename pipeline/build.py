@@ -31,7 +31,7 @@ class RenderError(Exception):
 
 
 def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
-              result_channels=None):
+              result_channels=None, view=None):
     """The ``RenderJob`` of ``scene`` as ``depsgraph`` evaluates it (the evaluated camera
     and centre object: animation moves them), and the warnings to report.
 
@@ -42,17 +42,26 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
     ``set_time(frame, subframe)``: re-evaluates ``depsgraph`` at another time (the
     engine's ``frame_set``; default ``scene.frame_set``), for the velocities of moving
     emitters (Emitter Velocity: Object Motion); the time is restored afterwards.
+    ``view``: a :class:`core.render.view_camera.ViewCamera`, the Rendered viewport's
+    rays instead of the scene camera's (its size, no border, no passes; the viewport's
+    depsgraph, and a world set-up Cycles would bake is read as it is, named in a
+    warning: the bake takes seconds).
     Raises RenderError, having changed nothing.
     """
-    camera = scene.camera
-    if camera is None or camera.type != 'CAMERA':
-        raise RenderError("The scene has no active camera: add one (Shift A > Camera) "
-                          "and make it active")
-    camera_eval = camera.evaluated_get(depsgraph)
     render = scene.render
-    pct = render.resolution_percentage
-    width = int(render.resolution_x * pct / 100)
-    height = int(render.resolution_y * pct / 100)
+    camera_eval = None
+    if view is None:
+        camera = scene.camera
+        if camera is None or camera.type != 'CAMERA':
+            raise RenderError("The scene has no active camera: add one (Shift A > Camera) "
+                              "and make it active")
+        camera_eval = camera.evaluated_get(depsgraph)
+        pct = render.resolution_percentage
+        width = int(render.resolution_x * pct / 100)
+        height = int(render.resolution_y * pct / 100)
+        location = tuple(camera_eval.matrix_world.translation)
+    else:
+        width, height, location = view.width, view.height, tuple(view.location)
     settings = settings_mod.settings_from_scene(scene)
     settings["unit_scale"] = scene.unit_settings.scale_length     # Light Speed 0: physical
     center = scene.symplectic.bh_center
@@ -60,7 +69,6 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
         matrix = center.evaluated_get(depsgraph).matrix_world
         settings["center"] = tuple(matrix.translation)
         settings["axis"] = settings_mod.spin_axis(matrix)
-    location = tuple(camera_eval.matrix_world.translation)
     # Blender's own Render > Performance > Threads decides how many cores we take
     workers = (int(render.threads) if getattr(render, "threads_mode", "AUTO") == 'FIXED'
                else default_workers())
@@ -74,9 +82,12 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
         plan = settings_mod.plan_render(
             settings, resolution=(width, height), camera_location=location,
             camera_height=location[2] - float(settings.get("ground_z", 0.0)))
-        camera_model = scene_export.camera_model(scene, camera_eval)
+        if view is not None and getattr(view, "samples", None):
+            plan.samples = int(view.samples)   # the viewport's progressive passes
+        camera_model = (view if view is not None
+                        else scene_export.camera_model(scene, camera_eval))
         box = (0, 0, camera_model.width, camera_model.height)
-        if engine and render.use_border:
+        if engine and view is None and render.use_border:
             # as Blender sizes the border result: float32 products, truncated
             f32 = np.float32
             x0, x1 = (int(f32(render.border_min_x) * f32(width)),
@@ -99,17 +110,24 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
         raise RenderError(str(exc)) from None
     field, options = plan.field, plan.options
 
-    clip_end = camera_eval.data.clip_end
-    exported = scene_export.export_scene(depsgraph, for_render=True)
-    # a world set-up not read exactly is baked by Cycles, once per render and frame
-    world_bake.bake_into(exported, scene)
-    warnings = (list(exported.warnings) + plan.warnings
-                + settings_mod.indirect_warnings(settings))
+    clip_end = camera_eval.data.clip_end if view is None else view.clip_end
+    exported = scene_export.export_scene(depsgraph, for_render=view is None)
+    warnings = []
+    if view is None:
+        # a world set-up not read exactly is baked by Cycles, once per render and frame
+        world_bake.bake_into(exported, scene)
+    elif exported.world_flattened:
+        warnings.append("Viewport: the world's node set-up is drawn as read (F12 bakes "
+                        "it with Cycles)")
+    warnings += (list(exported.warnings) + plan.warnings
+                 + settings_mod.indirect_warnings(settings))
     motion = None
-    if plan.moving_emitters and len(exported.instance_keys):
+    if plan.moving_emitters and len(exported.instance_keys) and view is not None:
+        warnings.append("Viewport: Emitter Velocity is not applied (F12 applies it)")
+    elif plan.moving_emitters and len(exported.instance_keys):
         motion, notes = emitter_motion(scene, depsgraph, exported, plan.light_speed, set_time)
         warnings += notes
-    if engine:
+    if engine and view is None:
         warnings += engine_warnings(scene, camera_eval)
     if len(exported.triangles) == 0:
         warnings.append("The scene has no visible geometry: rendering only the world")
@@ -121,11 +139,6 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
         ray_intersectors = exported.ray_intersectors(intersect)
         intersect = ray_intersectors.camera
         shadow_intersect = ray_intersectors.shadow
-    if camera_model.type != "ORTHO" and camera_model.clip_start > 0:
-        # Clip Start: surfaces nearer the camera are not seen (orthographic cameras start
-        # their rays on the clip plane already)
-        intersect = core.paths.intersect.NearClip(intersect, camera_model.location,
-                                            camera_model.clip_start)
     disk_geometry = None
     if plan.disk is not None:
         # the disk is one more geometry, after the scene's mesh instances: an opaque
@@ -164,16 +177,21 @@ def build_job(scene, depsgraph, slice_rays=None, engine=False, set_time=None,
         disk=plan.disk, disk_geometry=disk_geometry, motion=motion,
         object_pass_index=exported.object_pass_index,
         triangle_material_pass=exported.triangle_material_pass)
+    if view is not None:
+        denoise = None                     # the viewport shows the estimate (as Cycles')
     if denoise is not None:
         usable, why = bridge_denoise.available()
         if not usable:
             warnings.append(why)
             denoise = None
-    store_denoising = engine and bool(settings.get("denoising_store_passes", False))
+    tiles = engine and view is None
+    store_denoising = tiles and bool(settings.get("denoising_store_passes", False))
     frame = Frame(rays, jw, jh, samples=plan.samples, seed=plan.seed,
                   pixel_angle=camera_model.pixel_angle(), clip_end=clip_end,
-                  passes=engine, diagnostics=settings["diagnostics"] and not engine,
-                  transparent=engine and render.film_transparent, row_aligned=engine,
+                  clip_start=clip_start_of(camera_model),
+                  eye=np.asarray(camera_model.location, float),
+                  passes=tiles, diagnostics=settings["diagnostics"] and not engine,
+                  transparent=engine and render.film_transparent, row_aligned=tiles,
                   slice_rays=slice_rays, denoise=denoise,
                   denoising_data=denoise is not None or store_denoising)
     transport = Transport(
@@ -213,6 +231,12 @@ def emitter_motion(scene, depsgraph, exported, light_speed, set_time=None):
         notes.append("Emitter Velocity: the motion of {} is not applied (the camera is an "
                      "observer at rest, lamps shine at rest)".format(", ".join(moved)))
     return motion, notes
+
+
+def clip_start_of(camera) -> float:
+    """The Clip Start the job applies along camera rays: a perspective camera's (an
+    orthographic one starts its rays on the clip plane already)."""
+    return 0.0 if camera.type == "ORTHO" else max(float(camera.clip_start), 0.0)
 
 
 class RaySource:

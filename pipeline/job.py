@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import core
+from ..core.paths.intersect import NearClip
 from ..core.paths.tracer import Tracing
 from ..core.render.records import Frame, Scene, Transport
 from ..core.render.relativity import Relativity
@@ -97,6 +98,8 @@ class RenderJob:
         self.trace_options = dict(tracing.options)
         self.trace = tracing.trace                 # the tracer the plan chose
         self.intersect = scene.intersect
+        if frame.clip_start > 0:             # Clip Start: the camera rays' own
+            self.intersect = NearClip(scene.intersect, frame.eye, frame.clip_start)
         self.shading_scene = scene.shading
         per_slice = pixels_per_slice(self.width, pixels, self.samples, frame.slice_rays,
                                      frame.row_aligned)

@@ -6,6 +6,9 @@ Writes, under ``docs/images/`` by default:
   set to "Symplectic", its panels for the Schwarzschild (black hole) demo scene;
 * ``ui_render_properties_medium.png``: the same for the Heat Shimmer demo (a medium);
 * ``ui_sidebar.png``: the "Symplectic" tab of the 3D View sidebar (black-hole scene);
+* ``ui_viewport_first.png`` / ``ui_viewport_rendered.png``: the 3D View in Rendered
+  shading through the black-hole demo's camera, at its first (coarse) image and when
+  every pass is done (``--no-viewport`` skips them);
 * ``ui_render_result.png``: the Render Result window after an F12 render
   (``render.render('INVOKE_DEFAULT')``, the F12 operator) of the black-hole demo at
   ``--render-size`` (480x360, the demo's own) with 4 samples (about 17 s on 2 cores);
@@ -79,8 +82,11 @@ def _in_blender(argv):
     import addon_utils
     import bpy
 
+    import time
+
     out_dir = argv[0]
     do_render = "--no-render" not in argv
+    do_viewport = "--no-viewport" not in argv
     render_size = (480, 360)
     if "--render-size" in argv:
         w, h = argv[argv.index("--render-size") + 1].lower().split("x")
@@ -241,7 +247,45 @@ def _in_blender(argv):
         yield 1.0
         shoot("ui_render_properties_medium.png", window(), area_of('PROPERTIES'))
 
-        # --- (d) F12 and the Render Result window, black hole at a small size
+        # --- (d) the Rendered viewport, black hole, through the camera
+        if do_viewport:
+            demo("schwarzschild")
+            win = window()
+            view = area_of('VIEW_3D')
+            space = view.spaces.active
+            space.show_region_ui = False
+            region = next(r for r in view.regions if r.type == 'WINDOW')
+            with bpy.context.temp_override(window=win, area=view, region=region):
+                bpy.ops.view3d.view_camera()
+            yield 0.5
+            viewport_mod = sys.modules.get(MODULE + ".operators.viewport")
+            space.shading.type = 'RENDERED'
+            view.tag_redraw()
+            started = time.monotonic()
+            waited = 0.0
+            while waited < RENDER_TIMEOUT:
+                sessions = list(getattr(viewport_mod, "SESSIONS", ()))
+                if any(s.first_image_seconds is not None for s in sessions):
+                    break
+                yield 0.1
+                waited = time.monotonic() - started
+            sessions = list(getattr(viewport_mod, "SESSIONS", ()))
+            _log("viewport first image:", [(s.first_image_seconds, s.message)
+                                           for s in sessions])
+            yield 0.3
+            shoot("ui_viewport_first.png", win, view)
+            while waited < RENDER_TIMEOUT and not any(s.done for s in sessions):
+                yield 0.5
+                waited = time.monotonic() - started
+                sessions = list(getattr(viewport_mod, "SESSIONS", ()))
+            yield 0.5
+            _log("viewport done after", round(waited, 1), "s:",
+                 [(s.done, s.message, s.warnings) for s in sessions])
+            shoot("ui_viewport_rendered.png", win, view)
+            space.shading.type = 'SOLID'             # the F12 shot below: a plain view
+            yield 0.5
+
+        # --- (e) F12 and the Render Result window, black hole at a small size
         if do_render:
             scene = demo("schwarzschild")
             scene.render.resolution_x, scene.render.resolution_y = render_size

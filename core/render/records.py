@@ -141,7 +141,9 @@ class Frame:
     also keep the first hits' albedo and normal per pixel (the denoiser's guides,
     Cycles' Denoising Albedo and Normal); ``denoise``: the denoiser's options when the
     finished image is to be denoised (the pipeline's ``bridge.denoise.DenoiseOptions``;
-    it needs ``denoising_data``), None: not denoised; ``clip_end``: the camera's Clip End (surfaces farther along the path show the world); ``passes``:
+    it needs ``denoising_data``), None: not denoised; ``clip_start``, ``eye``: the
+    camera's Clip Start and position (surfaces nearer the eye are not seen by camera
+    rays); ``clip_end``: the camera's Clip End (surfaces farther along the path show the world); ``passes``:
     also keep per-pixel Depth, Normal, Pass Indices and the diagnostics;
     ``diagnostics``: per-ray records for the error maps; ``transparent``: Film
     Transparent (premultiplied alpha 0 where the world is seen); ``row_aligned``:
@@ -155,6 +157,8 @@ class Frame:
     seed: int = 0
     pixel_angle: Optional[float] = None
     clip_end: Optional[float] = None
+    clip_start: float = 0.0
+    eye: Optional[np.ndarray] = None
     passes: bool = False
     diagnostics: bool = False
     transparent: bool = False
@@ -170,6 +174,10 @@ class Frame:
             raise ValueError(f"seed must be an integer, got {self.seed!r}")
         self.seed = int(self.seed)
         self.clip_end = None if self.clip_end is None else float(self.clip_end)
+        self.clip_start = float(self.clip_start)
+        if self.clip_start > 0 and self.eye is None:
+            raise ValueError("clip_start needs the eye (the camera's position)")
+        self.eye = None if self.eye is None else np.asarray(self.eye, float).reshape(3)
         for name in ("passes", "diagnostics", "transparent", "row_aligned",
                      "denoising_data"):
             setattr(self, name, bool(getattr(self, name)))

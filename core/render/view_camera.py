@@ -24,6 +24,9 @@ class ViewCamera:
     (per-pixel hashed streams of ``seed``: any pixel range is generated alone)."""
 
     has_dof = False
+    #: samples per pixel this view traces (None: the scene's Samples); the viewport's
+    #: coarse passes trace one
+    samples = None
 
     def __init__(self, view_matrix, window_matrix, width: int, height: int):
         view = np.asarray(view_matrix, float).reshape(4, 4)
