@@ -34,6 +34,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   optional Mapping node's rotation and scale) and Strength are read exactly; any other
   set-up is flattened and listed in ``SceneExport.world_flattened``, and the render path
   has Cycles bake it into an equirectangular map instead (``bridge.world_bake``).
+* Not rendered, named one warning line each: a material output's linked Volume or
+  Displacement, a world output's linked Volume, and the view layer's Mist, Ambient
+  Occlusion and Diffuse Color passes when enabled.
 * Ray visibility: each mesh instance's Camera, Diffuse, Glossy, Transmission and
   Shadow flags (``SceneExport.visibility``, see ``SceneExport.ray_intersectors``); a
   light's Diffuse flag (off: it lights nothing). Holdout objects' triangles
@@ -408,6 +411,8 @@ class _Converter:
             return fallback
         output = next((n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"
                        and n.is_active_output), None)
+        if output is not None:
+            self._unrendered_outputs(f"material '{name}'", output, ("Volume", "Displacement"))
         surface = _follow(output.inputs["Surface"]) if output is not None else None
         if surface is None:
             return fallback
@@ -432,6 +437,16 @@ class _Converter:
         self.warn(f"material '{name}': {surface.bl_label} is shaded as a diffuse surface "
                   "in its viewport display colour")
         return fallback
+
+    def _unrendered_outputs(self, owner: str, output, sockets) -> None:
+        """An output node's linked sockets that are never evaluated (a material's
+        Volume and Displacement, a world's Volume): one warning line each, so a
+        render that looks different from Cycles' says why."""
+        for key in sockets:
+            socket = output.inputs.get(key)
+            if socket is not None and socket.is_linked:
+                self.warn(f"{owner}: its {key} output is not rendered by the Symplectic "
+                          "engine")
 
     def _alpha(self, name, socket) -> dict:
         """Material fields of a Principled Alpha: its value, or an Image Texture's Alpha
@@ -698,6 +713,8 @@ def _world(world, converter: _Converter, flattened: Optional[List[str]] = None) 
         return fallback
     output = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD" and n.is_active_output),
                   None)
+    if output is not None:
+        converter._unrendered_outputs(f"world '{world.name}'", output, ("Volume",))
     background = _follow(output.inputs["Surface"]) if output is not None else None
     if background is None:
         return World(color=(0, 0, 0), strength=0.0)
@@ -936,7 +953,26 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
                      key=("object", ob.original.name),
                      ray_flags=_ray_flags(ob, None, view_layer, out.converter.warn),
                      holdout=_is_holdout(ob, None, view_layer))
+    for text in unrendered_passes(view_layer):
+        out.converter.warn(text)
     return out.finish(depsgraph.scene.world)
+
+
+#: view-layer passes the engine does not write (Blender's property, the pass's name)
+UNRENDERED_PASSES = (("use_pass_mist", "Mist"),
+                     ("use_pass_ambient_occlusion", "Ambient Occlusion"),
+                     ("use_pass_diffuse_color", "Diffuse Color"))
+
+
+def unrendered_passes(view_layer) -> List[str]:
+    """One warning line per enabled view-layer pass that stays empty (Mist, AO,
+    Diffuse Color): the engine registers no such pass, so the render has none where
+    Cycles' would, and that is named."""
+    if view_layer is None:
+        return []
+    return [f"view layer '{view_layer.name}': the {label} pass is not rendered by the "
+            "Symplectic engine (the render has no such pass)"
+            for prop, label in UNRENDERED_PASSES if getattr(view_layer, prop, False)]
 
 
 # ------------------------------------------------------------------------ motion

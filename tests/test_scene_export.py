@@ -495,3 +495,42 @@ def test_light_sizes_are_exported_for_soft_shadows():
     assert r.area == pytest.approx(3.0) and r.sampled
     assert d.size == pytest.approx(0.8) and d.extent_y == pytest.approx(0.8)
     assert d.area == pytest.approx(np.pi * 0.4 ** 2)
+
+
+def test_unrendered_volume_displacement_and_passes_are_named():
+    """Issue 21.4: a linked material Volume / Displacement, a linked world Volume and the
+    Mist / AO / Diffuse Color passes are each named in one warning line."""
+    scene = bpy.context.scene
+    bpy.ops.mesh.primitive_plane_add(size=2.0)
+    plane = bpy.context.active_object
+    mat = bpy.data.materials.new("Foggy")
+    tree = mat.node_tree
+    out = next(n for n in tree.nodes if n.type == "OUTPUT_MATERIAL")
+    tree.links.new(tree.nodes.new("ShaderNodeVolumePrincipled").outputs[0], out.inputs["Volume"])
+    tree.links.new(tree.nodes.new("ShaderNodeDisplacement").outputs[0],
+                   out.inputs["Displacement"])
+    plane.data.materials.append(mat)
+    world = bpy.data.worlds.new("Hazy")
+    scene.world = world
+    wout = next(n for n in world.node_tree.nodes if n.type == "OUTPUT_WORLD")
+    world.node_tree.links.new(world.node_tree.nodes.new("ShaderNodeVolumeScatter").outputs[0],
+                              wout.inputs["Volume"])
+    layer = bpy.context.view_layer
+    layer.use_pass_mist = layer.use_pass_ambient_occlusion = True
+    layer.use_pass_diffuse_color = True
+    warnings = render_export(scene).warnings
+    for what in ("material 'Foggy': its Volume output", "material 'Foggy': its Displacement",
+                 "world 'Hazy': its Volume output", "the Mist pass",
+                 "the Ambient Occlusion pass", "the Diffuse Color pass"):
+        lines = [w for w in warnings if what in w]
+        assert len(lines) == 1 and "not rendered by the Symplectic engine" in lines[0], (
+            what, warnings)
+    # nothing linked, no pass: none of them
+    for sock in ("Volume", "Displacement"):
+        for link in list(out.inputs[sock].links):
+            tree.links.remove(link)
+    for link in list(wout.inputs["Volume"].links):
+        world.node_tree.links.remove(link)
+    layer.use_pass_mist = layer.use_pass_ambient_occlusion = False
+    layer.use_pass_diffuse_color = False
+    assert not [w for w in render_export(scene).warnings if "not rendered" in w]
