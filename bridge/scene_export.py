@@ -55,7 +55,7 @@ import numpy as np
 
 from ..core.render.camera import CameraModel
 from ..core.paths.intersect import RAY_TYPES, RayIntersectors, RayVisibility
-from ..core.render.shading import Light, Material, ShadingScene, World
+from ..core.render.shading import EXTENSIONS, Light, Material, ShadingScene, World
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)
 DEFAULT_MATERIAL_NAME = "Default (no material)"
@@ -465,7 +465,8 @@ class _Converter:
             pixels = self.image(node.image)
             if pixels is not None:
                 return {"alpha_texture": pixels,
-                        "alpha_interpolation": _interpolation(node)}
+                        "alpha_interpolation": _interpolation(node),
+                        "alpha_extension": _extension(node)}
             return {}
         self.warn(f"material '{name}': '{node.bl_label}' ({source.name}) feeding Alpha is "
                   "not evaluated; the surface is opaque")
@@ -500,6 +501,7 @@ class _Converter:
             self._texture_vector(name, source)
             pixels = self.image(source.image)
             fields["normal_map_interpolation"] = _interpolation(source)
+            fields["normal_map_extension"] = _extension(source)
         elif source is not None:
             self.warn(f"material '{name}': '{source.bl_label}' feeding the Normal Map's "
                       "Color is not evaluated; its default colour is used")
@@ -550,7 +552,8 @@ class _Converter:
                 else 1.0,
                 "bump_distance": distance if np.isfinite(distance) else 0.0,
                 "bump_invert": bool(node.invert),
-                "bump_interpolation": _interpolation(source)}
+                "bump_interpolation": _interpolation(source),
+                "bump_extension": _extension(source)}
 
     def _texture_vector(self, name, node) -> None:
         """Image Textures are read at the active render UV map: a node feeding their
@@ -571,9 +574,10 @@ class _Converter:
         if source.type == "TEX_IMAGE" and source.image is not None:
             pixels = self.image(source.image)
             if pixels is not None:
-                interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
                 return Material(name=name, base_color=base, texture=pixels,
-                                emission=emission, texture_interpolation=interpolation)
+                                emission=emission,
+                                texture_interpolation=_interpolation(source),
+                                texture_extension=_extension(source))
         self.warn(f"material '{name}': '{source.bl_label}' feeding the colour is not "
                   "evaluated; its default colour is used")
         return Material(name=name, base_color=base, emission=emission)
@@ -582,8 +586,17 @@ class _Converter:
 # -------------------------------------------------------------------- lights, world
 
 def _interpolation(node) -> str:
-    """An Image Texture node's interpolation as core.render.shading reads it."""
-    return "Closest" if node.interpolation == "Closest" else "Linear"
+    """An Image Texture node's interpolation as core.render.shading reads it: Closest,
+    Cubic (Smart too: Cycles' CPU kernel looks Smart up as Cubic), else Linear."""
+    return {"Closest": "Closest", "Cubic": "Cubic", "Smart": "Cubic"}.get(
+        node.interpolation, "Linear")
+
+
+def _extension(node) -> str:
+    """An Image Texture node's Extension (REPEAT, EXTEND, CLIP, MIRROR; Blender's
+    names, core.render.shading.EXTENSIONS); an unknown one reads as REPEAT."""
+    value = getattr(node, "extension", "REPEAT")
+    return value if value in EXTENSIONS else "REPEAT"
 
 
 #: Principled BSDF inputs the shading does not read, with the value at which they change

@@ -365,3 +365,64 @@ def test_the_bump_cases_light_differs_from_a_flat_planes():
     lit = flat > 0.02
     rel = np.abs(bumped - flat)[lit] / flat[lit]
     assert np.median(rel) > 0.03, np.median(rel)          # the tolerance was ~0.3 %
+
+
+# ------------------------------------ lamps on metal and glass (issue 21 item 4, NEE)
+
+def metal_floor(roughness, ball=True):
+    """A rough gold-ish metallic floor (Principled, Multiscatter GGX, the default) and,
+    for the shadow, a diffuse ball; the highlight of the lamp lies in view."""
+    scene = cc.new_scene()
+    cc.add_plane(scene, size=8, pass_index=1,
+                 material=cc.principled("Metal", (0.9, 0.6, 0.3), Metallic=1.0,
+                                        Roughness=roughness))
+    if ball:
+        cc.add_sphere(scene, radius=0.6, location=(1.2, 0.6, 0.6), pass_index=2,
+                      material=cc.diffuse("Ball", (0.7, 0.3, 0.2)))
+    return scene
+
+
+@pytest.mark.parametrize("roughness", [0.3, 0.6])
+def test_area_light_highlight_on_rough_metal(ext, roughness):
+    """A 1 m square area light over a rough metal floor at 0 bounces: the lamp reaches
+    a metal only by next-event estimation (core.render.glossy: GGX, Schlick F0 = base
+    colour, Cycles' multiscatter factor), through the same light samples and shadow
+    rays as the diffuse path (before it, ours was 0.80 of Cycles')."""
+    scene = metal_floor(roughness)
+    cc.add_light(scene, "AREA", (0.0, 1.5, 2.0), power=300.0, size=1.0, shape="SQUARE")
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("metal area", roughness, report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def test_sun_highlight_on_rough_metal(ext):
+    """A sun mirrored towards the camera by a roughness-0.3 metal floor, 0 bounces."""
+    scene = metal_floor(0.3)
+    cc.add_light(scene, "SUN", (0, 0, 5), power=2.0, rotation=(math.radians(-55), 0.0,
+                                                               math.radians(10)))
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("metal sun", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def test_sun_glint_on_rough_glass(ext):
+    """A rough glass sphere (transmission 1, IOR 1.45, roughness 0.25, GGX: single
+    scattering) under a sun from above the camera, black world, Cycles' glossy and
+    transmission bounces 4: the reflected glint is the lamp's NEE on the dielectric
+    reflection lobe (exact Fresnel)."""
+    scene = cc.new_scene(camera=(0.0, -6.0, 1.5), target=(0.0, 0.0, 0.6))
+    mat = cc.principled("Rough Glass", (1.0, 1.0, 1.0), Transmission_Weight=1.0, IOR=1.45,
+                        Roughness=0.25, Specular_IOR_Level=0.5)
+    mat.node_tree.nodes["Principled BSDF"].distribution = "GGX"
+    cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2, material=mat)
+    cc.add_light(scene, "SUN", (0, 0, 5), power=4.0, rotation=(math.radians(40), 0.0,
+                                                               math.radians(-25)))
+    report = cc.compare(scene, ext, cycles_samples=256, samples=32, bounces=cc.GLASS)
+    assert not report.warnings, report.warnings
+    print("glass sun", report.labels(), report.mask_mismatches, report.worst({2}))
+    print("\n".join(report.failures(labels={2})))
+    report.check(systematic=GLASS_CUTOFF, labels={2})

@@ -322,7 +322,7 @@ def test_bad_alpha_and_normal_map_values_are_refused_with_the_field_named():
                           ({"normal_map_strength": -1}, "normal_map_strength"),
                           ({"normal_map_space": "CAMERA"}, "normal_map_space"),
                           ({"normal_map": np.zeros((2, 2))}, "Material.normal_map"),
-                          ({"alpha_interpolation": "Cubic"}, "alpha_interpolation")):
+                          ({"alpha_interpolation": "Smart"}, "alpha_interpolation")):
         with pytest.raises(ValueError, match=field):
             Material(**kwargs)
     with pytest.raises(ValueError, match="triangle_tangent_sign"):

@@ -299,7 +299,8 @@ def test_metallic_mix_weights_the_layer_like_the_base():
     surf = shading.surface(points, dirs, hits, scene)
     rays = secondary.SecondaryRays(Tracing(None, lambda *a, **k: None), None, Transport(max_depth=0))
     colour = rays.surface(points, dirs, hits, scene)
-    assert colour == pytest.approx(0.7 * surf.diffuse, rel=1e-12)
+    # plus the lamp's highlight on the metallic lobe (core.render.glossy, issue 21)
+    assert colour == pytest.approx(0.7 * surf.diffuse + surf.glossy, rel=1e-12)
 
 
 # ------------------------------------------- the layer's reflection, traced (issue 13)

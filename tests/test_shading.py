@@ -234,7 +234,7 @@ def test_invalid_arguments_raise():
     with pytest.raises(ValueError, match="texture"):
         Material(texture=np.zeros((4, 4)))
     with pytest.raises(ValueError, match="interpolation"):
-        Material(texture_interpolation="Cubic")
+        Material(texture_interpolation="Smart")   # Cubic is read since issue 21
 
 
 def test_near_clip_looks_past_surfaces_nearer_than_clip_start():
@@ -468,3 +468,124 @@ def test_a_sized_spot_masks_each_sample_as_cycles_does():
     full = 300.0 / (4 * np.pi) / (d * d + r * r) / np.pi    # the unmasked sphere
     est = ground_estimates(spot)
     assert abs(est.mean() / full - 0.5) < 0.02 * 0.5 + 4 * est.std() / np.sqrt(len(est)) / full
+
+
+# ------------------------------------- Image Texture Extension and Cubic (issue 21)
+
+from symplectic_raytracing.core.render.shading import (  # noqa: E402
+    EXTENSIONS, cubic_bspline_weights, sample_texture, texel_index, texture_gradient)
+
+
+def ramp_texture(w=4, h=2):
+    """Texel (j, i) holds i + 10 j in every channel (alpha 1)."""
+    jj, ii = np.mgrid[0:h, 0:w]
+    tex = np.ones((h, w, 4), np.float32)
+    tex[:, :, :3] = (ii + 10 * jj)[:, :, None]
+    return tex
+
+
+def test_texel_index_extensions_are_cycles_wraps():
+    i = np.arange(-5, 9)
+    assert texel_index(i, 4, "REPEAT")[0].tolist() == [3, 0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3, 0]
+    assert texel_index(i, 4, "EXTEND")[0].tolist() == [0] * 5 + [0, 1, 2, 3] + [3] * 5
+    # Cycles' wrap_mirror: ... 1 0 | 0 1 2 3 | 3 2 1 0 | 0 ...
+    assert texel_index(i, 4, "MIRROR")[0].tolist() == [3, 3, 2, 1, 0, 0, 1, 2, 3, 3, 2, 1, 0, 0]
+    idx, inside = texel_index(i, 4, "CLIP")
+    assert inside.tolist() == [False] * 5 + [True] * 4 + [False] * 5
+    assert set(EXTENSIONS) == {"REPEAT", "EXTEND", "CLIP", "MIRROR"}
+
+
+def test_closest_lookups_outside_the_image_per_extension():
+    tex = ramp_texture()
+    v = np.full(4, 0.25)                         # row 0
+    u = np.array([-0.1, 0.1, 1.1, 1.3])          # texels -1, 0, 4, 5
+    got = {e: sample_texture(tex, u, v, "Closest", extension=e)[:, 0] for e in EXTENSIONS}
+    assert got["REPEAT"].tolist() == [3, 0, 0, 1]
+    assert got["EXTEND"].tolist() == [0, 0, 3, 3]
+    assert got["MIRROR"].tolist() == [0, 0, 3, 2]
+    clip = sample_texture(tex, u, v, "Closest", extension="CLIP")
+    assert clip[:, 0].tolist() == [0, 0, 0, 0] and clip[:, 3].tolist() == [0, 1, 0, 0]
+
+
+def test_linear_clip_fades_to_transparent_black_over_half_a_texel():
+    """Bilinear with CLIP reads 0 past the border: at the border itself half the edge
+    texel, a quarter texel inside three quarters, a half texel outside nothing."""
+    tex = np.ones((1, 4, 4), np.float32)
+    u = np.array([0.5, 1.0, 1.0 - 0.25 / 4, 1.0 + 0.5 / 4, 1.5])
+    got = sample_texture(tex, u, np.full(5, 0.5), "Linear", extension="CLIP")
+    # (v = 0.5 is the single row's centre: its own tap alone, weight 1)
+    np.testing.assert_allclose(got[:, 0], [1.0, 0.5, 0.75, 0.0, 0.0])
+    inside = sample_texture(tex, u[:1], np.full(1, 0.5), "Linear", extension="EXTEND")
+    assert inside[0, 0] == 1.0
+    # Repeat Linear is the lookup of before, bit for bit
+    rng = np.random.default_rng(0)
+    big = rng.random((5, 7, 4)).astype(np.float32)
+    uu, vv = rng.uniform(-2, 3, 200), rng.uniform(-2, 3, 200)
+    x, y = uu * 7 - 0.5, vv * 5 - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    i0, j0 = np.mod(x0.astype(int), 7), np.mod(y0.astype(int), 5)
+    i1, j1 = np.mod(i0 + 1, 7), np.mod(j0 + 1, 5)
+    t = big.astype(np.float64)
+    ref = (t[j0, i0] * (1 - fx) + t[j0, i1] * fx) * (1 - fy) + (
+        t[j1, i0] * (1 - fx) + t[j1, i1] * fx) * fy
+    assert np.array_equal(sample_texture(big, uu, vv), ref)
+
+
+def test_cubic_is_cycles_bspline():
+    """Cycles' bicubic is the uniform cubic B-spline: weights sum to 1, a constant and
+    a linear ramp are reproduced (away from the wrap), texels are smoothed
+    (1 4 1)/6 at their centres, and the value matches the weights written out."""
+    t = np.linspace(0, 1, 11)
+    w = np.array(cubic_bspline_weights(t))
+    np.testing.assert_allclose(w.sum(axis=0), 1.0, atol=1e-15)
+    np.testing.assert_allclose(w[0], (1 - t) ** 3 / 6, atol=1e-15)
+    np.testing.assert_allclose(w[3], t ** 3 / 6, atol=1e-15)
+    w_, h_ = 16, 8
+    jj, ii = np.mgrid[0:h_, 0:w_]
+    tex = np.ones((h_, w_, 4), np.float32)
+    tex[:, :, 0] = ii                         # a ramp in u
+    tex[:, :, 1] = (ii % 2)                   # a checker of columns
+    u = (np.array([5.5, 6.25, 7.9]) ) / w_
+    v = np.full(3, 3.5 / h_)
+    got = sample_texture(tex, u, v, "Cubic", extension="EXTEND")
+    np.testing.assert_allclose(got[:, 0], u * w_ - 0.5, atol=1e-12)   # the ramp
+    centre = sample_texture(tex, np.array([6.5 / w_]), np.array([3.5 / h_]), "Cubic")
+    np.testing.assert_allclose(centre[0, 1], (1 + 0 * 4 + 1) / 6, atol=1e-12)
+    # the linear one keeps the texel there
+    assert sample_texture(tex, np.array([6.5 / w_]), np.array([3.5 / h_]))[0, 1] == 0.0
+
+
+def test_cubic_and_extension_height_gradients_are_the_lookups_derivatives():
+    """texture_gradient is the derivative of the lookup it names (finite differences)."""
+    rng = np.random.default_rng(5)
+    tex = rng.random((6, 9, 4)).astype(np.float32)
+    u, v = rng.uniform(-0.3, 1.3, 50), rng.uniform(-0.3, 1.3, 50)
+    lum = np.array([0.2126, 0.7152, 0.0722])
+    for interp in ("Linear", "Cubic"):
+        for ext in EXTENSIONS:
+            du, dv = texture_gradient(tex, u, v, "LUMINANCE", interp, ext)
+            e = 1e-6
+
+            def hgt(a, b):
+                return sample_texture(tex, a, b, interp, extension=ext)[:, :3] @ lum
+            fd_u = (hgt(u + e, v) - hgt(u - e, v)) / (2 * e)
+            fd_v = (hgt(u, v + e) - hgt(u, v - e)) / (2 * e)
+            smooth = np.ones(50, bool)
+            if interp == "Linear" or ext != "REPEAT":       # kinks at texel centres/edges
+                xs, ys = u * 9 - 0.5, v * 6 - 0.5
+                smooth = (np.abs(xs - np.round(xs)) > 1e-3) & (np.abs(ys - np.round(ys)) > 1e-3)
+                smooth &= (np.abs(u * 9 - np.round(u * 9)) > 1e-3) & (
+                    np.abs(v * 6 - np.round(v * 6)) > 1e-3)
+            np.testing.assert_allclose(du[smooth], fd_u[smooth], rtol=1e-4, atol=1e-4)
+            np.testing.assert_allclose(dv[smooth], fd_v[smooth], rtol=1e-4, atol=1e-4)
+
+
+def test_materials_take_cubic_and_every_extension_and_refuse_others():
+    for ext in EXTENSIONS:
+        Material(texture_extension=ext, alpha_extension=ext, normal_map_extension=ext,
+                 bump_extension=ext, texture_interpolation="Cubic")
+    with pytest.raises(ValueError, match="texture_extension"):
+        Material(texture_extension="WRAP")
+    with pytest.raises(ValueError, match="bump_extension"):
+        Material(bump_extension="CHECKER")

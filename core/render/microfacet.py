@@ -63,6 +63,29 @@ def smith_lambda(cos_theta, alpha) -> np.ndarray:
     return 0.5 * (np.sqrt(1.0 + alpha * alpha * (1.0 - c2) / c2) - 1.0)
 
 
+def ggx_reflection(v, n, w, alpha, cos_v, lam_v):
+    """GGX reflection at unit views ``v`` and normals ``n`` (M,3) towards ``w`` (M,3,
+    any length, towards a light): ``(scalar, cos_hv)``, scalar = D G2 / (4 cos_v cos_w)
+    (the BRDF without its Fresnel; 0 below either side or at alpha 0, a mirror has no
+    lamp highlight) and the half vector's cosine with the view, for the Fresnel.
+    ``cos_v`` = v . n and ``lam_v`` = smith_lambda(cos_v, alpha) are the caller's (one
+    per hit, shared by every light). Every lamp highlight on a specular lobe (metal,
+    glass reflection, Principled's dielectric layer) is this times F times irradiance."""
+    w = w / np.sqrt(np.maximum(dot(w, w), 1e-300))[:, None]
+    cos_w = dot(w, n)
+    h = v + w
+    inv = 1.0 / np.sqrt(np.maximum(dot(h, h), 1e-300))
+    cos_h = np.clip(dot(h, n) * inv, 0.0, 1.0)
+    cos_hv = np.clip(dot(h, v) * inv, 0.0, 1.0)
+    a2 = alpha * alpha
+    t = 1.0 + (a2 - 1.0) * cos_h * cos_h
+    ok = (cos_w > 0) & (cos_v > 0) & (alpha > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scalar = np.where(ok, a2 / (4.0 * np.pi * t * t * cos_v * cos_w
+                                    * (1.0 + lam_v + smith_lambda(cos_w, alpha))), 0.0)
+    return scalar, cos_hv
+
+
 def basis(n):
     """Two unit tangents (N,3) completing unit normals ``n`` to a right-handed frame."""
     n = np.asarray(n, float)

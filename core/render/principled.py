@@ -39,7 +39,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from .microfacet import basis, dot, fresnel_dielectric, reflect, sample_visible_normal, smith_lambda
+from .microfacet import (basis, dot, fresnel_dielectric, ggx_reflection, reflect,
+                         sample_visible_normal, smith_lambda)
 
 _TABLES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "principled_tables.npz")
 
@@ -117,6 +118,21 @@ def fresnel_factor_mean(rough, mu, eta):
     """VNDF-mean interpolation factor between F0 and 1 (Cycles' albedo estimate)."""
     z = np.sqrt(np.abs((eta - 1.0) / (eta + 1.0)))
     return lookup(tables()["ggx_gen_schlick_ior_s"], rough, mu, z)
+
+
+def metal_energy(rough, mu, f0) -> np.ndarray:
+    """(M,3) Cycles' multiple-scattering factor of a Multiscatter GGX metal
+    (``microfacet_ggx_preserve_energy`` with the F82-tint Fresnel at a white tint, which
+    is Schlick's): 1 + Fms (1 - E) / E, E = ggx_E(rough, mu), Fms = Fss E_avg /
+    (1 - Fss (1 - E_avg)), Fss = F0 + (1 - F0) / 21 (Schlick's hemispherical mean); 1 at
+    roughness 0. Without it a rough metal is darker than Cycles' (18 % at roughness 0.6)."""
+    rough = np.asarray(rough, float)
+    E = np.maximum(ggx_E(rough, mu), 1e-12)[:, None]
+    E_avg = np.asarray(ggx_Eavg(rough), float).reshape(-1, 1)
+    f0 = np.asarray(f0, float)
+    fss = f0 + (1.0 - f0) / 21.0
+    fms = fss * E_avg / (1.0 - fss * (1.0 - E_avg))
+    return 1.0 + fms * (1.0 - E) / E
 
 
 @dataclass
@@ -201,20 +217,9 @@ class Layer:
 
     def _lobe(self, vectors, irradiance) -> np.ndarray:
         """(M,3) highlight of one light sample per layer row (see :meth:`reflect`)."""
-        w = self._take(vectors)
-        w = w / np.sqrt(np.maximum(dot(w, w), 1e-300))[:, None]
-        cos_w = dot(w, self.n)
-        h = self.v + w
-        inv = 1.0 / np.sqrt(np.maximum(dot(h, h), 1e-300))
-        cos_h = np.clip(dot(h, self.n) * inv, 0.0, 1.0)
-        cos_hv = np.clip(dot(h, self.v) * inv, 0.0, 1.0)
-        a2 = self.alpha * self.alpha
-        t = 1.0 + (a2 - 1.0) * cos_h * cos_h
-        ok = (cos_w > 0) & (self.cos_v > 0) & (self.alpha > 0)
+        scalar, cos_hv = ggx_reflection(self.v, self.n, self._take(vectors), self.alpha,
+                                        self.cos_v, self.lam_v)
         with np.errstate(divide="ignore", invalid="ignore"):
-            scalar = np.where(ok, a2 / (4.0 * np.pi * t * t * self.cos_v * cos_w
-                                        * (1.0 + self.lam_v + smith_lambda(cos_w, self.alpha))),
-                              0.0)
             f = fresnel_dielectric(cos_hv, self.eta)
             s = np.clip(np.where(self.f0_real < 1, (f - self.f0_real) / (1.0 - self.f0_real),
                                  1.0), 0.0, 1.0)

@@ -97,24 +97,9 @@ ALPHA_BRANCH = 5
 
 
 def outward(scene, hit) -> np.ndarray:
-    """The surfaces' outward normals (N,3, any length) at hits, before any flipping
-    towards the ray: interpolated corner normals, else face normals, else the
-    intersector's geometric normal. Decides whether a ray enters or leaves glass."""
-    tn = scene.triangle_normals
-    primitive = np.asarray(hit.primitive, np.int64)
-    if tn is not None and tn.ndim == 3:
-        corners = tn[primitive].astype(np.float64)
-        bu, bv = np.asarray(hit.u, float)[:, None], np.asarray(hit.v, float)[:, None]
-        out = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
-    elif tn is not None:
-        out = tn[primitive].astype(np.float64)
-    else:
-        out = np.asarray(hit.normal, np.float64)
-    bad = ~np.any(out != 0, axis=1)
-    if np.any(bad):
-        out = out.copy()
-        out[bad] = np.asarray(hit.normal, np.float64)[bad]
-    return out
+    """The surfaces' outward normals at hits (:func:`core.render.shading.outward_normals`):
+    decides whether a ray enters or leaves glass."""
+    return shading.outward_normals(scene, hit)
 
 
 # ----------------------------------------------------------------- spawned rays
@@ -397,6 +382,8 @@ class SecondaryRays:
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
         colour = surf.diffuse * ((1 - metallic) * (1 - transmission))[:, None] + surf.emission
+        if surf.glossy is not None:          # the lamps on metal and glass (core.render.glossy)
+            colour += surf.glossy
         if depth >= self.max_depth:
             return colour
         rays = self.spawn(points, directions, hit, scene, keys, surf, throughput)
@@ -510,6 +497,8 @@ class SecondaryRays:
         transmission = np.array([m.transmission for m in mats])[surf.material]
         diffuse_w = (1 - metallic) * (1 - transmission)
         colour[rows] = surf.diffuse * diffuse_w[:, None] + surf.emission
+        if surf.glossy is not None:          # the lamps on metal and glass (core.render.glossy)
+            colour[rows] += surf.glossy
         parts = []
         specular = np.flatnonzero(spawns)
         if len(specular) and (scene.specular or self.traces_coat(scene)):
@@ -626,7 +615,8 @@ def _take_surface(surf, idx):
                               "material")),
                            None if surf.base is None else surf.base[idx],
                            None if surf.smooth is None else surf.smooth[idx],
-                           None if surf.coat is None else surf.coat.take(idx))
+                           None if surf.coat is None else surf.coat.take(idx),
+                           None if surf.glossy is None else surf.glossy[idx])
 
 
 def _join(*parts) -> "Spawned":

@@ -92,7 +92,9 @@ NORMAL_MAP_SPACES = ("TANGENT", "OBJECT", "WORLD", "BLENDER_OBJECT", "BLENDER_WO
 #: colour into a float (Rec. 709 luminance of scene-linear RGB), or its Alpha
 BUMP_CHANNELS = ("LUMINANCE", "ALPHA")
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722])
-INTERPOLATIONS = ("Linear", "Closest")
+INTERPOLATIONS = ("Linear", "Closest", "Cubic")
+#: Image Texture Extension (Blender's names): what a lookup outside [0, 1] reads
+EXTENSIONS = ("REPEAT", "EXTEND", "CLIP", "MIRROR")
 AREA_SHAPES = ("SQUARE", "RECTANGLE", "DISK", "ELLIPSE")
 
 # Shadow-ray start offset, relative to the scale of the hit point, so that the ray
@@ -140,7 +142,12 @@ class Material:
     base_color: np.ndarray = field(default_factory=lambda: np.full(3, 0.8))
     texture: Optional[np.ndarray] = None          # (h, w, 4) float32 linear, row 0 = bottom
     emission: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    texture_interpolation: str = "Linear"          # "Linear" | "Closest"
+    texture_interpolation: str = "Linear"          # one of INTERPOLATIONS
+    #: each texture's Image Texture Extension (one of EXTENSIONS), Blender's default
+    texture_extension: str = "REPEAT"
+    alpha_extension: str = "REPEAT"
+    normal_map_extension: str = "REPEAT"
+    bump_extension: str = "REPEAT"
     metallic: float = 0.0                          # [0, 1]
     roughness: float = 0.5                         # [0, 1], Blender's default
     transmission: float = 0.0                      # [0, 1] ("Transmission Weight")
@@ -215,6 +222,11 @@ class Material:
                      "bump_interpolation"):
             if getattr(self, attr) not in INTERPOLATIONS:
                 raise ValueError(f"Material.{attr} must be one of {INTERPOLATIONS}, "
+                                 f"got {getattr(self, attr)!r}")
+        for attr in ("texture_extension", "alpha_extension", "normal_map_extension",
+                     "bump_extension"):
+            if getattr(self, attr) not in EXTENSIONS:
+                raise ValueError(f"Material.{attr} must be one of {EXTENSIONS}, "
                                  f"got {getattr(self, attr)!r}")
 
     @property
@@ -463,13 +475,66 @@ def equirectangular_uv(directions: np.ndarray):
     return u, v
 
 
+def texel_index(i, size: int, extension: str):
+    """Texel indices (any ints) mapped into [0, size) by an Extension as Cycles' image
+    kernel maps them (kernel/device/cpu/image.h): REPEAT wraps, EXTEND clamps, MIRROR
+    reflects (wrap_mirror: ... 1 0 | 0 1 ... w-1 | w-1 ...), CLIP keeps them and
+    reads 0 outside. Returns (index, inside): ``inside`` None unless CLIP."""
+    i = np.asarray(i, np.int64)
+    if extension == "REPEAT":
+        return np.mod(i, size), None
+    if extension == "EXTEND":
+        return np.clip(i, 0, size - 1), None
+    if extension == "MIRROR":
+        m = np.mod(np.abs(i + (i < 0)), 2 * size)
+        return np.where(m >= size, 2 * size - m - 1, m), None
+    inside = (i >= 0) & (i < size)
+    return np.clip(i, 0, size - 1), inside
+
+
+def cubic_bspline_weights(t):
+    """The four weights (each (N,)) of Cycles' bicubic lookup (SET_CUBIC_SPLINE_WEIGHTS:
+    the uniform cubic B-spline, smoother than the texels, not interpolating them) for
+    the taps at -1, 0, 1, 2 from the texel below the point, ``t`` its fraction."""
+    t = np.asarray(t, np.float64)
+    return ((((-1.0 / 6.0) * t + 0.5) * t - 0.5) * t + 1.0 / 6.0,
+            ((0.5 * t - 1.0) * t) * t + 2.0 / 3.0,
+            ((-0.5 * t + 0.5) * t + 0.5) * t + 1.0 / 6.0,
+            (1.0 / 6.0) * t * t * t)
+
+
+def _taps(x, size, interpolation, extension):
+    """[(index, weight)] along one axis for texel coordinate ``x`` (u * size)."""
+    if interpolation == "Closest":
+        offsets, base = (0,), np.floor(x)
+        weights = (np.ones_like(x),)
+    else:
+        xc = x - 0.5
+        base = np.floor(xc)
+        t = xc - base
+        if interpolation == "Cubic":
+            offsets, weights = (-1, 0, 1, 2), cubic_bspline_weights(t)
+        else:
+            offsets, weights = (0, 1), (1 - t, t)
+    base = base.astype(np.int64)
+    out = []
+    for off, w in zip(offsets, weights):
+        idx, inside = texel_index(base + off, size, extension)
+        out.append((idx, w if inside is None else np.where(inside, w, 0.0)))
+    return out
+
+
 def sample_texture(texture: np.ndarray, u, v, interpolation: str = "Linear",
-                   wrap_v: bool = True) -> np.ndarray:
-    """Look up (N,4) texels at (u, v); repeat wrap in u (and v unless ``wrap_v`` is False).
+                   wrap_v: bool = True, extension: str = "REPEAT") -> np.ndarray:
+    """Look up (N,4) texels at (u, v) as Cycles' CPU image kernel does.
 
     Texel (row j, column i) covers u in [i/w, (i+1)/w], v in [j/h, (j+1)/h], row 0 at
     the bottom as in Blender's image buffers. ``"Linear"`` is bilinear between texel
-    centres, ``"Closest"`` takes the texel the point falls in.
+    centres, ``"Closest"`` takes the texel the point falls in, ``"Cubic"`` is Cycles'
+    bicubic B-spline over 4 x 4 texels (:func:`cubic_bspline_weights`). ``extension``
+    (:data:`EXTENSIONS`) maps the taps outside the image (:func:`texel_index`): CLIP
+    reads transparent black there (so it fades to 0 over the border texel's half, as
+    Cycles). ``wrap_v`` False (the world's map) clamps rows whatever the extension.
     """
     tex = np.asarray(texture, dtype=np.float32)
     if tex.shape[2] == 3:
@@ -477,27 +542,15 @@ def sample_texture(texture: np.ndarray, u, v, interpolation: str = "Linear",
     h, w = tex.shape[:2]
     u = np.nan_to_num(np.asarray(u, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     v = np.nan_to_num(np.asarray(v, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
-
-    def rows(j):
-        return np.mod(j, h) if wrap_v else np.clip(j, 0, h - 1)
-
-    if interpolation == "Closest":
-        i = np.mod(np.floor(u * w).astype(np.int64), w)
-        j = rows(np.floor(v * h).astype(np.int64))
-        return tex[j, i].astype(np.float64)
-    x = u * w - 0.5
-    y = v * h - 0.5
-    x0 = np.floor(x)
-    y0 = np.floor(y)
-    fx = (x - x0)[:, None]
-    fy = (y - y0)[:, None]
-    i0 = np.mod(x0.astype(np.int64), w)
-    i1 = np.mod(i0 + 1, w)
-    j0 = rows(y0.astype(np.int64))
-    j1 = rows(y0.astype(np.int64) + 1)
-    t00, t10 = tex[j0, i0].astype(np.float64), tex[j0, i1].astype(np.float64)
-    t01, t11 = tex[j1, i0].astype(np.float64), tex[j1, i1].astype(np.float64)
-    return (t00 * (1 - fx) + t10 * fx) * (1 - fy) + (t01 * (1 - fx) + t11 * fx) * fy
+    cols = _taps(u * w, w, interpolation, extension)
+    rows = _taps(v * h, h, interpolation, extension if wrap_v else "EXTEND")
+    out = 0.0
+    for j, wy in rows:
+        line = 0.0
+        for i, wx in cols:
+            line = line + tex[j, i].astype(np.float64) * wx[:, None]
+        out = out + line * wy[:, None]
+    return out
 
 
 def _normalise(vectors: np.ndarray) -> np.ndarray:
@@ -542,7 +595,8 @@ def _albedo(scene: ShadingScene, primitive, u, v) -> tuple:
             bu, bv = u[sel, None], v[sel, None]
             uv = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
             tu, tv = uv[:, 0], uv[:, 1]
-        albedo[sel] = sample_texture(mat.texture, tu, tv, mat.texture_interpolation)[:, :3]
+        albedo[sel] = sample_texture(mat.texture, tu, tv, mat.texture_interpolation,
+                                     extension=mat.texture_extension)[:, :3]
     return albedo, emission
 
 
@@ -572,6 +626,27 @@ def surface_normals(scene: ShadingScene, hit, primitive, directions) -> tuple:
     bad = ~np.any(smooth != 0, axis=1)
     smooth[bad] = geometric[bad]
     return geometric, smooth
+
+
+def outward_normals(scene, hit) -> np.ndarray:
+    """The surfaces' outward normals (N,3, any length) at hits, before any flipping
+    towards the ray: interpolated corner normals, else face normals, else the
+    intersector's geometric normal. Decides whether a ray enters or leaves glass."""
+    tn = scene.triangle_normals
+    primitive = np.asarray(hit.primitive, np.int64)
+    if tn is not None and tn.ndim == 3:
+        corners = tn[primitive].astype(np.float64)
+        bu, bv = np.asarray(hit.u, float)[:, None], np.asarray(hit.v, float)[:, None]
+        out = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
+    elif tn is not None:
+        out = tn[primitive].astype(np.float64)
+    else:
+        out = np.asarray(hit.normal, np.float64)
+    bad = ~np.any(out != 0, axis=1)
+    if np.any(bad):
+        out = out.copy()
+        out[bad] = np.asarray(hit.normal, np.float64)[bad]
+    return out
 
 
 def _spot_mask(light: Light, w) -> np.ndarray:
@@ -822,7 +897,8 @@ def hit_alpha(scene: ShadingScene, hit) -> np.ndarray:
             tu, tv = _hit_uv(scene, primitive[sel], np.asarray(hit.u)[sel],
                              np.asarray(hit.v)[sel])
             alpha[sel] *= sample_texture(mat.alpha_texture, tu, tv,
-                                         mat.alpha_interpolation)[:, 3]
+                                         mat.alpha_interpolation,
+                                         extension=mat.alpha_extension)[:, 3]
     return np.clip(np.nan_to_num(alpha, nan=1.0), 0.0, 1.0)
 
 
@@ -859,8 +935,8 @@ def _normal_mapped(scene: ShadingScene, hit, primitive, directions, normals) -> 
         prim = primitive[sel]
         bu, bv = u[sel, None], v[sel, None]
         tu, tv = _hit_uv(scene, prim, u[sel], v[sel])
-        c = 2.0 * (sample_texture(mat.normal_map, tu, tv,
-                                  mat.normal_map_interpolation)[:, :3] - 0.5)
+        c = 2.0 * (sample_texture(mat.normal_map, tu, tv, mat.normal_map_interpolation,
+                                  extension=mat.normal_map_extension)[:, :3] - 0.5)
         s = mat.normal_map_strength
         if mat.normal_map_space == "TANGENT":
             if scene.triangle_tangents is None:
@@ -971,6 +1047,9 @@ class Surface:
     base: Optional[np.ndarray] = None
     smooth: Optional[np.ndarray] = None
     coat: object = None           # the specular layer (core.render.principled.Layer), or None
+    #: (N,3) the lamps' highlights on the rough metallic and glass reflection lobes,
+    #: already weighted by m and (1 - m) t (core.render.glossy), or None: none
+    glossy: Optional[np.ndarray] = None
 
 
 def material_index(scene: ShadingScene, primitive) -> np.ndarray:
@@ -1010,10 +1089,35 @@ def bump_shadowing(smooth, mapped, towards, diffuse: bool = True) -> np.ndarray:
     return np.where(same, 1.0, out)
 
 
-def texture_gradient(texture, u, v, channel: str = "LUMINANCE"):
-    """(dh/du, dh/dv) (N,) each of the height the texture's bilinear lookup gives at
-    (u, v) (:func:`sample_texture`, "Linear": the interpolant's own derivative, repeat
-    wrap), the height being ``channel`` of the texels (:data:`BUMP_CHANNELS`)."""
+def _gradient_taps(x, size, cubic: bool, extension: str):
+    """[(index, weight, d weight / dx)] along one axis for texel coordinate ``x``."""
+    xc = x - 0.5
+    base = np.floor(xc)
+    t = xc - base
+    if cubic:
+        offsets = (-1, 0, 1, 2)
+        weights = cubic_bspline_weights(t)
+        slopes = (-0.5 * t * t + t - 0.5, 1.5 * t * t - 2.0 * t,
+                  -1.5 * t * t + t + 0.5, 0.5 * t * t)
+    else:
+        offsets, weights, slopes = (0, 1), (1 - t, t), (-np.ones_like(t), np.ones_like(t))
+    base = base.astype(np.int64)
+    out = []
+    for off, w, dw in zip(offsets, weights, slopes):
+        idx, inside = texel_index(base + off, size, extension)
+        if inside is not None:
+            w, dw = np.where(inside, w, 0.0), np.where(inside, dw, 0.0)
+        out.append((idx, w, dw))
+    return out
+
+
+def texture_gradient(texture, u, v, channel: str = "LUMINANCE",
+                     interpolation: str = "Linear", extension: str = "REPEAT"):
+    """(dh/du, dh/dv) (N,) each of the height the texture's lookup gives at (u, v)
+    (:func:`sample_texture`: the bilinear or, for "Cubic", the B-spline interpolant's own
+    derivative; "Closest" is read as "Linear", its steps having no derivative), with
+    the Image Texture's ``extension``, the height being ``channel`` of the texels
+    (:data:`BUMP_CHANNELS`)."""
     tex = np.asarray(texture, np.float32)
     if tex.shape[2] == 3:
         tex = np.concatenate([tex, np.ones(tex.shape[:2] + (1,), np.float32)], axis=2)
@@ -1022,16 +1126,15 @@ def texture_gradient(texture, u, v, channel: str = "LUMINANCE"):
     h, w = height.shape
     u = np.nan_to_num(np.asarray(u, np.float64))
     v = np.nan_to_num(np.asarray(v, np.float64))
-    x, y = u * w - 0.5, v * h - 0.5
-    x0, y0 = np.floor(x), np.floor(y)
-    fx, fy = x - x0, y - y0
-    i0 = np.mod(x0.astype(np.int64), w)
-    i1 = np.mod(i0 + 1, w)
-    j0 = np.mod(y0.astype(np.int64), h)
-    j1 = np.mod(j0 + 1, h)
-    h00, h10, h01, h11 = height[j0, i0], height[j0, i1], height[j1, i0], height[j1, i1]
-    dx = (1 - fy) * (h10 - h00) + fy * (h11 - h01)
-    dy = (1 - fx) * (h01 - h00) + fx * (h11 - h10)
+    cubic = interpolation == "Cubic"
+    cols = _gradient_taps(u * w, w, cubic, extension)
+    rows = _gradient_taps(v * h, h, cubic, extension)
+    dx = dy = 0.0
+    for j, wy, dwy in rows:
+        for i, wx, dwx in cols:
+            texel = height[j, i]
+            dx = dx + texel * dwx * wy
+            dy = dy + texel * wx * dwy
     return dx * w, dy * h
 
 
@@ -1060,7 +1163,8 @@ def _bumped(scene: ShadingScene, hit, primitive, normals) -> np.ndarray:
             out = normals.copy()
         prim = primitive[sel]
         tu, tv = _hit_uv(scene, prim, np.asarray(hit.u)[sel], np.asarray(hit.v)[sel])
-        dh_du, dh_dv = texture_gradient(mat.bump_map, tu, tv, mat.bump_channel)
+        dh_du, dh_dv = texture_gradient(mat.bump_map, tu, tv, mat.bump_channel,
+                                        mat.bump_interpolation, mat.bump_extension)
         p = scene.triangle_corners[prim].astype(np.float64)
         t = scene.triangle_uv[prim].astype(np.float64)
         e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
@@ -1081,6 +1185,32 @@ def _bumped(scene: ShadingScene, hit, primitive, normals) -> np.ndarray:
         good = np.all(np.isfinite(bent), axis=1) & np.any(bent != 0, axis=1)
         out[sel[good]] = bent[good]
     return out
+
+
+def _shadow_test(scene: ShadingScene, light: Light, e, vectors, tmax, origins, rows,
+                 intersect: Callable, occluded: Optional[Callable]) -> None:
+    """Zero (or, past alpha surfaces, attenuate) in place the irradiance ``e`` (M,3) of
+    one light's samples whose straight shadow segments from ``origins`` (``vectors``,
+    ``tmax``, as :func:`light_sample` gives them) are blocked; ``rows`` (M,) the points'
+    rows for ``occluded`` (the bent shadows of :func:`surface`; None: 0 .. M-1)."""
+    lit = np.any(e > 0, axis=1)
+    if not np.any(lit):
+        return
+    idx = np.nonzero(lit)[0]
+    vec = (light.position - origins[idx]
+           if light.kind != "SUN" and not light.sampled else vectors[idx])
+    if scene.see_through:            # alpha surfaces let 1 - alpha of the light by
+        # (along the straight segment: a scene with alpha surfaces keeps straight
+        # shadow rays, docs/indirect.md)
+        e[idx] *= shadow_transmittance(scene, intersect, origins[idx], vec,
+                                       tmax[idx])[:, None]
+        return
+    if occluded is not None:
+        blocked = np.asarray(occluded(idx if rows is None else rows[idx], origins[idx], vec,
+                                      tmax[idx]), bool)
+    else:
+        blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
+    e[idx[blocked]] = 0.0
 
 
 def surface(points, directions, hit, scene: ShadingScene,
@@ -1115,12 +1245,15 @@ def surface(points, directions, hit, scene: ShadingScene,
     eps = SHADOW_EPSILON * (1.0 + np.max(np.abs(points), axis=1))
     origins = points + eps[:, None] * geometric
     irradiance = np.zeros((len(points), 3))
-    coat = None
+    coat = gloss = None
     if len(primitive):
+        from .glossy import lobes
         from .principled import layer
-        coat = layer(scene, material_index(scene, primitive), directions, normals)
+        mat_index = material_index(scene, primitive)
+        coat = layer(scene, mat_index, directions, normals)
+        gloss = lobes(scene, mat_index, directions, normals, geometric, albedo,
+                      lambda rows: outward_normals(scene, hit.take(rows)))
     stream = None
-    see_through = scene.see_through
     for k, light in enumerate(scene.lights):
         if light.sampled:
             if stream is None:
@@ -1131,23 +1264,20 @@ def surface(points, directions, hit, scene: ShadingScene,
                                             sampling.uniform(stream, 3 + 2 * k))
         else:
             e, vectors, tmax = _light_irradiance(light, points, normals)
-        lit = np.any(e > 0, axis=1)
-        if shadows and light.cast_shadow and intersect is not None and np.any(lit):
-            idx = np.nonzero(lit)[0]
-            vec = (light.position - origins[idx]
-                   if light.kind != "SUN" and not light.sampled else vectors[idx])
-            if see_through:            # alpha surfaces let 1 - alpha of the light by
-                # (along the straight segment: a scene with alpha surfaces keeps straight
-                # shadow rays, docs/indirect.md)
-                e[idx] *= shadow_transmittance(scene, intersect, origins[idx], vec,
-                                               tmax[idx])[:, None]
-                blocked = None
-            elif occluded is not None:
-                blocked = np.asarray(occluded(idx, origins[idx], vec, tmax[idx]), bool)
+        if shadows and light.cast_shadow and intersect is not None:
+            _shadow_test(scene, light, e, vectors, tmax, origins, None, intersect, occluded)
+        if gloss is not None and gloss.through is not None:     # glass: from the far side
+            r = gloss.through
+            far = points[r] - eps[r, None] * geometric[r]
+            if light.sampled:
+                e2, vec2, tmax2 = light_sample(light, points[r], far, -normals[r],
+                                               sampling.uniform(stream[r], 2 + 2 * k),
+                                               sampling.uniform(stream[r], 3 + 2 * k))
             else:
-                blocked = np.asarray(intersect(origins[idx], vec, tmax[idx]).geometry) >= 0
-            if blocked is not None:
-                e[idx[blocked]] = 0.0
+                e2, vec2, tmax2 = _light_irradiance(light, points[r], -normals[r])
+            if shadows and light.cast_shadow and intersect is not None:
+                _shadow_test(scene, light, e2, vec2, tmax2, far, r, intersect, occluded)
+            gloss.add_transmission(vec2, e2)
         if bumped is not None:       # Cycles' bump shadowing (the base) and validity (layer)
             e_coat = e.copy()
             towards = vectors[bumped]
@@ -1159,6 +1289,8 @@ def surface(points, directions, hit, scene: ShadingScene,
         irradiance += e
         if coat is not None:
             coat.add(vectors, e_coat)                 # vectors: towards the light
+        if gloss is not None:
+            gloss.add(vectors, e_coat)                # metal and glass: core.render.glossy
     direct = albedo / np.pi * irradiance
     world_mean = scene.world.mean_radiance()
     if ambient:
@@ -1173,7 +1305,8 @@ def surface(points, directions, hit, scene: ShadingScene,
         base = coat.base
     return Surface(direct, emission, albedo, geometric, normals,
                    material_index(scene, primitive) if len(primitive) else
-                   np.zeros(0, np.int64), base, None if bumped is None else smooth, coat)
+                   np.zeros(0, np.int64), base, None if bumped is None else smooth, coat,
+                   None if gloss is None else gloss.full())
 
 
 def shade_hits(points, directions, hit, scene: ShadingScene,
