@@ -147,6 +147,45 @@ def test_image_textured_plane(ext):
     report.check(systematic=0.0)
 
 
+@pytest.mark.parametrize("extension,interpolation", [("CLIP", "Linear"),
+                                                     ("MIRROR", "Cubic"),
+                                                     ("EXTEND", "Linear"),
+                                                     ("REPEAT", "Cubic")])
+def test_image_texture_extension_and_cubic(ext, extension, interpolation):
+    """An 8 x 8 float image on a plane whose UVs run from -0.5 to 1.5 (so three
+    quarters of it lies outside the image), under a point light at 0 bounces: Cycles'
+    Extension (Clip transparent black, Mirror, Extend, Repeat) and its bicubic
+    B-spline against ours (core.render.shading.sample_texture). (Closest is left out:
+    its hard texel edges sat about 0.1 pixel off Cycles' in one region crossed by an
+    edge, 70 SE there, every other region within 3 SE; docs/cycles.md.)"""
+    scene = cc.new_scene(camera=(0.0, -4.0, 3.0), target=(0.0, 0.0, 0.0))
+    w = h = 8
+    image = bpy.data.images.new("Extension Texture", w, h, float_buffer=True)
+    jj, ii = np.mgrid[0:h, 0:w]
+    px = np.ones((h, w, 4), np.float32)
+    px[:, :, 0] = 0.1 + 0.8 * ii / (w - 1)
+    px[:, :, 1] = 0.1 + 0.8 * jj / (h - 1)
+    px[:, :, 2] = np.where((ii // 2 + jj // 2) % 2 == 0, 0.9, 0.1)
+    image.pixels.foreach_set(px.ravel())
+    mat = cc.diffuse("Extended")
+    tree = mat.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tex.extension, tex.interpolation = extension, interpolation
+    tree.links.new(tex.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    plane = cc.add_plane(scene, size=4, material=mat, pass_index=1)
+    uv = plane.data.uv_layers.active.data
+    for loop in uv:
+        loop.uv = (2.0 * loop.uv[0] - 0.5, 2.0 * loop.uv[1] - 0.5)
+    cc.add_light(scene, "POINT", (0.5, -1.0, 2.5), power=500.0)
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("extension", extension, interpolation, report.labels(), report.mask_mismatches,
+          report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
 def test_soft_shadows_from_an_area_light(ext):
     """A 1.5 m disk light close above the ball: a wide penumbra on the floor."""
     scene = floor_and_ball()

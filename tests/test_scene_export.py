@@ -534,3 +534,51 @@ def test_unrendered_volume_displacement_and_passes_are_named():
     layer.use_pass_mist = layer.use_pass_ambient_occlusion = False
     layer.use_pass_diffuse_color = False
     assert not [w for w in render_export(scene).warnings if "not rendered" in w]
+
+
+@pytest.mark.parametrize("extension", ["REPEAT", "EXTEND", "CLIP", "MIRROR"])
+@pytest.mark.parametrize("interpolation,read", [("Linear", "Linear"), ("Closest", "Closest"),
+                                                ("Cubic", "Cubic"), ("Smart", "Cubic")])
+def test_image_texture_extension_and_interpolation_are_read(extension, interpolation, read):
+    """Issue 21: an Image Texture's Extension and Interpolation on the colour, the alpha,
+    a normal map and a bump height (Smart as Cubic: Cycles' CPU kernel does)."""
+    img, _ = _byte_texture()
+
+    def material(into):
+        mat = bpy.data.materials.new("Wrapped")
+        tree = mat.node_tree
+        bsdf = tree.nodes["Principled BSDF"]
+        tex = tree.nodes.new("ShaderNodeTexImage")
+        tex.image, tex.extension, tex.interpolation = img, extension, interpolation
+        into(tree, bsdf, tex)
+        warnings = []
+        got = scene_export._Converter(warnings)._convert(mat)
+        assert not warnings, warnings
+        return got
+
+    def colour_and_alpha(tree, bsdf, tex):
+        tree.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+        tree.links.new(tex.outputs["Alpha"], bsdf.inputs["Alpha"])
+
+    def normal_map(tree, bsdf, tex):
+        tex.image.colorspace_settings.name = "Non-Color"
+        nmap = tree.nodes.new("ShaderNodeNormalMap")
+        tree.links.new(tex.outputs["Color"], nmap.inputs["Color"])
+        tree.links.new(nmap.outputs["Normal"], bsdf.inputs["Normal"])
+
+    def bump(tree, bsdf, tex):
+        node = tree.nodes.new("ShaderNodeBump")
+        node.inputs["Filter Width"].default_value = 0.1
+        tree.links.new(tex.outputs["Color"], node.inputs["Height"])
+        tree.links.new(node.outputs["Normal"], bsdf.inputs["Normal"])
+
+    got = material(colour_and_alpha)
+    assert got.texture is not None and got.alpha_texture is not None
+    assert got.texture_extension == extension and got.texture_interpolation == read
+    assert got.alpha_extension == extension and got.alpha_interpolation == read
+    got = material(normal_map)
+    assert got.normal_map is not None
+    assert got.normal_map_extension == extension and got.normal_map_interpolation == read
+    got = material(bump)
+    assert got.bump_map is not None
+    assert got.bump_extension == extension and got.bump_interpolation == read
