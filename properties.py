@@ -280,8 +280,9 @@ class SymplecticSettings(bpy.types.PropertyGroup):
         description="Trace diffuse bounce rays, as Cycles' light paths: surfaces are lit "
                     "by the world only where they see it and by each other, along paths "
                     "bent like the camera rays (on by default, as in Cycles). Off: the "
-                    "world lights every surface as an unoccluded ambient term (no extra "
-                    "rays: 1.5-2x faster in a room or a mirage at 0 bounces, 6x at 4)",
+                    "world lights every surface with its mean radiance where one "
+                    "occlusion ray per sample sees it (no bounce rays: faster in a room "
+                    "or a mirage at 0 bounces, much faster at 4)",
     )
     coat_reflections: BoolProperty(
         name="Specular Reflections", default=DEFAULT_COAT_REFLECTIONS,

@@ -259,7 +259,7 @@ def trace_options(settings: dict, field=None) -> dict:
 def diffuse_bounces(settings: dict) -> int | None:
     """The Diffuse Bounces setting (``core.render.indirect``; default
     ``core_indirect.DEFAULT_DIFFUSE_BOUNCES``), checked: an integer in [0, 16]; None
-    while Indirect Light is off (the unoccluded ambient world, no bounce rays)."""
+    while Indirect Light is off (the occluded ambient world, no bounce rays)."""
     raw = settings.get("diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
     v = _number(settings, "diffuse_bounces", core_indirect.DEFAULT_DIFFUSE_BOUNCES)
     if isinstance(raw, bool) or not float(v).is_integer():
@@ -276,7 +276,8 @@ def indirect_warnings(settings: dict) -> list:
             core_indirect.DEFAULT_DIFFUSE_BOUNCES:
         return []
     return ["Diffuse Bounces: not used while Indirect Light is off (the world lights "
-            "surfaces as an unoccluded ambient term); turn Indirect Light on to use it"]
+            "surfaces as an ambient term, occluded by one ray per sample); turn Indirect "
+            "Light on to use it"]
 
 
 def padded_bounds(triangles, pad_fraction=1e-3):

@@ -343,15 +343,17 @@ class Report:
 
 
 def compare(scene, ext, cycles_samples: int, samples: int, bounces: dict,
-            tile: int = 8, min_pixels: int = 12) -> Report:
+            tile: int = 8, min_pixels: int = 12, indirect_light: bool = True) -> Report:
     """Render ``scene`` with both engines, two seeds each (see the module docstring),
     and build the per-region statistics. Ours has noise of its own too: the pixel
-    jitter over the pixel's footprint, sampled lights, rough lobes."""
+    jitter over the pixel's footprint, sampled lights, rough lobes. ``indirect_light``
+    False renders ours with Indirect Light off (the occluded ambient world)."""
     # ours at Cycles' bounce count: Indirect Light on, Diffuse Bounces = Cycles' diffuse
     # bounces within its Max Bounces (0 at DIRECT: the occluded world, no bounce)
-    scene.symplectic.indirect_light = True
-    scene.symplectic.diffuse_bounces = min(bounces.get("diffuse_bounces", 4),
-                                           bounces.get("max_bounces", 12))
+    scene.symplectic.indirect_light = indirect_light
+    if indirect_light:
+        scene.symplectic.diffuse_bounces = min(bounces.get("diffuse_bounces", 4),
+                                               bounces.get("max_bounces", 12))
     # the specular layer's reflection is a glossy bounce: traced when Cycles traces one
     # (at 0 bounces Cycles' layer sees only the lights and the world by light sampling,
     # and no case lights the layer with the world)

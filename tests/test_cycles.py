@@ -325,6 +325,22 @@ def test_world_light_occluded_at_zero_bounces(ext):
     report.check(systematic=0.0)
 
 
+def test_world_light_occluded_with_indirect_light_off(ext):
+    """The same corner and grey world with Indirect Light off (issue 21): the ambient
+    world is occluded by one cosine-weighted ray per sample (before, an unoccluded
+    ambient term, 9-32 % too bright in the contact shadows), against Cycles at 0
+    bounces."""
+    scene = red_corner()
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (
+        0.6, 0.6, 0.6, 1.0)
+    report = cc.compare(scene, ext, cycles_samples=128, samples=128, bounces=cc.DIRECT,
+                        tile=16, indirect_light=False)
+    assert not report.warnings, report.warnings
+    print("world, indirect off", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
 @pytest.mark.parametrize("roughness", [0.0, 0.3])
 def test_default_principled_reflects_the_room_in_its_specular_layer(ext, roughness):
     """A default Principled ball (Specular IOR Level 0.5, IOR 1.5) among emitters, at

@@ -103,9 +103,9 @@ def test_two_emitting_planes_sum_the_geometric_series(bounces):
 
 def test_zero_bounces_is_the_occluded_world_and_none_the_ambient_of_before():
     """Under an infinite grey roof a floor sees no sky: 0 bounces gives black (Cycles:
-    the world is occluded), the old ambient term albedo * L. ``None`` (and no pixel
-    angle) takes the old code path: bit for bit the image of SecondaryRays without
-    bounces."""
+    the world is occluded), and so does the ambient term of ``None`` (Indirect Light
+    off, occluded since issue 21). ``None`` (and no pixel angle) takes the old code
+    path: bit for bit the image of SecondaryRays without bounces."""
     isect = union(PlaneIntersector((0, 0, 1), 0.0), PlaneIntersector((0, 0, 1), 1.0, 1))
     scene = one_material_scene((0.5, 0.5, 0.5), world=shading.World(color=(1, 1, 1)))
     o, d = looking_down(100)
@@ -116,7 +116,9 @@ def test_zero_bounces_is_the_occluded_world_and_none_the_ambient_of_before():
     assert not sec.active
     np.testing.assert_array_equal(shading.shade(res, scene, isect, secondary=sec),
                                   shading.shade(res, scene, isect))
-    np.testing.assert_array_equal(shading.shade(res, scene, isect)[:, :3], 0.5)
+    # Indirect Light off (issue 21): the ambient world is occluded too, by one
+    # cosine-weighted ray per point, and the roof blocks every one (it was albedo * L)
+    np.testing.assert_array_equal(shading.shade(res, scene, isect)[:, :3], 0.0)
 
 
 def test_bounces_are_checked():

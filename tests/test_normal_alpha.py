@@ -416,11 +416,13 @@ def test_a_holdout_is_a_hole_for_camera_rays_only():
     for transparent in (False, True):
         rgba = shade(res, scene, tris, film_transparent=transparent)
         np.testing.assert_array_equal(rgba[0], 0.0)          # the hole
-        # beside it: the lit floor (sun S/pi = 1, plus the ambient 0.3), alpha 1
-        np.testing.assert_allclose(rgba[1], [1.3, 1.3, 1.3, 1.0], rtol=1e-6)
+        # beside it: the lit floor (sun S/pi = 1, plus the ambient 0.3 where its one
+        # occlusion ray sees the world: issue 21, the roof may block it), alpha 1
+        assert any(np.allclose(rgba[1], [c, c, c, 1.0], rtol=1e-6) for c in (1.0, 1.3))
     # the floor under the roof, seen from the side below the roof: in its shadow
     side = core.trace(FLAT, [[0.0, -6.0, 0.5]], [unit([0.0, 6.0, -0.5])], intersect=tris)
-    np.testing.assert_allclose(shade(side, scene, tris)[0], [0.3, 0.3, 0.3, 1.0], rtol=1e-6)
+    shadowed = shade(side, scene, tris)[0]       # the ambient 0.3 where its ray sees the world
+    assert any(np.allclose(shadowed, [c, c, c, 1.0], rtol=1e-6) for c in (0.0, 0.3))
     # behind an alpha quad of alpha 0.25: alpha 0.25 remains, colour 0.25 of the glass's
     glass = Material(base_color=(1, 1, 1), alpha=0.25, emission=(0.8, 0.8, 0.8))
     veil = quad(z=2.0, x0=-1.0, x1=1.0, y0=-1.0, y1=1.0)
@@ -446,7 +448,10 @@ def test_a_holdout_is_a_hole_for_camera_rays_only():
     ray = core.trace(FLAT, [[1.5, 0.0, 0.5]], [unit([-1.0, 0.0, -1.0])], intersect=tris3)
     seen = shade(ray, scene3, tris3, secondary=sec.SecondaryRays(Tracing(FLAT), tris3))
     # the roof's underside: no sun, the ambient world times its green albedo
-    np.testing.assert_allclose(seen[0], [0.06, 0.27, 0.06, 1.0], rtol=1e-6)
+    # (where its occlusion ray sees the world past the floor: issue 21; the floor below
+    # blocks most of the underside's hemisphere)
+    assert np.allclose(seen[0], [0.06, 0.27, 0.06, 1.0], rtol=1e-6) or np.allclose(
+        seen[0], [0.0, 0.0, 0.0, 1.0])
 
 
 # ------------------------------------------------------------------- bump node

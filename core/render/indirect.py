@@ -7,14 +7,16 @@ curved paths.
 (cosine sampling cancels the Lambert BRDF's cos / pi). What it reaches is shaded as a
 camera ray would be, through the same tracer and field (``core.render.secondary``): the world
 along the asymptotic direction if it escapes (the *occluded* world light, which
-replaces the unoccluded ambient term ``albedo * World.mean_radiance()``), black if a
+replaces the ambient term ``albedo * World.mean_radiance()``), black if a
 hole captures it, a surface's emission, and, while the bounce count allows, that
 surface's own direct light and bounce. "Diffuse Bounces = k" is Cycles' Max Bounces >
 Diffuse: the surface a camera ray finds and those after up to k diffuse bounces get
 the lamps' direct light and a bounce ray; a surface reached after k + 1 bounces adds
 only its emission (Cycles' "terminate on next surface"). So k = 0 still lights a
 surface by the world it sees (occluded) and by emitting meshes, as Cycles does with 0
-diffuse bounces. ``None`` (the core default) keeps the old unoccluded ambient term.
+diffuse bounces. ``None`` (the core default) keeps the ambient term: the world's mean
+radiance where one cosine-weighted occlusion ray sees it (``core.render.shading``; its
+rays take :meth:`BentShadows.for_cosine_lobe`, the bounce rays' straight criterion).
 
 **The straight criterion.** A shadow or bounce segment from a shading point a to b
 (the light's sample point; for a sun or a bounce ray the straight ray's first hit,
@@ -59,7 +61,7 @@ DEFAULT_DIFFUSE_BOUNCES = 4
 #: Indirect Light of a new Blender scene, on: rooms lit as Cycles lights them at the
 #: same bounce count (two shipped presets turn it off for their speed targets;
 #: docs/indirect.md). The core's own default stays diffuse_bounces=None, the
-#: unoccluded ambient world of before
+#: ambient world (occluded by one ray per point since issue 21)
 DEFAULT_INDIRECT_LIGHT = True
 #: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
 MAX_DIFFUSE_BOUNCES = 16
@@ -87,7 +89,7 @@ def check_bounces(value, name: str = "diffuse_bounces"):
     if isinstance(value, bool) or not float(value).is_integer() \
             or not 0 <= value <= MAX_DIFFUSE_BOUNCES:
         raise ValueError(f"{name} must be an integer in [0, {MAX_DIFFUSE_BOUNCES}] "
-                         f"(or None: unoccluded ambient world), got {value!r}")
+                         f"(or None: the ambient world), got {value!r}")
     return int(value)
 
 
@@ -184,8 +186,11 @@ class BentShadows:
     :func:`straight_enough` says so for ``footprint[rows]``, traced elsewhere."""
 
     def __init__(self, field, trace, trace_options, intersect, footprint, bounds=None,
-                 offset=None):
+                 offset=None, lobe_angle=None):
         self.field = field
+        #: the stray (rad) a ray drawn from a cosine lobe may have and stay straight
+        #: (:func:`bounce_angle`), for :meth:`for_cosine_lobe`; None: the footprint alone
+        self.lobe_angle = lobe_angle
         # (N,) the points' path length from the camera: the chords of a traced shadow
         # ray are sized as the camera sees them (tracers with accepts_path_offset)
         self.offset = None if offset is None else np.asarray(offset, float).reshape(-1)
@@ -196,10 +201,15 @@ class BentShadows:
         self.footprint = np.asarray(footprint, float).reshape(-1)
         self.traced = 0            # segments traced through the field (statistics)
 
-    def __call__(self, rows, origins, vectors, tmax) -> np.ndarray:
+    def __call__(self, rows, origins, vectors, tmax, lobe: bool = False) -> np.ndarray:
         blocked = np.asarray(self.intersect(origins, vectors, tmax).geometry) >= 0
         ends = segment_ends(origins, vectors, tmax, self.bounds)
-        bent = ~straight_enough(self.field, origins, ends, self.footprint[rows])
+        allowed = self.footprint[rows]
+        if lobe and self.lobe_angle is not None:     # as the bounce rays' criterion
+            length = np.linalg.norm(ends - np.asarray(origins, float), axis=1)
+            allowed = np.maximum(allowed, np.where(np.isfinite(length), length, 0.0)
+                                 * self.lobe_angle)
+        bent = ~straight_enough(self.field, origins, ends, allowed)
         if bent.any():
             bent[bent] = startable(self.field, origins[bent])
         if bent.any():
@@ -209,6 +219,12 @@ class BentShadows:
                                         None if self.offset is None
                                         else self.offset[np.asarray(rows)[idx]])
         return blocked
+
+    def for_cosine_lobe(self, rows, origins, vectors, tmax) -> np.ndarray:
+        """:meth:`__call__` for rays drawn from a cosine lobe (the ambient world's
+        occlusion rays, Indirect Light off): straight wherever a diffuse bounce ray
+        would be left straight (the lobe's samples do not resolve the bend)."""
+        return self(rows, origins, vectors, tmax, lobe=True)
 
     def blocked(self, origins, vectors, tmax, straight=None, offset=None) -> np.ndarray:
         """(M,) whether the curved path from ``origins`` towards ``origins + tmax

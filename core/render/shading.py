@@ -6,9 +6,11 @@ direct-lighting model, close to what Cycles gives for a diffuse scene so that a
 render of a Blender scene looks familiar:
 
 * HIT: albedo (Image Texture at the hit UV, else the base colour) times the direct
-  light of every lamp (Lambert, with a straight shadow ray per lamp), plus an
-  unoccluded world ambient term (albedo times the world's mean radiance), plus the
-  material's emission. Materials with a Specular IOR Level > 0 (Blender's default
+  light of every lamp (Lambert, with a straight shadow ray per lamp), plus a world
+  ambient term (albedo times the world's mean radiance where one cosine-weighted
+  occlusion ray sees the world: :func:`_world_visibility`), plus the material's
+  emission. Rough metallic and glass lobes get the lamps' highlights too
+  (:mod:`core.render.glossy`). Materials with a Specular IOR Level > 0 (Blender's default
   0.5) add Principled's dielectric specular layer over that diffuse base
   (:mod:`core.render.principled`: the GGX highlight of every light sample, the world's mean
   in it, and the base dimmed by the layer's albedo, as Cycles does).
@@ -61,7 +63,7 @@ see a transmittance 1 - alpha (:func:`shadow_transmittance`).
 Shadow rays are straight segments from the hit point to the lamp here; where the
 field bends a segment by more than the pixel footprint, :mod:`core.render.indirect` (through
 ``surface(occluded=)``) traces it instead, and its diffuse bounces replace the
-unoccluded ambient term with the world each bounce ray sees (``ambient=False``).
+ambient term with the world each bounce ray sees (``ambient=False``).
 
 Everything is vectorised over rays; the only Python loops run over lamps and
 materials.
@@ -1213,6 +1215,40 @@ def _shadow_test(scene: ShadingScene, light: Light, e, vectors, tmax, origins, r
     e[idx[blocked]] = 0.0
 
 
+#: random-stream dimensions of the ambient world's occlusion ray (Indirect Light off)
+AO_DIMENSIONS = (1010, 1011)
+
+
+def _world_visibility(scene: ShadingScene, stream, normals, geometric, origins, rows,
+                      intersect: Callable, occluded: Optional[Callable]) -> np.ndarray:
+    """(M,) one-sample estimate, at the points ``rows``, of the fraction of the
+    cosine-weighted hemisphere about the shading normal from which the world is seen
+    (ambient occlusion, issue 21): one ray per point, drawn cosine-weighted from
+    ``stream`` (:data:`AO_DIMENSIONS`; the points' own, from their coordinates, so it
+    is the same whichever path reached the point), 1 where it leaves the scene (``occluded``, the
+    bent shadow rays of :mod:`core.render.indirect`, else the straight ``intersect``;
+    alpha surfaces let 1 - alpha through), 0 where it is blocked or goes below the
+    geometric surface (as a bounce ray would). Times the world's mean radiance this is
+    Cycles' world light at 0 bounces for a uniform world; a textured world's
+    directions are seen with Indirect Light (docs/cycles.md)."""
+    from .indirect import cosine_directions
+    seen = np.zeros(len(rows))
+    d = cosine_directions(normals[rows], sampling.uniform(stream[rows], AO_DIMENSIONS[0]),
+                          sampling.uniform(stream[rows], AO_DIMENSIONS[1]))
+    up = np.flatnonzero(np.einsum("ij,ij->i", d, geometric[rows]) > 0)
+    if not len(up):
+        return seen
+    o, d, tmax = origins[rows[up]], d[up], np.full(len(up), np.inf)
+    if scene.see_through:
+        seen[up] = shadow_transmittance(scene, intersect, o, d, tmax)
+    elif occluded is not None:       # a cosine lobe's rays: the bounce rays' criterion
+        test = getattr(occluded, "for_cosine_lobe", occluded)
+        seen[up] = ~np.asarray(test(rows[up], o, d, tmax), bool)
+    else:
+        seen[up] = np.asarray(intersect(o, d, tmax).geometry) < 0
+    return seen
+
+
 def surface(points, directions, hit, scene: ShadingScene,
             intersect: Optional[Callable] = None, shadows: bool = True,
             keys=None, ambient: bool = True, occluded: Optional[Callable] = None,
@@ -1294,7 +1330,18 @@ def surface(points, directions, hit, scene: ShadingScene,
     direct = albedo / np.pi * irradiance
     world_mean = scene.world.mean_radiance()
     if ambient:
-        direct = direct + albedo * world_mean
+        seen = np.ones(len(points))
+        if shadows and intersect is not None and np.any(world_mean != 0) and len(points):
+            # the world is seen only where nothing blocks it: one occlusion ray per point
+            # of a diffuse base (metal and glass have none to light)
+            mats = scene.materials
+            dw = np.array([(1 - m.metallic) * (1 - m.transmission) for m in mats])
+            want = np.flatnonzero((dw[material_index(scene, primitive)] > 0)
+                                  & np.any(albedo != 0, axis=1))
+            if len(want):      # the point's own stream: what else the ray did is moot
+                seen[want] = _world_visibility(scene, _point_keys(points), normals,
+                                               geometric, origins, want, intersect, occluded)
+        direct = direct + albedo * world_mean * seen[:, None]
     base = None
     if coat is not None:       # the specular layer over the diffuse base (core.render.principled)
         if isinstance(coat_world, (bool, np.bool_)):
