@@ -15,8 +15,8 @@ the lamps' direct light and a bounce ray; a surface reached after k + 1 bounces 
 only its emission (Cycles' "terminate on next surface"). So k = 0 still lights a
 surface by the world it sees (occluded) and by emitting meshes, as Cycles does with 0
 diffuse bounces. ``None`` (the core default) keeps the ambient term: the world's mean
-radiance where one cosine-weighted occlusion ray sees it (``core.render.shading``; its
-rays take :meth:`BentShadows.for_cosine_lobe`, the bounce rays' straight criterion).
+radiance where one straight cosine-weighted occlusion ray sees it
+(``core.render.shading``: the fast path; bent world light is the bounce rays').
 
 **The straight criterion.** A shadow or bounce segment from a shading point a to b
 (the light's sample point; for a sun or a bounce ray the straight ray's first hit,
@@ -186,11 +186,8 @@ class BentShadows:
     :func:`straight_enough` says so for ``footprint[rows]``, traced elsewhere."""
 
     def __init__(self, field, trace, trace_options, intersect, footprint, bounds=None,
-                 offset=None, lobe_angle=None):
+                 offset=None):
         self.field = field
-        #: the stray (rad) a ray drawn from a cosine lobe may have and stay straight
-        #: (:func:`bounce_angle`), for :meth:`for_cosine_lobe`; None: the footprint alone
-        self.lobe_angle = lobe_angle
         # (N,) the points' path length from the camera: the chords of a traced shadow
         # ray are sized as the camera sees them (tracers with accepts_path_offset)
         self.offset = None if offset is None else np.asarray(offset, float).reshape(-1)
@@ -201,15 +198,10 @@ class BentShadows:
         self.footprint = np.asarray(footprint, float).reshape(-1)
         self.traced = 0            # segments traced through the field (statistics)
 
-    def __call__(self, rows, origins, vectors, tmax, lobe: bool = False) -> np.ndarray:
+    def __call__(self, rows, origins, vectors, tmax) -> np.ndarray:
         blocked = np.asarray(self.intersect(origins, vectors, tmax).geometry) >= 0
         ends = segment_ends(origins, vectors, tmax, self.bounds)
-        allowed = self.footprint[rows]
-        if lobe and self.lobe_angle is not None:     # as the bounce rays' criterion
-            length = np.linalg.norm(ends - np.asarray(origins, float), axis=1)
-            allowed = np.maximum(allowed, np.where(np.isfinite(length), length, 0.0)
-                                 * self.lobe_angle)
-        bent = ~straight_enough(self.field, origins, ends, allowed)
+        bent = ~straight_enough(self.field, origins, ends, self.footprint[rows])
         if bent.any():
             bent[bent] = startable(self.field, origins[bent])
         if bent.any():
@@ -219,12 +211,6 @@ class BentShadows:
                                         None if self.offset is None
                                         else self.offset[np.asarray(rows)[idx]])
         return blocked
-
-    def for_cosine_lobe(self, rows, origins, vectors, tmax) -> np.ndarray:
-        """:meth:`__call__` for rays drawn from a cosine lobe (the ambient world's
-        occlusion rays, Indirect Light off): straight wherever a diffuse bounce ray
-        would be left straight (the lobe's samples do not resolve the bend)."""
-        return self(rows, origins, vectors, tmax, lobe=True)
 
     def blocked(self, origins, vectors, tmax, straight=None, offset=None) -> np.ndarray:
         """(M,) whether the curved path from ``origins`` towards ``origins + tmax

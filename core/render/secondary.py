@@ -485,8 +485,7 @@ class SecondaryRays:
         if self.bent_shadows and shadows and intersect is not None:
             occluded = indirect.BentShadows(self.field, self.trace, self.trace_options,
                                             intersect, self.pixel_angle * dist[rows],
-                                            bounds=self.bounds, offset=dist[rows],
-                                            lobe_angle=indirect.bounce_angle(self.samples))
+                                            bounds=self.bounds, offset=dist[rows])
         lhit = hit.take(rows)
         spawns = (depth - dd[rows]) < self.max_depth        # below the specular limit
         surf = shading.surface(points[rows], directions[rows], lhit, scene, intersect,

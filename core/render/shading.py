@@ -1220,17 +1220,18 @@ AO_DIMENSIONS = (1010, 1011)
 
 
 def _world_visibility(scene: ShadingScene, stream, normals, geometric, origins, rows,
-                      intersect: Callable, occluded: Optional[Callable]) -> np.ndarray:
+                      intersect: Callable) -> np.ndarray:
     """(M,) one-sample estimate, at the points ``rows``, of the fraction of the
     cosine-weighted hemisphere about the shading normal from which the world is seen
     (ambient occlusion, issue 21): one ray per point, drawn cosine-weighted from
     ``stream`` (:data:`AO_DIMENSIONS`; the points' own, from their coordinates, so it
-    is the same whichever path reached the point), 1 where it leaves the scene (``occluded``, the
-    bent shadow rays of :mod:`core.render.indirect`, else the straight ``intersect``;
-    alpha surfaces let 1 - alpha through), 0 where it is blocked or goes below the
-    geometric surface (as a bounce ray would). Times the world's mean radiance this is
-    Cycles' world light at 0 bounces for a uniform world; a textured world's
-    directions are seen with Indirect Light (docs/cycles.md)."""
+    is the same whichever path reached the point), 1 where the straight ray leaves the
+    scene (alpha surfaces let 1 - alpha through), 0 where it is blocked or goes below
+    the geometric surface (as a bounce ray would). Times the world's mean radiance this
+    is Cycles' world light at 0 bounces for a uniform world in flat space. The ray is
+    straight in a bent field too: this is the fast path (Indirect Light off), and
+    tracing it costs what a bounce does (2.5x the paper mirage); the bent, directional
+    world light is Indirect Light's (docs/indirect.md)."""
     from .indirect import cosine_directions
     seen = np.zeros(len(rows))
     d = cosine_directions(normals[rows], sampling.uniform(stream[rows], AO_DIMENSIONS[0]),
@@ -1241,9 +1242,6 @@ def _world_visibility(scene: ShadingScene, stream, normals, geometric, origins, 
     o, d, tmax = origins[rows[up]], d[up], np.full(len(up), np.inf)
     if scene.see_through:
         seen[up] = shadow_transmittance(scene, intersect, o, d, tmax)
-    elif occluded is not None:       # a cosine lobe's rays: the bounce rays' criterion
-        test = getattr(occluded, "for_cosine_lobe", occluded)
-        seen[up] = ~np.asarray(test(rows[up], o, d, tmax), bool)
     else:
         seen[up] = np.asarray(intersect(o, d, tmax).geometry) < 0
     return seen
@@ -1340,7 +1338,7 @@ def surface(points, directions, hit, scene: ShadingScene,
                                   & np.any(albedo != 0, axis=1))
             if len(want):      # the point's own stream: what else the ray did is moot
                 seen[want] = _world_visibility(scene, _point_keys(points), normals,
-                                               geometric, origins, want, intersect, occluded)
+                                               geometric, origins, want, intersect)
         direct = direct + albedo * world_mean * seen[:, None]
     base = None
     if coat is not None:       # the specular layer over the diffuse base (core.render.principled)
