@@ -849,9 +849,15 @@ class _Collector:
         self.holdout.append(bool(holdout))
 
     def light(self, ob, matrix) -> None:
-        if not getattr(ob, "visible_diffuse", True):
-            # Ray Visibility > Diffuse off: the light lights no diffuse surface, and
-            # the diffuse layer is all that lights light here (Cycles' meaning)
+        diffuse = getattr(ob, "visible_diffuse", True)
+        if diffuse != getattr(ob, "visible_glossy", True):
+            # the lamp lights diffuse and glossy lobes alike here (one light)
+            self.converter.warn(f"light '{ob.name}': its Ray Visibility Diffuse and Glossy "
+                                "differ; both are read as Diffuse (the light lights, and "
+                                f"shows in mirrors, {'everywhere' if diffuse else 'nowhere'})")
+        if not diffuse:
+            # Ray Visibility > Diffuse off: the light lights no diffuse surface (Cycles'
+            # meaning), and here no glossy one either (the warning above says so)
             return
         light = _light(ob, matrix)
         if light is not None and light.power > 0:

@@ -481,3 +481,21 @@ def test_sun_glint_on_rough_glass(ext):
     print("glass sun", report.labels(), report.mask_mismatches, report.worst({2}))
     print("\n".join(report.failures(labels={2})))
     report.check(systematic=GLASS_CUTOFF, labels={2})
+
+
+def test_sized_lamps_in_a_perfect_mirror(ext):
+    """A roughness-0 metal floor under a 1 m square area light, a sphere light (Radius
+    0.3) and a 6 deg sun, Cycles' glossy bounces 4: Cycles' mirror rays see lamps with
+    a size (their glossy visibility, by MIS); ours: the mirror ray meets the lamp's
+    shape in flat space and takes its radiance (core.render.shading.lamps_seen), as the
+    light's own sampling has it."""
+    scene = metal_floor(0.0)
+    cc.add_light(scene, "AREA", (0.0, 1.5, 2.0), power=300.0, size=1.0, shape="SQUARE")
+    cc.add_light(scene, "POINT", (-1.2, 1.0, 1.5), power=200.0, shadow_soft_size=0.3)
+    cc.add_light(scene, "SUN", (0, 0, 5), power=2.0, angle=math.radians(6),
+                 rotation=(math.radians(-65), 0.0, 0.0))
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.MIRROR)
+    assert not report.warnings, report.warnings
+    print("mirror lamps", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)

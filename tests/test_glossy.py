@@ -102,3 +102,33 @@ def test_principled_layer_shares_the_ggx_evaluation():
                          np.full(n, 1.5), np.ones((n, 3)), np.ones((n, 3)))
     lobes.add(w, np.ones((n, 3)))
     np.testing.assert_allclose(lobes.full()[:, 0], scalar, rtol=1e-12)
+
+
+def test_lamps_seen_by_straight_rays_are_the_radiance_their_sampling_integrates():
+    """shading.lamps_seen: an area light's P / (pi A) from its front only, a sphere
+    light's I / (pi r^2) d^2 / (d^2 + r^2), a sun's S / (pi sin^2 a) within its cone for
+    escaped rays; nothing past tmax, from behind, or for lamps without a size."""
+    area = Light("AREA", position=(0, 0, 2), direction=(0, 0, -1), power=100.0, size=1.0,
+                 shape="SQUARE")
+    o = np.zeros((4, 3))
+    d = np.array([[0, 0, 1.0], [0.2, 0, 1.0], [1.0, 0, 1.0], [0, 0, -1.0]])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    got = shading.lamps_seen([area], o, d, np.full(4, np.inf))[:, 0]
+    np.testing.assert_allclose(got, [100 / np.pi, 100 / np.pi, 0, 0])
+    assert shading.lamps_seen([area], o[:1], d[:1], np.array([1.5]))[0, 0] == 0   # blocked
+    above = Light("AREA", position=(0, 0, -2), direction=(0, 0, -1), power=100.0, size=1.0)
+    assert shading.lamps_seen([above], o[3:], d[3:], np.full(1, np.inf))[0, 0] == 0  # its back
+    sphere = Light("POINT", position=(0, 0, 3), power=400.0, radius=0.5)
+    got = shading.lamps_seen([sphere], o[:1], d[:1], np.full(1, np.inf))[0, 0]
+    assert got == pytest.approx(400 / (4 * np.pi) / (np.pi * 0.25) * 9 / 9.25)
+    sun = Light("SUN", direction=(0, 0, -1), power=3.0, angle=np.radians(10))
+    got = shading.lamps_seen([sun], o, d, np.array([np.inf, np.inf, np.inf, np.inf]))[:, 0]
+    s2 = np.sin(np.radians(5)) ** 2
+    np.testing.assert_allclose(got, [3 / (np.pi * s2), 0, 0, 0])
+    assert shading.lamps_seen([sun], o[:1], d[:1], np.array([5.0]))[0, 0] == 0  # a hit first
+    hard = [Light("POINT", position=(0, 0, 3)), Light("SUN", direction=(0, 0, -1))]
+    assert np.all(shading.lamps_seen(hard, o, d, np.full(4, np.inf)) == 0)
+    # the nearest lamp hides the one behind it
+    near = Light("AREA", position=(0, 0, 1), direction=(0, 0, -1), power=10.0, size=1.0)
+    got = shading.lamps_seen([area, near], o[:1], d[:1], np.full(1, np.inf))[0, 0]
+    assert got == pytest.approx(10 / np.pi)

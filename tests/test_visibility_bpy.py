@@ -414,3 +414,14 @@ def test_area_light_spread_matches_cycles(ext, tmp_path, spread_deg):
     assert lit.sum() >= 4
     ratio = blocks_o[lit] / blocks_c[lit]
     assert np.percentile(np.abs(ratio - 1.0), 90) < 0.08
+
+
+def test_a_light_whose_diffuse_and_glossy_visibility_differ_is_named(ext):
+    """Issue 21: lamps light glossy lobes too (and show in mirrors); the Glossy flag is
+    read as the Diffuse one, and a light where they differ is named."""
+    lamp("Both", "POINT", energy=10.0)
+    lamp("Matte", "POINT", energy=20.0).visible_glossy = False
+    out = export(ext)
+    assert sorted(light.power for light in out.shading.lights) == [10.0, 20.0]
+    named = [w for w in out.warnings if "Ray Visibility Diffuse and Glossy" in w]
+    assert len(named) == 1 and "'Matte" in named[0] and "everywhere" in named[0], named

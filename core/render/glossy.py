@@ -1,7 +1,7 @@
 """Lamp highlights on the metallic and glass reflection lobes (issue 21: next-event
 estimation). Lamps are not geometry, so the reflected rays :mod:`core.render.secondary`
-traces never reach one: without this a rough metal under an area light was 0.80 of
-Cycles' and glass had no glint. Each light sample of :func:`core.render.shading.surface`
+traces never reach one: without this a rough metal floor under an area light was
+0.3 % of Cycles' (tests/test_cycles.py) and glass had no glint. Each light sample of :func:`core.render.shading.surface`
 (the same samples, through the same shadow test, as the diffuse base and Principled's
 dielectric layer) adds, at every hit whose material is metallic or transmissive with a
 roughness > 0:
@@ -16,8 +16,8 @@ roughness > 0:
 
 There is no double count: a traced ray finds emitting meshes, NEE finds lamps only.
 A roughness-0 lobe is a mirror: a point lamp (a delta) gives it nothing, as in Cycles;
-a sized lamp seen in a perfect mirror is not drawn (Cycles draws its disk: see
-docs/cycles.md). Glass also lets a lamp on the far side of its surface through its
+a lamp with a size is seen in it instead (:func:`core.render.shading.lamps_seen`: the
+mirror's traced ray meets the lamp's shape, as Cycles' glossy rays do). Glass also lets a lamp on the far side of its surface through its
 refraction lobe (:meth:`Lobes.add_transmission`, a second shadow ray from that side):
 a closed glass object's own surface blocks it on the way in (Cycles' shadow rays stop
 at glass too), but from inside, at an exit surface, the lamp is seen through it (the
@@ -158,3 +158,4 @@ def lobes(scene, mat_index, directions, normals, geometric, albedo,
     return Lobes(rows, len(mat_index), v, n, rough[k] ** 2, m,
                  (1.0 - m) * transmission[k], np.where(entering, ior, 1.0 / ior), f0,
                  energy)
+

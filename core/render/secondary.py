@@ -124,6 +124,10 @@ class Spawned:
     throughput: np.ndarray
     keys: np.ndarray
     lobe: Optional[np.ndarray] = None
+    #: (M,) bool: drawn from a delta lobe (roughness 0: a mirror, smooth glass), so the
+    #: lamps with a size it meets are seen in it (core.render.shading.lamps_seen); None:
+    #: none is
+    delta: Optional[np.ndarray] = None
 
     def lobes(self) -> np.ndarray:
         """(M,) :attr:`lobe`, zeros when None."""
@@ -293,7 +297,8 @@ class SecondaryRays:
                        directions=np.concatenate([r_dir, t_dir])[keep],
                        weight=weight[keep], throughput=through[keep],
                        keys=np.concatenate([sampling.child(keys[rows], 0),
-                                            sampling.child(keys[rows], 1)])[keep])
+                                            sampling.child(keys[rows], 1)])[keep],
+                       delta=np.concatenate([alpha == 0, alpha == 0])[keep])
         return rays if coat is None else _join(rays, coat)
 
     def _coat_rays(self, points, surf, keys, throughput, metallic, transmission):
@@ -327,7 +332,8 @@ class SecondaryRays:
         return Spawned(parent=cand[keep], kind=np.zeros(int(keep.sum()), np.int8),
                        origins=(points[cand] + eps[:, None] * ng)[keep],
                        directions=d[keep], weight=w[keep], throughput=through[keep],
-                       keys=sampling.child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep])
+                       keys=sampling.child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep],
+                       delta=(sub.alpha == 0)[keep])
 
     def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None,
                    offset=None):
@@ -393,6 +399,7 @@ class SecondaryRays:
                 keys=group.keys, depth=depth + 1, throughput=group.throughput,
                 origins=group.origins, directions=group.directions,
                 observer_geometry=np.asarray(hit.geometry)[group.parent]))
+            self._add_lamps(light, group, result, scene)
             np.add.at(colour, group.parent, group.weight * light)
         return colour
 
@@ -578,8 +585,28 @@ class SecondaryRays:
                 diffuse_depth=child_dd[idx], distance=dist[rays.parent[idx]],
                 origins=rays.origins[idx], directions=rays.directions[idx],
                 observer_geometry=geometry[rays.parent[idx]]))
+            self._add_lamps(light, rays if len(idx) == len(rays) else _take(rays, idx), part,
+                            scene)
             np.add.at(colour, rays.parent[idx], rays.weight[idx] * light)
         return colour
+
+    def _add_lamps(self, light, rays: Spawned, result, scene) -> None:
+        """Add to ``light`` (M,3), in place, the lamps with a size that the delta-lobe
+        ``rays`` (a mirror's, smooth glass') meet before what ``result`` found
+        (:func:`core.render.shading.lamps_seen`; the rough lobes have them by next-event
+        estimation instead, so nothing is counted twice). Straight rays only: in a bent
+        field no lamp is seen in a mirror (docs/cycles.md)."""
+        if rays.delta is None or getattr(self.field, "name", "") != "flat" or not any(
+                lt.sampled for lt in scene.lights):
+            return
+        rows = np.flatnonzero(rays.delta & (rays.kind <= 1))
+        if not len(rows):
+            return
+        status = np.asarray(result.status).reshape(-1)[rows]
+        length = np.asarray(result.path_length, float).reshape(-1)[rows]
+        tmax = np.where(status == shading.HIT, length, np.inf)
+        light[rows] += shading.lamps_seen(scene.lights, rays.origins[rows],
+                                          rays.directions[rows], tmax)
 
     def _kind_groups(self, rays: Spawned):
         """(tracer, row indices) of ``rays`` by the scene their kind sees (reflections
@@ -605,7 +632,8 @@ class SecondaryRays:
 def _take(rays: Spawned, sel) -> Spawned:
     return Spawned(rays.parent[sel], rays.kind[sel], rays.origins[sel], rays.directions[sel],
                    rays.weight[sel], rays.throughput[sel], rays.keys[sel],
-                   None if rays.lobe is None else rays.lobe[sel])
+                   None if rays.lobe is None else rays.lobe[sel],
+                   None if rays.delta is None else rays.delta[sel])
 
 
 def _take_surface(surf, idx):
@@ -625,7 +653,10 @@ def _join(*parts) -> "Spawned":
                      ("parent", "kind", "origins", "directions", "weight", "throughput",
                       "keys")),
                    lobe=(None if all(p.lobe is None for p in parts)
-                         else np.concatenate([p.lobes() for p in parts])))
+                         else np.concatenate([p.lobes() for p in parts])),
+                   delta=(None if all(p.delta is None for p in parts)
+                          else np.concatenate([np.zeros(len(p), bool) if p.delta is None
+                                               else p.delta for p in parts])))
 
 
 def _take_result(res, mask):

@@ -651,7 +651,7 @@ def outward_normals(scene, hit) -> np.ndarray:
     return out
 
 
-def _spot_mask(light: Light, w) -> np.ndarray:
+def spot_mask(light: Light, w) -> np.ndarray:
     """A spot's cone with Cycles' smooth edge, for unit directions ``w`` (N,3) from the
     shading points to the lamp."""
     cos_half = np.cos(light.spot_size / 2)
@@ -687,7 +687,7 @@ def _light_irradiance(light: Light, points, normals):
     else:
         intensity = np.full(n, light.power / (4 * np.pi))
         if light.kind == "SPOT":
-            intensity = intensity * _spot_mask(light, w)
+            intensity = intensity * spot_mask(light, w)
     scale = intensity * cos / dist2
     return scale[:, None] * light.color, vectors, np.full(n, 1.0 - 1e-4)
 
@@ -768,7 +768,7 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
     t = d * cos_t + np.where(outside, -root, root)
     intensity = np.full(n, light.power / (4 * np.pi))
     if light.kind == "SPOT":
-        intensity = intensity * _spot_mask(light, w)
+        intensity = intensity * spot_mask(light, w)
     cos = np.maximum(np.einsum("ij,ij->i", normals, w), 0.0)
     # Cycles (4.x, 5.0) keeps a sphere light as bright as the disk of radius r facing
     # the shading point that it replaced: d^2 / (d^2 + r^2) of the uniform sphere
@@ -777,6 +777,77 @@ def light_sample(light: Light, points, origins, normals, u1, u2):
              * (d * d / (d * d + r * r)))
     return (scale[:, None] * light.color, points + t[:, None] * w - origins,
             np.full(n, 1.0 - 1e-4))
+
+
+def lamps_seen(lights, origins, directions, tmax) -> np.ndarray:
+    """(M,3) radiance of the lamps with a size that straight rays from ``origins`` along
+    unit ``directions`` meet before ``tmax`` (M,: the distance to what they hit, inf
+    when they escape): what a perfect mirror or smooth glass shows of them, which no
+    light sample can give a delta lobe. The radiance is the one the light's own sampling
+    (:func:`light_sample`) integrates, so both see the same lamp:
+    an area light P / (pi A) from its front (times its Spread factor), a sphere light
+    I / (pi r^2) d^2 / (d^2 + r^2) (d: the ray's origin to its centre; times a spot's
+    cone along the ray), a sun of angle 2a S / (pi sin^2 a) within a of its direction
+    (escaped rays only). Lamps of size 0 are deltas: nothing. Only the nearest lamp
+    along a ray counts."""
+    o = np.asarray(origins, float).reshape(-1, 3)
+    d = np.asarray(directions, float).reshape(-1, 3)
+    d = d / np.linalg.norm(d, axis=1, keepdims=True)
+    near = np.asarray(tmax, float).reshape(-1).copy()
+    out = np.zeros((len(o), 3))
+    for light in lights:
+        if not light.sampled:
+            continue
+        if light.kind == "SUN":
+            continue                      # at infinity: after every finite lamp
+        if light.kind == "AREA":
+            t, value = _area_light_hit(light, o, d)
+        else:
+            t, value = _sphere_light_hit(light, o, d)
+        hit = (t > 0) & (t < near) & (value > 0)
+        near[hit] = t[hit]
+        out[hit] = value[hit, None] * light.color
+    for light in lights:
+        if light.kind != "SUN" or not light.sampled:
+            continue
+        half = light.angle / 2
+        inside = (~np.isfinite(near)) & (d @ -light.direction >= np.cos(half))
+        out[inside] += light.power / (np.pi * np.sin(half) ** 2) * light.color
+    return out
+
+
+def _area_light_hit(light, o, d):
+    """(t, radiance) of rays meeting an area light's front, 0 elsewhere."""
+    facing = -(d @ light.direction)           # > 0: the ray meets the emitting side
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((light.position - o) @ light.direction) / (d @ light.direction)
+    p = o + np.where(np.isfinite(t), t, 0.0)[:, None] * d - light.position
+    x_axis = light.axis
+    y_axis = np.cross(-light.direction, x_axis)
+    a, b = p @ x_axis / (light.size / 2), p @ y_axis / (light.extent_y / 2)
+    inside = (a * a + b * b <= 1.0 if light.shape in ("DISK", "ELLIPSE")
+              else (np.abs(a) <= 1.0) & (np.abs(b) <= 1.0))
+    value = light.power / (np.pi * light.area) * np.ones(len(o))
+    if light.has_spread:
+        value = value * spread_attenuation(facing, light.spread)
+    ok = inside & (facing > 0) & np.isfinite(t)
+    return np.where(ok, t, -1.0), np.where(ok, value, 0.0)
+
+
+def _sphere_light_hit(light, o, d):
+    """(t, radiance) of rays from outside meeting a sphere light, 0 elsewhere."""
+    r = light.radius
+    c = light.position - o
+    dist2 = np.einsum("ij,ij->i", c, c)
+    along = np.einsum("ij,ij->i", c, d)
+    disc = along * along - (dist2 - r * r)
+    outside = dist2 > r * r
+    ok = outside & (disc >= 0) & (along > 0)
+    t = along - np.sqrt(np.maximum(disc, 0.0))
+    value = (light.power / (4 * np.pi)) / (np.pi * r * r) * dist2 / (dist2 + r * r)
+    if light.kind == "SPOT":
+        value = value * spot_mask(light, d)
+    return np.where(ok, t, -1.0), np.where(ok, value, 0.0)
 
 
 # ------------------------------------------------------------- area light Spread
