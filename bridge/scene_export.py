@@ -34,6 +34,9 @@ What is read, and what is not (each gap is reported in ``SceneExport.warnings``)
   optional Mapping node's rotation and scale) and Strength are read exactly; any other
   set-up is flattened and listed in ``SceneExport.world_flattened``, and the render path
   has Cycles bake it into an equirectangular map instead (``bridge.world_bake``).
+* Not rendered, named one warning line each: a material output's linked Volume or
+  Displacement, a world output's linked Volume, and the view layer's Mist, Ambient
+  Occlusion and Diffuse Color passes when enabled.
 * Ray visibility: each mesh instance's Camera, Diffuse, Glossy, Transmission and
   Shadow flags (``SceneExport.visibility``, see ``SceneExport.ray_intersectors``); a
   light's Diffuse flag (off: it lights nothing). Holdout objects' triangles
@@ -52,7 +55,7 @@ import numpy as np
 
 from ..core.render.camera import CameraModel
 from ..core.paths.intersect import RAY_TYPES, RayIntersectors, RayVisibility
-from ..core.render.shading import Light, Material, ShadingScene, World
+from ..core.render.shading import EXTENSIONS, Light, Material, ShadingScene, World
 
 DEFAULT_GREY = (0.8, 0.8, 0.8)
 DEFAULT_MATERIAL_NAME = "Default (no material)"
@@ -408,6 +411,8 @@ class _Converter:
             return fallback
         output = next((n for n in tree.nodes if n.type == "OUTPUT_MATERIAL"
                        and n.is_active_output), None)
+        if output is not None:
+            self._unrendered_outputs(f"material '{name}'", output, ("Volume", "Displacement"))
         surface = _follow(output.inputs["Surface"]) if output is not None else None
         if surface is None:
             return fallback
@@ -433,6 +438,16 @@ class _Converter:
                   "in its viewport display colour")
         return fallback
 
+    def _unrendered_outputs(self, owner: str, output, sockets) -> None:
+        """An output node's linked sockets that are never evaluated (a material's
+        Volume and Displacement, a world's Volume): one warning line each, so a
+        render that looks different from Cycles' says why."""
+        for key in sockets:
+            socket = output.inputs.get(key)
+            if socket is not None and socket.is_linked:
+                self.warn(f"{owner}: its {key} output is not rendered by the Symplectic "
+                          "engine")
+
     def _alpha(self, name, socket) -> dict:
         """Material fields of a Principled Alpha: its value, or an Image Texture's Alpha
         output (a cut-out); anything else feeding it is named and read as 1."""
@@ -450,7 +465,8 @@ class _Converter:
             pixels = self.image(node.image)
             if pixels is not None:
                 return {"alpha_texture": pixels,
-                        "alpha_interpolation": _interpolation(node)}
+                        "alpha_interpolation": _interpolation(node),
+                        "alpha_extension": _extension(node)}
             return {}
         self.warn(f"material '{name}': '{node.bl_label}' ({source.name}) feeding Alpha is "
                   "not evaluated; the surface is opaque")
@@ -485,6 +501,7 @@ class _Converter:
             self._texture_vector(name, source)
             pixels = self.image(source.image)
             fields["normal_map_interpolation"] = _interpolation(source)
+            fields["normal_map_extension"] = _extension(source)
         elif source is not None:
             self.warn(f"material '{name}': '{source.bl_label}' feeding the Normal Map's "
                       "Color is not evaluated; its default colour is used")
@@ -535,7 +552,8 @@ class _Converter:
                 else 1.0,
                 "bump_distance": distance if np.isfinite(distance) else 0.0,
                 "bump_invert": bool(node.invert),
-                "bump_interpolation": _interpolation(source)}
+                "bump_interpolation": _interpolation(source),
+                "bump_extension": _extension(source)}
 
     def _texture_vector(self, name, node) -> None:
         """Image Textures are read at the active render UV map: a node feeding their
@@ -556,9 +574,10 @@ class _Converter:
         if source.type == "TEX_IMAGE" and source.image is not None:
             pixels = self.image(source.image)
             if pixels is not None:
-                interpolation = "Closest" if source.interpolation == "Closest" else "Linear"
                 return Material(name=name, base_color=base, texture=pixels,
-                                emission=emission, texture_interpolation=interpolation)
+                                emission=emission,
+                                texture_interpolation=_interpolation(source),
+                                texture_extension=_extension(source))
         self.warn(f"material '{name}': '{source.bl_label}' feeding the colour is not "
                   "evaluated; its default colour is used")
         return Material(name=name, base_color=base, emission=emission)
@@ -567,8 +586,17 @@ class _Converter:
 # -------------------------------------------------------------------- lights, world
 
 def _interpolation(node) -> str:
-    """An Image Texture node's interpolation as core.render.shading reads it."""
-    return "Closest" if node.interpolation == "Closest" else "Linear"
+    """An Image Texture node's interpolation as core.render.shading reads it: Closest,
+    Cubic (Smart too: Cycles' CPU kernel looks Smart up as Cubic), else Linear."""
+    return {"Closest": "Closest", "Cubic": "Cubic", "Smart": "Cubic"}.get(
+        node.interpolation, "Linear")
+
+
+def _extension(node) -> str:
+    """An Image Texture node's Extension (REPEAT, EXTEND, CLIP, MIRROR; Blender's
+    names, core.render.shading.EXTENSIONS); an unknown one reads as REPEAT."""
+    value = getattr(node, "extension", "REPEAT")
+    return value if value in EXTENSIONS else "REPEAT"
 
 
 #: Principled BSDF inputs the shading does not read, with the value at which they change
@@ -698,6 +726,8 @@ def _world(world, converter: _Converter, flattened: Optional[List[str]] = None) 
         return fallback
     output = next((n for n in tree.nodes if n.type == "OUTPUT_WORLD" and n.is_active_output),
                   None)
+    if output is not None:
+        converter._unrendered_outputs(f"world '{world.name}'", output, ("Volume",))
     background = _follow(output.inputs["Surface"]) if output is not None else None
     if background is None:
         return World(color=(0, 0, 0), strength=0.0)
@@ -819,9 +849,15 @@ class _Collector:
         self.holdout.append(bool(holdout))
 
     def light(self, ob, matrix) -> None:
-        if not getattr(ob, "visible_diffuse", True):
-            # Ray Visibility > Diffuse off: the light lights no diffuse surface, and
-            # the diffuse layer is all that lights light here (Cycles' meaning)
+        diffuse = getattr(ob, "visible_diffuse", True)
+        if diffuse != getattr(ob, "visible_glossy", True):
+            # the lamp lights diffuse and glossy lobes alike here (one light)
+            self.converter.warn(f"light '{ob.name}': its Ray Visibility Diffuse and Glossy "
+                                "differ; both are read as Diffuse (the light lights, and "
+                                f"shows in mirrors, {'everywhere' if diffuse else 'nowhere'})")
+        if not diffuse:
+            # Ray Visibility > Diffuse off: the light lights no diffuse surface (Cycles'
+            # meaning), and here no glossy one either (the warning above says so)
             return
         light = _light(ob, matrix)
         if light is not None and light.power > 0:
@@ -936,7 +972,26 @@ def export_scene(depsgraph, for_render: Optional[bool] = None) -> SceneExport:
                      key=("object", ob.original.name),
                      ray_flags=_ray_flags(ob, None, view_layer, out.converter.warn),
                      holdout=_is_holdout(ob, None, view_layer))
+    for text in unrendered_passes(view_layer):
+        out.converter.warn(text)
     return out.finish(depsgraph.scene.world)
+
+
+#: view-layer passes the engine does not write (Blender's property, the pass's name)
+UNRENDERED_PASSES = (("use_pass_mist", "Mist"),
+                     ("use_pass_ambient_occlusion", "Ambient Occlusion"),
+                     ("use_pass_diffuse_color", "Diffuse Color"))
+
+
+def unrendered_passes(view_layer) -> List[str]:
+    """One warning line per enabled view-layer pass that stays empty (Mist, AO,
+    Diffuse Color): the engine registers no such pass, so the render has none where
+    Cycles' would, and that is named."""
+    if view_layer is None:
+        return []
+    return [f"view layer '{view_layer.name}': the {label} pass is not rendered by the "
+            "Symplectic engine (the render has no such pass)"
+            for prop, label in UNRENDERED_PASSES if getattr(view_layer, prop, False)]
 
 
 # ------------------------------------------------------------------------ motion

@@ -147,6 +147,45 @@ def test_image_textured_plane(ext):
     report.check(systematic=0.0)
 
 
+@pytest.mark.parametrize("extension,interpolation", [("CLIP", "Linear"),
+                                                     ("MIRROR", "Cubic"),
+                                                     ("EXTEND", "Linear"),
+                                                     ("REPEAT", "Cubic")])
+def test_image_texture_extension_and_cubic(ext, extension, interpolation):
+    """An 8 x 8 float image on a plane whose UVs run from -0.5 to 1.5 (so three
+    quarters of it lies outside the image), under a point light at 0 bounces: Cycles'
+    Extension (Clip transparent black, Mirror, Extend, Repeat) and its bicubic
+    B-spline against ours (core.render.shading.sample_texture). (Closest is left out:
+    its hard texel edges sat about 0.1 pixel off Cycles' in one region crossed by an
+    edge, 70 SE there, every other region within 3 SE; docs/cycles.md.)"""
+    scene = cc.new_scene(camera=(0.0, -4.0, 3.0), target=(0.0, 0.0, 0.0))
+    w = h = 8
+    image = bpy.data.images.new("Extension Texture", w, h, float_buffer=True)
+    jj, ii = np.mgrid[0:h, 0:w]
+    px = np.ones((h, w, 4), np.float32)
+    px[:, :, 0] = 0.1 + 0.8 * ii / (w - 1)
+    px[:, :, 1] = 0.1 + 0.8 * jj / (h - 1)
+    px[:, :, 2] = np.where((ii // 2 + jj // 2) % 2 == 0, 0.9, 0.1)
+    image.pixels.foreach_set(px.ravel())
+    mat = cc.diffuse("Extended")
+    tree = mat.node_tree
+    tex = tree.nodes.new("ShaderNodeTexImage")
+    tex.image = image
+    tex.extension, tex.interpolation = extension, interpolation
+    tree.links.new(tex.outputs["Color"], tree.nodes["Principled BSDF"].inputs["Base Color"])
+    plane = cc.add_plane(scene, size=4, material=mat, pass_index=1)
+    uv = plane.data.uv_layers.active.data
+    for loop in uv:
+        loop.uv = (2.0 * loop.uv[0] - 0.5, 2.0 * loop.uv[1] - 0.5)
+    cc.add_light(scene, "POINT", (0.5, -1.0, 2.5), power=500.0)
+    report = cc.compare(scene, ext, cycles_samples=64, samples=4, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("extension", extension, interpolation, report.labels(), report.mask_mismatches,
+          report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
 def test_soft_shadows_from_an_area_light(ext):
     """A 1.5 m disk light close above the ball: a wide penumbra on the floor."""
     scene = floor_and_ball()
@@ -286,6 +325,22 @@ def test_world_light_occluded_at_zero_bounces(ext):
     report.check(systematic=0.0)
 
 
+def test_world_light_occluded_with_indirect_light_off(ext):
+    """The same corner and grey world with Indirect Light off (issue 21): the ambient
+    world is occluded by one cosine-weighted ray per sample (before, an unoccluded
+    ambient term, 9-32 % too bright in the contact shadows), against Cycles at 0
+    bounces."""
+    scene = red_corner()
+    scene.world.node_tree.nodes["Background"].inputs["Color"].default_value = (
+        0.6, 0.6, 0.6, 1.0)
+    report = cc.compare(scene, ext, cycles_samples=128, samples=128, bounces=cc.DIRECT,
+                        tile=16, indirect_light=False)
+    assert not report.warnings, report.warnings
+    print("world, indirect off", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
 @pytest.mark.parametrize("roughness", [0.0, 0.3])
 def test_default_principled_reflects_the_room_in_its_specular_layer(ext, roughness):
     """A default Principled ball (Specular IOR Level 0.5, IOR 1.5) among emitters, at
@@ -365,3 +420,82 @@ def test_the_bump_cases_light_differs_from_a_flat_planes():
     lit = flat > 0.02
     rel = np.abs(bumped - flat)[lit] / flat[lit]
     assert np.median(rel) > 0.03, np.median(rel)          # the tolerance was ~0.3 %
+
+
+# ------------------------------------ lamps on metal and glass (issue 21 item 4, NEE)
+
+def metal_floor(roughness, ball=True):
+    """A rough gold-ish metallic floor (Principled, Multiscatter GGX, the default) and,
+    for the shadow, a diffuse ball; the highlight of the lamp lies in view."""
+    scene = cc.new_scene()
+    cc.add_plane(scene, size=8, pass_index=1,
+                 material=cc.principled("Metal", (0.9, 0.6, 0.3), Metallic=1.0,
+                                        Roughness=roughness))
+    if ball:
+        cc.add_sphere(scene, radius=0.6, location=(1.2, 0.6, 0.6), pass_index=2,
+                      material=cc.diffuse("Ball", (0.7, 0.3, 0.2)))
+    return scene
+
+
+@pytest.mark.parametrize("roughness", [0.3, 0.6])
+def test_area_light_highlight_on_rough_metal(ext, roughness):
+    """A 1 m square area light over a rough metal floor at 0 bounces: the lamp reaches
+    a metal only by next-event estimation (core.render.glossy: GGX, Schlick F0 = base
+    colour, Cycles' multiscatter factor), through the same light samples and shadow
+    rays as the diffuse path (before it, ours was 0.80 of Cycles')."""
+    scene = metal_floor(roughness)
+    cc.add_light(scene, "AREA", (0.0, 1.5, 2.0), power=300.0, size=1.0, shape="SQUARE")
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("metal area", roughness, report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def test_sun_highlight_on_rough_metal(ext):
+    """A sun mirrored towards the camera by a roughness-0.3 metal floor, 0 bounces."""
+    scene = metal_floor(0.3)
+    cc.add_light(scene, "SUN", (0, 0, 5), power=2.0, rotation=(math.radians(-55), 0.0,
+                                                               math.radians(10)))
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.DIRECT)
+    assert not report.warnings, report.warnings
+    print("metal sun", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)
+
+
+def test_sun_glint_on_rough_glass(ext):
+    """A rough glass sphere (transmission 1, IOR 1.45, roughness 0.25, GGX: single
+    scattering) under a sun from above the camera, black world, Cycles' glossy and
+    transmission bounces 4: the reflected glint is the lamp's NEE on the dielectric
+    reflection lobe (exact Fresnel)."""
+    scene = cc.new_scene(camera=(0.0, -6.0, 1.5), target=(0.0, 0.0, 0.6))
+    mat = cc.principled("Rough Glass", (1.0, 1.0, 1.0), Transmission_Weight=1.0, IOR=1.45,
+                        Roughness=0.25, Specular_IOR_Level=0.5)
+    mat.node_tree.nodes["Principled BSDF"].distribution = "GGX"
+    cc.add_sphere(scene, radius=1.0, location=(0.0, 0.0, 0.6), pass_index=2, material=mat)
+    cc.add_light(scene, "SUN", (0, 0, 5), power=4.0, rotation=(math.radians(40), 0.0,
+                                                               math.radians(-25)))
+    report = cc.compare(scene, ext, cycles_samples=256, samples=32, bounces=cc.GLASS)
+    assert not report.warnings, report.warnings
+    print("glass sun", report.labels(), report.mask_mismatches, report.worst({2}))
+    print("\n".join(report.failures(labels={2})))
+    report.check(systematic=GLASS_CUTOFF, labels={2})
+
+
+def test_sized_lamps_in_a_perfect_mirror(ext):
+    """A roughness-0 metal floor under a 1 m square area light, a sphere light (Radius
+    0.3) and a 6 deg sun, Cycles' glossy bounces 4: Cycles' mirror rays see lamps with
+    a size (their glossy visibility, by MIS); ours: the mirror ray meets the lamp's
+    shape in flat space and takes its radiance (core.render.shading.lamps_seen), as the
+    light's own sampling has it."""
+    scene = metal_floor(0.0)
+    cc.add_light(scene, "AREA", (0.0, 1.5, 2.0), power=300.0, size=1.0, shape="SQUARE")
+    cc.add_light(scene, "POINT", (-1.2, 1.0, 1.5), power=200.0, shadow_soft_size=0.3)
+    cc.add_light(scene, "SUN", (0, 0, 5), power=2.0, angle=math.radians(6),
+                 rotation=(math.radians(-65), 0.0, 0.0))
+    report = cc.compare(scene, ext, cycles_samples=128, samples=16, bounces=cc.MIRROR)
+    assert not report.warnings, report.warnings
+    print("mirror lamps", report.labels(), report.mask_mismatches, report.worst())
+    print("\n".join(report.failures()))
+    report.check(systematic=0.0)

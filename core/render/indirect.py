@@ -7,14 +7,16 @@ curved paths.
 (cosine sampling cancels the Lambert BRDF's cos / pi). What it reaches is shaded as a
 camera ray would be, through the same tracer and field (``core.render.secondary``): the world
 along the asymptotic direction if it escapes (the *occluded* world light, which
-replaces the unoccluded ambient term ``albedo * World.mean_radiance()``), black if a
+replaces the ambient term ``albedo * World.mean_radiance()``), black if a
 hole captures it, a surface's emission, and, while the bounce count allows, that
 surface's own direct light and bounce. "Diffuse Bounces = k" is Cycles' Max Bounces >
 Diffuse: the surface a camera ray finds and those after up to k diffuse bounces get
 the lamps' direct light and a bounce ray; a surface reached after k + 1 bounces adds
 only its emission (Cycles' "terminate on next surface"). So k = 0 still lights a
 surface by the world it sees (occluded) and by emitting meshes, as Cycles does with 0
-diffuse bounces. ``None`` (the core default) keeps the old unoccluded ambient term.
+diffuse bounces. ``None`` (the core default) keeps the ambient term: the world's mean
+radiance where one straight cosine-weighted occlusion ray sees it
+(``core.render.shading``: the fast path; bent world light is the bounce rays').
 
 **The straight criterion.** A shadow or bounce segment from a shading point a to b
 (the light's sample point; for a sun or a bounce ray the straight ray's first hit,
@@ -59,7 +61,7 @@ DEFAULT_DIFFUSE_BOUNCES = 4
 #: Indirect Light of a new Blender scene, on: rooms lit as Cycles lights them at the
 #: same bounce count (two shipped presets turn it off for their speed targets;
 #: docs/indirect.md). The core's own default stays diffuse_bounces=None, the
-#: unoccluded ambient world of before
+#: ambient world (occluded by one ray per point since issue 21)
 DEFAULT_INDIRECT_LIGHT = True
 #: the most diffuse bounces accepted (Cycles allows 1024; each costs one ray per sample)
 MAX_DIFFUSE_BOUNCES = 16
@@ -87,7 +89,7 @@ def check_bounces(value, name: str = "diffuse_bounces"):
     if isinstance(value, bool) or not float(value).is_integer() \
             or not 0 <= value <= MAX_DIFFUSE_BOUNCES:
         raise ValueError(f"{name} must be an integer in [0, {MAX_DIFFUSE_BOUNCES}] "
-                         f"(or None: unoccluded ambient world), got {value!r}")
+                         f"(or None: the ambient world), got {value!r}")
     return int(value)
 
 

@@ -97,24 +97,9 @@ ALPHA_BRANCH = 5
 
 
 def outward(scene, hit) -> np.ndarray:
-    """The surfaces' outward normals (N,3, any length) at hits, before any flipping
-    towards the ray: interpolated corner normals, else face normals, else the
-    intersector's geometric normal. Decides whether a ray enters or leaves glass."""
-    tn = scene.triangle_normals
-    primitive = np.asarray(hit.primitive, np.int64)
-    if tn is not None and tn.ndim == 3:
-        corners = tn[primitive].astype(np.float64)
-        bu, bv = np.asarray(hit.u, float)[:, None], np.asarray(hit.v, float)[:, None]
-        out = (1 - bu - bv) * corners[:, 0] + bu * corners[:, 1] + bv * corners[:, 2]
-    elif tn is not None:
-        out = tn[primitive].astype(np.float64)
-    else:
-        out = np.asarray(hit.normal, np.float64)
-    bad = ~np.any(out != 0, axis=1)
-    if np.any(bad):
-        out = out.copy()
-        out[bad] = np.asarray(hit.normal, np.float64)[bad]
-    return out
+    """The surfaces' outward normals at hits (:func:`core.render.shading.outward_normals`):
+    decides whether a ray enters or leaves glass."""
+    return shading.outward_normals(scene, hit)
 
 
 # ----------------------------------------------------------------- spawned rays
@@ -139,6 +124,10 @@ class Spawned:
     throughput: np.ndarray
     keys: np.ndarray
     lobe: Optional[np.ndarray] = None
+    #: (M,) bool: drawn from a delta lobe (roughness 0: a mirror, smooth glass), so the
+    #: lamps with a size it meets are seen in it (core.render.shading.lamps_seen); None:
+    #: none is
+    delta: Optional[np.ndarray] = None
 
     def lobes(self) -> np.ndarray:
         """(M,) :attr:`lobe`, zeros when None."""
@@ -308,7 +297,8 @@ class SecondaryRays:
                        directions=np.concatenate([r_dir, t_dir])[keep],
                        weight=weight[keep], throughput=through[keep],
                        keys=np.concatenate([sampling.child(keys[rows], 0),
-                                            sampling.child(keys[rows], 1)])[keep])
+                                            sampling.child(keys[rows], 1)])[keep],
+                       delta=np.concatenate([alpha == 0, alpha == 0])[keep])
         return rays if coat is None else _join(rays, coat)
 
     def _coat_rays(self, points, surf, keys, throughput, metallic, transmission):
@@ -342,7 +332,8 @@ class SecondaryRays:
         return Spawned(parent=cand[keep], kind=np.zeros(int(keep.sum()), np.int8),
                        origins=(points[cand] + eps[:, None] * ng)[keep],
                        directions=d[keep], weight=w[keep], throughput=through[keep],
-                       keys=sampling.child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep])
+                       keys=sampling.child(keys[cand], COAT_BRANCH)[keep], lobe=sub.alpha[keep],
+                       delta=(sub.alpha == 0)[keep])
 
     def trace_rays(self, rays: Spawned, intersect: Optional[Callable] = None,
                    offset=None):
@@ -397,6 +388,8 @@ class SecondaryRays:
         metallic = np.array([m.metallic for m in mats])[surf.material]
         transmission = np.array([m.transmission for m in mats])[surf.material]
         colour = surf.diffuse * ((1 - metallic) * (1 - transmission))[:, None] + surf.emission
+        if surf.glossy is not None:          # the lamps on metal and glass (core.render.glossy)
+            colour += surf.glossy
         if depth >= self.max_depth:
             return colour
         rays = self.spawn(points, directions, hit, scene, keys, surf, throughput)
@@ -406,6 +399,7 @@ class SecondaryRays:
                 keys=group.keys, depth=depth + 1, throughput=group.throughput,
                 origins=group.origins, directions=group.directions,
                 observer_geometry=np.asarray(hit.geometry)[group.parent]))
+            self._add_lamps(light, group, result, scene)
             np.add.at(colour, group.parent, group.weight * light)
         return colour
 
@@ -510,6 +504,8 @@ class SecondaryRays:
         transmission = np.array([m.transmission for m in mats])[surf.material]
         diffuse_w = (1 - metallic) * (1 - transmission)
         colour[rows] = surf.diffuse * diffuse_w[:, None] + surf.emission
+        if surf.glossy is not None:          # the lamps on metal and glass (core.render.glossy)
+            colour[rows] += surf.glossy
         parts = []
         specular = np.flatnonzero(spawns)
         if len(specular) and (scene.specular or self.traces_coat(scene)):
@@ -589,8 +585,28 @@ class SecondaryRays:
                 diffuse_depth=child_dd[idx], distance=dist[rays.parent[idx]],
                 origins=rays.origins[idx], directions=rays.directions[idx],
                 observer_geometry=geometry[rays.parent[idx]]))
+            self._add_lamps(light, rays if len(idx) == len(rays) else _take(rays, idx), part,
+                            scene)
             np.add.at(colour, rays.parent[idx], rays.weight[idx] * light)
         return colour
+
+    def _add_lamps(self, light, rays: Spawned, result, scene) -> None:
+        """Add to ``light`` (M,3), in place, the lamps with a size that the delta-lobe
+        ``rays`` (a mirror's, smooth glass') meet before what ``result`` found
+        (:func:`core.render.shading.lamps_seen`; the rough lobes have them by next-event
+        estimation instead, so nothing is counted twice). Straight rays only: in a bent
+        field no lamp is seen in a mirror (docs/cycles.md)."""
+        if rays.delta is None or getattr(self.field, "name", "") != "flat" or not any(
+                lt.sampled for lt in scene.lights):
+            return
+        rows = np.flatnonzero(rays.delta & (rays.kind <= 1))
+        if not len(rows):
+            return
+        status = np.asarray(result.status).reshape(-1)[rows]
+        length = np.asarray(result.path_length, float).reshape(-1)[rows]
+        tmax = np.where(status == shading.HIT, length, np.inf)
+        light[rows] += shading.lamps_seen(scene.lights, rays.origins[rows],
+                                          rays.directions[rows], tmax)
 
     def _kind_groups(self, rays: Spawned):
         """(tracer, row indices) of ``rays`` by the scene their kind sees (reflections
@@ -616,7 +632,8 @@ class SecondaryRays:
 def _take(rays: Spawned, sel) -> Spawned:
     return Spawned(rays.parent[sel], rays.kind[sel], rays.origins[sel], rays.directions[sel],
                    rays.weight[sel], rays.throughput[sel], rays.keys[sel],
-                   None if rays.lobe is None else rays.lobe[sel])
+                   None if rays.lobe is None else rays.lobe[sel],
+                   None if rays.delta is None else rays.delta[sel])
 
 
 def _take_surface(surf, idx):
@@ -626,7 +643,8 @@ def _take_surface(surf, idx):
                               "material")),
                            None if surf.base is None else surf.base[idx],
                            None if surf.smooth is None else surf.smooth[idx],
-                           None if surf.coat is None else surf.coat.take(idx))
+                           None if surf.coat is None else surf.coat.take(idx),
+                           None if surf.glossy is None else surf.glossy[idx])
 
 
 def _join(*parts) -> "Spawned":
@@ -635,7 +653,10 @@ def _join(*parts) -> "Spawned":
                      ("parent", "kind", "origins", "directions", "weight", "throughput",
                       "keys")),
                    lobe=(None if all(p.lobe is None for p in parts)
-                         else np.concatenate([p.lobes() for p in parts])))
+                         else np.concatenate([p.lobes() for p in parts])),
+                   delta=(None if all(p.delta is None for p in parts)
+                          else np.concatenate([np.zeros(len(p), bool) if p.delta is None
+                                               else p.delta for p in parts])))
 
 
 def _take_result(res, mask):
