@@ -84,6 +84,16 @@ def engine_ext(symplectic_extension):
     e.operators.engine.KEEP_BUFFERS = False
 
 
+@pytest.fixture
+def empty_engine_file(engine_ext):
+    """An empty Blender file for each test of a module that renders with the engine
+    (``pytestmark = pytest.mark.usefixtures("empty_engine_file")``); the enabled
+    package is ``engine_ext``."""
+    import bpy
+    bpy.ops.wm.read_homefile(use_empty=True)
+    yield engine_ext
+
+
 def bump_term(smooth, mapped, to_light) -> float:
     """Cycles' bump shadowing term for a diffuse closure, one direction at a time,
     written out from ``bump_shadowing_term`` (kernel/closure/bsdf.h, Blender 5.0, Bump

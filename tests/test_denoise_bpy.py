@@ -6,18 +6,12 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-pytestmark = pytest.mark.bpy
+pytestmark = [pytest.mark.bpy, pytest.mark.usefixtures("empty_engine_file")]
 
 
 @pytest.fixture(scope="module")
 def ext(engine_ext):
     return engine_ext
-
-
-@pytest.fixture(autouse=True)
-def empty_file(ext):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    yield
 
 
 def lit_floor(width=48, height=32):

@@ -10,7 +10,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-pytestmark = pytest.mark.bpy
+pytestmark = [pytest.mark.bpy, pytest.mark.usefixtures("empty_engine_file")]
 
 ENGINE = "SYMPLECTIC"
 
@@ -18,12 +18,6 @@ ENGINE = "SYMPLECTIC"
 @pytest.fixture(scope="module")
 def ext(engine_ext):
     return engine_ext
-
-
-@pytest.fixture(autouse=True)
-def empty_file(ext):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    yield
 
 
 class PanelContext:

@@ -12,7 +12,7 @@ bpy = pytest.importorskip("bpy")
 
 from symplectic_raytracing.core.render.camera import CameraModel  # noqa: E402
 
-pytestmark = pytest.mark.bpy
+pytestmark = [pytest.mark.bpy, pytest.mark.usefixtures("empty_engine_file")]
 
 W, H = 80, 60
 
@@ -20,12 +20,6 @@ W, H = 80, 60
 @pytest.fixture(scope="module")
 def ext(engine_ext):
     return engine_ext
-
-
-@pytest.fixture(autouse=True)
-def empty_file(ext):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    yield
 
 
 def lit_floor():
