@@ -12,10 +12,11 @@ symplectic.integrator = 'AUTO'
 symplectic.step = 0.0
 symplectic.max_steps = 0
 symplectic.samples = 1
-# Indirect Light off: the 1080p room keeps its 60 s target (on: x3.3 per sample at
-# 1 bounce, x6.0 at 4; README, cost per feature)
-symplectic.indirect_light = False
-symplectic.diffuse_bounces = 4
+# Indirect Light on, 1 bounce: the room is closed, so with it off (the world occluded,
+# as Cycles at 0 bounces) what the lamp does not reach is black; 1 bounce lights it, and
+# Denoise cleans the 1 sample (1080p: 71 s wall on 2 cores, 43 s off; README dashboard)
+symplectic.indirect_light = True
+symplectic.diffuse_bounces = 1
 # Specular Reflections off: at the demo's 1 sample the traced reflection's roulette
 # speckles the surfaces (on for renders of 16 samples or more; README)
 symplectic.coat_reflections = False
