@@ -204,7 +204,8 @@ class RenderJob:
         rgba = colour.reshape(p1 - p0, s, 4).mean(axis=1)
         passes = self._pixel_passes(result, p1 - p0) if self.passes else None
         if self.denoising_data:
-            passes = dict(passes or {}, **self._denoising_passes(result, colour, p1 - p0))
+            passes = dict(passes or {}, **self._denoising_passes(
+                result, colour, p1 - p0, None if passes is None else passes["Normal"]))
         return SliceResult(k, rgba, np.asarray(result.steps, np.int32),
                            np.asarray(result.status, np.uint8),
                            np.asarray(result.hamiltonian_error, float),
@@ -276,11 +277,11 @@ class RenderJob:
             size = np.linalg.norm(normal, axis=1, keepdims=True)
             return np.where(size > 0, normal / np.where(size > 0, size, 1.0), 0.0)
 
-    def _denoising_passes(self, result, colour, pixels: int) -> dict:
+    def _denoising_passes(self, result, colour, pixels: int, normal=None) -> dict:
         """The denoiser's guides of one slice, averaged over the samples: the albedo of
         the first surface (its base colour; the clipped light itself where a ray sees
         the world, the disk or an unfinished colour) and its normal, as Cycles' Denoising
-        Albedo and Normal."""
+        Albedo and Normal; ``normal``: the Normal pass of the slice when it is kept)."""
         s = self.samples
         status = np.asarray(result.status).reshape(-1)
         albedo = np.clip(np.asarray(colour, float)[:, :3], 0.0, 1.0)
@@ -291,10 +292,11 @@ class RenderJob:
         if len(rows):
             albedo[rows] = core.render.shading.base_albedo(self.shading_scene,
                                                           result.hit.take(rows))
-        hit = (status == core.Status.HIT).reshape(pixels, s)
+        if normal is None:              # (the Normal pass is the same average when kept)
+            normal = self._mean_normal(result, (status == core.Status.HIT).reshape(pixels, s))
         return {"Denoising Albedo": albedo.reshape(pixels, s, 3).mean(axis=1)
                 .astype(np.float32),
-                "Denoising Normal": self._mean_normal(result, hit).astype(np.float32)}
+                "Denoising Normal": np.asarray(normal, np.float32).reshape(pixels, 3)}
 
     def denoise(self, options) -> None:
         """Replace the image's colour by Open Image Denoise's (``options``: a

@@ -94,6 +94,16 @@ def empty_engine_file(engine_ext):
     yield engine_ext
 
 
+def f12(ext) -> dict:
+    """F12 with the engine (``bpy.ops.render.render``), asserted finished and ok; the
+    engine's ``LAST_RENDER`` record of it."""
+    import bpy
+    assert bpy.ops.render.render() == {'FINISHED'}
+    last = ext.operators.engine.LAST_RENDER
+    assert last.get("ok"), last.get("error")
+    return last
+
+
 def bump_term(smooth, mapped, to_light) -> float:
     """Cycles' bump shadowing term for a diffuse closure, one direction at a time,
     written out from ``bump_shadowing_term`` (kernel/closure/bsdf.h, Blender 5.0, Bump

@@ -6,6 +6,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from conftest import f12  # noqa: E402
+
 pytestmark = [pytest.mark.bpy, pytest.mark.usefixtures("empty_engine_file")]
 
 
@@ -39,13 +41,6 @@ def lit_floor(width=48, height=32):
     scene.world.color = (0.05, 0.05, 0.05)
     scene.symplectic.phenomenon = 'NONE'
     return scene
-
-
-def f12(ext):
-    assert bpy.ops.render.render() == {'FINISHED'}
-    last = ext.operators.engine.LAST_RENDER
-    assert last.get("ok"), last.get("error")
-    return last
 
 
 def test_denoise_is_on_by_default_as_in_cycles(ext):

@@ -10,6 +10,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
+from conftest import f12  # noqa: E402
+
 pytestmark = [pytest.mark.bpy, pytest.mark.usefixtures("empty_engine_file")]
 
 ENGINE = "SYMPLECTIC"
@@ -293,13 +295,6 @@ def floor_scene(width=16, height=12):
     scene.world = bpy.data.worlds.new("Sky")
     scene.symplectic.phenomenon = 'NONE'
     return scene
-
-
-def f12(ext):
-    assert bpy.ops.render.render() == {'FINISHED'}
-    last = ext.operators.engine.LAST_RENDER
-    assert last.get("ok"), last.get("error")
-    return last
 
 
 def test_a_warning_is_counted_in_the_report_and_listed_in_last_render(ext, monkeypatch):

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import bump_term  # noqa: E402
+from conftest import bump_term, f12  # noqa: E402
 
 
 bpy = pytest.importorskip("bpy")
@@ -225,13 +225,6 @@ def top_view(width=24, height=18):
     scene.symplectic.phenomenon = 'NONE'
     scene.symplectic.use_denoising = False      # the estimate itself, not denoised
     return scene
-
-
-def f12(ext):
-    assert bpy.ops.render.render() == {'FINISHED'}
-    last = ext.operators.engine.LAST_RENDER
-    assert last.get("ok"), last.get("error")
-    return last
 
 
 CENTRE = (slice(6, 12), slice(8, 16))      # pixels that see the middle of the 2x2 plane
